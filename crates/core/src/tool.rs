@@ -1,0 +1,582 @@
+//! The catalogue of RoboCook's 15 tools and the dumpling mold.
+//!
+//! Frames. Every tool has its own frame whose z axis points from the gripper towards the tool's working end (down at
+//! the table when held); the working tip is at `tip_z_m` along z. The nine tools with real meshes (grippers, presses,
+//! punches, rollers) use the real RoboCook meshes and particle sets (`assets/tools`, MIT, Copyright (c) 2023 Haochen
+//! Shi), whose frame is this one. The end-effector pose the system speaks of is the Panda flange (`panda_link8`); the
+//! tool frame is the fingertip frame: `world_from_tool = world_from_ee * ee_from_tool()`, a 45 degree turn about z and
+//! 0.1034 m along z, as the reference.
+//!
+//! The six tools without a published mesh (knife, circle cutter, pusher, two spatulas, hook) and the mold are built
+//! here from primitive solids, with dimensions chosen for the real dough (an initial block about 6 x 5.5 x 2.4 cm; a
+//! rolled skin about 11 x 10 cm): see each `design_*` function. Tool particles are uniform surface samples of each
+//! mesh voxel-down-sampled at 6 mm, as the reference; for the real tools the original particle files are used.
+use crate::io::npy_points_from_bytes;
+use crate::mesh::{voxel_downsample, TriMeshData};
+use crate::CoreError;
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use std::sync::OnceLock;
+
+/// Offset of the fingertip (tool) frame from the Panda flange along z, m (Franka's hand TCP).
+pub const FINGERTIP_OFFSET_M: f32 = 0.1034;
+/// Turn of the hand about the flange's z axis, rad (Franka's hand is mounted at -45 degrees).
+pub const HAND_YAW_RAD: f32 = -std::f32::consts::FRAC_PI_4;
+/// Voxel size of the tool particle sampling, m.
+pub const TOOL_PARTICLE_VOXEL_M: f32 = 0.006;
+
+/// `ee_from_tool`: the fingertip frame in the flange frame.
+pub fn ee_from_tool() -> Isometry3<f32> {
+    Isometry3::from_parts(
+        Translation3::new(0.0, 0.0, FINGERTIP_OFFSET_M),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), HAND_YAW_RAD),
+    )
+}
+
+/// The 15 tools, named as in the reference.
+#[allow(missing_docs)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ToolKind {
+    GripperAsym,
+    GripperSymRod,
+    GripperSymPlane,
+    PressSquare,
+    PressCircle,
+    PunchSquare,
+    PunchCircle,
+    RollerLarge,
+    RollerSmall,
+    CutterPlanar,
+    CutterCircular,
+    Pusher,
+    SpatulaSmall,
+    SpatulaLarge,
+    Hook,
+}
+
+/// Tool categories, which decide the action parameterisation and the perception variant.
+#[allow(missing_docs)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ToolCategory {
+    Gripper,
+    Press,
+    Punch,
+    Roller,
+    Planar,
+    Precoded,
+}
+
+impl ToolKind {
+    /// All 15 tools in catalogue order (also the classifier's class order).
+    pub const ALL: [ToolKind; 15] = [
+        ToolKind::GripperAsym,
+        ToolKind::GripperSymRod,
+        ToolKind::GripperSymPlane,
+        ToolKind::PressSquare,
+        ToolKind::PressCircle,
+        ToolKind::PunchSquare,
+        ToolKind::PunchCircle,
+        ToolKind::RollerLarge,
+        ToolKind::RollerSmall,
+        ToolKind::CutterPlanar,
+        ToolKind::CutterCircular,
+        ToolKind::Pusher,
+        ToolKind::SpatulaSmall,
+        ToolKind::SpatulaLarge,
+        ToolKind::Hook,
+    ];
+
+    /// The reference's name, e.g. `gripper_sym_rod`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ToolKind::GripperAsym => "gripper_asym",
+            ToolKind::GripperSymRod => "gripper_sym_rod",
+            ToolKind::GripperSymPlane => "gripper_sym_plane",
+            ToolKind::PressSquare => "press_square",
+            ToolKind::PressCircle => "press_circle",
+            ToolKind::PunchSquare => "punch_square",
+            ToolKind::PunchCircle => "punch_circle",
+            ToolKind::RollerLarge => "roller_large",
+            ToolKind::RollerSmall => "roller_small",
+            ToolKind::CutterPlanar => "cutter_planar",
+            ToolKind::CutterCircular => "cutter_circular",
+            ToolKind::Pusher => "pusher",
+            ToolKind::SpatulaSmall => "spatula_small",
+            ToolKind::SpatulaLarge => "spatula_large",
+            ToolKind::Hook => "hook",
+        }
+    }
+
+    /// The tool of a reference name.
+    pub fn from_name(name: &str) -> Result<ToolKind, CoreError> {
+        Self::ALL.into_iter().find(|t| t.name() == name).ok_or_else(|| CoreError::UnknownTool {
+            name: name.into(),
+            known: Self::ALL.map(|t| t.name()).join(", "),
+        })
+    }
+
+    /// Index in [`ToolKind::ALL`].
+    pub fn index(self) -> usize {
+        Self::ALL.iter().position(|&t| t == self).expect("every kind is in ALL")
+    }
+
+    /// Its category.
+    pub fn category(self) -> ToolCategory {
+        use ToolKind::*;
+        match self {
+            GripperAsym | GripperSymRod | GripperSymPlane => ToolCategory::Gripper,
+            PressSquare | PressCircle => ToolCategory::Press,
+            PunchSquare | PunchCircle => ToolCategory::Punch,
+            RollerLarge | RollerSmall => ToolCategory::Roller,
+            CutterPlanar | CutterCircular | Pusher | SpatulaSmall | SpatulaLarge => ToolCategory::Planar,
+            Hook => ToolCategory::Precoded,
+        }
+    }
+
+    /// True for the 9 tools that have a published mesh and a learned dynamics model in the reference.
+    pub fn has_real_mesh(self) -> bool {
+        matches!(
+            self.category(),
+            ToolCategory::Gripper | ToolCategory::Press | ToolCategory::Punch | ToolCategory::Roller
+        )
+    }
+}
+
+impl std::fmt::Display for ToolKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for ToolKind {
+    type Err = CoreError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        ToolKind::from_name(s)
+    }
+}
+
+/// How a part of a tool is placed in the tool frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PartMount {
+    /// Rigid in the tool frame.
+    Fixed,
+    /// A gripper finger moved by `+width / 2` along the tool's x axis.
+    FingerLeft,
+    /// A gripper finger moved by `-width / 2` along the tool's x axis.
+    FingerRight,
+}
+
+/// One rigid part of a tool: a closed mesh and its particles, in the part's frame.
+#[derive(Clone, Debug)]
+pub struct ToolPart {
+    /// Part name, e.g. `gripper_l`.
+    pub name: &'static str,
+    /// Closed, outward-oriented mesh, m.
+    pub mesh: TriMeshData,
+    /// Particles on the surface, m.
+    pub particles: Vec<Point3<f32>>,
+    /// How the part sits in the tool frame.
+    pub mount: PartMount,
+}
+
+impl ToolPart {
+    /// `tool_from_part` for a gripper opening `width_m` (the distance between the two finger frames).
+    pub fn tool_from_part(&self, width_m: f32) -> Isometry3<f32> {
+        let dx = match self.mount {
+            PartMount::Fixed => 0.0,
+            PartMount::FingerLeft => 0.5 * width_m,
+            PartMount::FingerRight => -0.5 * width_m,
+        };
+        Isometry3::translation(dx, 0.0, 0.0)
+    }
+}
+
+/// The bound of one action parameter, possibly relative to the dough.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ParamBound {
+    /// A fixed range [lo, hi].
+    Fixed(f32, f32),
+    /// [-R, R] with R half the smaller xy extent of the dough.
+    DoughHalfExtent,
+    /// [lo, min(R, hi)] with R as above (the gripper's final finger gap).
+    FingerGap(f32, f32),
+    /// [lo_frac * h, hi_frac * h] with h the dough height.
+    DoughHeight(f32, f32),
+}
+
+/// One action parameter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParamSpec {
+    /// Name: `r`, `theta`, `d`, `x`, `y`, `z`.
+    pub name: &'static str,
+    /// Unit: "m" or "rad".
+    pub unit: &'static str,
+    /// Its range.
+    pub bound: ParamBound,
+}
+
+/// The extent of the dough that relative bounds refer to.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DoughExtent {
+    /// Half the smaller of the x and y extents, m.
+    pub half_min_xy_m: f32,
+    /// Height above its lowest point, m.
+    pub height_m: f32,
+}
+
+/// A tool's action space: the parameters of one action, each with its bound.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ActionSpace {
+    /// The parameters in order.
+    pub params: Vec<ParamSpec>,
+    /// Frames per action (15 in the reference).
+    pub frames_per_action: u32,
+    /// At most this many actions before the next tool decision (4; 5 for rollers).
+    pub max_actions: u32,
+}
+
+impl ActionSpace {
+    /// Concrete [lo, hi] per parameter for a dough of the given extent.
+    pub fn bounds(&self, dough: DoughExtent) -> Vec<[f32; 2]> {
+        let r = dough.half_min_xy_m;
+        self.params
+            .iter()
+            .map(|p| match p.bound {
+                ParamBound::Fixed(lo, hi) => [lo, hi],
+                ParamBound::DoughHalfExtent => [-r, r],
+                ParamBound::FingerGap(lo, hi) => [lo, r.min(hi).max(lo)],
+                ParamBound::DoughHeight(a, b) => [a * dough.height_m, b * dough.height_m],
+            })
+            .collect()
+    }
+}
+
+/// Everything the system knows about one tool.
+#[derive(Clone, Debug)]
+pub struct ToolSpec {
+    /// Which tool.
+    pub kind: ToolKind,
+    /// Its parts (one, or two fingers for grippers).
+    pub parts: Vec<ToolPart>,
+    /// The working tip along the tool frame's z axis, m.
+    pub tip_z_m: f32,
+    /// Tool-to-dough edge radius of the dynamics graph, m (0 for tools without a learned model).
+    pub dough_radius_m: f32,
+    /// The action parameters and their bounds.
+    pub action_space: ActionSpace,
+    /// `world_from_tool` where the tool stands in the rack, working end down.
+    pub rack_pose: Isometry3<f32>,
+    /// Gripper opening the tool is used with when it is not a gripper (the fingers hold the tool's connector), m.
+    pub hold_width_m: f32,
+}
+
+impl ToolSpec {
+    /// All particles of the tool in the tool frame, fingers placed for `width_m`, with the index of their part.
+    pub fn particles_in_tool(&self, width_m: f32) -> Vec<(Point3<f32>, usize)> {
+        self.parts
+            .iter()
+            .enumerate()
+            .flat_map(|(k, part)| {
+                let t = part.tool_from_part(width_m);
+                part.particles.iter().map(move |p| (t * p, k))
+            })
+            .collect()
+    }
+
+    /// Every part's mesh posed in the world for a tool pose and gripper width.
+    pub fn meshes_in_world(&self, world_from_tool: &Isometry3<f32>, width_m: f32) -> Vec<TriMeshData> {
+        self.parts.iter().map(|p| p.mesh.transformed(&(world_from_tool * p.tool_from_part(width_m)))).collect()
+    }
+}
+
+/// The dumpling mold: two hinged half discs that fold the skin over the filling.
+#[derive(Clone, Debug)]
+pub struct MoldSpec {
+    /// The fixed half, in the mold frame (hinge along the mold's x axis at y = 0, z = 0), m.
+    pub base_half: TriMeshData,
+    /// The moving half with its handle, in the mold frame, open (flat on the table at y > 0).
+    pub lid_half: TriMeshData,
+    /// Radius of the half discs, m.
+    pub radius_m: f32,
+    /// Where the handle's grip point is on the lid, mold frame, m.
+    pub handle_in_mold: Point3<f32>,
+    /// `world_from_mold` on the table.
+    pub world_from_mold: Isometry3<f32>,
+}
+
+macro_rules! asset {
+    ($f:literal) => {
+        ($f, include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/tools/", $f)) as &'static [u8])
+    };
+}
+
+fn real_part(stl: (&str, &[u8]), npy: (&str, &[u8]), name: &'static str, mount: PartMount) -> ToolPart {
+    // The assets are compiled in and tested, so failing to parse them is a bug, not a user error.
+    let mesh = TriMeshData::from_stl_bytes(stl.0, stl.1).expect("embedded STL parses");
+    let particles = npy_points_from_bytes(npy.1).expect("embedded particles parse");
+    ToolPart { name, mesh, particles, mount }
+}
+
+fn designed_part(name: &'static str, mesh: TriMeshData) -> ToolPart {
+    let particles = sample_particles(&mesh, TOOL_PARTICLE_VOXEL_M);
+    ToolPart { name, mesh, particles, mount: PartMount::Fixed }
+}
+
+/// The reference's tool particle sampling: dense uniform surface samples, voxel-down-sampled.
+pub fn sample_particles(mesh: &TriMeshData, voxel_m: f32) -> Vec<Point3<f32>> {
+    let n = ((mesh.area() / (0.25 * voxel_m * voxel_m)) as usize).clamp(2000, 200_000);
+    let pts: Vec<Point3<f32>> = mesh.sample_surface(n, 7).into_iter().map(|(p, _, _)| p).collect();
+    voxel_downsample(&pts, voxel_m).0
+}
+
+/// A connector (the block the gripper fingers close on) from the tool frame's origin to `z1`.
+fn connector(z1: f32) -> TriMeshData {
+    TriMeshData::cuboid(Point3::new(0.0, 0.0, 0.5 * z1), Vector3::new(0.008, 0.012, 0.5 * z1))
+}
+
+/// Knife (`cutter_planar`): a 10 cm x 2 mm blade, 6 cm tall below the connector, edge at z = 0.09.
+fn design_knife() -> TriMeshData {
+    let mut m = connector(0.03);
+    m.append(&TriMeshData::cuboid(Point3::new(0.0, 0.0, 0.06), Vector3::new(0.05, 0.001, 0.03)));
+    m
+}
+
+/// Circle cutter: an 8 cm ring (1.5 mm wall, 4 cm tall) on a stem; the skin it cuts is about 8 cm across.
+fn design_circle_cutter() -> TriMeshData {
+    let mut m = connector(0.03);
+    m.append(&TriMeshData::cylinder_z([0.0, 0.0], 0.006, 0.03, 0.05, 24));
+    m.append(&TriMeshData::tube_z([0.0, 0.0], 0.0385, 0.04, 0.05, 0.09, 64));
+    m
+}
+
+/// Pusher: a 6 cm wide, 4 mm thick plate, 5 cm tall, that pushes the dough along its normal (tool y).
+fn design_pusher() -> TriMeshData {
+    let mut m = connector(0.03);
+    m.append(&TriMeshData::cuboid(Point3::new(0.0, 0.0, 0.055), Vector3::new(0.03, 0.002, 0.025)));
+    m
+}
+
+/// Spatula: a square blade of side `side_m`, 2 mm thick, flat at the tip, on a 6 cm stem.
+fn design_spatula(side_m: f32) -> TriMeshData {
+    let mut m = connector(0.03);
+    m.append(&TriMeshData::cylinder_z([0.0, 0.0], 0.005, 0.03, 0.088, 24));
+    m.append(&TriMeshData::cuboid(Point3::new(0.0, 0.0, 0.089), Vector3::new(0.5 * side_m, 0.5 * side_m, 0.001)));
+    m
+}
+
+/// Hook: a 6 cm rod (4 mm radius) ending in a 3 cm hook along tool x, to catch the mold's handle.
+fn design_hook() -> TriMeshData {
+    let mut m = connector(0.03);
+    m.append(&TriMeshData::cylinder_z([0.0, 0.0], 0.004, 0.03, 0.09, 16));
+    m.append(&TriMeshData::cuboid(Point3::new(0.015, 0.0, 0.086), Vector3::new(0.015, 0.004, 0.004)));
+    m
+}
+
+fn rack_pose(slot: usize, tip_z_m: f32) -> Isometry3<f32> {
+    // Two arcs about the robot base, left of the workspace: 8 slots at 0.45 m and 7 at 0.65 m, 40..140 degrees.
+    let (radius, k, n) = if slot < 8 { (0.45f32, slot, 8) } else { (0.65, slot - 8, 7) };
+    let ang = (40.0f32 + 100.0 * k as f32 / (n - 1) as f32).to_radians();
+    let tip = Vector3::new(radius * ang.cos(), radius * ang.sin(), 0.002);
+    crate::pose::tool_pose_with_tip_at(tip, tip_z_m, ang)
+}
+
+fn space(params: Vec<ParamSpec>, max_actions: u32) -> ActionSpace {
+    ActionSpace { params, frames_per_action: 15, max_actions }
+}
+
+fn p(name: &'static str, unit: &'static str, bound: ParamBound) -> ParamSpec {
+    ParamSpec { name, unit, bound }
+}
+
+fn build(kind: ToolKind) -> ToolSpec {
+    use ParamBound::*;
+    use ToolKind::*;
+    let deg = |d: f32| d.to_radians();
+    let l = || real_part(asset!("gripper_l.stl"), asset!("particles/gripper_l_points.npy"), "gripper_l", PartMount::FingerLeft);
+    let r = || real_part(asset!("gripper_r.stl"), asset!("particles/gripper_r_points.npy"), "gripper_r", PartMount::FingerRight);
+    let lw = || {
+        real_part(asset!("gripper_l_wall.stl"), asset!("particles/gripper_l_wall_points.npy"), "gripper_l_wall", PartMount::FingerLeft)
+    };
+    let rw = || {
+        real_part(asset!("gripper_r_wall.stl"), asset!("particles/gripper_r_wall_points.npy"), "gripper_r_wall", PartMount::FingerRight)
+    };
+    let fixed = |stl, npy, name| real_part(stl, npy, name, PartMount::Fixed);
+    let (parts, radius) = match kind {
+        GripperAsym => (vec![l(), rw()], 0.007),
+        GripperSymRod => (vec![l(), r()], 0.005),
+        GripperSymPlane => (vec![lw(), rw()], 0.007),
+        PressSquare => (vec![fixed(asset!("press_square.stl"), asset!("particles/press_square_points.npy"), "press_square")], 0.006),
+        PressCircle => (vec![fixed(asset!("press_circle.stl"), asset!("particles/press_circle_points.npy"), "press_circle")], 0.006),
+        PunchSquare => (vec![fixed(asset!("punch_square.stl"), asset!("particles/punch_square_points.npy"), "punch_square")], 0.004),
+        PunchCircle => (vec![fixed(asset!("punch_circle.stl"), asset!("particles/punch_circle_points.npy"), "punch_circle")], 0.004),
+        RollerLarge => (vec![fixed(asset!("roller_large.stl"), asset!("particles/roller_large_points.npy"), "roller_large")], 0.005),
+        RollerSmall => (vec![fixed(asset!("roller_small.stl"), asset!("particles/roller_small_points.npy"), "roller_small")], 0.005),
+        CutterPlanar => (vec![designed_part("cutter_planar", design_knife())], 0.0),
+        CutterCircular => (vec![designed_part("cutter_circular", design_circle_cutter())], 0.0),
+        Pusher => (vec![designed_part("pusher", design_pusher())], 0.0),
+        SpatulaSmall => (vec![designed_part("spatula_small", design_spatula(0.09))], 0.0),
+        SpatulaLarge => (vec![designed_part("spatula_large", design_spatula(0.12))], 0.0),
+        Hook => (vec![designed_part("hook", design_hook())], 0.0),
+    };
+    let action_space = match kind {
+        GripperAsym => space(vec![p("r", "m", DoughHalfExtent), p("theta", "rad", Fixed(-deg(160.0), deg(160.0))), p("d", "m", FingerGap(0.001, 0.04))], 4),
+        GripperSymRod => space(vec![p("r", "m", DoughHalfExtent), p("theta", "rad", Fixed(-deg(90.0), deg(90.0))), p("d", "m", FingerGap(0.001, 0.04))], 4),
+        GripperSymPlane => space(vec![p("r", "m", DoughHalfExtent), p("theta", "rad", Fixed(-deg(90.0), deg(90.0))), p("d", "m", FingerGap(0.005, 0.04))], 4),
+        PressSquare | PressCircle => space(vec![p("x", "m", Fixed(-0.03, 0.03)), p("y", "m", Fixed(-0.03, 0.03)), p("z", "m", DoughHeight(0.0, 1.0))], 4),
+        PunchSquare => space(
+            vec![p("x", "m", Fixed(-0.02, 0.02)), p("y", "m", Fixed(-0.02, 0.02)), p("z", "m", DoughHeight(0.0, 1.0)), p("theta", "rad", Fixed(-deg(45.0), deg(45.0)))],
+            4,
+        ),
+        PunchCircle => space(vec![p("x", "m", Fixed(-0.02, 0.02)), p("y", "m", Fixed(-0.02, 0.02)), p("z", "m", DoughHeight(0.0, 1.0))], 4),
+        RollerLarge | RollerSmall => space(
+            vec![p("x", "m", Fixed(-0.01, 0.01)), p("y", "m", Fixed(-0.01, 0.01)), p("z", "m", DoughHeight(0.5, 1.0)), p("theta", "rad", Fixed(-deg(180.0), deg(180.0)))],
+            5,
+        ),
+        CutterPlanar | CutterCircular | Pusher | SpatulaSmall | SpatulaLarge => {
+            space(vec![p("x", "m", Fixed(-0.05, 0.05)), p("y", "m", Fixed(-0.05, 0.05))], 1)
+        }
+        Hook => space(vec![], 1),
+    };
+    let tip_z_m = parts.iter().flat_map(|p| p.mesh.vertices.iter().map(|v| v.z)).fold(f32::MIN, f32::max);
+    let hold_width_m = if kind.category() == ToolCategory::Gripper { 0.04 } else { 0.016 };
+    ToolSpec { kind, parts, tip_z_m, dough_radius_m: radius, action_space, rack_pose: rack_pose(kind.index(), tip_z_m), hold_width_m }
+}
+
+/// The catalogue entry of a tool (built once, then shared).
+pub fn tool_spec(kind: ToolKind) -> &'static ToolSpec {
+    static CATALOGUE: OnceLock<Vec<ToolSpec>> = OnceLock::new();
+    &CATALOGUE.get_or_init(|| ToolKind::ALL.iter().map(|&k| build(k)).collect())[kind.index()]
+}
+
+/// The dumpling mold: two half discs of 6 cm radius, 4 mm thick, hinged along x; a handle on the lid.
+pub fn mold_spec() -> MoldSpec {
+    let radius_m = 0.06;
+    let half_disc = |sign: f32| {
+        // a half disc as a fan of boxes is awkward; a 24-gon prism clipped to one side of the hinge
+        let n = 24u32;
+        let mut m = TriMeshData::default();
+        let mut ring = Vec::new();
+        for k in 0..=n {
+            let a = std::f32::consts::PI * k as f32 / n as f32;
+            ring.push([radius_m * a.cos(), sign * radius_m * a.sin()]);
+        }
+        for z in [0.0f32, 0.004] {
+            for q in &ring {
+                m.vertices.push(Point3::new(q[0], q[1], z));
+            }
+        }
+        let top = n + 1;
+        for k in 0..n {
+            // fan triangles from vertex 0 on both caps, and the side walls
+            if k >= 1 {
+                let (a, b) = (k, k + 1);
+                if sign > 0.0 {
+                    m.indices.push([0, b, a]);
+                    m.indices.push([top, top + a, top + b]);
+                } else {
+                    m.indices.push([0, a, b]);
+                    m.indices.push([top, top + b, top + a]);
+                }
+            }
+            let (a, b) = (k, k + 1);
+            if sign > 0.0 {
+                m.indices.push([a, b, top + b]);
+                m.indices.push([a, top + b, top + a]);
+            } else {
+                m.indices.push([a, top + b, b]);
+                m.indices.push([a, top + a, top + b]);
+            }
+        }
+        // the straight edge along the hinge
+        let (a, b) = (n, 0);
+        if sign > 0.0 {
+            m.indices.push([a, b, top + b]);
+            m.indices.push([a, top + b, top + a]);
+        } else {
+            m.indices.push([a, top + b, b]);
+            m.indices.push([a, top + a, top + b]);
+        }
+        m
+    };
+    let base_half = half_disc(-1.0);
+    let mut lid_half = half_disc(1.0);
+    let handle_in_mold = Point3::new(0.0, radius_m + 0.02, 0.01);
+    lid_half.append(&TriMeshData::cuboid(Point3::new(0.0, radius_m + 0.02, 0.01), Vector3::new(0.006, 0.02, 0.006)));
+    MoldSpec {
+        base_half,
+        lid_half,
+        radius_m,
+        handle_in_mold,
+        world_from_mold: Isometry3::translation(0.55, -0.30, 0.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fifteen_tools_with_reference_particle_counts() {
+        assert_eq!(ToolKind::ALL.len(), 15);
+        let count = |k| tool_spec(k).parts.iter().map(|p| p.particles.len()).collect::<Vec<_>>();
+        assert_eq!(count(ToolKind::GripperSymRod), vec![92, 92]);
+        assert_eq!(count(ToolKind::GripperAsym), vec![92, 234]);
+        assert_eq!(count(ToolKind::GripperSymPlane), vec![234, 234]);
+        assert_eq!(count(ToolKind::PressSquare), vec![184]);
+        assert_eq!(count(ToolKind::PunchCircle), vec![56]);
+        assert_eq!(count(ToolKind::RollerLarge), vec![408]);
+        assert_eq!(count(ToolKind::RollerSmall), vec![218]);
+        for k in ToolKind::ALL {
+            let s = tool_spec(k);
+            assert_eq!(ToolKind::from_name(k.name()).unwrap(), k);
+            assert!(s.parts.iter().all(|p| !p.particles.is_empty()), "{k} has particles");
+            assert!(s.tip_z_m > 0.05 && s.tip_z_m < 0.12, "{k} tip at {}", s.tip_z_m);
+            for part in &s.parts {
+                assert!(part.mesh.signed_volume() > 0.0, "{k}/{} is outward", part.name);
+            }
+        }
+        assert!(ToolKind::from_name("spoon").is_err());
+    }
+
+    #[test]
+    fn gripper_fingers_follow_width() {
+        let s = tool_spec(ToolKind::GripperSymRod);
+        let x = |w| {
+            let pts = s.particles_in_tool(w);
+            let l = pts.iter().filter(|(_, k)| *k == 0).map(|(p, _)| p.x).fold(f32::MAX, f32::min);
+            let r = pts.iter().filter(|(_, k)| *k == 1).map(|(p, _)| p.x).fold(f32::MIN, f32::max);
+            l - r
+        };
+        // inner gap = width + 2 * 10.8 mm with the real finger particles
+        assert!((x(0.02) - (0.02 + 0.0216)).abs() < 1e-3);
+        assert!((x(0.04) - x(0.02) - 0.02).abs() < 1e-5);
+    }
+
+    #[test]
+    fn bounds_follow_the_dough() {
+        let s = tool_spec(ToolKind::GripperSymPlane);
+        let b = s.action_space.bounds(DoughExtent { half_min_xy_m: 0.025, height_m: 0.02 });
+        assert_eq!(b[0], [-0.025, 0.025]);
+        assert_eq!(b[2], [0.005, 0.025]);
+        let b = tool_spec(ToolKind::RollerLarge).action_space.bounds(DoughExtent { half_min_xy_m: 0.025, height_m: 0.02 });
+        assert_eq!(b[2], [0.01, 0.02]);
+    }
+
+    #[test]
+    fn rack_slots_are_apart_and_upright() {
+        let tips: Vec<_> = ToolKind::ALL
+            .iter()
+            .map(|&k| {
+                let s = tool_spec(k);
+                s.rack_pose * Point3::new(0.0, 0.0, s.tip_z_m)
+            })
+            .collect();
+        for (i, a) in tips.iter().enumerate() {
+            assert!((a.z - 0.002).abs() < 1e-5);
+            for b in &tips[i + 1..] {
+                assert!((a - b).norm() > 0.1);
+            }
+        }
+        let m = mold_spec();
+        assert!(m.base_half.signed_volume() > 0.0 && m.lid_half.signed_volume() > 0.0);
+    }
+}
