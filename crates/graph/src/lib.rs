@@ -1,1 +1,14 @@
+//! The shared geometry of RoboCook-rs training and inference: neighbour search, sampling and metrics.
+//!
+//! Every distance the planners and the training losses compute comes from here, in Rust and (through
+//! `robocook._native`) in Python, so that the two never drift apart. Points are `Point3<f32>`, metres.
+#![warn(missing_docs)]
 
+pub mod error;
+pub mod fps;
+pub mod knn;
+pub mod lap;
+pub mod metrics;
+
+pub use error::GraphError;
+pub use knn::PointIndex;

@@ -1,0 +1,153 @@
+//! Perception parameters, with the reference's values as defaults.
+use crate::consistency::ConsistencyParams;
+use crate::poisson::PoissonParams;
+use crate::rgbd::ColorThresholds;
+use crate::PerceptionError;
+use robocook_core::{ToolCategory, ToolKind};
+
+/// Which watertight reconstruction to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Reconstruction {
+    /// As the original: the alpha shape (alpha = 0.2) for rollers and presses, Poisson otherwise.
+    Auto,
+    /// Poisson (depth 6).
+    Poisson,
+    /// Alpha shape with `alpha_recon_m`.
+    Alpha,
+}
+
+impl Reconstruction {
+    /// The concrete method for a tool (None: no tool in hand).
+    pub fn for_tool(self, tool: Option<ToolKind>) -> Reconstruction {
+        match self {
+            Reconstruction::Auto => match tool.map(|t| t.category()) {
+                Some(ToolCategory::Roller | ToolCategory::Press) => Reconstruction::Alpha,
+                _ => Reconstruction::Poisson,
+            },
+            other => other,
+        }
+    }
+}
+
+/// Every parameter of the pipeline. `Default` is the reference's value for each, stated in the field's doc.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerceptionParams {
+    /// Crop box minimum, world, m. Default: the reference's workspace centre (0.4, -0.1) - 0.1 in x and y, z 0.002.
+    pub crop_min: [f32; 3],
+    /// Crop box maximum, world, m. Default: centre + 0.1 in x and y, z 0.07.
+    pub crop_max: [f32; 3],
+    /// Depth readings beyond this are dropped, m. Default 2.0.
+    pub max_depth_m: f32,
+    /// Dough colour. Default: hue <= 80 degrees.
+    pub color: ColorThresholds,
+    /// Voxel down-sampling of the dough points, m. Default 0.001.
+    pub voxel_m: f32,
+    /// Statistical outlier removal: neighbours. Default 50.
+    pub outlier_neighbors: usize,
+    /// Statistical outlier removal: std ratio of the first pass. Default 1.5.
+    pub outlier_std_ratio: f32,
+    /// Added to the std ratio after each pass that removed something. Default 0.5.
+    pub outlier_std_step: f32,
+    /// Upper bound on repeated passes. Default 20.
+    pub outlier_max_passes: usize,
+    /// Frame-consistency rule.
+    pub consistency: ConsistencyParams,
+    /// Uniform candidates in the dough's box for inside sampling. Default 15000.
+    pub volume_samples: usize,
+    /// Reconstruction method. Default auto (per tool, as the original).
+    pub reconstruction: Reconstruction,
+    /// Alpha of the alpha-shape reconstruction, m. Default 0.2.
+    pub alpha_recon_m: f32,
+    /// Poisson reconstruction. Default depth 6.
+    pub poisson: PoissonParams,
+    /// Neighbours for the normals Poisson needs. Default 30 (Open3D's KNN default in the original).
+    pub normal_neighbors: usize,
+    /// Column size of the concavity filter, m. Default 0.001.
+    pub concavity_voxel_m: f32,
+    /// Alpha of the surface of the samples, m. Default 0.005.
+    pub surface_alpha_m: f32,
+    /// Grid cells per alpha of the small-alpha shape. Default 4.
+    pub surface_cells_per_alpha: f32,
+    /// Surface particles. Default 300.
+    pub n_particles: usize,
+    /// Poisson-disk candidates per particle. Default 5 (Open3D's init factor).
+    pub poisson_disk_init_factor: usize,
+    /// Fewest dough points the reconstruction is attempted with. Default 50.
+    pub min_dough_points: usize,
+    /// Seed of every random choice. Default 0.
+    pub seed: u64,
+}
+
+impl Default for PerceptionParams {
+    fn default() -> Self {
+        Self {
+            crop_min: [0.3, -0.2, 0.002],
+            crop_max: [0.5, 0.0, 0.07],
+            max_depth_m: 2.0,
+            color: ColorThresholds::default(),
+            voxel_m: 0.001,
+            outlier_neighbors: 50,
+            outlier_std_ratio: 1.5,
+            outlier_std_step: 0.5,
+            outlier_max_passes: 20,
+            consistency: ConsistencyParams::default(),
+            volume_samples: 15000,
+            reconstruction: Reconstruction::Auto,
+            alpha_recon_m: 0.2,
+            poisson: PoissonParams::default(),
+            normal_neighbors: 30,
+            concavity_voxel_m: 0.001,
+            surface_alpha_m: 0.005,
+            surface_cells_per_alpha: 4.0,
+            n_particles: 300,
+            poisson_disk_init_factor: 5,
+            min_dough_points: 50,
+            seed: 0,
+        }
+    }
+}
+
+impl PerceptionParams {
+    /// Checks every range; the pipeline calls this before any work.
+    pub fn validate(&self) -> Result<(), PerceptionError> {
+        let pos = |name: &'static str, v: f32| {
+            if v > 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                Err(PerceptionError::BadParameter { name, value: v as f64, why: "must be > 0 and finite" })
+            }
+        };
+        pos("voxel_m", self.voxel_m)?;
+        pos("alpha_recon_m", self.alpha_recon_m)?;
+        pos("surface_alpha_m", self.surface_alpha_m)?;
+        pos("concavity_voxel_m", self.concavity_voxel_m)?;
+        pos("max_depth_m", self.max_depth_m)?;
+        pos("outlier_std_ratio", self.outlier_std_ratio)?;
+        pos("consistency.tool_voxel_m", self.consistency.tool_voxel_m)?;
+        if self.n_particles == 0 {
+            return Err(PerceptionError::BadParameter { name: "n_particles", value: 0.0, why: "must be >= 1" });
+        }
+        if self.volume_samples < self.n_particles {
+            return Err(PerceptionError::BadParameter {
+                name: "volume_samples",
+                value: self.volume_samples as f64,
+                why: "must be >= n_particles",
+            });
+        }
+        if (0..3).any(|a| !(self.crop_min[a] < self.crop_max[a])) {
+            return Err(PerceptionError::BadParameter { name: "crop_min/crop_max", value: self.crop_min[0] as f64, why: "min < max on each axis" });
+        }
+        Ok(())
+    }
+
+    /// Centres the crop box on `(x, y)` with half size `half_xy_m` in x and y, keeping its z range.
+    pub fn with_crop_centre(mut self, x: f32, y: f32, half_xy_m: f32) -> Self {
+        self.crop_min[0] = x - half_xy_m;
+        self.crop_min[1] = y - half_xy_m;
+        self.crop_max[0] = x + half_xy_m;
+        self.crop_max[1] = y + half_xy_m;
+        self
+    }
+}

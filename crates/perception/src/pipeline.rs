@@ -1,0 +1,292 @@
+//! The whole perception pipeline, stage by stage, timed.
+use crate::alpha_shape::{alpha_shape, Solid};
+use crate::consistency::tool_touches_dough;
+use crate::inside::sample_inside;
+use crate::outlier::{remove_outliers_repeated, statistical_inliers};
+use crate::params::{PerceptionParams, Reconstruction};
+use crate::poisson::poisson_reconstruct;
+use crate::rgbd::{crop, depth_to_points, fuse, segment_by_color};
+use crate::surface::poisson_disk_on_mesh;
+use crate::tool_removal::{remove_tool_penetration, PosedTool};
+use crate::PerceptionError;
+use nalgebra::{Isometry3, Point3, Vector3};
+use robocook_core::frame::{CameraFrame, CameraView};
+use robocook_core::mesh::voxel_downsample;
+use robocook_core::tool::{ee_from_tool, tool_spec};
+use robocook_core::{PointCloud, ToolCategory, ToolKind};
+use std::time::Instant;
+
+/// The tool in hand when a frame was taken.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ToolState {
+    /// Which tool.
+    pub tool: ToolKind,
+    /// `world_from_ee`, the Panda flange.
+    pub world_from_ee: Isometry3<f32>,
+    /// Gripper opening, m.
+    pub gripper_width_m: f32,
+}
+
+impl ToolState {
+    /// `world_from_tool`.
+    pub fn world_from_tool(&self) -> Isometry3<f32> {
+        self.world_from_ee * ee_from_tool()
+    }
+
+    /// The tool's particles in the world.
+    pub fn particles_in_world(&self) -> Vec<Point3<f32>> {
+        let t = self.world_from_tool();
+        tool_spec(self.tool).particles_in_tool(self.gripper_width_m).into_iter().map(|(p, _)| t * p).collect()
+    }
+}
+
+/// Wall time of one stage.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct StageTiming {
+    /// Stage name.
+    pub stage: &'static str,
+    /// Seconds.
+    pub seconds: f64,
+    /// Points after the stage.
+    pub points_out: usize,
+}
+
+/// What perception found.
+#[derive(Clone, Debug)]
+pub struct Perceived {
+    /// The dough's surface particles (`n_particles`, 300 by default), world, m.
+    pub particles: Vec<Point3<f32>>,
+    /// Their outward unit normals.
+    pub normals: Vec<Vector3<f32>>,
+    /// The held tool's particles in the world (empty without a tool).
+    pub tool_particles: Vec<Point3<f32>>,
+    /// Per-stage wall times, in order.
+    pub timings: Vec<StageTiming>,
+    /// True when the frame-consistency rule reused the previous particles.
+    pub reused_previous: bool,
+    /// The reconstruction used.
+    pub reconstruction: Reconstruction,
+}
+
+impl Perceived {
+    /// Total wall time of the stages, s.
+    pub fn total_seconds(&self) -> f64 {
+        self.timings.iter().map(|t| t.seconds).sum()
+    }
+}
+
+struct Previous {
+    particles: Vec<Point3<f32>>,
+    normals: Vec<Vector3<f32>>,
+    gripper_width_m: Option<f32>,
+}
+
+/// The perception pipeline. Keeps the previous frame's result for the frame-consistency rule.
+pub struct Perception {
+    params: PerceptionParams,
+    previous: Option<Previous>,
+}
+
+struct Timer {
+    t: Instant,
+    out: Vec<StageTiming>,
+}
+
+impl Timer {
+    fn lap(&mut self, stage: &'static str, points_out: usize) {
+        let now = Instant::now();
+        self.out.push(StageTiming { stage, seconds: (now - self.t).as_secs_f64(), points_out });
+        self.t = now;
+    }
+}
+
+impl Perception {
+    /// A pipeline with checked parameters.
+    pub fn new(params: PerceptionParams) -> Result<Self, PerceptionError> {
+        params.validate()?;
+        Ok(Self { params, previous: None })
+    }
+
+    /// Its parameters.
+    pub fn params(&self) -> &PerceptionParams {
+        &self.params
+    }
+
+    /// Forgets the previous frame (the next frame is perceived from scratch).
+    pub fn reset(&mut self) {
+        self.previous = None;
+    }
+
+    /// Perceives a frame read from disk (robot state from its metadata).
+    pub fn perceive_frame(&mut self, frame: &CameraFrame) -> Result<Perceived, PerceptionError> {
+        let tool = frame.robot.as_ref().and_then(|r| {
+            r.tool.map(|tool| ToolState { tool, world_from_ee: r.ee_pose, gripper_width_m: r.gripper_width_m })
+        });
+        self.perceive_views(&frame.views, tool.as_ref())
+    }
+
+    /// Perceives from the cameras' depth and colour images.
+    pub fn perceive_views(&mut self, views: &[CameraView], tool: Option<&ToolState>) -> Result<Perceived, PerceptionError> {
+        if views.is_empty() {
+            return Err(PerceptionError::EmptyCloud { stage: "input" });
+        }
+        let mut timer = Timer { t: Instant::now(), out: Vec::new() };
+        let mut per_cam = Vec::with_capacity(views.len());
+        for v in views {
+            per_cam.push((depth_to_points(v, self.params.max_depth_m)?, v.world_from_camera));
+        }
+        timer.lap("depth_to_points", per_cam.iter().map(|c| c.0.len()).sum());
+        let merged = fuse(&per_cam);
+        timer.lap("fuse", merged.len());
+        self.run(merged, tool, timer)
+    }
+
+    /// Perceives from clouds already in each camera's frame with their `world_from_camera` (as the Open3D peer's
+    /// input): fusion is timed as a stage.
+    pub fn perceive_camera_clouds(
+        &mut self,
+        clouds: &[(PointCloud, Isometry3<f32>)],
+        tool: Option<&ToolState>,
+    ) -> Result<Perceived, PerceptionError> {
+        let mut timer = Timer { t: Instant::now(), out: Vec::new() };
+        for (c, _) in clouds {
+            check_cloud(c)?;
+        }
+        let merged = fuse(clouds);
+        timer.lap("fuse", merged.len());
+        self.run(merged, tool, timer)
+    }
+
+    /// Perceives from one coloured cloud in the world frame (e.g. a merged capture).
+    pub fn perceive_cloud(&mut self, cloud: &PointCloud, tool: Option<&ToolState>) -> Result<Perceived, PerceptionError> {
+        check_cloud(cloud)?;
+        let timer = Timer { t: Instant::now(), out: Vec::new() };
+        self.run(cloud.clone(), tool, timer)
+    }
+
+    fn run(&mut self, merged: PointCloud, tool: Option<&ToolState>, mut timer: Timer) -> Result<Perceived, PerceptionError> {
+        let p = &self.params;
+        if merged.is_empty() {
+            return Err(PerceptionError::EmptyCloud { stage: "input" });
+        }
+        if let Some(index) = merged.first_non_finite() {
+            return Err(PerceptionError::NonFinitePoint { index });
+        }
+        let roi = crop(&merged, Point3::from(p.crop_min), Point3::from(p.crop_max));
+        timer.lap("crop", roi.len());
+        if roi.is_empty() {
+            return Err(PerceptionError::EmptyCloud { stage: "crop" });
+        }
+        let dough = segment_by_color(&roi, &p.color)?;
+        timer.lap("color_seg", dough.len());
+        let need = |stage, n: usize| {
+            if n < p.min_dough_points {
+                Err(PerceptionError::TooFewDoughPoints { stage, found: n, needed: p.min_dough_points })
+            } else {
+                Ok(())
+            }
+        };
+        need("color_seg", dough.len())?;
+        let (vox, _) = voxel_downsample(&dough.points, p.voxel_m);
+        timer.lap("voxel", vox.len());
+        let observed = remove_outliers_repeated(&vox, p.outlier_neighbors, p.outlier_std_ratio, p.outlier_std_step, p.outlier_max_passes);
+        timer.lap("outlier", observed.len());
+        need("outlier", observed.len())?;
+
+        let tool_particles = tool.map(|t| t.particles_in_world()).unwrap_or_default();
+        if let (Some(t), Some(prev)) = (tool, self.previous.as_ref()) {
+            let opening = t.tool.category() == ToolCategory::Gripper
+                && prev.gripper_width_m.is_some_and(|w| t.gripper_width_m > w + p.consistency.opening_m);
+            let reuse = opening || !tool_touches_dough(&tool_particles, &observed, &p.consistency);
+            timer.lap("consistency", observed.len());
+            if reuse {
+                let out = Perceived {
+                    particles: prev.particles.clone(),
+                    normals: prev.normals.clone(),
+                    tool_particles,
+                    timings: timer.out,
+                    reused_previous: true,
+                    reconstruction: p.reconstruction.for_tool(Some(t.tool)),
+                };
+                if let Some(prev) = self.previous.as_mut() {
+                    prev.gripper_width_m = Some(t.gripper_width_m);
+                }
+                return Ok(out);
+            }
+        }
+
+        let method = p.reconstruction.for_tool(tool.map(|t| t.tool));
+        let solid: Solid = match method {
+            Reconstruction::Poisson | Reconstruction::Auto => {
+                let center = robocook_core::point_cloud::centroid(&observed).expect("non-empty");
+                let normals = crate::normals::pca_normals(&observed, p.normal_neighbors, &center);
+                timer.lap("normals", observed.len());
+                let sol = poisson_reconstruct(&observed, &normals, &p.poisson)?;
+                timer.lap("poisson", observed.len());
+                Solid::Field(sol.field)
+            }
+            Reconstruction::Alpha => {
+                let (_, solid) = alpha_shape(&observed, p.alpha_recon_m, 4.0)?;
+                timer.lap("alpha_recon", observed.len());
+                solid
+            }
+        };
+        let (lo, hi) = robocook_core::point_cloud::bounds(&observed).expect("non-empty");
+        let mut samples = sample_inside(&solid, lo, hi, p.volume_samples, p.seed);
+        timer.lap("inside_sample", samples.len());
+        let gripper = tool.is_some_and(|t| t.tool.category() == ToolCategory::Gripper);
+        if !gripper {
+            samples = crate::concavity::concavity_filter(&samples, &observed, p.concavity_voxel_m);
+            timer.lap("concavity", samples.len());
+        }
+        if let Some(t) = tool {
+            let posed = PosedTool::new(tool_spec(t.tool), &t.world_from_tool(), t.gripper_width_m);
+            samples = remove_tool_penetration(&samples, &posed);
+            timer.lap("tool_remove", samples.len());
+        }
+        if samples.len() < p.n_particles {
+            return Err(PerceptionError::TooFewDoughPoints { stage: "tool_remove", found: samples.len(), needed: p.n_particles });
+        }
+        let keep = statistical_inliers(&samples, p.outlier_neighbors, p.outlier_std_ratio);
+        samples = samples.iter().zip(&keep).filter(|(_, k)| **k).map(|(s, _)| *s).collect();
+        timer.lap("outlier2", samples.len());
+
+        let (particles, normals) = match alpha_shape(&samples, p.surface_alpha_m, p.surface_cells_per_alpha) {
+            Ok((mesh, _)) if !mesh.indices.is_empty() => {
+                let s = poisson_disk_on_mesh(&mesh, p.n_particles, p.poisson_disk_init_factor, p.seed);
+                s.into_iter().unzip()
+            }
+            _ => (Vec::new(), Vec::new()),
+        };
+        let (particles, normals) = if particles.len() == p.n_particles {
+            (particles, normals)
+        } else {
+            // fallback as the original: farthest-point sampling of the interior samples, normals by PCA
+            let idx = robocook_graph::fps::farthest_point_sampling(&samples, p.n_particles, 0)
+                .map_err(|e| PerceptionError::Reconstruction { method: "surface", reason: e.to_string() })?;
+            let pts: Vec<Point3<f32>> = idx.into_iter().map(|i| samples[i]).collect();
+            let c = robocook_core::point_cloud::centroid(&pts).expect("non-empty");
+            let n = crate::normals::pca_normals(&pts, 10, &c);
+            (pts, n)
+        };
+        timer.lap("surface", particles.len());
+        self.previous = Some(Previous {
+            particles: particles.clone(),
+            normals: normals.clone(),
+            gripper_width_m: tool.map(|t| t.gripper_width_m),
+        });
+        Ok(Perceived { particles, normals, tool_particles, timings: timer.out, reused_previous: false, reconstruction: method })
+    }
+}
+
+fn check_cloud(c: &PointCloud) -> Result<(), PerceptionError> {
+    if let Some(cols) = &c.colors {
+        if cols.len() != c.len() {
+            return Err(PerceptionError::LengthMismatch { what: "colors", got: cols.len(), points: c.len() });
+        }
+    }
+    if let Some(index) = c.first_non_finite() {
+        return Err(PerceptionError::NonFinitePoint { index });
+    }
+    Ok(())
+}

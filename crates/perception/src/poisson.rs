@@ -1,0 +1,325 @@
+//! Poisson surface reconstruction on a regular grid (Kazhdan, Bolitho and Hoppe 2006, unscreened).
+//!
+//! Why our own: the one Rust crate (`poisson_reconstruction` 0.4) took 60 s for 38k points at depth 6 here, against
+//! 0.5 s for Open3D. Depth `d` here means the same resolution as Open3D's: `2^d` cells across the larger extent of
+//! the points' box scaled by 1.1. The normal field is splatted trilinearly on the grid nodes (then smoothed by one
+//! [1, 2, 1] pass), its divergence is the right-hand side, and the Poisson equation with zero Dirichlet boundary is
+//! solved by geometric multigrid (vertex-centred, red-black Gauss-Seidel, full weighting, trilinear prolongation).
+//! The surface is the iso-level equal to the mean of the solution at the input points, extracted by surface nets:
+//! closed and watertight by construction (the grid boundary is outside), so the original's MeshFix repair step has
+//! nothing to repair.
+use crate::grid::ScalarGrid;
+use crate::PerceptionError;
+use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
+
+/// Poisson reconstruction parameters.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoissonParams {
+    /// Octree depth equivalent: 2^depth cells across the scaled box (reference: 6).
+    pub depth: u32,
+    /// Box scale (Open3D's default 1.1).
+    pub scale: f32,
+    /// Multigrid V-cycles.
+    pub v_cycles: u32,
+}
+
+impl Default for PoissonParams {
+    fn default() -> Self {
+        Self { depth: 6, scale: 1.1, v_cycles: 5 }
+    }
+}
+
+/// The indicator-like solution and its iso-level: inside where `field.sample(p) < 0`.
+pub struct PoissonSolution {
+    /// `chi - iso` on the grid nodes; negative inside.
+    pub field: ScalarGrid,
+}
+
+const LEVELS: usize = 3; // coarsening steps: node counts are 8k + 1 per axis
+
+/// Reconstructs the indicator function of the solid bounded by oriented points (normals pointing out).
+pub fn poisson_reconstruct(
+    points: &[Point3<f32>],
+    normals: &[Vector3<f32>],
+    params: &PoissonParams,
+) -> Result<PoissonSolution, PerceptionError> {
+    if points.len() < 10 || normals.len() != points.len() {
+        return Err(PerceptionError::Reconstruction {
+            method: "poisson",
+            reason: format!("{} points with {} normals; at least 10 needed", points.len(), normals.len()),
+        });
+    }
+    if !(1..=9).contains(&params.depth) || !(params.scale >= 1.0) {
+        return Err(PerceptionError::BadParameter { name: "poisson.depth/scale", value: params.depth as f64, why: "depth in 1..=9, scale >= 1" });
+    }
+    let (lo, hi) = robocook_core::point_cloud::bounds(points).expect("non-empty");
+    let ext = hi - lo;
+    let max_ext = ext.max().max(1e-4);
+    let h = max_ext * params.scale / (1u32 << params.depth) as f32;
+    let center = nalgebra::center(&lo, &hi);
+    let half = ext * 0.5 * params.scale + Vector3::repeat(2.0 * h);
+    // node counts of the form 8k + 1 so that the grid coarsens exactly
+    let step = 1usize << LEVELS;
+    let dims = [0, 1, 2].map(|a| {
+        let cells = ((2.0 * half[a] / h).ceil() as usize).max(step);
+        cells.div_ceil(step) * step + 1
+    });
+    let origin = center - Vector3::new(
+        (dims[0] - 1) as f32 * h * 0.5,
+        (dims[1] - 1) as f32 * h * 0.5,
+        (dims[2] - 1) as f32 * h * 0.5,
+    );
+    let mut grid = ScalarGrid { origin, cell_m: h, dims, values: vec![0.0; dims[0] * dims[1] * dims[2]] };
+
+    // splat the normal field
+    let n = grid.values.len();
+    let mut vf = [vec![0f32; n], vec![0f32; n], vec![0f32; n]];
+    for (p, nrm) in points.iter().zip(normals) {
+        let g = grid.to_grid(p);
+        let b = [0, 1, 2].map(|a| (g[a].floor() as usize).min(dims[a] - 2));
+        let f = [0, 1, 2].map(|a| g[a] - b[a] as f32);
+        for dk in 0..2 {
+            for dj in 0..2 {
+                for di in 0..2 {
+                    let w = (if di == 1 { f[0] } else { 1.0 - f[0] })
+                        * (if dj == 1 { f[1] } else { 1.0 - f[1] })
+                        * (if dk == 1 { f[2] } else { 1.0 - f[2] });
+                    let id = grid.idx(b[0] + di, b[1] + dj, b[2] + dk);
+                    for a in 0..3 {
+                        vf[a][id] += w * nrm[a];
+                    }
+                }
+            }
+        }
+    }
+    for comp in vf.iter_mut() {
+        for axis in 0..3 {
+            smooth_121(comp, dims, axis);
+        }
+    }
+    // right-hand side: divergence (central differences) on interior nodes
+    let mut rhs = vec![0f32; n];
+    let s = [1, dims[0], dims[0] * dims[1]];
+    for k in 1..dims[2] - 1 {
+        for j in 1..dims[1] - 1 {
+            for i in 1..dims[0] - 1 {
+                let id = grid.idx(i, j, k);
+                let mut d = 0.0;
+                for a in 0..3 {
+                    d += vf[a][id + s[a]] - vf[a][id - s[a]];
+                }
+                rhs[id] = d / (2.0 * h);
+            }
+        }
+    }
+    let mut mg = Multigrid::new(dims, h);
+    mg.levels[0].f = rhs;
+    for _ in 0..params.v_cycles.max(1) {
+        mg.v_cycle(0);
+    }
+    grid.values = std::mem::take(&mut mg.levels[0].u);
+    let iso = points.iter().map(|p| grid.sample(p) as f64).sum::<f64>() / points.len() as f64;
+    let iso = iso as f32;
+    grid.values.iter_mut().for_each(|v| *v -= iso);
+    if !grid.values.iter().any(|v| *v < 0.0) {
+        return Err(PerceptionError::Reconstruction { method: "poisson", reason: "no interior found".into() });
+    }
+    Ok(PoissonSolution { field: grid })
+}
+
+fn smooth_121(v: &mut [f32], dims: [usize; 3], axis: usize) {
+    let s = [1, dims[0], dims[0] * dims[1]][axis];
+    let len = dims[axis];
+    let src = v.to_vec();
+    for (id, out) in v.iter_mut().enumerate() {
+        let c = (id / s) % len;
+        let l = if c > 0 { src[id - s] } else { 0.0 };
+        let r = if c + 1 < len { src[id + s] } else { 0.0 };
+        *out = 0.25 * l + 0.5 * src[id] + 0.25 * r;
+    }
+}
+
+struct Level {
+    dims: [usize; 3],
+    h: f32,
+    u: Vec<f32>,
+    f: Vec<f32>,
+}
+
+struct Multigrid {
+    levels: Vec<Level>,
+}
+
+impl Multigrid {
+    fn new(dims: [usize; 3], h: f32) -> Self {
+        let mut levels = Vec::new();
+        let mut d = dims;
+        let mut hh = h;
+        for l in 0..=LEVELS {
+            let n = d[0] * d[1] * d[2];
+            levels.push(Level { dims: d, h: hh, u: vec![0.0; n], f: vec![0.0; n] });
+            if l < LEVELS {
+                d = d.map(|x| (x - 1) / 2 + 1);
+                hh *= 2.0;
+            }
+        }
+        Self { levels }
+    }
+
+    fn v_cycle(&mut self, l: usize) {
+        if l == self.levels.len() - 1 {
+            for _ in 0..60 {
+                gauss_seidel(&mut self.levels[l]);
+            }
+            return;
+        }
+        for _ in 0..2 {
+            gauss_seidel(&mut self.levels[l]);
+        }
+        let r = residual(&self.levels[l]);
+        let (fine, coarse) = self.levels.split_at_mut(l + 1);
+        let (fine, coarse) = (&fine[l], &mut coarse[0]);
+        restrict(&r, fine.dims, &mut coarse.f, coarse.dims);
+        coarse.u.fill(0.0);
+        self.v_cycle(l + 1);
+        let (fine, coarse) = self.levels.split_at_mut(l + 1);
+        prolong_add(&coarse[0].u, coarse[0].dims, &mut fine[l].u, fine[l].dims);
+        for _ in 0..2 {
+            gauss_seidel(&mut self.levels[l]);
+        }
+    }
+}
+
+/// One red-black Gauss-Seidel sweep of (sum of neighbours - 6 u) / h^2 = f on interior nodes; boundary stays 0.
+fn gauss_seidel(lv: &mut Level) {
+    let [nx, ny, nz] = lv.dims;
+    let h2 = lv.h * lv.h;
+    let sxy = nx * ny;
+    for color in 0..2 {
+        let f = &lv.f;
+        let u_ptr = SyncPtr(lv.u.as_mut_ptr());
+        (1..nz - 1).into_par_iter().for_each(|k| {
+            let u = u_ptr;
+            for j in 1..ny - 1 {
+                let mut i = 1 + (j + k + color + 1) % 2;
+                while i < nx - 1 {
+                    let id = i + nx * j + sxy * k;
+                    // SAFETY: this sweep writes only nodes with (i + j + k) % 2 == color, one thread per plane; every
+                    // node it reads (the six neighbours) has the other colour, so no read races with a write.
+                    unsafe {
+                        let p = u.0;
+                        let s = *p.add(id - 1) + *p.add(id + 1) + *p.add(id - nx) + *p.add(id + nx)
+                            + *p.add(id - sxy) + *p.add(id + sxy);
+                        *p.add(id) = (s - h2 * f[id]) / 6.0;
+                    }
+                    i += 2;
+                }
+            }
+        });
+    }
+}
+
+#[derive(Clone, Copy)]
+struct SyncPtr(*mut f32);
+unsafe impl Send for SyncPtr {}
+unsafe impl Sync for SyncPtr {}
+
+fn residual(lv: &Level) -> Vec<f32> {
+    let [nx, ny, nz] = lv.dims;
+    let inv_h2 = 1.0 / (lv.h * lv.h);
+    let sxy = nx * ny;
+    let mut r = vec![0f32; lv.u.len()];
+    r.par_chunks_mut(sxy).enumerate().for_each(|(k, plane)| {
+        if k == 0 || k == nz - 1 {
+            return;
+        }
+        let u = &lv.u;
+        for j in 1..ny - 1 {
+            for i in 1..nx - 1 {
+                let id = i + nx * j + sxy * k;
+                let lap = (u[id - 1] + u[id + 1] + u[id - nx] + u[id + nx] + u[id - sxy] + u[id + sxy] - 6.0 * u[id]) * inv_h2;
+                plane[i + nx * j] = lv.f[id] - lap;
+            }
+        }
+    });
+    r
+}
+
+fn restrict(r: &[f32], fd: [usize; 3], fc: &mut [f32], cd: [usize; 3]) {
+    let w = [0.5f32, 1.0, 0.5];
+    fc.fill(0.0);
+    for k in 1..cd[2] - 1 {
+        for j in 1..cd[1] - 1 {
+            for i in 1..cd[0] - 1 {
+                let mut acc = 0.0;
+                for dk in 0..3 {
+                    for dj in 0..3 {
+                        for di in 0..3 {
+                            let (fi, fj, fk) = (2 * i + di - 1, 2 * j + dj - 1, 2 * k + dk - 1);
+                            acc += w[di] * w[dj] * w[dk] * r[fi + fd[0] * (fj + fd[1] * fk)];
+                        }
+                    }
+                }
+                fc[i + cd[0] * (j + cd[1] * k)] = acc / 8.0;
+            }
+        }
+    }
+}
+
+fn prolong_add(uc: &[f32], cd: [usize; 3], uf: &mut [f32], fd: [usize; 3]) {
+    // trilinear: an even fine index sits on a coarse node, an odd one halfway between two
+    let taps = |i: usize| -> ([usize; 2], [f32; 2]) {
+        if i % 2 == 0 { ([i / 2, i / 2], [1.0, 0.0]) } else { ([i / 2, i / 2 + 1], [0.5, 0.5]) }
+    };
+    for k in 1..fd[2] - 1 {
+        let (kk, wk) = taps(k);
+        for j in 1..fd[1] - 1 {
+            let (jj, wj) = taps(j);
+            for i in 1..fd[0] - 1 {
+                let (ii, wi) = taps(i);
+                let mut v = 0.0;
+                for c in 0..2 {
+                    for b in 0..2 {
+                        for a in 0..2 {
+                            let w = wi[a] * wj[b] * wk[c];
+                            if w != 0.0 {
+                                v += w * uc[ii[a] + cd[0] * (jj[b] + cd[1] * kk[c])];
+                            }
+                        }
+                    }
+                }
+                uf[i + fd[0] * (j + fd[1] * k)] += v;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sphere_is_recovered() {
+        let n = 4000;
+        let r = 0.03f32;
+        let c = Point3::new(0.4, -0.1, 0.03);
+        let (mut pts, mut nrm) = (Vec::new(), Vec::new());
+        for i in 0..n {
+            let t = i as f32 * 2.399_963;
+            let z = 1.0 - 2.0 * (i as f32 + 0.5) / n as f32;
+            let s = (1.0 - z * z).sqrt();
+            let d = Vector3::new(s * t.cos(), s * t.sin(), z);
+            pts.push(c + d * r);
+            nrm.push(d);
+        }
+        let sol = poisson_reconstruct(&pts, &nrm, &PoissonParams::default()).unwrap();
+        assert!(sol.field.sample(&c) < 0.0);
+        assert!(sol.field.sample(&(c + Vector3::new(0.0, 0.0, 0.8 * r))) < 0.0);
+        assert!(sol.field.sample(&(c + Vector3::new(0.0, 1.2 * r, 0.0))) > 0.0);
+        let mesh = sol.field.zero_surface();
+        let v = 4.0 / 3.0 * std::f32::consts::PI * r.powi(3);
+        assert!((mesh.signed_volume() - v).abs() / v < 0.08, "volume {} vs {v}", mesh.signed_volume());
+    }
+}

@@ -1,0 +1,161 @@
+//! From RGB-D images to one coloured cloud in the world: depth to points, fusion of the cameras, crop, colour
+//! segmentation.
+use crate::PerceptionError;
+use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
+use robocook_core::frame::CameraView;
+use robocook_core::PointCloud;
+
+/// Back-projects one depth image to points in the camera's optical frame, with the registered colours.
+/// Pixels with depth 0 (no reading) or beyond `max_depth_m` are skipped.
+pub fn depth_to_points(view: &CameraView, max_depth_m: f32) -> Result<PointCloud, PerceptionError> {
+    let k = view.intrinsics;
+    let n = (k.width * k.height) as usize;
+    if view.depth_mm.len() != n || view.color.len() != n {
+        return Err(PerceptionError::BadCamera {
+            camera: view.name.clone(),
+            reason: format!("{} depth and {} colour pixels for {}x{}", view.depth_mm.len(), view.color.len(), k.width, k.height),
+        });
+    }
+    let w = k.width as usize;
+    let rows: Vec<(Vec<Point3<f32>>, Vec<[f32; 3]>)> = (0..k.height as usize)
+        .into_par_iter()
+        .map(|v| {
+            let mut pts = Vec::new();
+            let mut cols = Vec::new();
+            for u in 0..w {
+                let d = view.depth_mm[v * w + u];
+                if d == 0 {
+                    continue;
+                }
+                let z = d as f32 * 1e-3;
+                if z > max_depth_m {
+                    continue;
+                }
+                pts.push(Point3::new((u as f32 + 0.5 - k.cx) / k.fx * z, (v as f32 + 0.5 - k.cy) / k.fy * z, z));
+                let c = view.color[v * w + u];
+                cols.push([c[0] as f32 / 255.0, c[1] as f32 / 255.0, c[2] as f32 / 255.0]);
+            }
+            (pts, cols)
+        })
+        .collect();
+    let mut points = Vec::new();
+    let mut colors = Vec::new();
+    for (p, c) in rows {
+        points.extend(p);
+        colors.extend(c);
+    }
+    Ok(PointCloud::with_colors(points, colors))
+}
+
+/// Fuses per-camera clouds (each in its optical frame) into one world cloud: `world_from_camera * p` for each.
+pub fn fuse(clouds_in_camera: &[(PointCloud, nalgebra::Isometry3<f32>)]) -> PointCloud {
+    let mut out = PointCloud::default();
+    for (c, world_from_camera) in clouds_in_camera {
+        out.extend(&c.transformed(world_from_camera));
+    }
+    out
+}
+
+/// Keeps the points inside the axis-aligned box `[lo, hi]` (inclusive).
+pub fn crop(cloud: &PointCloud, lo: Point3<f32>, hi: Point3<f32>) -> PointCloud {
+    let keep: Vec<bool> =
+        cloud.points.iter().map(|p| (0..3).all(|a| p[a] >= lo[a] && p[a] <= hi[a])).collect();
+    cloud.select(&keep)
+}
+
+/// HSV of an RGB colour in [0, 1]: hue in degrees [0, 360), saturation and value in [0, 1].
+pub fn rgb_to_hsv(c: [f32; 3]) -> (f32, f32, f32) {
+    let (r, g, b) = (c[0], c[1], c[2]);
+    let mx = r.max(g).max(b);
+    let mn = r.min(g).min(b);
+    let d = mx - mn;
+    let s = if mx > 0.0 { d / mx } else { 0.0 };
+    let h = if d <= 0.0 {
+        0.0
+    } else if mx == r {
+        60.0 * ((g - b) / d).rem_euclid(6.0)
+    } else if mx == g {
+        60.0 * ((b - r) / d + 2.0)
+    } else {
+        60.0 * ((r - g) / d + 4.0)
+    };
+    (h, s, mx)
+}
+
+/// Colour thresholds that pick the dough.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ColorThresholds {
+    /// Keep hue <= this, degrees (the reference's HSV range reduces to 80).
+    pub hue_max_deg: f32,
+    /// Keep saturation >= this (0 in the reference).
+    pub saturation_min: f32,
+    /// Keep value (brightness) >= this (0 in the reference).
+    pub value_min: f32,
+}
+
+impl Default for ColorThresholds {
+    fn default() -> Self {
+        Self { hue_max_deg: 80.0, saturation_min: 0.0, value_min: 0.0 }
+    }
+}
+
+/// Keeps the dough-coloured points; the result has no colours.
+pub fn segment_by_color(cloud: &PointCloud, t: &ColorThresholds) -> Result<PointCloud, PerceptionError> {
+    let colors = cloud.colors.as_ref().ok_or(PerceptionError::MissingColors)?;
+    let keep: Vec<bool> = colors
+        .iter()
+        .map(|&c| {
+            let (h, s, v) = rgb_to_hsv(c);
+            h <= t.hue_max_deg && s >= t.saturation_min && v >= t.value_min
+        })
+        .collect();
+    let mut out = cloud.select(&keep);
+    out.colors = None;
+    Ok(out)
+}
+
+/// Points of the unit normal `n` flipped, where needed, to point away from `center`.
+pub fn orient_away(points: &[Point3<f32>], normals: &mut [Vector3<f32>], center: &Point3<f32>) {
+    for (p, n) in points.iter().zip(normals.iter_mut()) {
+        if n.dot(&(p - center)) < 0.0 {
+            *n = -*n;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use robocook_core::frame::CameraIntrinsics;
+
+    #[test]
+    fn hsv_matches_known_values() {
+        assert_eq!(rgb_to_hsv([1.0, 0.0, 0.0]).0, 0.0);
+        assert!((rgb_to_hsv([0.0, 1.0, 0.0]).0 - 120.0).abs() < 1e-4);
+        assert!((rgb_to_hsv([0.0, 0.0, 1.0]).0 - 240.0).abs() < 1e-4);
+        let (h, s, v) = rgb_to_hsv([0.9, 0.76, 0.48]);
+        assert!((h - 40.0).abs() < 0.1 && (s - 0.4667).abs() < 1e-3 && (v - 0.9).abs() < 1e-6);
+    }
+
+    #[test]
+    fn depth_pixel_back_projects_on_its_ray() {
+        let k = CameraIntrinsics { width: 4, height: 2, fx: 100.0, fy: 100.0, cx: 2.0, cy: 1.0 };
+        let mut depth = vec![0u16; 8];
+        depth[3] = 500; // u = 3, v = 0
+        let view = CameraView {
+            name: "c".into(),
+            intrinsics: k,
+            world_from_camera: nalgebra::Isometry3::identity(),
+            depth_mm: depth,
+            color: vec![[255, 0, 0]; 8],
+        };
+        let c = depth_to_points(&view, 5.0).unwrap();
+        assert_eq!(c.len(), 1);
+        let p = c.points[0];
+        assert!((p.z - 0.5).abs() < 1e-6 && (p.x - 1.5 / 100.0 * 0.5).abs() < 1e-6 && (p.y + 0.5 / 100.0 * 0.5).abs() < 1e-6);
+        let bad = CameraView { depth_mm: vec![0; 3], ..view };
+        assert!(matches!(depth_to_points(&bad, 5.0), Err(PerceptionError::BadCamera { .. })));
+    }
+}
