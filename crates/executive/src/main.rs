@@ -1,1 +1,31 @@
-fn main(){}
+//! `robocook`: the RoboCook-rs command-line program. Parses and dispatches; each subcommand lives in `cli/`.
+use clap::{Parser, Subcommand};
+
+mod cli;
+
+#[derive(Parser)]
+#[command(name = "robocook", version, about = "RoboCook in Rust: perceive, model and shape dough with 15 tools")]
+struct Args {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Perceive the dough: a camera frame directory or a coloured .ply cloud to 300 surface particles.
+    Perceive(cli::perceive::PerceiveArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let args = Args::parse();
+    let result = match args.command {
+        Command::Perceive(a) => cli::perceive::run(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

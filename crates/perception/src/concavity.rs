@@ -1,29 +1,61 @@
-//! The voxel-column concavity filter: drop samples that lie above a surface the cameras saw.
+//! The voxel-column concavity filter: drop samples that lie above the surface the cameras saw.
 //!
 //! A watertight reconstruction (the alpha = 0.2 hull especially) fills concavities that the cameras saw open, such as
 //! a punch's hole. The cameras see the dough from above, so in each vertical column of `voxel_m` x `voxel_m` the
 //! observed dough points bound the dough from above. The reference keeps a sample when an observed voxel lies
-//! above it and none below. Columns the cameras did not observe at all say nothing, and their samples are kept
-//! (a sparse cloud, such as the 4096-point real captures, leaves many 1 mm columns empty).
+//! above it and none below; see [`concavity_filter`] for what we keep of that rule and why.
 use nalgebra::Point3;
 use std::collections::HashMap;
 
-/// Keeps the samples whose column holds no observation more than `voxel_m` below them (so every observation there
-/// lies above: the sample is under the seen surface), or no observation at all.
-pub fn concavity_filter(samples: &[Point3<f32>], observed: &[Point3<f32>], voxel_m: f32) -> Vec<Point3<f32>> {
+/// How many rings of unobserved columns take the height of their observed neighbours.
+pub const FILL_RINGS: usize = 4;
+
+/// Keeps the samples at most `voxel_m` above the highest observation of their column (the cameras saw that surface
+/// from above, so anything higher in the column is seen-open space). A column with no observation takes the mean
+/// height of its observed neighbours, up to [`FILL_RINGS`] columns away (the real 4096-point captures leave most
+/// 1 mm columns empty); samples in columns still unknown after that are kept.
+///
+/// Deviation from the reference, which also drops a sample with an observation below it: on side walls every
+/// column holds wall points below the samples next to the wall, and on sparse clouds that second half removed the
+/// walls' first millimetres; holes are still carved by the first half, since their columns top out at the bottom.
+pub fn concavity_filter(samples: &[Point3<f32>], observed: &[Point3<f32>], voxel_m: f32, tolerance_m: f32) -> Vec<Point3<f32>> {
     let key = |p: &Point3<f32>| ((p.x / voxel_m).floor() as i32, (p.y / voxel_m).floor() as i32);
-    // lowest observation per column: a sample with an observation below it is in seen-open space
-    let mut cols: HashMap<(i32, i32), f32> = HashMap::with_capacity(observed.len());
+    let mut top: HashMap<(i32, i32), f32> = HashMap::with_capacity(observed.len());
     for p in observed {
-        let e = cols.entry(key(p)).or_insert(p.z);
+        let e = top.entry(key(p)).or_insert(p.z);
         *e = e.min(p.z);
+    }
+    // grow the height map into unobserved columns that samples need
+    let wanted: std::collections::HashSet<(i32, i32)> = samples.iter().map(key).filter(|k| !top.contains_key(k)).collect();
+    let mut missing: Vec<(i32, i32)> = wanted.into_iter().collect();
+    missing.sort_unstable();
+    for _ in 0..FILL_RINGS {
+        let mut filled = Vec::new();
+        missing.retain(|&(i, j)| {
+            let (mut sum, mut n) = (0.0f32, 0);
+            for dj in -1..=1 {
+                for di in -1..=1 {
+                    if let Some(z) = top.get(&(i + di, j + dj)) {
+                        sum += z;
+                        n += 1;
+                    }
+                }
+            }
+            if n > 0 {
+                filled.push(((i, j), sum / n as f32));
+                false
+            } else {
+                true
+            }
+        });
+        if filled.is_empty() {
+            break;
+        }
+        top.extend(filled);
     }
     samples
         .iter()
-        .filter(|s| match cols.get(&key(s)) {
-            None => true,
-            Some(&zmin) => zmin >= s.z - voxel_m,
-        })
+        .filter(|s| top.get(&key(s)).is_none_or(|&zmin| s.z <= zmin + tolerance_m))
         .copied()
         .collect()
 }
@@ -44,9 +76,11 @@ mod tests {
             Point3::new(0.0025, 0.0005, 0.015), // in the hole, above its bottom: drop
             Point3::new(0.0025, 0.0005, 0.003), // below the hole's bottom: keep
             Point3::new(0.0105, 0.0005, 0.015), // under the top: keep
-            Point3::new(0.0505, 0.0005, 0.015), // unobserved column: keep
+            Point3::new(0.0505, 0.0005, 0.015), // unobserved column far from any observation: keep
+            Point3::new(0.0215, 0.0005, 0.025), // unobserved column next to the top, above it: drop
+            Point3::new(0.0215, 0.0005, 0.015), // unobserved column next to the top, below it: keep
         ];
-        let kept = concavity_filter(&samples, &obs, 0.001);
-        assert_eq!(kept, vec![samples[1], samples[2], samples[3]]);
+        let kept = concavity_filter(&samples, &obs, 0.001, 0.001);
+        assert_eq!(kept, vec![samples[1], samples[2], samples[3], samples[5]]);
     }
 }

@@ -66,6 +66,8 @@ pub struct PerceptionParams {
     pub normal_neighbors: usize,
     /// Column size of the concavity filter, m. Default 0.001.
     pub concavity_voxel_m: f32,
+    /// A sample may lie this far above its column's lowest observation, m. Default 0.001 (one voxel).
+    pub concavity_tolerance_m: f32,
     /// Alpha of the surface of the samples, m. Default 0.005.
     pub surface_alpha_m: f32,
     /// Grid cells per alpha of the small-alpha shape. Default 4.
@@ -99,6 +101,7 @@ impl Default for PerceptionParams {
             poisson: PoissonParams::default(),
             normal_neighbors: 30,
             concavity_voxel_m: 0.001,
+            concavity_tolerance_m: 0.001,
             surface_alpha_m: 0.005,
             surface_cells_per_alpha: 4.0,
             n_particles: 300,

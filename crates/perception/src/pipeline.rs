@@ -236,7 +236,7 @@ impl Perception {
         timer.lap("inside_sample", samples.len());
         let gripper = tool.is_some_and(|t| t.tool.category() == ToolCategory::Gripper);
         if !gripper {
-            samples = crate::concavity::concavity_filter(&samples, &observed, p.concavity_voxel_m);
+            samples = crate::concavity::concavity_filter(&samples, &observed, p.concavity_voxel_m, p.concavity_tolerance_m);
             timer.lap("concavity", samples.len());
         }
         if let Some(t) = tool {

@@ -1,0 +1,98 @@
+//! Bad input gives typed errors, never a panic.
+use nalgebra::Point3;
+use proptest::prelude::*;
+use robocook_core::PointCloud;
+use robocook_perception::{Perception, PerceptionError, PerceptionParams};
+
+fn dough_block(n: usize) -> PointCloud {
+    // a beige block on the reference workspace centre, points on its top and sides
+    let mut pts = Vec::new();
+    for i in 0..n {
+        let f = i as f32;
+        let (u, v) = ((f * 0.754_877_7).fract(), (f * 0.569_840_3).fract());
+        pts.push(Point3::new(0.37 + 0.06 * u, -0.13 + 0.055 * v, 0.024));
+        pts.push(Point3::new(0.37 + 0.06 * u, -0.13, 0.003 + 0.021 * v));
+    }
+    let colors = vec![[0.9, 0.76, 0.48]; pts.len()];
+    PointCloud::with_colors(pts, colors)
+}
+
+fn perceive(c: &PointCloud) -> Result<robocook_perception::Perceived, PerceptionError> {
+    Perception::new(PerceptionParams::default()).unwrap().perceive_cloud(c, None)
+}
+
+#[test]
+fn a_clean_block_gives_300_particles() {
+    let out = perceive(&dough_block(3000)).unwrap();
+    assert_eq!(out.particles.len(), 300);
+    assert!(out.particles.iter().all(|p| p.z > 0.0 && p.z < 0.03));
+}
+
+#[test]
+fn empty_cloud() {
+    assert!(matches!(perceive(&PointCloud::with_colors(vec![], vec![])), Err(PerceptionError::EmptyCloud { .. })));
+}
+
+#[test]
+fn non_finite_point() {
+    let mut c = dough_block(1000);
+    c.points[17].x = f32::NAN;
+    assert!(matches!(perceive(&c), Err(PerceptionError::NonFinitePoint { index: 17 })));
+    c.points[17].x = f32::INFINITY;
+    assert!(matches!(perceive(&c), Err(PerceptionError::NonFinitePoint { index: 17 })));
+}
+
+#[test]
+fn no_dough_coloured_points() {
+    let mut c = dough_block(1000);
+    c.colors = Some(vec![[0.2, 0.3, 0.9]; c.len()]); // blue
+    assert!(matches!(perceive(&c), Err(PerceptionError::TooFewDoughPoints { stage: "color_seg", .. })));
+}
+
+#[test]
+fn missing_colours() {
+    let mut c = dough_block(1000);
+    c.colors = None;
+    assert!(matches!(perceive(&c), Err(PerceptionError::MissingColors)));
+}
+
+#[test]
+fn dough_outside_the_crop_box() {
+    let c = dough_block(1000).transformed(&nalgebra::Isometry3::translation(1.0, 0.0, 0.0));
+    assert!(matches!(perceive(&c), Err(PerceptionError::EmptyCloud { stage: "crop" })));
+}
+
+#[test]
+fn dough_hidden_behind_the_tool() {
+    // only a handful of dough points visible: the rest is occluded
+    let mut c = dough_block(10);
+    c.points.truncate(12);
+    c.colors.as_mut().unwrap().truncate(12);
+    assert!(matches!(perceive(&c), Err(PerceptionError::TooFewDoughPoints { .. })));
+}
+
+#[test]
+fn bad_parameters() {
+    let p = PerceptionParams { voxel_m: 0.0, ..PerceptionParams::default() };
+    assert!(matches!(Perception::new(p), Err(PerceptionError::BadParameter { name: "voxel_m", .. })));
+    let p = PerceptionParams { crop_min: [1.0, 0.0, 0.0], ..PerceptionParams::default() };
+    assert!(Perception::new(p).is_err());
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+    /// Random clouds in and around the workspace, with random colours and the odd bad value: never a panic.
+    #[test]
+    fn random_clouds_never_panic(
+        pts in prop::collection::vec((0.28f32..0.52, -0.22f32..0.02, -0.01f32..0.08), 0..600),
+        hue_dough in prop::collection::vec(any::<bool>(), 600),
+        bad in prop::option::of(0usize..600),
+    ) {
+        let mut points: Vec<Point3<f32>> = pts.iter().map(|&(x, y, z)| Point3::new(x, y, z)).collect();
+        if let Some(b) = bad { if b < points.len() { points[b].z = f32::NAN; } }
+        let colors = (0..points.len()).map(|i| if hue_dough[i] { [0.9, 0.7, 0.5] } else { [0.3, 0.4, 0.8] }).collect();
+        let c = PointCloud::with_colors(points, colors);
+        let r = perceive(&c);
+        if let Ok(out) = r { prop_assert_eq!(out.particles.len(), 300); }
+    }
+}

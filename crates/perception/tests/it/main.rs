@@ -1,0 +1,3 @@
+//! Integration tests of robocook-perception: real RoboCook captures, bad input, no panics on random input.
+mod bad_input;
+mod real_data;
