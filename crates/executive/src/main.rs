@@ -4,7 +4,11 @@ use clap::{Parser, Subcommand};
 mod cli;
 
 #[derive(Parser)]
-#[command(name = "robocook", version, about = "RoboCook in Rust: perceive, model and shape dough with 15 tools")]
+#[command(
+    name = "robocook",
+    version,
+    about = "RoboCook in Rust: perceive, model and shape dough with 15 tools"
+)]
 struct Args {
     #[command(subcommand)]
     command: Command,

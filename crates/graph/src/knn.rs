@@ -16,7 +16,10 @@ impl PointIndex {
         let tree = ImmutableKdTree::new_from_slice(&rows).unwrap_or_else(|_| {
             ImmutableKdTree::new_from_slice(&[[f32::MAX; 3]]).expect("one point builds")
         });
-        Self { tree, len: points.len() }
+        Self {
+            tree,
+            len: points.len(),
+        }
     }
 
     /// Number of indexed points.
@@ -34,13 +37,19 @@ impl PointIndex {
         if self.len == 0 {
             return None;
         }
-        let r = self.tree.query(&[q.x, q.y, q.z]).nearest_one::<SquaredEuclidean<f32>>().execute();
+        let r = self
+            .tree
+            .query(&[q.x, q.y, q.z])
+            .nearest_one::<SquaredEuclidean<f32>>()
+            .execute();
         Some((r.item as usize, r.distance))
     }
 
     /// The `k` nearest points, closest first: (index, squared distance).
     pub fn knn(&self, q: &Point3<f32>, k: usize) -> Vec<(usize, f32)> {
-        let Some(k) = NonZeroUsize::new(k.min(self.len)) else { return Vec::new() };
+        let Some(k) = NonZeroUsize::new(k.min(self.len)) else {
+            return Vec::new();
+        };
         self.tree
             .query(&[q.x, q.y, q.z])
             .nearest_n::<SquaredEuclidean<f32>>(k)
@@ -72,13 +81,19 @@ mod tests {
 
     #[test]
     fn matches_brute_force() {
-        let pts: Vec<Point3<f32>> = (0..500).map(|i| {
-            let f = i as f32;
-            Point3::new((f * 0.37).sin(), (f * 0.71).cos(), (f * 1.13).sin() * 0.5)
-        }).collect();
+        let pts: Vec<Point3<f32>> = (0..500)
+            .map(|i| {
+                let f = i as f32;
+                Point3::new((f * 0.37).sin(), (f * 0.71).cos(), (f * 1.13).sin() * 0.5)
+            })
+            .collect();
         let idx = PointIndex::new(&pts);
         let q = Point3::new(0.1, 0.2, 0.05);
-        let mut d: Vec<(usize, f32)> = pts.iter().enumerate().map(|(i, p)| (i, (p - q).norm_squared())).collect();
+        let mut d: Vec<(usize, f32)> = pts
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (i, (p - q).norm_squared()))
+            .collect();
         d.sort_by(|a, b| a.1.total_cmp(&b.1));
         assert_eq!(idx.nearest(&q).unwrap().0, d[0].0);
         let k: Vec<usize> = idx.knn(&q, 10).into_iter().map(|x| x.0).collect();

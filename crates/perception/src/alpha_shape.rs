@@ -11,8 +11,8 @@
 //!   of the alpha shape, which differs from the straight-faced one by at most `alpha - sqrt(alpha^2 - s^2 / 4)` for a
 //!   point spacing `s` (0.07 mm at the reference's sampling), and needs no 3D Delaunay triangulation, for which no
 //!   well-kept pure-Rust crate exists that is fast enough here.
-use crate::grid::{squared_edt, ScalarGrid};
 use crate::PerceptionError;
+use crate::grid::{ScalarGrid, squared_edt};
 use nalgebra::{Point3, Vector3};
 use robocook_core::TriMeshData;
 
@@ -39,10 +39,20 @@ impl Solid {
 
 /// The convex hull as a closed mesh and a plane set.
 pub fn convex_hull(points: &[Point3<f32>]) -> Result<(TriMeshData, Solid), PerceptionError> {
-    let pts: Vec<parry3d::math::Vector> = points.iter().map(|p| parry3d::math::Vector::new(p.x, p.y, p.z)).collect();
-    let (v, idx) = parry3d::transformation::try_convex_hull(&pts)
-        .map_err(|e| PerceptionError::Reconstruction { method: "alpha (convex hull)", reason: format!("{e:?}") })?;
-    let mesh = TriMeshData { vertices: v.iter().map(|q| Point3::new(q.x, q.y, q.z)).collect(), indices: idx };
+    let pts: Vec<parry3d::math::Vector> = points
+        .iter()
+        .map(|p| parry3d::math::Vector::new(p.x, p.y, p.z))
+        .collect();
+    let (v, idx) = parry3d::transformation::try_convex_hull(&pts).map_err(|e| {
+        PerceptionError::Reconstruction {
+            method: "alpha (convex hull)",
+            reason: format!("{e:?}"),
+        }
+    })?;
+    let mesh = TriMeshData {
+        vertices: v.iter().map(|q| Point3::new(q.x, q.y, q.z)).collect(),
+        indices: idx,
+    };
     let mut mesh = mesh;
     if mesh.signed_volume() < 0.0 {
         for t in &mut mesh.indices {
@@ -52,24 +62,40 @@ pub fn convex_hull(points: &[Point3<f32>]) -> Result<(TriMeshData, Solid), Perce
     let planes = (0..mesh.indices.len())
         .filter_map(|t| {
             let tri = mesh.triangle(t);
-            let n = (tri[1] - tri[0]).cross(&(tri[2] - tri[0])).try_normalize(1e-12)?;
+            let n = (tri[1] - tri[0])
+                .cross(&(tri[2] - tri[0]))
+                .try_normalize(1e-12)?;
             Some((n, n.dot(&tri[0].coords)))
         })
         .collect::<Vec<_>>();
     if planes.len() < 4 {
-        return Err(PerceptionError::Reconstruction { method: "alpha (convex hull)", reason: "degenerate (flat) point set".into() });
+        return Err(PerceptionError::Reconstruction {
+            method: "alpha (convex hull)",
+            reason: "degenerate (flat) point set".into(),
+        });
     }
     Ok((mesh, Solid::Convex { planes }))
 }
 
 /// The alpha shape of `points` for ball radius `alpha_m` (see the module docs for the two regimes).
 /// `cells_per_alpha` sets the grid resolution of the small-alpha regime (4 gives alpha / 4 cells).
-pub fn alpha_shape(points: &[Point3<f32>], alpha_m: f32, cells_per_alpha: f32) -> Result<(TriMeshData, Solid), PerceptionError> {
+pub fn alpha_shape(
+    points: &[Point3<f32>],
+    alpha_m: f32,
+    cells_per_alpha: f32,
+) -> Result<(TriMeshData, Solid), PerceptionError> {
     if !(alpha_m > 0.0) {
-        return Err(PerceptionError::BadParameter { name: "alpha", value: alpha_m as f64, why: "must be > 0" });
+        return Err(PerceptionError::BadParameter {
+            name: "alpha",
+            value: alpha_m as f64,
+            why: "must be > 0",
+        });
     }
     if points.len() < 4 {
-        return Err(PerceptionError::Reconstruction { method: "alpha", reason: format!("{} points; at least 4 needed", points.len()) });
+        return Err(PerceptionError::Reconstruction {
+            method: "alpha",
+            reason: format!("{} points; at least 4 needed", points.len()),
+        });
     }
     let (lo, hi) = robocook_core::point_cloud::bounds(points).expect("non-empty");
     if alpha_m >= (hi - lo).norm() {
@@ -80,7 +106,11 @@ pub fn alpha_shape(points: &[Point3<f32>], alpha_m: f32, cells_per_alpha: f32) -
     let mut g = ScalarGrid::covering(lo, hi, cell, margin, 0.0);
     let n = g.values.len();
     if n > 40_000_000 {
-        return Err(PerceptionError::BadParameter { name: "alpha", value: alpha_m as f64, why: "grid would exceed 40M cells" });
+        return Err(PerceptionError::BadParameter {
+            name: "alpha",
+            value: alpha_m as f64,
+            why: "grid would exceed 40M cells",
+        });
     }
     let mut seed = vec![false; n];
     for p in points {
@@ -98,7 +128,10 @@ pub fn alpha_shape(points: &[Point3<f32>], alpha_m: f32, cells_per_alpha: f32) -
     }
     let mesh = g.zero_surface();
     if mesh.indices.is_empty() {
-        return Err(PerceptionError::Reconstruction { method: "alpha", reason: "no closed surface".into() });
+        return Err(PerceptionError::Reconstruction {
+            method: "alpha",
+            reason: "no closed surface".into(),
+        });
     }
     Ok((mesh, Solid::Field(g)))
 }
@@ -110,7 +143,15 @@ mod tests {
     fn block(n: usize) -> Vec<Point3<f32>> {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        (0..n).map(|_| Point3::new(0.03 * rng.random::<f32>(), 0.02 * rng.random::<f32>(), 0.01 * rng.random::<f32>())).collect()
+        (0..n)
+            .map(|_| {
+                Point3::new(
+                    0.03 * rng.random::<f32>(),
+                    0.02 * rng.random::<f32>(),
+                    0.01 * rng.random::<f32>(),
+                )
+            })
+            .collect()
     }
 
     #[test]

@@ -18,15 +18,29 @@ pub const FILL_RINGS: usize = 4;
 /// Deviation from the reference, which also drops a sample with an observation below it: on side walls every
 /// column holds wall points below the samples next to the wall, and on sparse clouds that second half removed the
 /// walls' first millimetres; holes are still carved by the first half, since their columns top out at the bottom.
-pub fn concavity_filter(samples: &[Point3<f32>], observed: &[Point3<f32>], voxel_m: f32, tolerance_m: f32) -> Vec<Point3<f32>> {
-    let key = |p: &Point3<f32>| ((p.x / voxel_m).floor() as i32, (p.y / voxel_m).floor() as i32);
+pub fn concavity_filter(
+    samples: &[Point3<f32>],
+    observed: &[Point3<f32>],
+    voxel_m: f32,
+    tolerance_m: f32,
+) -> Vec<Point3<f32>> {
+    let key = |p: &Point3<f32>| {
+        (
+            (p.x / voxel_m).floor() as i32,
+            (p.y / voxel_m).floor() as i32,
+        )
+    };
     let mut top: HashMap<(i32, i32), f32> = HashMap::with_capacity(observed.len());
     for p in observed {
         let e = top.entry(key(p)).or_insert(p.z);
         *e = e.min(p.z);
     }
     // grow the height map into unobserved columns that samples need
-    let wanted: std::collections::HashSet<(i32, i32)> = samples.iter().map(key).filter(|k| !top.contains_key(k)).collect();
+    let wanted: std::collections::HashSet<(i32, i32)> = samples
+        .iter()
+        .map(key)
+        .filter(|k| !top.contains_key(k))
+        .collect();
     let mut missing: Vec<(i32, i32)> = wanted.into_iter().collect();
     missing.sort_unstable();
     for _ in 0..FILL_RINGS {
@@ -55,7 +69,10 @@ pub fn concavity_filter(samples: &[Point3<f32>], observed: &[Point3<f32>], voxel
     }
     samples
         .iter()
-        .filter(|s| top.get(&key(s)).is_none_or(|&zmin| s.z <= zmin + tolerance_m))
+        .filter(|s| {
+            top.get(&key(s))
+                .is_none_or(|&zmin| s.z <= zmin + tolerance_m)
+        })
         .copied()
         .collect()
 }

@@ -4,7 +4,9 @@
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PerceptionError {
     /// The input (or a stage's output) holds no point. Check the crop box, the cameras' extrinsics and the lighting.
-    #[error("no points left after stage '{stage}' (check the crop box, extrinsics and colour thresholds)")]
+    #[error(
+        "no points left after stage '{stage}' (check the crop box, extrinsics and colour thresholds)"
+    )]
     EmptyCloud {
         /// The stage after which nothing was left.
         stage: &'static str,
@@ -16,7 +18,9 @@ pub enum PerceptionError {
         index: usize,
     },
     /// Fewer dough-coloured points than a reconstruction needs: no dough in view, or hidden behind the tool.
-    #[error("only {found} dough points after stage '{stage}', at least {needed} needed (is the dough in view, or hidden by the tool?)")]
+    #[error(
+        "only {found} dough points after stage '{stage}', at least {needed} needed (is the dough in view, or hidden by the tool?)"
+    )]
     TooFewDoughPoints {
         /// The stage.
         stage: &'static str,

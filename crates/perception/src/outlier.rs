@@ -15,7 +15,11 @@ pub fn statistical_inliers(points: &[Point3<f32>], k: usize, std_ratio: f32) -> 
         .par_iter()
         .map(|p| {
             let nn = idx.knn(p, k + 1);
-            nn.iter().skip(1).map(|(_, d2)| (*d2 as f64).sqrt()).sum::<f64>() / k as f64
+            nn.iter()
+                .skip(1)
+                .map(|(_, d2)| (*d2 as f64).sqrt())
+                .sum::<f64>()
+                / k as f64
         })
         .collect();
     let n = mean_d.len() as f64;
@@ -39,7 +43,12 @@ pub fn remove_outliers_repeated(
     for _ in 0..max_passes {
         let keep = statistical_inliers(&cur, k, ratio);
         let before = cur.len();
-        cur = cur.iter().zip(&keep).filter(|(_, k)| **k).map(|(p, _)| *p).collect();
+        cur = cur
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(p, _)| *p)
+            .collect();
         if cur.len() == before {
             break;
         }

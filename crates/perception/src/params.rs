@@ -1,8 +1,8 @@
 //! Perception parameters, with the reference's values as defaults.
+use crate::PerceptionError;
 use crate::consistency::ConsistencyParams;
 use crate::poisson::PoissonParams;
 use crate::rgbd::ColorThresholds;
-use crate::PerceptionError;
 use robocook_core::{ToolCategory, ToolKind};
 
 /// Which watertight reconstruction to use.
@@ -119,7 +119,11 @@ impl PerceptionParams {
             if v > 0.0 && v.is_finite() {
                 Ok(())
             } else {
-                Err(PerceptionError::BadParameter { name, value: v as f64, why: "must be > 0 and finite" })
+                Err(PerceptionError::BadParameter {
+                    name,
+                    value: v as f64,
+                    why: "must be > 0 and finite",
+                })
             }
         };
         pos("voxel_m", self.voxel_m)?;
@@ -130,7 +134,11 @@ impl PerceptionParams {
         pos("outlier_std_ratio", self.outlier_std_ratio)?;
         pos("consistency.tool_voxel_m", self.consistency.tool_voxel_m)?;
         if self.n_particles == 0 {
-            return Err(PerceptionError::BadParameter { name: "n_particles", value: 0.0, why: "must be >= 1" });
+            return Err(PerceptionError::BadParameter {
+                name: "n_particles",
+                value: 0.0,
+                why: "must be >= 1",
+            });
         }
         if self.volume_samples < self.n_particles {
             return Err(PerceptionError::BadParameter {
@@ -140,7 +148,11 @@ impl PerceptionParams {
             });
         }
         if (0..3).any(|a| !(self.crop_min[a] < self.crop_max[a])) {
-            return Err(PerceptionError::BadParameter { name: "crop_min/crop_max", value: self.crop_min[0] as f64, why: "min < max on each axis" });
+            return Err(PerceptionError::BadParameter {
+                name: "crop_min/crop_max",
+                value: self.crop_min[0] as f64,
+                why: "min < max on each axis",
+            });
         }
         Ok(())
     }

@@ -1,5 +1,6 @@
 //! The whole perception pipeline, stage by stage, timed.
-use crate::alpha_shape::{alpha_shape, Solid};
+use crate::PerceptionError;
+use crate::alpha_shape::{Solid, alpha_shape};
 use crate::consistency::tool_touches_dough;
 use crate::inside::sample_inside;
 use crate::outlier::{remove_outliers_repeated, statistical_inliers};
@@ -7,8 +8,7 @@ use crate::params::{PerceptionParams, Reconstruction};
 use crate::poisson::poisson_reconstruct;
 use crate::rgbd::{crop, depth_to_points, fuse, segment_by_color};
 use crate::surface::poisson_disk_on_mesh;
-use crate::tool_removal::{remove_tool_penetration, PosedTool};
-use crate::PerceptionError;
+use crate::tool_removal::{PosedTool, remove_tool_penetration};
 use nalgebra::{Isometry3, Point3, Vector3};
 use robocook_core::frame::{CameraFrame, CameraView};
 use robocook_core::mesh::voxel_downsample;
@@ -36,7 +36,11 @@ impl ToolState {
     /// The tool's particles in the world.
     pub fn particles_in_world(&self) -> Vec<Point3<f32>> {
         let t = self.world_from_tool();
-        tool_spec(self.tool).particles_in_tool(self.gripper_width_m).into_iter().map(|(p, _)| t * p).collect()
+        tool_spec(self.tool)
+            .particles_in_tool(self.gripper_width_m)
+            .into_iter()
+            .map(|(p, _)| t * p)
+            .collect()
     }
 }
 
@@ -95,7 +99,11 @@ struct Timer {
 impl Timer {
     fn lap(&mut self, stage: &'static str, points_out: usize) {
         let now = Instant::now();
-        self.out.push(StageTiming { stage, seconds: (now - self.t).as_secs_f64(), points_out });
+        self.out.push(StageTiming {
+            stage,
+            seconds: (now - self.t).as_secs_f64(),
+            points_out,
+        });
         self.t = now;
     }
 }
@@ -104,7 +112,10 @@ impl Perception {
     /// A pipeline with checked parameters.
     pub fn new(params: PerceptionParams) -> Result<Self, PerceptionError> {
         params.validate()?;
-        Ok(Self { params, previous: None })
+        Ok(Self {
+            params,
+            previous: None,
+        })
     }
 
     /// Its parameters.
@@ -120,20 +131,34 @@ impl Perception {
     /// Perceives a frame read from disk (robot state from its metadata).
     pub fn perceive_frame(&mut self, frame: &CameraFrame) -> Result<Perceived, PerceptionError> {
         let tool = frame.robot.as_ref().and_then(|r| {
-            r.tool.map(|tool| ToolState { tool, world_from_ee: r.ee_pose, gripper_width_m: r.gripper_width_m })
+            r.tool.map(|tool| ToolState {
+                tool,
+                world_from_ee: r.ee_pose,
+                gripper_width_m: r.gripper_width_m,
+            })
         });
         self.perceive_views(&frame.views, tool.as_ref())
     }
 
     /// Perceives from the cameras' depth and colour images.
-    pub fn perceive_views(&mut self, views: &[CameraView], tool: Option<&ToolState>) -> Result<Perceived, PerceptionError> {
+    pub fn perceive_views(
+        &mut self,
+        views: &[CameraView],
+        tool: Option<&ToolState>,
+    ) -> Result<Perceived, PerceptionError> {
         if views.is_empty() {
             return Err(PerceptionError::EmptyCloud { stage: "input" });
         }
-        let mut timer = Timer { t: Instant::now(), out: Vec::new() };
+        let mut timer = Timer {
+            t: Instant::now(),
+            out: Vec::new(),
+        };
         let mut per_cam = Vec::with_capacity(views.len());
         for v in views {
-            per_cam.push((depth_to_points(v, self.params.max_depth_m)?, v.world_from_camera));
+            per_cam.push((
+                depth_to_points(v, self.params.max_depth_m)?,
+                v.world_from_camera,
+            ));
         }
         timer.lap("depth_to_points", per_cam.iter().map(|c| c.0.len()).sum());
         let merged = fuse(&per_cam);
@@ -148,7 +173,10 @@ impl Perception {
         clouds: &[(PointCloud, Isometry3<f32>)],
         tool: Option<&ToolState>,
     ) -> Result<Perceived, PerceptionError> {
-        let mut timer = Timer { t: Instant::now(), out: Vec::new() };
+        let mut timer = Timer {
+            t: Instant::now(),
+            out: Vec::new(),
+        };
         for (c, _) in clouds {
             check_cloud(c)?;
         }
@@ -158,13 +186,25 @@ impl Perception {
     }
 
     /// Perceives from one coloured cloud in the world frame (e.g. a merged capture).
-    pub fn perceive_cloud(&mut self, cloud: &PointCloud, tool: Option<&ToolState>) -> Result<Perceived, PerceptionError> {
+    pub fn perceive_cloud(
+        &mut self,
+        cloud: &PointCloud,
+        tool: Option<&ToolState>,
+    ) -> Result<Perceived, PerceptionError> {
         check_cloud(cloud)?;
-        let timer = Timer { t: Instant::now(), out: Vec::new() };
+        let timer = Timer {
+            t: Instant::now(),
+            out: Vec::new(),
+        };
         self.run(cloud.clone(), tool, timer)
     }
 
-    fn run(&mut self, merged: PointCloud, tool: Option<&ToolState>, mut timer: Timer) -> Result<Perceived, PerceptionError> {
+    fn run(
+        &mut self,
+        merged: PointCloud,
+        tool: Option<&ToolState>,
+        mut timer: Timer,
+    ) -> Result<Perceived, PerceptionError> {
         let p = &self.params;
         if merged.is_empty() {
             return Err(PerceptionError::EmptyCloud { stage: "input" });
@@ -181,7 +221,11 @@ impl Perception {
         timer.lap("color_seg", dough.len());
         let need = |stage, n: usize| {
             if n < p.min_dough_points {
-                Err(PerceptionError::TooFewDoughPoints { stage, found: n, needed: p.min_dough_points })
+                Err(PerceptionError::TooFewDoughPoints {
+                    stage,
+                    found: n,
+                    needed: p.min_dough_points,
+                })
             } else {
                 Ok(())
             }
@@ -189,14 +233,22 @@ impl Perception {
         need("color_seg", dough.len())?;
         let (vox, _) = voxel_downsample(&dough.points, p.voxel_m);
         timer.lap("voxel", vox.len());
-        let observed = remove_outliers_repeated(&vox, p.outlier_neighbors, p.outlier_std_ratio, p.outlier_std_step, p.outlier_max_passes);
+        let observed = remove_outliers_repeated(
+            &vox,
+            p.outlier_neighbors,
+            p.outlier_std_ratio,
+            p.outlier_std_step,
+            p.outlier_max_passes,
+        );
         timer.lap("outlier", observed.len());
         need("outlier", observed.len())?;
 
         let tool_particles = tool.map(|t| t.particles_in_world()).unwrap_or_default();
         if let (Some(t), Some(prev)) = (tool, self.previous.as_ref()) {
             let opening = t.tool.category() == ToolCategory::Gripper
-                && prev.gripper_width_m.is_some_and(|w| t.gripper_width_m > w + p.consistency.opening_m);
+                && prev
+                    .gripper_width_m
+                    .is_some_and(|w| t.gripper_width_m > w + p.consistency.opening_m);
             let reuse = opening || !tool_touches_dough(&tool_particles, &observed, &p.consistency);
             timer.lap("consistency", observed.len());
             if reuse {
@@ -236,7 +288,12 @@ impl Perception {
         timer.lap("inside_sample", samples.len());
         let gripper = tool.is_some_and(|t| t.tool.category() == ToolCategory::Gripper);
         if !gripper {
-            samples = crate::concavity::concavity_filter(&samples, &observed, p.concavity_voxel_m, p.concavity_tolerance_m);
+            samples = crate::concavity::concavity_filter(
+                &samples,
+                &observed,
+                p.concavity_voxel_m,
+                p.concavity_tolerance_m,
+            );
             timer.lap("concavity", samples.len());
         }
         if let Some(t) = tool {
@@ -245,25 +302,43 @@ impl Perception {
             timer.lap("tool_remove", samples.len());
         }
         if samples.len() < p.n_particles {
-            return Err(PerceptionError::TooFewDoughPoints { stage: "tool_remove", found: samples.len(), needed: p.n_particles });
+            return Err(PerceptionError::TooFewDoughPoints {
+                stage: "tool_remove",
+                found: samples.len(),
+                needed: p.n_particles,
+            });
         }
         let keep = statistical_inliers(&samples, p.outlier_neighbors, p.outlier_std_ratio);
-        samples = samples.iter().zip(&keep).filter(|(_, k)| **k).map(|(s, _)| *s).collect();
+        samples = samples
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(s, _)| *s)
+            .collect();
         timer.lap("outlier2", samples.len());
 
-        let (particles, normals) = match alpha_shape(&samples, p.surface_alpha_m, p.surface_cells_per_alpha) {
-            Ok((mesh, _)) if !mesh.indices.is_empty() => {
-                let s = poisson_disk_on_mesh(&mesh, p.n_particles, p.poisson_disk_init_factor, p.seed);
-                s.into_iter().unzip()
-            }
-            _ => (Vec::new(), Vec::new()),
-        };
+        let (particles, normals) =
+            match alpha_shape(&samples, p.surface_alpha_m, p.surface_cells_per_alpha) {
+                Ok((mesh, _)) if !mesh.indices.is_empty() => {
+                    let s = poisson_disk_on_mesh(
+                        &mesh,
+                        p.n_particles,
+                        p.poisson_disk_init_factor,
+                        p.seed,
+                    );
+                    s.into_iter().unzip()
+                }
+                _ => (Vec::new(), Vec::new()),
+            };
         let (particles, normals) = if particles.len() == p.n_particles {
             (particles, normals)
         } else {
             // fallback as the original: farthest-point sampling of the interior samples, normals by PCA
             let idx = robocook_graph::fps::farthest_point_sampling(&samples, p.n_particles, 0)
-                .map_err(|e| PerceptionError::Reconstruction { method: "surface", reason: e.to_string() })?;
+                .map_err(|e| PerceptionError::Reconstruction {
+                    method: "surface",
+                    reason: e.to_string(),
+                })?;
             let pts: Vec<Point3<f32>> = idx.into_iter().map(|i| samples[i]).collect();
             let c = robocook_core::point_cloud::centroid(&pts).expect("non-empty");
             let n = crate::normals::pca_normals(&pts, 10, &c);
@@ -275,14 +350,25 @@ impl Perception {
             normals: normals.clone(),
             gripper_width_m: tool.map(|t| t.gripper_width_m),
         });
-        Ok(Perceived { particles, normals, tool_particles, timings: timer.out, reused_previous: false, reconstruction: method })
+        Ok(Perceived {
+            particles,
+            normals,
+            tool_particles,
+            timings: timer.out,
+            reused_previous: false,
+            reconstruction: method,
+        })
     }
 }
 
 fn check_cloud(c: &PointCloud) -> Result<(), PerceptionError> {
     if let Some(cols) = &c.colors {
         if cols.len() != c.len() {
-            return Err(PerceptionError::LengthMismatch { what: "colors", got: cols.len(), points: c.len() });
+            return Err(PerceptionError::LengthMismatch {
+                what: "colors",
+                got: cols.len(),
+                points: c.len(),
+            });
         }
     }
     if let Some(index) = c.first_non_finite() {

@@ -18,9 +18,15 @@ impl PosedTool {
             .into_iter()
             .filter_map(|m| {
                 let (lo, hi) = robocook_core::point_cloud::bounds(&m.vertices)?;
-                let v = m.vertices.iter().map(|p| parry3d::math::Vector::new(p.x, p.y, p.z)).collect();
+                let v = m
+                    .vertices
+                    .iter()
+                    .map(|p| parry3d::math::Vector::new(p.x, p.y, p.z))
+                    .collect();
                 let flags = TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES;
-                TriMesh::with_flags(v, m.indices, flags).ok().map(|t| (t, lo, hi))
+                TriMesh::with_flags(v, m.indices, flags)
+                    .ok()
+                    .map(|t| (t, lo, hi))
             })
             .collect();
         Self { parts }
@@ -43,21 +49,26 @@ impl PosedTool {
     pub fn contains(&self, p: &Point3<f32>) -> bool {
         let q = parry3d::math::Vector::new(p.x, p.y, p.z);
         self.parts.iter().any(|(m, lo, hi)| {
-            (0..3).all(|a| p[a] >= lo[a] && p[a] <= hi[a]) && m.project_local_point(q, true).is_inside
+            (0..3).all(|a| p[a] >= lo[a] && p[a] <= hi[a])
+                && m.project_local_point(q, true).is_inside
         })
     }
 }
 
 /// Keeps the points outside the tool.
 pub fn remove_tool_penetration(points: &[Point3<f32>], tool: &PosedTool) -> Vec<Point3<f32>> {
-    points.par_iter().filter(|p| !tool.contains(p)).copied().collect()
+    points
+        .par_iter()
+        .filter(|p| !tool.contains(p))
+        .copied()
+        .collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use robocook_core::tool::tool_spec;
     use robocook_core::ToolKind;
+    use robocook_core::tool::tool_spec;
 
     #[test]
     fn press_removes_points_under_its_tip() {
@@ -69,9 +80,15 @@ mod tests {
         let outside = Point3::new(0.4, -0.1, 0.005); // below the tip
         let beside = Point3::new(0.43, -0.1, 0.02); // beside the 2 cm half width
         assert!(tool.contains(&inside) && !tool.contains(&outside) && !tool.contains(&beside));
-        let (si, so) = (tool.signed_distance(&inside), tool.signed_distance(&outside));
+        let (si, so) = (
+            tool.signed_distance(&inside),
+            tool.signed_distance(&outside),
+        );
         // the press face is at z = 0.079 in its frame; one mesh feature reaches 0.0795 (the tip used here)
-        assert!(si < 0.0 && (so - 0.005).abs() < 1e-3, "sd inside {si}, below {so}");
+        assert!(
+            si < 0.0 && (so - 0.005).abs() < 1e-3,
+            "sd inside {si}, below {so}"
+        );
         let kept = remove_tool_penetration(&[inside, outside, beside], &tool);
         assert_eq!(kept, vec![outside, beside]);
     }

@@ -1,1 +1,278 @@
+//! `robocook._native`: the Rust core seen from Python. Conversion, validation and GIL release only; no algorithms.
+//!
+//! Arrays come in as C-contiguous `(N, 3) float32` (wrong shape or dtype: `ValueError` before any work) and go out
+//! as new numpy arrays. Errors map to `robocook.RobocookError` subclasses; IO errors to the built-in `OSError`s.
+use nalgebra::Point3;
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use robocook_core::{CoreError, PointCloud, ToolKind};
+use robocook_perception::{Perceived, Perception, PerceptionError, PerceptionParams, ToolState};
 
+pyo3::create_exception!(
+    _native,
+    RobocookError,
+    pyo3::exceptions::PyException,
+    "Base class of every RoboCook-rs error."
+);
+pyo3::create_exception!(
+    _native,
+    PerceptionFailed,
+    RobocookError,
+    "Perception could not produce the dough's particles."
+);
+pyo3::create_exception!(
+    _native,
+    MetricError,
+    RobocookError,
+    "A metric's inputs are unusable."
+);
+pyo3::create_exception!(
+    _native,
+    DataError,
+    RobocookError,
+    "A file or frame is malformed."
+);
+
+fn core_err(e: CoreError) -> PyErr {
+    match e {
+        CoreError::Io { path, source } => {
+            PyOSError::new_err(format!("{}: {source}", path.display()))
+        }
+        CoreError::UnknownTool { .. } | CoreError::Pose { .. } | CoreError::Shape { .. } => {
+            PyValueError::new_err(e.to_string())
+        }
+        other => DataError::new_err(other.to_string()),
+    }
+}
+
+fn perception_err(e: PerceptionError) -> PyErr {
+    match e {
+        PerceptionError::BadParameter { .. } | PerceptionError::LengthMismatch { .. } => {
+            PyValueError::new_err(e.to_string())
+        }
+        other => PerceptionFailed::new_err(other.to_string()),
+    }
+}
+
+/// Reads an `(N, 3)` float32 array into points, with a clear `ValueError` otherwise.
+fn points_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Point3<f32>>> {
+    let arr: PyReadonlyArray2<'_, f32> = obj.extract().map_err(|_| {
+        let desc = match (obj.getattr("dtype"), obj.getattr("shape")) {
+            (Ok(d), Ok(s)) => format!("an array of dtype {d} and shape {s}"),
+            _ => format!(
+                "a {}",
+                obj.get_type()
+                    .name()
+                    .map(|n| n.to_string())
+                    .unwrap_or_else(|_| "value".into())
+            ),
+        };
+        PyValueError::new_err(format!(
+            "{name}: expected a numpy array of shape (N, 3) and dtype float32, got {desc}"
+        ))
+    })?;
+    let shape = arr.shape();
+    if shape[1] != 3 {
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected shape (N, 3), got ({}, {})",
+            shape[0], shape[1]
+        )));
+    }
+    let view = arr.as_array();
+    Ok(view
+        .rows()
+        .into_iter()
+        .map(|r| Point3::new(r[0], r[1], r[2]))
+        .collect())
+}
+
+fn to_numpy<'py>(py: Python<'py>, pts: &[Point3<f32>]) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let flat: Vec<f32> = pts.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+    PyArray1::from_vec(py, flat).reshape([pts.len(), 3])
+}
+
+fn params_arg(params_json: Option<&str>) -> PyResult<PerceptionParams> {
+    match params_json {
+        None => Ok(PerceptionParams::default()),
+        Some(s) => serde_json::from_str(s)
+            .map_err(|e| PyValueError::new_err(format!("perception parameters: {e}"))),
+    }
+}
+
+fn tool_arg(
+    tool: Option<&str>,
+    ee_pose: Option<Vec<f32>>,
+    gripper_width: f32,
+) -> PyResult<Option<ToolState>> {
+    match (tool, ee_pose) {
+        (None, None) => Ok(None),
+        (Some(t), Some(p)) => Ok(Some(ToolState {
+            tool: ToolKind::from_name(t).map_err(core_err)?,
+            world_from_ee: robocook_core::pose::pose_from_xyz_quat(&p).map_err(core_err)?,
+            gripper_width_m: gripper_width,
+        })),
+        (Some(_), None) => Err(PyValueError::new_err(
+            "tool needs ee_pose (x, y, z, qx, qy, qz, qw of the flange)",
+        )),
+        (None, Some(_)) => Err(PyValueError::new_err("ee_pose needs tool")),
+    }
+}
+
+fn result_dict<'py>(py: Python<'py>, r: Perceived) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("particles", to_numpy(py, &r.particles)?)?;
+    let n: Vec<Point3<f32>> = r.normals.iter().map(|v| Point3::from(*v)).collect();
+    d.set_item("normals", to_numpy(py, &n)?)?;
+    d.set_item("tool_particles", to_numpy(py, &r.tool_particles)?)?;
+    let t = PyDict::new(py);
+    for s in &r.timings {
+        t.set_item(s.stage, s.seconds)?;
+    }
+    d.set_item("timings_s", t)?;
+    d.set_item("reused_previous", r.reused_previous)?;
+    d.set_item(
+        "reconstruction",
+        format!("{:?}", r.reconstruction).to_lowercase(),
+    )?;
+    Ok(d)
+}
+
+/// Perceives one coloured world-frame cloud. Returns a dict of particles, normals, tool_particles, timings_s.
+#[pyfunction]
+#[pyo3(signature = (points, colors, *, tool=None, ee_pose=None, gripper_width=0.04, params_json=None))]
+fn perceive_cloud<'py>(
+    py: Python<'py>,
+    points: &Bound<'py, PyAny>,
+    colors: &Bound<'py, PyAny>,
+    tool: Option<&str>,
+    ee_pose: Option<Vec<f32>>,
+    gripper_width: f32,
+    params_json: Option<&str>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let pts = points_arg("points", points)?;
+    let cols = points_arg("colors", colors)?;
+    if cols.len() != pts.len() {
+        return Err(PyValueError::new_err(format!(
+            "colors: {} rows for {} points",
+            cols.len(),
+            pts.len()
+        )));
+    }
+    let params = params_arg(params_json)?;
+    let tool = tool_arg(tool, ee_pose, gripper_width)?;
+    let cloud = PointCloud::with_colors(pts, cols.iter().map(|c| [c.x, c.y, c.z]).collect());
+    let r = py.detach(|| {
+        Perception::new(params).and_then(|mut p| p.perceive_cloud(&cloud, tool.as_ref()))
+    });
+    result_dict(py, r.map_err(perception_err)?)
+}
+
+/// Perceives a camera frame directory (see the frame format in docs/frame-format.md).
+#[pyfunction]
+#[pyo3(signature = (frame_dir, *, tool=None, ee_pose=None, gripper_width=0.04, params_json=None))]
+fn perceive_frame_dir<'py>(
+    py: Python<'py>,
+    frame_dir: std::path::PathBuf,
+    tool: Option<&str>,
+    ee_pose: Option<Vec<f32>>,
+    gripper_width: f32,
+    params_json: Option<&str>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let params = params_arg(params_json)?;
+    let tool = tool_arg(tool, ee_pose, gripper_width)?;
+    let frame = py
+        .detach(|| robocook_core::frame::read_frame(&frame_dir))
+        .map_err(core_err)?;
+    let r = py.detach(|| {
+        let mut p = Perception::new(params)?;
+        match tool {
+            Some(t) => p.perceive_views(&frame.views, Some(&t)),
+            None => p.perceive_frame(&frame),
+        }
+    });
+    result_dict(py, r.map_err(perception_err)?)
+}
+
+/// Reads a `.ply` cloud: (points (N, 3) float32, colours (N, 3) float32 in [0, 1] or None).
+#[pyfunction]
+fn read_ply<'py>(
+    py: Python<'py>,
+    path: std::path::PathBuf,
+) -> PyResult<(Bound<'py, PyArray2<f32>>, Option<Bound<'py, PyArray2<f32>>>)> {
+    let c = py
+        .detach(|| robocook_core::io::read_ply(&path))
+        .map_err(core_err)?;
+    let cols = match &c.colors {
+        Some(cs) => Some(to_numpy(
+            py,
+            &cs.iter()
+                .map(|c| Point3::new(c[0], c[1], c[2]))
+                .collect::<Vec<_>>(),
+        )?),
+        None => None,
+    };
+    Ok((to_numpy(py, &c.points)?, cols))
+}
+
+fn metric_err(e: robocook_graph::GraphError) -> PyErr {
+    match e {
+        robocook_graph::GraphError::SizeMismatch { .. }
+        | robocook_graph::GraphError::NotPositive { .. } => PyValueError::new_err(e.to_string()),
+        other => MetricError::new_err(other.to_string()),
+    }
+}
+
+/// Chamfer distance (mean nearest distance both ways, summed), m.
+#[pyfunction]
+fn chamfer(py: Python<'_>, a: &Bound<'_, PyAny>, b: &Bound<'_, PyAny>) -> PyResult<f64> {
+    let (a, b) = (points_arg("a", a)?, points_arg("b", b)?);
+    py.detach(|| robocook_graph::metrics::chamfer(&a, &b))
+        .map_err(metric_err)
+}
+
+/// Exact EMD: (mean matched distance in m, assignment (N,) int64 with a[i] matched to b[assignment[i]]).
+#[pyfunction]
+fn emd<'py>(
+    py: Python<'py>,
+    a: &Bound<'py, PyAny>,
+    b: &Bound<'py, PyAny>,
+) -> PyResult<(f64, Bound<'py, PyArray1<i64>>)> {
+    let (a, b) = (points_arg("a", a)?, points_arg("b", b)?);
+    let e = py
+        .detach(|| robocook_graph::metrics::emd(&a, &b))
+        .map_err(metric_err)?;
+    let idx: Vec<i64> = e.assignment.iter().map(|&j| j as i64).collect();
+    Ok((e.mean_distance_m, PyArray1::from_vec(py, idx)))
+}
+
+/// The 15 tool names in catalogue order.
+#[pyfunction]
+fn tool_names() -> Vec<&'static str> {
+    ToolKind::ALL.iter().map(|t| t.name()).collect()
+}
+
+/// The default perception parameters as JSON.
+#[pyfunction]
+fn default_perception_params_json() -> String {
+    serde_json::to_string(&PerceptionParams::default()).expect("parameters serialise")
+}
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("RobocookError", py.get_type::<RobocookError>())?;
+    m.add("PerceptionFailed", py.get_type::<PerceptionFailed>())?;
+    m.add("MetricError", py.get_type::<MetricError>())?;
+    m.add("DataError", py.get_type::<DataError>())?;
+    m.add_function(wrap_pyfunction!(perceive_cloud, m)?)?;
+    m.add_function(wrap_pyfunction!(perceive_frame_dir, m)?)?;
+    m.add_function(wrap_pyfunction!(read_ply, m)?)?;
+    m.add_function(wrap_pyfunction!(chamfer, m)?)?;
+    m.add_function(wrap_pyfunction!(emd, m)?)?;
+    m.add_function(wrap_pyfunction!(tool_names, m)?)?;
+    m.add_function(wrap_pyfunction!(default_perception_params_json, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

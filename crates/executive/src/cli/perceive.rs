@@ -1,9 +1,9 @@
 //! `robocook perceive`: one frame (or cloud) to dough particles.
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
+use robocook_core::ToolKind;
 use robocook_core::io::{read_npy_points, read_ply, write_npy_f32, write_npy_points};
 use robocook_core::pose::pose_from_xyz_quat;
-use robocook_core::ToolKind;
 use robocook_perception::{Perception, PerceptionParams, ToolState};
 use std::path::PathBuf;
 
@@ -43,7 +43,8 @@ pub fn load_params(path: Option<&PathBuf>) -> Result<PerceptionParams> {
     match path {
         None => Ok(PerceptionParams::default()),
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
             toml::from_str(&text).with_context(|| format!("parsing {}", p.display()))
         }
     }
@@ -84,7 +85,10 @@ pub fn run(a: PerceiveArgs) -> Result<()> {
     } else {
         let ext = a.input.extension().and_then(|e| e.to_str()).unwrap_or("");
         if ext != "ply" {
-            bail!("{}: expected a frame directory or a .ply cloud", a.input.display());
+            bail!(
+                "{}: expected a frame directory or a .ply cloud",
+                a.input.display()
+            );
         }
         let cloud = read_ply(&a.input)?;
         perception.perceive_cloud(&cloud, tool.as_ref())
@@ -93,9 +97,20 @@ pub fn run(a: PerceiveArgs) -> Result<()> {
 
     if let Some(out) = &a.out {
         write_npy_points(out, &result.particles)?;
-        let nrm: Vec<f32> = result.normals.iter().flat_map(|n| [n.x, n.y, n.z]).collect();
-        let stem = out.file_stem().and_then(|s| s.to_str()).unwrap_or("particles");
-        write_npy_f32(&out.with_file_name(format!("{stem}_normals.npy")), &[result.normals.len(), 3], &nrm)?;
+        let nrm: Vec<f32> = result
+            .normals
+            .iter()
+            .flat_map(|n| [n.x, n.y, n.z])
+            .collect();
+        let stem = out
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("particles");
+        write_npy_f32(
+            &out.with_file_name(format!("{stem}_normals.npy")),
+            &[result.normals.len(), 3],
+            &nrm,
+        )?;
     }
     let metrics = match &a.reference {
         None => None,
@@ -124,9 +139,20 @@ pub fn run(a: PerceiveArgs) -> Result<()> {
         });
         println!("{j}");
     } else {
-        println!("{}: {} particles ({:?} reconstruction) in {:.1} ms", a.input.display(), result.particles.len(), result.reconstruction, 1e3 * result.total_seconds());
+        println!(
+            "{}: {} particles ({:?} reconstruction) in {:.1} ms",
+            a.input.display(),
+            result.particles.len(),
+            result.reconstruction,
+            1e3 * result.total_seconds()
+        );
         for t in &result.timings {
-            println!("  {:<16} {:>8.2} ms  {:>7} points", t.stage, 1e3 * t.seconds, t.points_out);
+            println!(
+                "  {:<16} {:>8.2} ms  {:>7} points",
+                t.stage,
+                1e3 * t.seconds,
+                t.points_out
+            );
         }
         if let Some((cd, emd)) = metrics {
             print!("  vs reference: Chamfer {cd:.4} m");

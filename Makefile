@@ -1,0 +1,13 @@
+# Mirrors CI locally. `make ci` is what .ci/run does; `make lint` adds fmt and clippy.
+.PHONY: ci test run lint bench docs
+ci test:
+	bash scripts/test.sh
+run:
+	bash scripts/run.sh
+lint:
+	cargo fmt --all --check
+	cargo clippy --workspace --exclude robocook-pybridge --all-targets -- -D warnings
+docs:
+	cargo doc --workspace --exclude robocook-pybridge --no-deps
+bench:
+	bash bench/perception.sh
