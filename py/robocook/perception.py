@@ -80,7 +80,8 @@ def perceive_cloud(
     """Perceives a coloured cloud in the world frame.
 
     points: (N, 3) float32, metres. colors: (N, 3) float32 RGB in [0, 1]. ``tool`` and ``ee_pose`` (the Panda
-    flange, x, y, z, qx, qy, qz, qw) name the held tool, whose volume is cut from the dough.
+    flange, x, y, z, qx, qy, qz, qw) name the held tool, whose volume is cut from the dough; ``tool`` alone only
+    selects the original's per-tool variants (reconstruction, concavity filter).
     Raises ValueError for bad arguments and robocook.PerceptionFailed when no dough can be found.
     """
     pts = points3("points", points)

@@ -4,13 +4,14 @@ import pytest
 import robocook
 from robocook import metrics, perception
 
-STAGES = ["dumpling/000", "dumpling/001_cutter_planar", "dumpling/002_gripper_sym_plane", "letters/R/stages/000"]
+STAGES = [("dumpling/000", None), ("dumpling/001_cutter_planar", "cutter_planar"),
+          ("dumpling/002_gripper_sym_plane", "gripper_sym_plane"), ("letters/R/stages/000", None)]
 
 
-@pytest.mark.parametrize("stage", STAGES)
-def test_real_capture_matches_the_original(real_data, stage):
+@pytest.mark.parametrize("stage,tool", STAGES)
+def test_real_capture_matches_the_original(real_data, stage, tool):
     pts, cols = perception.read_ply(real_data / stage / "raw_4096_rgb.ply")
-    out = perception.perceive_cloud(pts, cols, params={"reconstruction": "poisson"})
+    out = perception.perceive_cloud(pts, cols, tool=tool)
     ref = np.load(real_data / stage / "surface_300.npy").astype(np.float32)
     assert out.particles.shape == (300, 3) and out.particles.dtype == np.float32
     assert out.normals.shape == (300, 3)
@@ -23,7 +24,7 @@ def test_real_capture_matches_the_original(real_data, stage):
 def test_press_stage_with_alpha_shape(real_data):
     stage = real_data / "dumpling/003_press_square"
     pts, cols = perception.read_ply(stage / "raw_4096_rgb.ply")
-    out = perception.perceive_cloud(pts, cols, params={"reconstruction": "alpha"})
+    out = perception.perceive_cloud(pts, cols, tool="press_square")  # presses use the alpha shape
     assert out.reconstruction == "alpha"
     assert metrics.emd(out.particles, np.load(stage / "surface_300.npy").astype(np.float32)) <= 0.0055
 
@@ -48,7 +49,7 @@ def test_bad_arguments_raise_value_error(real_data):
     with pytest.raises(ValueError, match="voxel_m"):
         perception.perceive_cloud(pts, cols, params={"voxel_m": -1.0})
     with pytest.raises(ValueError, match="ee_pose"):
-        perception.perceive_cloud(pts, cols, tool="press_square")
+        perception.perceive_cloud(pts, cols, ee_pose=[0.4, -0.1, 0.3, 1, 0, 0, 0])
     with pytest.raises(ValueError, match="unknown tool"):
         perception.perceive_cloud(pts, cols, tool="spoon", ee_pose=[0, 0, 0.3, 1, 0, 0, 0])
 

@@ -74,9 +74,6 @@ pub enum CoreError {
 impl CoreError {
     /// Wraps an IO error with its path.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        CoreError::Io {
-            path: path.into(),
-            source,
-        }
+        CoreError::Io { path: path.into(), source }
     }
 }

@@ -48,14 +48,7 @@ impl CameraIntrinsics {
     /// A RealSense D415-like camera at `width` x `height` (the reference: 1280 x 720 with fx = fy = 894.497, scaled).
     pub fn d415(width: u32, height: u32) -> Self {
         let f = 894.497 * width as f32 / 1280.0;
-        Self {
-            width,
-            height,
-            fx: f,
-            fy: f,
-            cx: 0.5 * width as f32,
-            cy: 0.5 * height as f32,
-        }
+        Self { width, height, fx: f, fy: f, cx: 0.5 * width as f32, cy: 0.5 * height as f32 }
     }
 }
 
@@ -132,42 +125,26 @@ struct FrameJson {
 }
 
 fn frame_err(path: &Path, reason: impl Into<String>) -> CoreError {
-    CoreError::Frame {
-        path: path.to_owned(),
-        reason: reason.into(),
-    }
+    CoreError::Frame { path: path.to_owned(), reason: reason.into() }
 }
 
 /// Reads a frame directory (see the module docs).
 pub fn read_frame(dir: &Path) -> Result<CameraFrame, CoreError> {
     let json_path = dir.join("frame.json");
     let text = std::fs::read_to_string(&json_path).map_err(|e| CoreError::io(&json_path, e))?;
-    let meta: FrameJson =
-        serde_json::from_str(&text).map_err(|e| frame_err(&json_path, e.to_string()))?;
+    let meta: FrameJson = serde_json::from_str(&text).map_err(|e| frame_err(&json_path, e.to_string()))?;
     if meta.format != FRAME_FORMAT {
-        return Err(frame_err(
-            &json_path,
-            format!("format '{}', expected '{FRAME_FORMAT}'", meta.format),
-        ));
+        return Err(frame_err(&json_path, format!("format '{}', expected '{FRAME_FORMAT}'", meta.format)));
     }
     if meta.cameras.is_empty() {
         return Err(frame_err(&json_path, "no camera"));
     }
     let mut views = Vec::with_capacity(meta.cameras.len());
     for cam in &meta.cameras {
-        let intr = CameraIntrinsics {
-            width: cam.width,
-            height: cam.height,
-            fx: cam.fx,
-            fy: cam.fy,
-            cx: cam.cx,
-            cy: cam.cy,
-        };
+        let intr =
+            CameraIntrinsics { width: cam.width, height: cam.height, fx: cam.fx, fy: cam.fy, cx: cam.cx, cy: cam.cy };
         if !(intr.fx > 0.0 && intr.fy > 0.0) || intr.width == 0 || intr.height == 0 {
-            return Err(frame_err(
-                &json_path,
-                format!("camera {}: bad intrinsics {intr:?}", cam.name),
-            ));
+            return Err(frame_err(&json_path, format!("camera {}: bad intrinsics {intr:?}", cam.name)));
         }
         let world_from_camera = pose_from_matrix(&cam.world_from_camera)
             .map_err(|e| frame_err(&json_path, format!("camera {}: {e}", cam.name)))?;
@@ -176,16 +153,11 @@ pub fn read_frame(dir: &Path) -> Result<CameraFrame, CoreError> {
         let depth = match depth {
             image::DynamicImage::ImageLuma16(d) => d,
             other => {
-                return Err(frame_err(
-                    &depth_path,
-                    format!("depth must be 16-bit grey, got {:?}", other.color()),
-                ));
+                return Err(frame_err(&depth_path, format!("depth must be 16-bit grey, got {:?}", other.color())));
             }
         };
         let color_path = dir.join(&cam.color);
-        let color = image::open(&color_path)
-            .map_err(|e| frame_err(&color_path, e.to_string()))?
-            .to_rgb8();
+        let color = image::open(&color_path).map_err(|e| frame_err(&color_path, e.to_string()))?.to_rgb8();
         for (what, w, h, p) in [
             ("depth", depth.width(), depth.height(), &depth_path),
             ("colour", color.width(), color.height(), &color_path),
@@ -193,10 +165,7 @@ pub fn read_frame(dir: &Path) -> Result<CameraFrame, CoreError> {
             if (w, h) != (intr.width, intr.height) {
                 return Err(frame_err(
                     p,
-                    format!(
-                        "{what} image is {w}x{h}, intrinsics say {}x{}",
-                        intr.width, intr.height
-                    ),
+                    format!("{what} image is {w}x{h}, intrinsics say {}x{}", intr.width, intr.height),
                 ));
             }
         }
@@ -211,18 +180,12 @@ pub fn read_frame(dir: &Path) -> Result<CameraFrame, CoreError> {
     let robot = match meta.robot {
         None => None,
         Some(r) => Some(RobotSnapshot {
-            ee_pose: pose_from_xyz_quat(&r.ee_pose)
-                .map_err(|e| frame_err(&json_path, e.to_string()))?,
+            ee_pose: pose_from_xyz_quat(&r.ee_pose).map_err(|e| frame_err(&json_path, e.to_string()))?,
             gripper_width_m: r.gripper_width_m,
             tool: r.tool.as_deref().map(ToolKind::from_name).transpose()?,
         }),
     };
-    Ok(CameraFrame {
-        timestamp_s: meta.timestamp_s,
-        frame_id: meta.frame_id,
-        views,
-        robot,
-    })
+    Ok(CameraFrame { timestamp_s: meta.timestamp_s, frame_id: meta.frame_id, views, robot })
 }
 
 /// Writes a frame directory (created if missing). Returns the path of `frame.json`.
@@ -233,23 +196,16 @@ pub fn write_frame(dir: &Path, frame: &CameraFrame) -> Result<PathBuf, CoreError
         let (w, h) = (v.intrinsics.width, v.intrinsics.height);
         let n = (w * h) as usize;
         if v.depth_mm.len() != n || v.color.len() != n {
-            return Err(frame_err(
-                dir,
-                format!("camera {}: images do not match {w}x{h}", v.name),
-            ));
+            return Err(frame_err(dir, format!("camera {}: images do not match {w}x{h}", v.name)));
         }
         let depth_name = format!("{}_depth.png", v.name);
         let color_name = format!("{}_color.png", v.name);
-        let depth = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(w, h, v.depth_mm.clone())
-            .expect("size checked");
-        depth
-            .save(dir.join(&depth_name))
-            .map_err(|e| frame_err(&dir.join(&depth_name), e.to_string()))?;
+        let depth =
+            image::ImageBuffer::<image::Luma<u16>, _>::from_raw(w, h, v.depth_mm.clone()).expect("size checked");
+        depth.save(dir.join(&depth_name)).map_err(|e| frame_err(&dir.join(&depth_name), e.to_string()))?;
         let flat: Vec<u8> = v.color.iter().flatten().copied().collect();
         let color = image::RgbImage::from_raw(w, h, flat).expect("size checked");
-        color
-            .save(dir.join(&color_name))
-            .map_err(|e| frame_err(&dir.join(&color_name), e.to_string()))?;
+        color.save(dir.join(&color_name)).map_err(|e| frame_err(&dir.join(&color_name), e.to_string()))?;
         let i = v.intrinsics;
         cameras.push(CameraJson {
             name: v.name.clone(),
@@ -315,9 +271,7 @@ mod tests {
         assert_eq!(g.views[0].color, f.views[0].color);
         assert_eq!(g.robot.unwrap().tool, Some(ToolKind::PressSquare));
         assert!(
-            (g.views[0].world_from_camera.translation.vector
-                - f.views[0].world_from_camera.translation.vector)
-                .norm()
+            (g.views[0].world_from_camera.translation.vector - f.views[0].world_from_camera.translation.vector).norm()
                 < 1e-6
         );
     }
@@ -328,24 +282,16 @@ mod tests {
         assert!(matches!(read_frame(dir.path()), Err(CoreError::Io { .. })));
         write_frame(dir.path(), &tiny_frame()).unwrap();
         std::fs::write(dir.path().join("cam0_depth.png"), b"garbage").unwrap();
-        assert!(matches!(
-            read_frame(dir.path()),
-            Err(CoreError::Frame { .. })
-        ));
+        assert!(matches!(read_frame(dir.path()), Err(CoreError::Frame { .. })));
         std::fs::write(dir.path().join("frame.json"), b"{\"format\": 3}").unwrap();
-        assert!(matches!(
-            read_frame(dir.path()),
-            Err(CoreError::Frame { .. })
-        ));
+        assert!(matches!(read_frame(dir.path()), Err(CoreError::Frame { .. })));
     }
 
     #[test]
     fn wrong_depth_type_is_an_error() {
         let dir = tempfile::tempdir().unwrap();
         write_frame(dir.path(), &tiny_frame()).unwrap();
-        image::RgbImage::new(8, 4)
-            .save(dir.path().join("cam0_depth.png"))
-            .unwrap();
+        image::RgbImage::new(8, 4).save(dir.path().join("cam0_depth.png")).unwrap();
         let e = read_frame(dir.path()).unwrap_err();
         assert!(e.to_string().contains("16-bit"), "{e}");
     }

@@ -7,10 +7,7 @@ use std::path::Path;
 /// Reads an `(N, 3)` float32 or float64 `.npy` file as points.
 pub fn read_npy_points(path: &Path) -> Result<Vec<Point3<f32>>, CoreError> {
     let bytes = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
-    npy_points_from_bytes(&bytes).map_err(|reason| CoreError::Npy {
-        path: path.to_owned(),
-        reason,
-    })
+    npy_points_from_bytes(&bytes).map_err(|reason| CoreError::Npy { path: path.to_owned(), reason })
 }
 
 /// Parses the bytes of an `(N, 3)` float32 or float64 `.npy` array.
@@ -19,10 +16,7 @@ pub fn npy_points_from_bytes(bytes: &[u8]) -> Result<Vec<Point3<f32>>, String> {
     if shape.len() != 2 || shape[1] != 3 {
         return Err(format!("expected shape (N, 3), got {shape:?}"));
     }
-    Ok(flat
-        .chunks_exact(3)
-        .map(|c| Point3::new(c[0], c[1], c[2]))
-        .collect())
+    Ok(flat.chunks_exact(3).map(|c| Point3::new(c[0], c[1], c[2])).collect())
 }
 
 /// Parses a float32 or float64 `.npy` array of any shape into (shape, values in C order as f32).
@@ -34,10 +28,7 @@ pub fn npy_f32_from_bytes(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String
     let values: Vec<f32> = match npy.try_data::<f32>() {
         Ok(r) => r.collect::<Result<_, _>>().map_err(|e| e.to_string())?,
         Err(npy) => match npy.try_data::<f64>() {
-            Ok(r) => r
-                .map(|x| x.map(|v| v as f32))
-                .collect::<Result<_, _>>()
-                .map_err(|e| e.to_string())?,
+            Ok(r) => r.map(|x| x.map(|v| v as f32)).collect::<Result<_, _>>().map_err(|e| e.to_string())?,
             Err(_) => return Err(format!("dtype {dtype:?} is not float32 or float64")),
         },
     };
@@ -56,17 +47,9 @@ pub fn npy_f32_from_bytes(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String
 
 /// Writes a little-endian float32 `.npy` array of the given shape (C order).
 pub fn write_npy_f32(path: &Path, shape: &[usize], values: &[f32]) -> Result<(), CoreError> {
-    assert_eq!(
-        shape.iter().product::<usize>(),
-        values.len(),
-        "shape matches data"
-    );
+    assert_eq!(shape.iter().product::<usize>(), values.len(), "shape matches data");
     let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
-    let shape_txt = if dims.len() == 1 {
-        format!("({},)", dims[0])
-    } else {
-        format!("({})", dims.join(", "))
-    };
+    let shape_txt = if dims.len() == 1 { format!("({},)", dims[0]) } else { format!("({})", dims.join(", ")) };
     let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {shape_txt}, }}");
     let unpadded = 10 + header.len() + 1;
     header.push_str(&" ".repeat((64 - unpadded % 64) % 64));
@@ -139,14 +122,10 @@ impl PlyType {
 /// (`red`/`green`/`blue` as uchar 0-255 or float 0-1) and normals (`nx`/`ny`/`nz`).
 pub fn read_ply(path: &Path) -> Result<PointCloud, CoreError> {
     let file = std::fs::File::open(path).map_err(|e| CoreError::io(path, e))?;
-    let err = |reason: String| CoreError::Ply {
-        path: path.to_owned(),
-        reason,
-    };
+    let err = |reason: String| CoreError::Ply { path: path.to_owned(), reason };
     let mut rd = BufReader::new(file);
     let mut line = String::new();
-    rd.read_line(&mut line)
-        .map_err(|e| CoreError::io(path, e))?;
+    rd.read_line(&mut line).map_err(|e| CoreError::io(path, e))?;
     if line.trim() != "ply" {
         return Err(err("missing 'ply' magic".into()));
     }
@@ -154,28 +133,21 @@ pub fn read_ply(path: &Path) -> Result<PointCloud, CoreError> {
     let mut elements: Vec<(String, usize, Vec<(String, PlyType)>)> = Vec::new();
     loop {
         line.clear();
-        if rd
-            .read_line(&mut line)
-            .map_err(|e| CoreError::io(path, e))?
-            == 0
-        {
+        if rd.read_line(&mut line).map_err(|e| CoreError::io(path, e))? == 0 {
             return Err(err("header ends before end_header".into()));
         }
         let toks: Vec<&str> = line.split_whitespace().collect();
         match toks.as_slice() {
             ["format", f, _] => format = Some(f.to_string()),
             ["element", name, n] => {
-                let n = n
-                    .parse()
-                    .map_err(|_| err(format!("bad element count '{n}'")))?;
+                let n = n.parse().map_err(|_| err(format!("bad element count '{n}'")))?;
                 elements.push((name.to_string(), n, Vec::new()));
             }
             ["property", "list", ..] => {
                 return Err(err("list properties (faces) are not supported".into()));
             }
             ["property", ty, name] => {
-                let ty = PlyType::parse(ty)
-                    .ok_or_else(|| err(format!("unknown property type '{ty}'")))?;
+                let ty = PlyType::parse(ty).ok_or_else(|| err(format!("unknown property type '{ty}'")))?;
                 elements
                     .last_mut()
                     .ok_or_else(|| err("property before element".into()))?
@@ -189,9 +161,7 @@ pub fn read_ply(path: &Path) -> Result<PointCloud, CoreError> {
     let format = format.ok_or_else(|| err("no format line".into()))?;
     let (vname, n, props) = elements.first().ok_or_else(|| err("no element".into()))?;
     if vname != "vertex" {
-        return Err(err(format!(
-            "first element is '{vname}', expected 'vertex'"
-        )));
+        return Err(err(format!("first element is '{vname}', expected 'vertex'")));
     }
     let idx = |name: &str| props.iter().position(|(p, _)| p == name);
     let (ix, iy, iz) = match (idx("x"), idx("y"), idx("z")) {
@@ -211,8 +181,7 @@ pub fn read_ply(path: &Path) -> Result<PointCloud, CoreError> {
         "binary_little_endian" => {
             let stride: usize = props.iter().map(|(_, t)| t.size()).sum();
             let mut buf = vec![0u8; stride * n];
-            rd.read_exact(&mut buf)
-                .map_err(|_| err(format!("file ends before {n} vertices")))?;
+            rd.read_exact(&mut buf).map_err(|_| err(format!("file ends before {n} vertices")))?;
             for rec in buf.chunks_exact(stride) {
                 let mut off = 0;
                 let mut row = Vec::with_capacity(props.len());
@@ -226,60 +195,33 @@ pub fn read_ply(path: &Path) -> Result<PointCloud, CoreError> {
         "ascii" => {
             for i in 0..*n {
                 line.clear();
-                rd.read_line(&mut line)
-                    .map_err(|e| CoreError::io(path, e))?;
-                let row: Result<Vec<f64>, _> =
-                    line.split_whitespace().map(|t| t.parse::<f64>()).collect();
+                rd.read_line(&mut line).map_err(|e| CoreError::io(path, e))?;
+                let row: Result<Vec<f64>, _> = line.split_whitespace().map(|t| t.parse::<f64>()).collect();
                 let row = row.map_err(|_| err(format!("vertex {i}: not numbers")))?;
                 if row.len() < props.len() {
-                    return Err(err(format!(
-                        "vertex {i}: {} values, expected {}",
-                        row.len(),
-                        props.len()
-                    )));
+                    return Err(err(format!("vertex {i}: {} values, expected {}", row.len(), props.len())));
                 }
                 rows.push(row);
             }
         }
         other => {
-            return Err(err(format!(
-                "format '{other}' is not supported (use binary_little_endian or ascii)"
-            )));
+            return Err(err(format!("format '{other}' is not supported (use binary_little_endian or ascii)")));
         }
     }
-    let points = rows
-        .iter()
-        .map(|r| Point3::new(r[ix] as f32, r[iy] as f32, r[iz] as f32))
-        .collect();
+    let points = rows.iter().map(|r| Point3::new(r[ix] as f32, r[iy] as f32, r[iz] as f32)).collect();
     let colors = rgb.map(|c| {
-        let scale = if props[c[0]].1 == PlyType::U8 {
-            1.0 / 255.0
-        } else {
-            1.0
-        };
-        rows.iter()
-            .map(|r| c.map(|k| (r[k] * scale) as f32))
-            .collect()
+        let scale = if props[c[0]].1 == PlyType::U8 { 1.0 / 255.0 } else { 1.0 };
+        rows.iter().map(|r| c.map(|k| (r[k] * scale) as f32)).collect()
     });
-    let normals = nrm.map(|c| {
-        rows.iter()
-            .map(|r| nalgebra::Vector3::new(r[c[0]] as f32, r[c[1]] as f32, r[c[2]] as f32))
-            .collect()
-    });
-    Ok(PointCloud {
-        points,
-        colors,
-        normals,
-    })
+    let normals = nrm
+        .map(|c| rows.iter().map(|r| nalgebra::Vector3::new(r[c[0]] as f32, r[c[1]] as f32, r[c[2]] as f32)).collect());
+    Ok(PointCloud { points, colors, normals })
 }
 
 /// Writes a binary little-endian `.ply` with x, y, z (float) and, when present, uchar colours.
 pub fn write_ply(path: &Path, cloud: &PointCloud) -> Result<(), CoreError> {
     let mut out = Vec::new();
-    let mut header = format!(
-        "ply\nformat binary_little_endian 1.0\nelement vertex {}\n",
-        cloud.len()
-    );
+    let mut header = format!("ply\nformat binary_little_endian 1.0\nelement vertex {}\n", cloud.len());
     header.push_str("property float x\nproperty float y\nproperty float z\n");
     if cloud.colors.is_some() {
         header.push_str("property uchar red\nproperty uchar green\nproperty uchar blue\n");
@@ -318,24 +260,21 @@ mod tests {
         assert!(matches!(read_npy_points(&p), Err(CoreError::Npy { .. })));
         std::fs::write(&p, b"not an npy").unwrap();
         assert!(matches!(read_npy_points(&p), Err(CoreError::Npy { .. })));
-        assert!(matches!(
-            read_npy_points(&dir.path().join("missing.npy")),
-            Err(CoreError::Io { .. })
-        ));
+        assert!(matches!(read_npy_points(&dir.path().join("missing.npy")), Err(CoreError::Io { .. })));
     }
 
     #[test]
     fn ply_round_trip_with_colors() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("a.ply");
-        let cloud =
-            PointCloud::with_colors(vec![Point3::new(0.1, 0.2, 0.3)], vec![[1.0, 0.0, 0.5]]);
+        let cloud = PointCloud::with_colors(vec![Point3::new(0.1, 0.2, 0.3)], vec![[1.0, 0.0, 0.5]]);
         write_ply(&p, &cloud).unwrap();
         let back = read_ply(&p).unwrap();
         assert_eq!(back.points, cloud.points);
         let c = back.colors.unwrap()[0];
         assert!((c[2] - 128.0 / 255.0).abs() < 1e-6);
-        std::fs::write(&p, b"ply\nformat binary_little_endian 1.0\nelement vertex 10\nproperty float x\nend_header\n").unwrap();
+        std::fs::write(&p, b"ply\nformat binary_little_endian 1.0\nelement vertex 10\nproperty float x\nend_header\n")
+            .unwrap();
         assert!(matches!(read_ply(&p), Err(CoreError::Ply { .. })));
     }
 }

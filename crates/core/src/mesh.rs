@@ -18,26 +18,12 @@ impl TriMeshData {
     /// Parses a binary or ASCII STL file's bytes (the real RoboCook tool meshes are binary STL in metres).
     pub fn from_stl_bytes(name: &str, bytes: &[u8]) -> Result<Self, CoreError> {
         let mut cur = std::io::Cursor::new(bytes);
-        let m = stl_io::read_stl(&mut cur).map_err(|e| CoreError::Stl {
-            name: name.into(),
-            reason: e.to_string(),
-        })?;
-        let vertices = m
-            .vertices
-            .iter()
-            .map(|v| Point3::new(v.0[0], v.0[1], v.0[2]))
-            .collect();
-        let indices = m
-            .faces
-            .iter()
-            .map(|f| f.vertices.map(|i| i as u32))
-            .collect();
+        let m = stl_io::read_stl(&mut cur).map_err(|e| CoreError::Stl { name: name.into(), reason: e.to_string() })?;
+        let vertices = m.vertices.iter().map(|v| Point3::new(v.0[0], v.0[1], v.0[2])).collect();
+        let indices = m.faces.iter().map(|f| f.vertices.map(|i| i as u32)).collect();
         let mesh = Self { vertices, indices };
         if mesh.indices.is_empty() {
-            return Err(CoreError::Stl {
-                name: name.into(),
-                reason: "no triangle".into(),
-            });
+            return Err(CoreError::Stl { name: name.into(), reason: "no triangle".into() });
         }
         Ok(mesh)
     }
@@ -77,24 +63,13 @@ impl TriMeshData {
     }
 
     /// A closed tube (annulus extruded along z) with inner radius `r_in` (0 for a solid cylinder) and outer `r_out`.
-    pub fn tube_z(
-        center_xy: [f32; 2],
-        r_in: f32,
-        r_out: f32,
-        z0: f32,
-        z1: f32,
-        segments: u32,
-    ) -> Self {
+    pub fn tube_z(center_xy: [f32; 2], r_in: f32, r_out: f32, z0: f32, z1: f32, segments: u32) -> Self {
         let n = segments.max(3);
         let mut vertices = Vec::new();
         let ring = |r: f32, z: f32, v: &mut Vec<Point3<f32>>| {
             for k in 0..n {
                 let a = std::f32::consts::TAU * k as f32 / n as f32;
-                v.push(Point3::new(
-                    center_xy[0] + r * a.cos(),
-                    center_xy[1] + r * a.sin(),
-                    z,
-                ));
+                v.push(Point3::new(center_xy[0] + r * a.cos(), center_xy[1] + r * a.sin(), z));
             }
         };
         let mut indices = Vec::new();
@@ -136,16 +111,12 @@ impl TriMeshData {
     pub fn append(&mut self, other: &TriMeshData) {
         let off = self.vertices.len() as u32;
         self.vertices.extend_from_slice(&other.vertices);
-        self.indices
-            .extend(other.indices.iter().map(|t| t.map(|i| i + off)));
+        self.indices.extend(other.indices.iter().map(|t| t.map(|i| i + off)));
     }
 
     /// The mesh with every vertex mapped by `b_from_a`.
     pub fn transformed(&self, b_from_a: &Isometry3<f32>) -> Self {
-        Self {
-            vertices: self.vertices.iter().map(|v| b_from_a * v).collect(),
-            indices: self.indices.clone(),
-        }
+        Self { vertices: self.vertices.iter().map(|v| b_from_a * v).collect(), indices: self.indices.clone() }
     }
 
     /// The three corners of triangle `t`.
@@ -155,9 +126,7 @@ impl TriMeshData {
 
     /// Total surface area, m^2.
     pub fn area(&self) -> f32 {
-        (0..self.indices.len())
-            .map(|t| tri_area(&self.triangle(t)))
-            .sum()
+        (0..self.indices.len()).map(|t| tri_area(&self.triangle(t))).sum()
     }
 
     /// Enclosed volume (divergence theorem; positive for an outward-oriented closed mesh), m^3.
@@ -207,10 +176,7 @@ pub fn tri_area(t: &[Point3<f32>; 3]) -> f32 {
 
 /// Unit normal of a counter-clockwise triangle (zero for a degenerate one).
 pub fn tri_normal(t: &[Point3<f32>; 3]) -> Vector3<f32> {
-    (t[1] - t[0])
-        .cross(&(t[2] - t[0]))
-        .try_normalize(1e-12)
-        .unwrap_or_else(Vector3::zeros)
+    (t[1] - t[0]).cross(&(t[2] - t[0])).try_normalize(1e-12).unwrap_or_else(Vector3::zeros)
 }
 
 /// Voxel down-sampling: one point per occupied voxel of edge `voxel_m`, the mean of the points in it (as Open3D's
@@ -221,11 +187,7 @@ pub fn voxel_downsample(points: &[Point3<f32>], voxel_m: f32) -> (Vec<Point3<f32
     let mut slot: HashMap<[i32; 3], usize> = HashMap::with_capacity(points.len());
     let mut sums: Vec<(Vector3<f64>, u32, usize)> = Vec::new();
     for (i, p) in points.iter().enumerate() {
-        let key = [
-            (p.x / voxel_m).floor() as i32,
-            (p.y / voxel_m).floor() as i32,
-            (p.z / voxel_m).floor() as i32,
-        ];
+        let key = [(p.x / voxel_m).floor() as i32, (p.y / voxel_m).floor() as i32, (p.z / voxel_m).floor() as i32];
         let s = *slot.entry(key).or_insert_with(|| {
             sums.push((Vector3::zeros(), 0, i));
             sums.len() - 1
@@ -233,10 +195,7 @@ pub fn voxel_downsample(points: &[Point3<f32>], voxel_m: f32) -> (Vec<Point3<f32
         sums[s].0 += p.coords.cast::<f64>();
         sums[s].1 += 1;
     }
-    let means = sums
-        .iter()
-        .map(|(s, n, _)| Point3::from((s / *n as f64).cast::<f32>()))
-        .collect();
+    let means = sums.iter().map(|(s, n, _)| Point3::from((s / *n as f64).cast::<f32>())).collect();
     let reps = sums.iter().map(|(_, _, i)| *i).collect();
     (means, reps)
 }
@@ -254,11 +213,7 @@ mod tests {
         assert!((c.signed_volume() - v).abs() / v < 0.01);
         let t = TriMeshData::tube_z([0.0, 0.0], 0.008, 0.01, 0.0, 0.02, 64);
         let v = std::f32::consts::PI * (1e-4 - 0.64e-4) * 0.02;
-        assert!(
-            (t.signed_volume() - v).abs() / v < 0.01,
-            "{} vs {v}",
-            t.signed_volume()
-        );
+        assert!((t.signed_volume() - v).abs() / v < 0.01, "{} vs {v}", t.signed_volume());
     }
 
     #[test]
@@ -276,11 +231,7 @@ mod tests {
 
     #[test]
     fn voxel_downsample_means() {
-        let p = vec![
-            Point3::new(0.1, 0.1, 0.1),
-            Point3::new(0.3, 0.3, 0.3),
-            Point3::new(1.5, 0.0, 0.0),
-        ];
+        let p = vec![Point3::new(0.1, 0.1, 0.1), Point3::new(0.3, 0.3, 0.3), Point3::new(1.5, 0.0, 0.0)];
         let (m, reps) = voxel_downsample(&p, 1.0);
         assert_eq!(m.len(), 2);
         assert!((m[0].x - 0.2).abs() < 1e-6);

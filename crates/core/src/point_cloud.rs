@@ -16,21 +16,13 @@ pub struct PointCloud {
 impl PointCloud {
     /// A cloud of positions only.
     pub fn from_points(points: Vec<Point3<f32>>) -> Self {
-        Self {
-            points,
-            colors: None,
-            normals: None,
-        }
+        Self { points, colors: None, normals: None }
     }
 
     /// A cloud of positions and colours. Panics (a bug) if the lengths differ.
     pub fn with_colors(points: Vec<Point3<f32>>, colors: Vec<[f32; 3]>) -> Self {
         assert_eq!(points.len(), colors.len(), "one colour per point");
-        Self {
-            points,
-            colors: Some(colors),
-            normals: None,
-        }
+        Self { points, colors: Some(colors), normals: None }
     }
 
     /// Number of points.
@@ -45,9 +37,7 @@ impl PointCloud {
 
     /// Index of the first point with a NaN or infinite coordinate, if any.
     pub fn first_non_finite(&self) -> Option<usize> {
-        self.points
-            .iter()
-            .position(|p| !p.coords.iter().all(|c| c.is_finite()))
+        self.points.iter().position(|p| !p.coords.iter().all(|c| c.is_finite()))
     }
 
     /// The cloud expressed in another frame: `self` is in frame A, `b_from_a` maps A to B.
@@ -55,10 +45,7 @@ impl PointCloud {
         Self {
             points: self.points.iter().map(|p| b_from_a * p).collect(),
             colors: self.colors.clone(),
-            normals: self
-                .normals
-                .as_ref()
-                .map(|n| n.iter().map(|v| b_from_a * v).collect()),
+            normals: self.normals.as_ref().map(|n| n.iter().map(|v| b_from_a * v).collect()),
         }
     }
 
@@ -67,27 +54,15 @@ impl PointCloud {
         debug_assert_eq!(keep.len(), self.len());
         let pick = |i: usize| keep[i];
         Self {
-            points: self
-                .points
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| pick(*i))
-                .map(|(_, p)| *p)
-                .collect(),
-            colors: self.colors.as_ref().map(|c| {
-                c.iter()
-                    .enumerate()
-                    .filter(|(i, _)| pick(*i))
-                    .map(|(_, c)| *c)
-                    .collect()
-            }),
-            normals: self.normals.as_ref().map(|n| {
-                n.iter()
-                    .enumerate()
-                    .filter(|(i, _)| pick(*i))
-                    .map(|(_, n)| *n)
-                    .collect()
-            }),
+            points: self.points.iter().enumerate().filter(|(i, _)| pick(*i)).map(|(_, p)| *p).collect(),
+            colors: self
+                .colors
+                .as_ref()
+                .map(|c| c.iter().enumerate().filter(|(i, _)| pick(*i)).map(|(_, c)| *c).collect()),
+            normals: self
+                .normals
+                .as_ref()
+                .map(|n| n.iter().enumerate().filter(|(i, _)| pick(*i)).map(|(_, n)| *n).collect()),
         }
     }
 
@@ -131,11 +106,7 @@ impl PointCloud {
 /// Axis-aligned bounds (min, max) of a point set; `None` when empty.
 pub fn bounds(points: &[Point3<f32>]) -> Option<(Point3<f32>, Point3<f32>)> {
     let first = *points.first()?;
-    Some(
-        points
-            .iter()
-            .fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p))),
-    )
+    Some(points.iter().fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p))))
 }
 
 /// Mean of a point set; `None` when empty.
@@ -159,11 +130,7 @@ mod tests {
     #[test]
     fn select_keeps_attributes_aligned() {
         let pc = PointCloud::with_colors(
-            vec![
-                Point3::new(0.0, 0.0, 0.0),
-                Point3::new(1.0, 0.0, 0.0),
-                Point3::new(2.0, 0.0, 0.0),
-            ],
+            vec![Point3::new(0.0, 0.0, 0.0), Point3::new(1.0, 0.0, 0.0), Point3::new(2.0, 0.0, 0.0)],
             vec![[0.0; 3], [0.5; 3], [1.0; 3]],
         );
         let s = pc.select(&[false, true, true]);

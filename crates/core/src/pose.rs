@@ -1,31 +1,20 @@
 //! Poses: `Isometry3<f32>` in the world frame (metres, z up, table at z = 0), named `b_from_a`.
 use crate::CoreError;
-use nalgebra::{
-    Isometry3, Matrix3, Matrix4, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3,
-};
+use nalgebra::{Isometry3, Matrix3, Matrix4, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 /// A pose from position and quaternion `[x, y, z, qx, qy, qz, qw]` (ROS order). The quaternion is normalised.
 pub fn pose_from_xyz_quat(v: &[f32]) -> Result<Isometry3<f32>, CoreError> {
     if v.len() != 7 {
-        return Err(CoreError::Pose {
-            reason: format!("expected 7 numbers x,y,z,qx,qy,qz,qw, got {}", v.len()),
-        });
+        return Err(CoreError::Pose { reason: format!("expected 7 numbers x,y,z,qx,qy,qz,qw, got {}", v.len()) });
     }
     if !v.iter().all(|x| x.is_finite()) {
-        return Err(CoreError::Pose {
-            reason: "non-finite number".into(),
-        });
+        return Err(CoreError::Pose { reason: "non-finite number".into() });
     }
     let q = Quaternion::new(v[6], v[3], v[4], v[5]);
     if q.norm() < 1e-6 {
-        return Err(CoreError::Pose {
-            reason: "zero quaternion".into(),
-        });
+        return Err(CoreError::Pose { reason: "zero quaternion".into() });
     }
-    Ok(Isometry3::from_parts(
-        Translation3::new(v[0], v[1], v[2]),
-        UnitQuaternion::from_quaternion(q),
-    ))
+    Ok(Isometry3::from_parts(Translation3::new(v[0], v[1], v[2]), UnitQuaternion::from_quaternion(q)))
 }
 
 /// `[x, y, z, qx, qy, qz, qw]` of a pose.
@@ -40,9 +29,7 @@ pub fn pose_to_xyz_quat(p: &Isometry3<f32>) -> [f32; 7] {
 pub fn pose_from_matrix(m: &[[f32; 4]; 4]) -> Result<Isometry3<f32>, CoreError> {
     let mat = Matrix4::from_fn(|r, c| m[r][c]);
     if !mat.iter().all(|x| x.is_finite()) {
-        return Err(CoreError::Pose {
-            reason: "non-finite entry in 4x4 matrix".into(),
-        });
+        return Err(CoreError::Pose { reason: "non-finite entry in 4x4 matrix".into() });
     }
     let r: Matrix3<f32> = mat.fixed_view::<3, 3>(0, 0).into();
     let err = (r.transpose() * r - Matrix3::identity()).abs().max();
@@ -53,15 +40,10 @@ pub fn pose_from_matrix(m: &[[f32; 4]; 4]) -> Result<Isometry3<f32>, CoreError> 
     }
     let bottom = [m[3][0], m[3][1], m[3][2], m[3][3]];
     if bottom != [0.0, 0.0, 0.0, 1.0] {
-        return Err(CoreError::Pose {
-            reason: format!("last row must be 0 0 0 1, got {bottom:?}"),
-        });
+        return Err(CoreError::Pose { reason: format!("last row must be 0 0 0 1, got {bottom:?}") });
     }
     let rot = Rotation3::from_matrix(&r);
-    Ok(Isometry3::from_parts(
-        Translation3::new(m[0][3], m[1][3], m[2][3]),
-        UnitQuaternion::from_rotation_matrix(&rot),
-    ))
+    Ok(Isometry3::from_parts(Translation3::new(m[0][3], m[1][3], m[2][3]), UnitQuaternion::from_rotation_matrix(&rot)))
 }
 
 /// Row-major 4x4 homogeneous matrix of a pose.
@@ -79,11 +61,7 @@ pub fn pose_to_matrix(p: &Isometry3<f32>) -> [[f32; 4]; 4] {
 /// The end-effector pose RoboCook's tools are held in: tool frame z pointing down at the table, positioned so that
 /// a tool whose tip is `tip_from_origin_m` along its z sits with that tip at `tip_in_world`, rotated `yaw_rad` about
 /// the world z axis.
-pub fn tool_pose_with_tip_at(
-    tip_in_world: Vector3<f32>,
-    tip_from_origin_m: f32,
-    yaw_rad: f32,
-) -> Isometry3<f32> {
+pub fn tool_pose_with_tip_at(tip_in_world: Vector3<f32>, tip_from_origin_m: f32, yaw_rad: f32) -> Isometry3<f32> {
     // Tool z points down: a rotation of pi about x, then yaw about world z.
     let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f32::consts::PI);
     let yaw = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad);

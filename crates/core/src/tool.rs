@@ -111,18 +111,12 @@ impl ToolKind {
         Self::ALL
             .into_iter()
             .find(|t| t.name() == name)
-            .ok_or_else(|| CoreError::UnknownTool {
-                name: name.into(),
-                known: Self::ALL.map(|t| t.name()).join(", "),
-            })
+            .ok_or_else(|| CoreError::UnknownTool { name: name.into(), known: Self::ALL.map(|t| t.name()).join(", ") })
     }
 
     /// Index in [`ToolKind::ALL`].
     pub fn index(self) -> usize {
-        Self::ALL
-            .iter()
-            .position(|&t| t == self)
-            .expect("every kind is in ALL")
+        Self::ALL.iter().position(|&t| t == self).expect("every kind is in ALL")
     }
 
     /// Its category.
@@ -133,9 +127,7 @@ impl ToolKind {
             PressSquare | PressCircle => ToolCategory::Press,
             PunchSquare | PunchCircle => ToolCategory::Punch,
             RollerLarge | RollerSmall => ToolCategory::Roller,
-            CutterPlanar | CutterCircular | Pusher | SpatulaSmall | SpatulaLarge => {
-                ToolCategory::Planar
-            }
+            CutterPlanar | CutterCircular | Pusher | SpatulaSmall | SpatulaLarge => ToolCategory::Planar,
             Hook => ToolCategory::Precoded,
         }
     }
@@ -144,10 +136,7 @@ impl ToolKind {
     pub fn has_real_mesh(self) -> bool {
         matches!(
             self.category(),
-            ToolCategory::Gripper
-                | ToolCategory::Press
-                | ToolCategory::Punch
-                | ToolCategory::Roller
+            ToolCategory::Gripper | ToolCategory::Press | ToolCategory::Punch | ToolCategory::Roller
         )
     }
 }
@@ -294,18 +283,8 @@ impl ToolSpec {
     }
 
     /// Every part's mesh posed in the world for a tool pose and gripper width.
-    pub fn meshes_in_world(
-        &self,
-        world_from_tool: &Isometry3<f32>,
-        width_m: f32,
-    ) -> Vec<TriMeshData> {
-        self.parts
-            .iter()
-            .map(|p| {
-                p.mesh
-                    .transformed(&(world_from_tool * p.tool_from_part(width_m)))
-            })
-            .collect()
+    pub fn meshes_in_world(&self, world_from_tool: &Isometry3<f32>, width_m: f32) -> Vec<TriMeshData> {
+        self.parts.iter().map(|p| p.mesh.transformed(&(world_from_tool * p.tool_from_part(width_m)))).collect()
     }
 }
 
@@ -326,70 +305,38 @@ pub struct MoldSpec {
 
 macro_rules! asset {
     ($f:literal) => {
-        (
-            $f,
-            include_bytes!(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../../assets/tools/",
-                $f
-            )) as &'static [u8],
-        )
+        ($f, include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/tools/", $f)) as &'static [u8])
     };
 }
 
-fn real_part(
-    stl: (&str, &[u8]),
-    npy: (&str, &[u8]),
-    name: &'static str,
-    mount: PartMount,
-) -> ToolPart {
+fn real_part(stl: (&str, &[u8]), npy: (&str, &[u8]), name: &'static str, mount: PartMount) -> ToolPart {
     // The assets are compiled in and tested, so failing to parse them is a bug, not a user error.
     let mesh = TriMeshData::from_stl_bytes(stl.0, stl.1).expect("embedded STL parses");
     let particles = npy_points_from_bytes(npy.1).expect("embedded particles parse");
-    ToolPart {
-        name,
-        mesh,
-        particles,
-        mount,
-    }
+    ToolPart { name, mesh, particles, mount }
 }
 
 fn designed_part(name: &'static str, mesh: TriMeshData) -> ToolPart {
     let particles = sample_particles(&mesh, TOOL_PARTICLE_VOXEL_M);
-    ToolPart {
-        name,
-        mesh,
-        particles,
-        mount: PartMount::Fixed,
-    }
+    ToolPart { name, mesh, particles, mount: PartMount::Fixed }
 }
 
 /// The reference's tool particle sampling: dense uniform surface samples, voxel-down-sampled.
 pub fn sample_particles(mesh: &TriMeshData, voxel_m: f32) -> Vec<Point3<f32>> {
     let n = ((mesh.area() / (0.25 * voxel_m * voxel_m)) as usize).clamp(2000, 200_000);
-    let pts: Vec<Point3<f32>> = mesh
-        .sample_surface(n, 7)
-        .into_iter()
-        .map(|(p, _, _)| p)
-        .collect();
+    let pts: Vec<Point3<f32>> = mesh.sample_surface(n, 7).into_iter().map(|(p, _, _)| p).collect();
     voxel_downsample(&pts, voxel_m).0
 }
 
 /// A connector (the block the gripper fingers close on) from the tool frame's origin to `z1`.
 fn connector(z1: f32) -> TriMeshData {
-    TriMeshData::cuboid(
-        Point3::new(0.0, 0.0, 0.5 * z1),
-        Vector3::new(0.008, 0.012, 0.5 * z1),
-    )
+    TriMeshData::cuboid(Point3::new(0.0, 0.0, 0.5 * z1), Vector3::new(0.008, 0.012, 0.5 * z1))
 }
 
 /// Knife (`cutter_planar`): a 10 cm x 2 mm blade, 6 cm tall below the connector, edge at z = 0.09.
 fn design_knife() -> TriMeshData {
     let mut m = connector(0.03);
-    m.append(&TriMeshData::cuboid(
-        Point3::new(0.0, 0.0, 0.06),
-        Vector3::new(0.05, 0.001, 0.03),
-    ));
+    m.append(&TriMeshData::cuboid(Point3::new(0.0, 0.0, 0.06), Vector3::new(0.05, 0.001, 0.03)));
     m
 }
 
@@ -397,24 +344,14 @@ fn design_knife() -> TriMeshData {
 fn design_circle_cutter() -> TriMeshData {
     let mut m = connector(0.03);
     m.append(&TriMeshData::cylinder_z([0.0, 0.0], 0.006, 0.03, 0.05, 24));
-    m.append(&TriMeshData::tube_z(
-        [0.0, 0.0],
-        0.0385,
-        0.04,
-        0.05,
-        0.09,
-        64,
-    ));
+    m.append(&TriMeshData::tube_z([0.0, 0.0], 0.0385, 0.04, 0.05, 0.09, 64));
     m
 }
 
 /// Pusher: a 6 cm wide, 4 mm thick plate, 5 cm tall, that pushes the dough along its normal (tool y).
 fn design_pusher() -> TriMeshData {
     let mut m = connector(0.03);
-    m.append(&TriMeshData::cuboid(
-        Point3::new(0.0, 0.0, 0.055),
-        Vector3::new(0.03, 0.002, 0.025),
-    ));
+    m.append(&TriMeshData::cuboid(Point3::new(0.0, 0.0, 0.055), Vector3::new(0.03, 0.002, 0.025)));
     m
 }
 
@@ -422,10 +359,7 @@ fn design_pusher() -> TriMeshData {
 fn design_spatula(side_m: f32) -> TriMeshData {
     let mut m = connector(0.03);
     m.append(&TriMeshData::cylinder_z([0.0, 0.0], 0.005, 0.03, 0.088, 24));
-    m.append(&TriMeshData::cuboid(
-        Point3::new(0.0, 0.0, 0.089),
-        Vector3::new(0.5 * side_m, 0.5 * side_m, 0.001),
-    ));
+    m.append(&TriMeshData::cuboid(Point3::new(0.0, 0.0, 0.089), Vector3::new(0.5 * side_m, 0.5 * side_m, 0.001)));
     m
 }
 
@@ -433,31 +367,20 @@ fn design_spatula(side_m: f32) -> TriMeshData {
 fn design_hook() -> TriMeshData {
     let mut m = connector(0.03);
     m.append(&TriMeshData::cylinder_z([0.0, 0.0], 0.004, 0.03, 0.09, 16));
-    m.append(&TriMeshData::cuboid(
-        Point3::new(0.015, 0.0, 0.086),
-        Vector3::new(0.015, 0.004, 0.004),
-    ));
+    m.append(&TriMeshData::cuboid(Point3::new(0.015, 0.0, 0.086), Vector3::new(0.015, 0.004, 0.004)));
     m
 }
 
 fn rack_pose(slot: usize, tip_z_m: f32) -> Isometry3<f32> {
     // Two arcs about the robot base, left of the workspace: 8 slots at 0.45 m and 7 at 0.65 m, 40..140 degrees.
-    let (radius, k, n) = if slot < 8 {
-        (0.45f32, slot, 8)
-    } else {
-        (0.65, slot - 8, 7)
-    };
+    let (radius, k, n) = if slot < 8 { (0.45f32, slot, 8) } else { (0.65, slot - 8, 7) };
     let ang = (40.0f32 + 100.0 * k as f32 / (n - 1) as f32).to_radians();
     let tip = Vector3::new(radius * ang.cos(), radius * ang.sin(), 0.002);
     crate::pose::tool_pose_with_tip_at(tip, tip_z_m, ang)
 }
 
 fn space(params: Vec<ParamSpec>, max_actions: u32) -> ActionSpace {
-    ActionSpace {
-        params,
-        frames_per_action: 15,
-        max_actions,
-    }
+    ActionSpace { params, frames_per_action: 15, max_actions }
 }
 
 fn p(name: &'static str, unit: &'static str, bound: ParamBound) -> ParamSpec {
@@ -469,12 +392,7 @@ fn build(kind: ToolKind) -> ToolSpec {
     use ToolKind::*;
     let deg = |d: f32| d.to_radians();
     let l = || {
-        real_part(
-            asset!("gripper_l.stl"),
-            asset!("particles/gripper_l_points.npy"),
-            "gripper_l",
-            PartMount::FingerLeft,
-        )
+        real_part(asset!("gripper_l.stl"), asset!("particles/gripper_l_points.npy"), "gripper_l", PartMount::FingerLeft)
     };
     let r = || {
         real_part(
@@ -506,67 +424,34 @@ fn build(kind: ToolKind) -> ToolSpec {
         GripperSymRod => (vec![l(), r()], 0.005),
         GripperSymPlane => (vec![lw(), rw()], 0.007),
         PressSquare => (
-            vec![fixed(
-                asset!("press_square.stl"),
-                asset!("particles/press_square_points.npy"),
-                "press_square",
-            )],
+            vec![fixed(asset!("press_square.stl"), asset!("particles/press_square_points.npy"), "press_square")],
             0.006,
         ),
         PressCircle => (
-            vec![fixed(
-                asset!("press_circle.stl"),
-                asset!("particles/press_circle_points.npy"),
-                "press_circle",
-            )],
+            vec![fixed(asset!("press_circle.stl"), asset!("particles/press_circle_points.npy"), "press_circle")],
             0.006,
         ),
         PunchSquare => (
-            vec![fixed(
-                asset!("punch_square.stl"),
-                asset!("particles/punch_square_points.npy"),
-                "punch_square",
-            )],
+            vec![fixed(asset!("punch_square.stl"), asset!("particles/punch_square_points.npy"), "punch_square")],
             0.004,
         ),
         PunchCircle => (
-            vec![fixed(
-                asset!("punch_circle.stl"),
-                asset!("particles/punch_circle_points.npy"),
-                "punch_circle",
-            )],
+            vec![fixed(asset!("punch_circle.stl"), asset!("particles/punch_circle_points.npy"), "punch_circle")],
             0.004,
         ),
         RollerLarge => (
-            vec![fixed(
-                asset!("roller_large.stl"),
-                asset!("particles/roller_large_points.npy"),
-                "roller_large",
-            )],
+            vec![fixed(asset!("roller_large.stl"), asset!("particles/roller_large_points.npy"), "roller_large")],
             0.005,
         ),
         RollerSmall => (
-            vec![fixed(
-                asset!("roller_small.stl"),
-                asset!("particles/roller_small_points.npy"),
-                "roller_small",
-            )],
+            vec![fixed(asset!("roller_small.stl"), asset!("particles/roller_small_points.npy"), "roller_small")],
             0.005,
         ),
         CutterPlanar => (vec![designed_part("cutter_planar", design_knife())], 0.0),
-        CutterCircular => (
-            vec![designed_part("cutter_circular", design_circle_cutter())],
-            0.0,
-        ),
+        CutterCircular => (vec![designed_part("cutter_circular", design_circle_cutter())], 0.0),
         Pusher => (vec![designed_part("pusher", design_pusher())], 0.0),
-        SpatulaSmall => (
-            vec![designed_part("spatula_small", design_spatula(0.09))],
-            0.0,
-        ),
-        SpatulaLarge => (
-            vec![designed_part("spatula_large", design_spatula(0.12))],
-            0.0,
-        ),
+        SpatulaSmall => (vec![designed_part("spatula_small", design_spatula(0.09))], 0.0),
+        SpatulaLarge => (vec![designed_part("spatula_large", design_spatula(0.12))], 0.0),
         Hook => (vec![designed_part("hook", design_hook())], 0.0),
     };
     let action_space = match kind {
@@ -595,11 +480,7 @@ fn build(kind: ToolKind) -> ToolSpec {
             4,
         ),
         PressSquare | PressCircle => space(
-            vec![
-                p("x", "m", Fixed(-0.03, 0.03)),
-                p("y", "m", Fixed(-0.03, 0.03)),
-                p("z", "m", DoughHeight(0.0, 1.0)),
-            ],
+            vec![p("x", "m", Fixed(-0.03, 0.03)), p("y", "m", Fixed(-0.03, 0.03)), p("z", "m", DoughHeight(0.0, 1.0))],
             4,
         ),
         PunchSquare => space(
@@ -612,11 +493,7 @@ fn build(kind: ToolKind) -> ToolSpec {
             4,
         ),
         PunchCircle => space(
-            vec![
-                p("x", "m", Fixed(-0.02, 0.02)),
-                p("y", "m", Fixed(-0.02, 0.02)),
-                p("z", "m", DoughHeight(0.0, 1.0)),
-            ],
+            vec![p("x", "m", Fixed(-0.02, 0.02)), p("y", "m", Fixed(-0.02, 0.02)), p("z", "m", DoughHeight(0.0, 1.0))],
             4,
         ),
         RollerLarge | RollerSmall => space(
@@ -628,24 +505,13 @@ fn build(kind: ToolKind) -> ToolSpec {
             ],
             5,
         ),
-        CutterPlanar | CutterCircular | Pusher | SpatulaSmall | SpatulaLarge => space(
-            vec![
-                p("x", "m", Fixed(-0.05, 0.05)),
-                p("y", "m", Fixed(-0.05, 0.05)),
-            ],
-            1,
-        ),
+        CutterPlanar | CutterCircular | Pusher | SpatulaSmall | SpatulaLarge => {
+            space(vec![p("x", "m", Fixed(-0.05, 0.05)), p("y", "m", Fixed(-0.05, 0.05))], 1)
+        }
         Hook => space(vec![], 1),
     };
-    let tip_z_m = parts
-        .iter()
-        .flat_map(|p| p.mesh.vertices.iter().map(|v| v.z))
-        .fold(f32::MIN, f32::max);
-    let hold_width_m = if kind.category() == ToolCategory::Gripper {
-        0.04
-    } else {
-        0.016
-    };
+    let tip_z_m = parts.iter().flat_map(|p| p.mesh.vertices.iter().map(|v| v.z)).fold(f32::MIN, f32::max);
+    let hold_width_m = if kind.category() == ToolCategory::Gripper { 0.04 } else { 0.016 };
     ToolSpec {
         kind,
         parts,
@@ -716,10 +582,7 @@ pub fn mold_spec() -> MoldSpec {
     let base_half = half_disc(-1.0);
     let mut lid_half = half_disc(1.0);
     let handle_in_mold = Point3::new(0.0, radius_m + 0.02, 0.01);
-    lid_half.append(&TriMeshData::cuboid(
-        Point3::new(0.0, radius_m + 0.02, 0.01),
-        Vector3::new(0.006, 0.02, 0.006),
-    ));
+    lid_half.append(&TriMeshData::cuboid(Point3::new(0.0, radius_m + 0.02, 0.01), Vector3::new(0.006, 0.02, 0.006)));
     MoldSpec {
         base_half,
         lid_half,
@@ -736,13 +599,7 @@ mod tests {
     #[test]
     fn fifteen_tools_with_reference_particle_counts() {
         assert_eq!(ToolKind::ALL.len(), 15);
-        let count = |k| {
-            tool_spec(k)
-                .parts
-                .iter()
-                .map(|p| p.particles.len())
-                .collect::<Vec<_>>()
-        };
+        let count = |k| tool_spec(k).parts.iter().map(|p| p.particles.len()).collect::<Vec<_>>();
         assert_eq!(count(ToolKind::GripperSymRod), vec![92, 92]);
         assert_eq!(count(ToolKind::GripperAsym), vec![92, 234]);
         assert_eq!(count(ToolKind::GripperSymPlane), vec![234, 234]);
@@ -753,21 +610,10 @@ mod tests {
         for k in ToolKind::ALL {
             let s = tool_spec(k);
             assert_eq!(ToolKind::from_name(k.name()).unwrap(), k);
-            assert!(
-                s.parts.iter().all(|p| !p.particles.is_empty()),
-                "{k} has particles"
-            );
-            assert!(
-                s.tip_z_m > 0.05 && s.tip_z_m < 0.12,
-                "{k} tip at {}",
-                s.tip_z_m
-            );
+            assert!(s.parts.iter().all(|p| !p.particles.is_empty()), "{k} has particles");
+            assert!(s.tip_z_m > 0.05 && s.tip_z_m < 0.12, "{k} tip at {}", s.tip_z_m);
             for part in &s.parts {
-                assert!(
-                    part.mesh.signed_volume() > 0.0,
-                    "{k}/{} is outward",
-                    part.name
-                );
+                assert!(part.mesh.signed_volume() > 0.0, "{k}/{} is outward", part.name);
             }
         }
         assert!(ToolKind::from_name("spoon").is_err());
@@ -778,16 +624,8 @@ mod tests {
         let s = tool_spec(ToolKind::GripperSymRod);
         let x = |w| {
             let pts = s.particles_in_tool(w);
-            let l = pts
-                .iter()
-                .filter(|(_, k)| *k == 0)
-                .map(|(p, _)| p.x)
-                .fold(f32::MAX, f32::min);
-            let r = pts
-                .iter()
-                .filter(|(_, k)| *k == 1)
-                .map(|(p, _)| p.x)
-                .fold(f32::MIN, f32::max);
+            let l = pts.iter().filter(|(_, k)| *k == 0).map(|(p, _)| p.x).fold(f32::MAX, f32::min);
+            let r = pts.iter().filter(|(_, k)| *k == 1).map(|(p, _)| p.x).fold(f32::MIN, f32::max);
             l - r
         };
         // inner gap = width + 2 * 10.8 mm with the real finger particles
@@ -798,18 +636,11 @@ mod tests {
     #[test]
     fn bounds_follow_the_dough() {
         let s = tool_spec(ToolKind::GripperSymPlane);
-        let b = s.action_space.bounds(DoughExtent {
-            half_min_xy_m: 0.025,
-            height_m: 0.02,
-        });
+        let b = s.action_space.bounds(DoughExtent { half_min_xy_m: 0.025, height_m: 0.02 });
         assert_eq!(b[0], [-0.025, 0.025]);
         assert_eq!(b[2], [0.005, 0.025]);
-        let b = tool_spec(ToolKind::RollerLarge)
-            .action_space
-            .bounds(DoughExtent {
-                half_min_xy_m: 0.025,
-                height_m: 0.02,
-            });
+        let b =
+            tool_spec(ToolKind::RollerLarge).action_space.bounds(DoughExtent { half_min_xy_m: 0.025, height_m: 0.02 });
         assert_eq!(b[2], [0.01, 0.02]);
     }
 

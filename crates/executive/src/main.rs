@@ -4,11 +4,7 @@ use clap::{Parser, Subcommand};
 mod cli;
 
 #[derive(Parser)]
-#[command(
-    name = "robocook",
-    version,
-    about = "RoboCook in Rust: perceive, model and shape dough with 15 tools"
-)]
+#[command(name = "robocook", version, about = "RoboCook in Rust: perceive, model and shape dough with 15 tools")]
 struct Args {
     #[command(subcommand)]
     command: Command,

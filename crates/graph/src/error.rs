@@ -40,10 +40,7 @@ pub fn check_points(what: &'static str, pts: &[nalgebra::Point3<f32>]) -> Result
     if pts.is_empty() {
         return Err(GraphError::Empty { what });
     }
-    match pts
-        .iter()
-        .position(|p| !p.coords.iter().all(|c| c.is_finite()))
-    {
+    match pts.iter().position(|p| !p.coords.iter().all(|c| c.is_finite())) {
         Some(index) => Err(GraphError::NonFinite { what, index }),
         None => Ok(()),
     }

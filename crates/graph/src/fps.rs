@@ -4,11 +4,7 @@ use nalgebra::Point3;
 
 /// Picks `k` indices by farthest-point sampling starting from `start` (the reference starts from a seeded random
 /// index; pass it in). Returns all indices when `k >= points.len()`.
-pub fn farthest_point_sampling(
-    points: &[Point3<f32>],
-    k: usize,
-    start: usize,
-) -> Result<Vec<usize>, GraphError> {
+pub fn farthest_point_sampling(points: &[Point3<f32>], k: usize, start: usize) -> Result<Vec<usize>, GraphError> {
     check_points("points", points)?;
     let n = points.len();
     if k >= n {

@@ -13,13 +13,9 @@ impl PointIndex {
     /// Builds the index. An empty set gives an index that answers nothing.
     pub fn new(points: &[Point3<f32>]) -> Self {
         let rows: Vec<[f32; 3]> = points.iter().map(|p| [p.x, p.y, p.z]).collect();
-        let tree = ImmutableKdTree::new_from_slice(&rows).unwrap_or_else(|_| {
-            ImmutableKdTree::new_from_slice(&[[f32::MAX; 3]]).expect("one point builds")
-        });
-        Self {
-            tree,
-            len: points.len(),
-        }
+        let tree = ImmutableKdTree::new_from_slice(&rows)
+            .unwrap_or_else(|_| ImmutableKdTree::new_from_slice(&[[f32::MAX; 3]]).expect("one point builds"));
+        Self { tree, len: points.len() }
     }
 
     /// Number of indexed points.
@@ -37,11 +33,7 @@ impl PointIndex {
         if self.len == 0 {
             return None;
         }
-        let r = self
-            .tree
-            .query(&[q.x, q.y, q.z])
-            .nearest_one::<SquaredEuclidean<f32>>()
-            .execute();
+        let r = self.tree.query(&[q.x, q.y, q.z]).nearest_one::<SquaredEuclidean<f32>>().execute();
         Some((r.item as usize, r.distance))
     }
 
@@ -89,11 +81,7 @@ mod tests {
             .collect();
         let idx = PointIndex::new(&pts);
         let q = Point3::new(0.1, 0.2, 0.05);
-        let mut d: Vec<(usize, f32)> = pts
-            .iter()
-            .enumerate()
-            .map(|(i, p)| (i, (p - q).norm_squared()))
-            .collect();
+        let mut d: Vec<(usize, f32)> = pts.iter().enumerate().map(|(i, p)| (i, (p - q).norm_squared())).collect();
         d.sort_by(|a, b| a.1.total_cmp(&b.1));
         assert_eq!(idx.nearest(&q).unwrap().0, d[0].0);
         let k: Vec<usize> = idx.knn(&q, 10).into_iter().map(|x| x.0).collect();

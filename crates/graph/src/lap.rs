@@ -103,9 +103,7 @@ mod tests {
             for _ in 0..20 {
                 let c: Vec<f64> = (0..n * n)
                     .map(|_| {
-                        s = s
-                            .wrapping_mul(6364136223846793005)
-                            .wrapping_add(1442695040888963407);
+                        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
                         (s >> 33) as f64 / (1u64 << 31) as f64
                     })
                     .collect();

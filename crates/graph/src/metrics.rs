@@ -15,13 +15,9 @@ pub fn chamfer(a: &[Point3<f32>], b: &[Point3<f32>]) -> Result<f64, GraphError> 
 pub fn one_way_mean_nearest(from: &[Point3<f32>], to: &[Point3<f32>]) -> f64 {
     let idx = PointIndex::new(to);
     let sum: f64 = if from.len() > 2048 {
-        from.par_iter()
-            .map(|p| idx.nearest(p).map_or(0.0, |(_, d2)| (d2 as f64).sqrt()))
-            .sum()
+        from.par_iter().map(|p| idx.nearest(p).map_or(0.0, |(_, d2)| (d2 as f64).sqrt())).sum()
     } else {
-        from.iter()
-            .map(|p| idx.nearest(p).map_or(0.0, |(_, d2)| (d2 as f64).sqrt()))
-            .sum()
+        from.iter().map(|p| idx.nearest(p).map_or(0.0, |(_, d2)| (d2 as f64).sqrt())).sum()
     };
     sum / from.len() as f64
 }
@@ -41,33 +37,17 @@ pub fn emd(a: &[Point3<f32>], b: &[Point3<f32>]) -> Result<Emd, GraphError> {
     check_points("first cloud", a)?;
     check_points("second cloud", b)?;
     if a.len() != b.len() {
-        return Err(GraphError::SizeMismatch {
-            a: a.len(),
-            b: b.len(),
-        });
+        return Err(GraphError::SizeMismatch { a: a.len(), b: b.len() });
     }
-    let a64: Vec<[f64; 3]> = a
-        .iter()
-        .map(|p| [p.x as f64, p.y as f64, p.z as f64])
-        .collect();
-    let b64: Vec<[f64; 3]> = b
-        .iter()
-        .map(|p| [p.x as f64, p.y as f64, p.z as f64])
-        .collect();
+    let a64: Vec<[f64; 3]> = a.iter().map(|p| [p.x as f64, p.y as f64, p.z as f64]).collect();
+    let b64: Vec<[f64; 3]> = b.iter().map(|p| [p.x as f64, p.y as f64, p.z as f64]).collect();
     let dist = |i: usize, j: usize| {
         let (p, q) = (a64[i], b64[j]);
         ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
     };
     let assignment = crate::lap::solve(a.len(), dist);
-    let total: f64 = assignment
-        .iter()
-        .enumerate()
-        .map(|(i, &j)| dist(i, j))
-        .sum();
-    Ok(Emd {
-        mean_distance_m: total / a.len() as f64,
-        assignment,
-    })
+    let total: f64 = assignment.iter().enumerate().map(|(i, &j)| dist(i, j)).sum();
+    Ok(Emd { mean_distance_m: total / a.len() as f64, assignment })
 }
 
 #[cfg(test)]
@@ -78,11 +58,7 @@ mod tests {
         (0..n)
             .map(|i| {
                 let f = (i as u32 * 7 + seed * 131) as f32;
-                Point3::new(
-                    (f * 0.37).sin() * 0.03,
-                    (f * 0.71).cos() * 0.03,
-                    (f * 1.13).sin() * 0.01,
-                )
+                Point3::new((f * 0.37).sin() * 0.03, (f * 0.71).cos() * 0.03, (f * 1.13).sin() * 0.01)
             })
             .collect()
     }
@@ -91,13 +67,7 @@ mod tests {
     fn chamfer_matches_brute_force() {
         let (a, b) = (cloud(200, 1), cloud(150, 2));
         let brute = |x: &[Point3<f32>], y: &[Point3<f32>]| {
-            x.iter()
-                .map(|p| {
-                    y.iter()
-                        .map(|q| (p - q).norm() as f64)
-                        .fold(f64::MAX, f64::min)
-                })
-                .sum::<f64>()
+            x.iter().map(|p| y.iter().map(|q| (p - q).norm() as f64).fold(f64::MAX, f64::min)).sum::<f64>()
                 / x.len() as f64
         };
         let want = brute(&a, &b) + brute(&b, &a);
@@ -113,10 +83,7 @@ mod tests {
         assert!((emd(&b, &a).unwrap().mean_distance_m - e.mean_distance_m).abs() < 1e-12);
         assert!(emd(&a, &a).unwrap().mean_distance_m.abs() < 1e-12);
         // a shifted copy matches point to point at the shift distance
-        let s: Vec<_> = a
-            .iter()
-            .map(|p| p + nalgebra::Vector3::new(0.0, 0.0, 1e-4))
-            .collect();
+        let s: Vec<_> = a.iter().map(|p| p + nalgebra::Vector3::new(0.0, 0.0, 1e-4)).collect();
         assert!((emd(&a, &s).unwrap().mean_distance_m - 1e-4).abs() < 1e-7);
         // EMD is never below the one-way nearest distance
         assert!(e.mean_distance_m >= one_way_mean_nearest(&a, &b) - 1e-12);
@@ -126,15 +93,9 @@ mod tests {
     fn bad_input_is_an_error() {
         let a = cloud(10, 1);
         assert!(matches!(chamfer(&a, &[]), Err(GraphError::Empty { .. })));
-        assert!(matches!(
-            emd(&a, &cloud(9, 1)),
-            Err(GraphError::SizeMismatch { a: 10, b: 9 })
-        ));
+        assert!(matches!(emd(&a, &cloud(9, 1)), Err(GraphError::SizeMismatch { a: 10, b: 9 })));
         let mut n = a.clone();
         n[3].y = f32::NAN;
-        assert!(matches!(
-            emd(&a, &n),
-            Err(GraphError::NonFinite { index: 3, .. })
-        ));
+        assert!(matches!(emd(&a, &n), Err(GraphError::NonFinite { index: 3, .. })));
     }
 }

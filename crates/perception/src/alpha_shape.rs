@@ -39,20 +39,10 @@ impl Solid {
 
 /// The convex hull as a closed mesh and a plane set.
 pub fn convex_hull(points: &[Point3<f32>]) -> Result<(TriMeshData, Solid), PerceptionError> {
-    let pts: Vec<parry3d::math::Vector> = points
-        .iter()
-        .map(|p| parry3d::math::Vector::new(p.x, p.y, p.z))
-        .collect();
-    let (v, idx) = parry3d::transformation::try_convex_hull(&pts).map_err(|e| {
-        PerceptionError::Reconstruction {
-            method: "alpha (convex hull)",
-            reason: format!("{e:?}"),
-        }
-    })?;
-    let mesh = TriMeshData {
-        vertices: v.iter().map(|q| Point3::new(q.x, q.y, q.z)).collect(),
-        indices: idx,
-    };
+    let pts: Vec<parry3d::math::Vector> = points.iter().map(|p| parry3d::math::Vector::new(p.x, p.y, p.z)).collect();
+    let (v, idx) = parry3d::transformation::try_convex_hull(&pts)
+        .map_err(|e| PerceptionError::Reconstruction { method: "alpha (convex hull)", reason: format!("{e:?}") })?;
+    let mesh = TriMeshData { vertices: v.iter().map(|q| Point3::new(q.x, q.y, q.z)).collect(), indices: idx };
     let mut mesh = mesh;
     if mesh.signed_volume() < 0.0 {
         for t in &mut mesh.indices {
@@ -62,9 +52,7 @@ pub fn convex_hull(points: &[Point3<f32>]) -> Result<(TriMeshData, Solid), Perce
     let planes = (0..mesh.indices.len())
         .filter_map(|t| {
             let tri = mesh.triangle(t);
-            let n = (tri[1] - tri[0])
-                .cross(&(tri[2] - tri[0]))
-                .try_normalize(1e-12)?;
+            let n = (tri[1] - tri[0]).cross(&(tri[2] - tri[0])).try_normalize(1e-12)?;
             Some((n, n.dot(&tri[0].coords)))
         })
         .collect::<Vec<_>>();
@@ -85,11 +73,7 @@ pub fn alpha_shape(
     cells_per_alpha: f32,
 ) -> Result<(TriMeshData, Solid), PerceptionError> {
     if !(alpha_m > 0.0) {
-        return Err(PerceptionError::BadParameter {
-            name: "alpha",
-            value: alpha_m as f64,
-            why: "must be > 0",
-        });
+        return Err(PerceptionError::BadParameter { name: "alpha", value: alpha_m as f64, why: "must be > 0" });
     }
     if points.len() < 4 {
         return Err(PerceptionError::Reconstruction {
@@ -128,10 +112,7 @@ pub fn alpha_shape(
     }
     let mesh = g.zero_surface();
     if mesh.indices.is_empty() {
-        return Err(PerceptionError::Reconstruction {
-            method: "alpha",
-            reason: "no closed surface".into(),
-        });
+        return Err(PerceptionError::Reconstruction { method: "alpha", reason: "no closed surface".into() });
     }
     Ok((mesh, Solid::Field(g)))
 }
@@ -144,13 +125,7 @@ mod tests {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         (0..n)
-            .map(|_| {
-                Point3::new(
-                    0.03 * rng.random::<f32>(),
-                    0.02 * rng.random::<f32>(),
-                    0.01 * rng.random::<f32>(),
-                )
-            })
+            .map(|_| Point3::new(0.03 * rng.random::<f32>(), 0.02 * rng.random::<f32>(), 0.01 * rng.random::<f32>()))
             .collect()
     }
 

@@ -24,57 +24,37 @@ pub fn concavity_filter(
     voxel_m: f32,
     tolerance_m: f32,
 ) -> Vec<Point3<f32>> {
-    let key = |p: &Point3<f32>| {
-        (
-            (p.x / voxel_m).floor() as i32,
-            (p.y / voxel_m).floor() as i32,
-        )
-    };
+    let key = |p: &Point3<f32>| ((p.x / voxel_m).floor() as i32, (p.y / voxel_m).floor() as i32);
     let mut top: HashMap<(i32, i32), f32> = HashMap::with_capacity(observed.len());
     for p in observed {
         let e = top.entry(key(p)).or_insert(p.z);
         *e = e.min(p.z);
     }
-    // grow the height map into unobserved columns that samples need
-    let wanted: std::collections::HashSet<(i32, i32)> = samples
-        .iter()
-        .map(key)
-        .filter(|k| !top.contains_key(k))
-        .collect();
-    let mut missing: Vec<(i32, i32)> = wanted.into_iter().collect();
-    missing.sort_unstable();
-    for _ in 0..FILL_RINGS {
-        let mut filled = Vec::new();
-        missing.retain(|&(i, j)| {
+    // unobserved columns that samples need take the mean of the nearest ring of observed columns
+    let wanted: std::collections::HashSet<(i32, i32)> =
+        samples.iter().map(key).filter(|k| !top.contains_key(k)).collect();
+    let mut filled = Vec::with_capacity(wanted.len());
+    for &(i, j) in &wanted {
+        for r in 1..=FILL_RINGS as i32 {
             let (mut sum, mut n) = (0.0f32, 0);
-            for dj in -1..=1 {
-                for di in -1..=1 {
-                    if let Some(z) = top.get(&(i + di, j + dj)) {
-                        sum += z;
-                        n += 1;
+            for dj in -r..=r {
+                for di in -r..=r {
+                    if di.abs().max(dj.abs()) == r {
+                        if let Some(z) = top.get(&(i + di, j + dj)) {
+                            sum += z;
+                            n += 1;
+                        }
                     }
                 }
             }
             if n > 0 {
                 filled.push(((i, j), sum / n as f32));
-                false
-            } else {
-                true
+                break;
             }
-        });
-        if filled.is_empty() {
-            break;
         }
-        top.extend(filled);
     }
-    samples
-        .iter()
-        .filter(|s| {
-            top.get(&key(s))
-                .is_none_or(|&zmin| s.z <= zmin + tolerance_m)
-        })
-        .copied()
-        .collect()
+    top.extend(filled);
+    samples.iter().filter(|s| top.get(&key(s)).is_none_or(|&zmin| s.z <= zmin + tolerance_m)).copied().collect()
 }
 
 #[cfg(test)]

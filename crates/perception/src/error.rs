@@ -4,9 +4,7 @@
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PerceptionError {
     /// The input (or a stage's output) holds no point. Check the crop box, the cameras' extrinsics and the lighting.
-    #[error(
-        "no points left after stage '{stage}' (check the crop box, extrinsics and colour thresholds)"
-    )]
+    #[error("no points left after stage '{stage}' (check the crop box, extrinsics and colour thresholds)")]
     EmptyCloud {
         /// The stage after which nothing was left.
         stage: &'static str,

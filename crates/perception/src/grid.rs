@@ -17,23 +17,12 @@ pub struct ScalarGrid {
 
 impl ScalarGrid {
     /// A grid of `fill` covering `[lo, hi]` with at least one node beyond each side.
-    pub fn covering(
-        lo: Point3<f32>,
-        hi: Point3<f32>,
-        cell_m: f32,
-        margin_cells: usize,
-        fill: f32,
-    ) -> Self {
+    pub fn covering(lo: Point3<f32>, hi: Point3<f32>, cell_m: f32, margin_cells: usize, fill: f32) -> Self {
         let m = margin_cells as f32 * cell_m;
         let origin = lo - Vector3::repeat(m);
         let ext = hi - lo + Vector3::repeat(2.0 * m);
         let dims = [0, 1, 2].map(|a| ((ext[a] / cell_m).ceil() as usize + 1).max(2));
-        Self {
-            origin,
-            cell_m,
-            dims,
-            values: vec![fill; dims[0] * dims[1] * dims[2]],
-        }
+        Self { origin, cell_m, dims, values: vec![fill; dims[0] * dims[1] * dims[2]] }
     }
 
     /// Linear index of node (i, j, k).
@@ -88,20 +77,10 @@ impl ScalarGrid {
         let mut buf = fast_surface_nets::SurfaceNetsBuffer::default();
         let max = self.dims.map(|d| d as u32 - 1);
         fast_surface_nets::surface_nets(&self.values, &shape, [0; 3], max, &mut buf);
-        let vertices: Vec<Point3<f32>> = buf
-            .positions
-            .iter()
-            .map(|q| self.origin + Vector3::new(q[0], q[1], q[2]) * self.cell_m)
-            .collect();
-        let mut indices: Vec<[u32; 3]> = buf
-            .indices
-            .chunks_exact(3)
-            .map(|t| [t[0], t[1], t[2]])
-            .collect();
-        let mut mesh = TriMeshData {
-            vertices,
-            indices: Vec::new(),
-        };
+        let vertices: Vec<Point3<f32>> =
+            buf.positions.iter().map(|q| self.origin + Vector3::new(q[0], q[1], q[2]) * self.cell_m).collect();
+        let mut indices: Vec<[u32; 3]> = buf.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+        let mut mesh = TriMeshData { vertices, indices: Vec::new() };
         std::mem::swap(&mut mesh.indices, &mut indices);
         if mesh.signed_volume() < 0.0 {
             for t in &mut mesh.indices {
@@ -116,10 +95,7 @@ impl ScalarGrid {
 /// distance to the nearest node where `seed` is true. Nodes with no seed anywhere get `f32::INFINITY`.
 pub fn squared_edt(dims: [usize; 3], seed: &[bool]) -> Vec<f32> {
     let n = dims[0] * dims[1] * dims[2];
-    let mut d: Vec<f32> = seed
-        .iter()
-        .map(|&s| if s { 0.0 } else { f32::INFINITY })
-        .collect();
+    let mut d: Vec<f32> = seed.iter().map(|&s| if s { 0.0 } else { f32::INFINITY }).collect();
     debug_assert_eq!(d.len(), n);
     let strides = [1, dims[0], dims[0] * dims[1]];
     let maxlen = *dims.iter().max().unwrap_or(&1);
@@ -167,8 +143,7 @@ fn edt_1d(f: &[f32], out: &mut [f32], v: &mut [usize], z: &mut [f32]) {
                 break;
             }
             let p = v[k as usize];
-            let s =
-                ((f[q] + (q * q) as f32) - (f[p] + (p * p) as f32)) / (2.0 * (q as f32 - p as f32));
+            let s = ((f[q] + (q * q) as f32) - (f[p] + (p * p) as f32)) / (2.0 * (q as f32 - p as f32));
             if s <= z[k as usize] {
                 k -= 1;
                 continue;
@@ -230,13 +205,7 @@ mod tests {
 
     #[test]
     fn sphere_surface_is_closed_and_sized() {
-        let mut g = ScalarGrid::covering(
-            Point3::new(-1.0, -1.0, -1.0),
-            Point3::new(1.0, 1.0, 1.0),
-            0.05,
-            2,
-            0.0,
-        );
+        let mut g = ScalarGrid::covering(Point3::new(-1.0, -1.0, -1.0), Point3::new(1.0, 1.0, 1.0), 0.05, 2, 0.0);
         for k in 0..g.dims[2] {
             for j in 0..g.dims[1] {
                 for i in 0..g.dims[0] {
@@ -248,11 +217,7 @@ mod tests {
         }
         let m = g.zero_surface();
         let v = 4.0 / 3.0 * std::f32::consts::PI * 0.8f32.powi(3);
-        assert!(
-            (m.signed_volume() - v).abs() / v < 0.02,
-            "{} vs {v}",
-            m.signed_volume()
-        );
+        assert!((m.signed_volume() - v).abs() / v < 0.02, "{} vs {v}", m.signed_volume());
         assert!((g.sample(&Point3::new(0.3, 0.0, 0.0)) + 0.5).abs() < 1e-3);
     }
 }

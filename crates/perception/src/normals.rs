@@ -11,10 +11,7 @@ pub fn pca_normals(points: &[Point3<f32>], k: usize, center: &Point3<f32>) -> Ve
         .par_iter()
         .map(|p| {
             let nn = idx.knn(p, k.max(3));
-            let mean = nn
-                .iter()
-                .fold(Vector3::zeros(), |a, (i, _)| a + points[*i].coords)
-                / nn.len() as f32;
+            let mean = nn.iter().fold(Vector3::zeros(), |a, (i, _)| a + points[*i].coords) / nn.len() as f32;
             let mut cov = Matrix3::zeros();
             for (i, _) in &nn {
                 let d = points[*i].coords - mean;

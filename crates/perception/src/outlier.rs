@@ -9,19 +9,27 @@ pub fn statistical_inliers(points: &[Point3<f32>], k: usize, std_ratio: f32) -> 
     if points.len() <= k || k == 0 {
         return vec![true; points.len()];
     }
+    let nn = knn_lists(points, k);
+    let mean_d: Vec<f64> = nn.iter().map(|l| mean_distance(l)).collect();
+    threshold_mask(&mean_d, std_ratio)
+}
+
+/// The `k` nearest other points of each point: (index, squared distance), closest first.
+fn knn_lists(points: &[Point3<f32>], k: usize) -> Vec<Vec<(usize, f32)>> {
     let idx = PointIndex::new(points);
     // k + 1: the query point is its own first neighbour
-    let mean_d: Vec<f64> = points
+    points
         .par_iter()
-        .map(|p| {
-            let nn = idx.knn(p, k + 1);
-            nn.iter()
-                .skip(1)
-                .map(|(_, d2)| (*d2 as f64).sqrt())
-                .sum::<f64>()
-                / k as f64
-        })
-        .collect();
+        .enumerate()
+        .map(|(i, p)| idx.knn(p, k + 1).into_iter().filter(|(j, _)| *j != i).take(k).collect())
+        .collect()
+}
+
+fn mean_distance(l: &[(usize, f32)]) -> f64 {
+    l.iter().map(|(_, d2)| (*d2 as f64).sqrt()).sum::<f64>() / l.len().max(1) as f64
+}
+
+fn threshold_mask(mean_d: &[f64], std_ratio: f32) -> Vec<bool> {
     let n = mean_d.len() as f64;
     let mu = mean_d.iter().sum::<f64>() / n;
     let var = mean_d.iter().map(|d| (d - mu).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
@@ -31,6 +39,9 @@ pub fn statistical_inliers(points: &[Point3<f32>], k: usize, std_ratio: f32) -> 
 
 /// The reference's repeated removal: remove with `std_ratio`, then again with `std_ratio + step`, ..., until a pass
 /// removes nothing (at most `max_passes`). Returns the kept points.
+///
+/// Each pass gives the same result as a fresh k-nearest-neighbour search over the points left, but only the points
+/// that lost a neighbour are searched again: removing points outside a point's k nearest leaves them unchanged.
 pub fn remove_outliers_repeated(
     points: &[Point3<f32>],
     k: usize,
@@ -38,23 +49,49 @@ pub fn remove_outliers_repeated(
     step: f32,
     max_passes: usize,
 ) -> Vec<Point3<f32>> {
-    let mut cur = points.to_vec();
+    if points.len() <= k || k == 0 {
+        return points.to_vec();
+    }
+    let mut alive: Vec<usize> = (0..points.len()).collect(); // indices into `points`
+    let mut nn = knn_lists(points, k); // neighbours as indices into `points`
     let mut ratio = std_ratio;
     for _ in 0..max_passes {
-        let keep = statistical_inliers(&cur, k, ratio);
-        let before = cur.len();
-        cur = cur
-            .iter()
-            .zip(&keep)
-            .filter(|(_, k)| **k)
-            .map(|(p, _)| *p)
-            .collect();
-        if cur.len() == before {
+        if alive.len() <= k {
             break;
+        }
+        let mean_d: Vec<f64> = alive.iter().map(|&i| mean_distance(&nn[i])).collect();
+        let keep = threshold_mask(&mean_d, ratio);
+        if keep.iter().all(|&x| x) {
+            break;
+        }
+        let mut removed = vec![false; points.len()];
+        for (&i, &kept) in alive.iter().zip(&keep) {
+            removed[i] = !kept;
+        }
+        alive = alive.iter().zip(&keep).filter(|(_, k)| **k).map(|(i, _)| *i).collect();
+        // search again only for the survivors that lost a neighbour
+        let stale: Vec<usize> = alive.iter().copied().filter(|&i| nn[i].iter().any(|(j, _)| removed[*j])).collect();
+        if !stale.is_empty() {
+            let pts: Vec<Point3<f32>> = alive.iter().map(|&i| points[i]).collect();
+            let idx = PointIndex::new(&pts);
+            let fresh: Vec<Vec<(usize, f32)>> = stale
+                .par_iter()
+                .map(|&i| {
+                    idx.knn(&points[i], k + 1)
+                        .into_iter()
+                        .map(|(j, d2)| (alive[j], d2))
+                        .filter(|(j, _)| *j != i)
+                        .take(k)
+                        .collect()
+                })
+                .collect();
+            for (i, l) in stale.into_iter().zip(fresh) {
+                nn[i] = l;
+            }
         }
         ratio += step;
     }
-    cur
+    alive.into_iter().map(|i| points[i]).collect()
 }
 
 #[cfg(test)]
@@ -63,14 +100,39 @@ mod tests {
 
     #[test]
     fn removes_far_points_only() {
-        let mut pts: Vec<Point3<f32>> = (0..400)
-            .map(|i| Point3::new((i % 20) as f32 * 0.001, (i / 20) as f32 * 0.001, 0.0))
-            .collect();
+        let mut pts: Vec<Point3<f32>> =
+            (0..400).map(|i| Point3::new((i % 20) as f32 * 0.001, (i / 20) as f32 * 0.001, 0.0)).collect();
         pts.push(Point3::new(0.5, 0.5, 0.5));
         pts.push(Point3::new(-0.3, 0.1, 0.2));
         let kept = remove_outliers_repeated(&pts, 50, 1.5, 0.5, 10);
         // the repeated passes erode the grid's rim a little, as in the reference
         assert!(kept.len() >= 350, "kept {}", kept.len());
         assert!(kept.iter().all(|p| p.z == 0.0));
+    }
+
+    #[test]
+    fn incremental_passes_equal_fresh_searches() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let pts: Vec<Point3<f32>> = (0..3000)
+            .map(|i| {
+                let s = if i % 50 == 0 { 0.2 } else { 0.02 };
+                Point3::new(rng.random::<f32>() * s, rng.random::<f32>() * s, rng.random::<f32>() * 0.01)
+            })
+            .collect();
+        // reference: a fresh search every pass
+        let mut cur = pts.clone();
+        let mut ratio = 1.5;
+        for _ in 0..20 {
+            let keep = statistical_inliers(&cur, 20, ratio);
+            let before = cur.len();
+            cur = cur.iter().zip(&keep).filter(|(_, k)| **k).map(|(p, _)| *p).collect();
+            if cur.len() == before {
+                break;
+            }
+            ratio += 0.5;
+        }
+        assert_eq!(remove_outliers_repeated(&pts, 20, 1.5, 0.5, 20), cur);
+        assert!(cur.len() < pts.len());
     }
 }

@@ -62,6 +62,12 @@ pub struct PerceptionParams {
     pub alpha_recon_m: f32,
     /// Poisson reconstruction. Default depth 6.
     pub poisson: PoissonParams,
+    /// Close the unseen bottom for Poisson with the observed points' shadows on the plane of the lowest observation.
+    /// Default true. The original's Poisson (Open3D's, screened) anchors the surface at the points; our unscreened
+    /// solve leaks through the open bottom and loses the dough's lower part (the synthetic peer scene lost 1.2 cm).
+    /// The dough rests on the table, which closes it. On the real captures it brings the EMD to the original's
+    /// output from 0.0040-0.0049 m to 0.0029-0.0035 m.
+    pub poisson_close_bottom: bool,
     /// Neighbours for the normals Poisson needs. Default 30 (Open3D's KNN default in the original).
     pub normal_neighbors: usize,
     /// Column size of the concavity filter, m. Default 0.001.
@@ -99,6 +105,7 @@ impl Default for PerceptionParams {
             reconstruction: Reconstruction::Auto,
             alpha_recon_m: 0.2,
             poisson: PoissonParams::default(),
+            poisson_close_bottom: true,
             normal_neighbors: 30,
             concavity_voxel_m: 0.001,
             concavity_tolerance_m: 0.001,
@@ -119,11 +126,7 @@ impl PerceptionParams {
             if v > 0.0 && v.is_finite() {
                 Ok(())
             } else {
-                Err(PerceptionError::BadParameter {
-                    name,
-                    value: v as f64,
-                    why: "must be > 0 and finite",
-                })
+                Err(PerceptionError::BadParameter { name, value: v as f64, why: "must be > 0 and finite" })
             }
         };
         pos("voxel_m", self.voxel_m)?;
@@ -134,11 +137,7 @@ impl PerceptionParams {
         pos("outlier_std_ratio", self.outlier_std_ratio)?;
         pos("consistency.tool_voxel_m", self.consistency.tool_voxel_m)?;
         if self.n_particles == 0 {
-            return Err(PerceptionError::BadParameter {
-                name: "n_particles",
-                value: 0.0,
-                why: "must be >= 1",
-            });
+            return Err(PerceptionError::BadParameter { name: "n_particles", value: 0.0, why: "must be >= 1" });
         }
         if self.volume_samples < self.n_particles {
             return Err(PerceptionError::BadParameter {

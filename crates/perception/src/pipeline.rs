@@ -36,11 +36,7 @@ impl ToolState {
     /// The tool's particles in the world.
     pub fn particles_in_world(&self) -> Vec<Point3<f32>> {
         let t = self.world_from_tool();
-        tool_spec(self.tool)
-            .particles_in_tool(self.gripper_width_m)
-            .into_iter()
-            .map(|(p, _)| t * p)
-            .collect()
+        tool_spec(self.tool).particles_in_tool(self.gripper_width_m).into_iter().map(|(p, _)| t * p).collect()
     }
 }
 
@@ -89,6 +85,7 @@ struct Previous {
 pub struct Perception {
     params: PerceptionParams,
     previous: Option<Previous>,
+    tool_hint: Option<ToolKind>,
 }
 
 struct Timer {
@@ -99,11 +96,7 @@ struct Timer {
 impl Timer {
     fn lap(&mut self, stage: &'static str, points_out: usize) {
         let now = Instant::now();
-        self.out.push(StageTiming {
-            stage,
-            seconds: (now - self.t).as_secs_f64(),
-            points_out,
-        });
+        self.out.push(StageTiming { stage, seconds: (now - self.t).as_secs_f64(), points_out });
         self.t = now;
     }
 }
@@ -112,15 +105,19 @@ impl Perception {
     /// A pipeline with checked parameters.
     pub fn new(params: PerceptionParams) -> Result<Self, PerceptionError> {
         params.validate()?;
-        Ok(Self {
-            params,
-            previous: None,
-        })
+        Ok(Self { params, previous: None, tool_hint: None })
     }
 
     /// Its parameters.
     pub fn params(&self) -> &PerceptionParams {
         &self.params
+    }
+
+    /// Names the tool acting in the frames to come when its pose is not known (e.g. a recorded capture): it selects
+    /// the original's per-tool variants (the reconstruction; no concavity filter for grippers) but no tool volume can
+    /// be removed. A posed tool passed to a `perceive_*` call takes precedence.
+    pub fn set_tool_hint(&mut self, tool: Option<ToolKind>) {
+        self.tool_hint = tool;
     }
 
     /// Forgets the previous frame (the next frame is perceived from scratch).
@@ -131,11 +128,7 @@ impl Perception {
     /// Perceives a frame read from disk (robot state from its metadata).
     pub fn perceive_frame(&mut self, frame: &CameraFrame) -> Result<Perceived, PerceptionError> {
         let tool = frame.robot.as_ref().and_then(|r| {
-            r.tool.map(|tool| ToolState {
-                tool,
-                world_from_ee: r.ee_pose,
-                gripper_width_m: r.gripper_width_m,
-            })
+            r.tool.map(|tool| ToolState { tool, world_from_ee: r.ee_pose, gripper_width_m: r.gripper_width_m })
         });
         self.perceive_views(&frame.views, tool.as_ref())
     }
@@ -149,16 +142,10 @@ impl Perception {
         if views.is_empty() {
             return Err(PerceptionError::EmptyCloud { stage: "input" });
         }
-        let mut timer = Timer {
-            t: Instant::now(),
-            out: Vec::new(),
-        };
+        let mut timer = Timer { t: Instant::now(), out: Vec::new() };
         let mut per_cam = Vec::with_capacity(views.len());
         for v in views {
-            per_cam.push((
-                depth_to_points(v, self.params.max_depth_m)?,
-                v.world_from_camera,
-            ));
+            per_cam.push((depth_to_points(v, self.params.max_depth_m)?, v.world_from_camera));
         }
         timer.lap("depth_to_points", per_cam.iter().map(|c| c.0.len()).sum());
         let merged = fuse(&per_cam);
@@ -173,16 +160,24 @@ impl Perception {
         clouds: &[(PointCloud, Isometry3<f32>)],
         tool: Option<&ToolState>,
     ) -> Result<Perceived, PerceptionError> {
-        let mut timer = Timer {
-            t: Instant::now(),
-            out: Vec::new(),
-        };
+        self.perceive_camera_clouds_with_tool_mesh(clouds, tool, None)
+    }
+
+    /// As [`Self::perceive_camera_clouds`], with an extra tool given as world-frame meshes (a tool outside the
+    /// catalogue, e.g. the Open3D peer's cylinder); its volume is removed from the dough too.
+    pub fn perceive_camera_clouds_with_tool_mesh(
+        &mut self,
+        clouds: &[(PointCloud, Isometry3<f32>)],
+        tool: Option<&ToolState>,
+        extra_tool: Option<&[robocook_core::TriMeshData]>,
+    ) -> Result<Perceived, PerceptionError> {
+        let mut timer = Timer { t: Instant::now(), out: Vec::new() };
         for (c, _) in clouds {
             check_cloud(c)?;
         }
         let merged = fuse(clouds);
         timer.lap("fuse", merged.len());
-        self.run(merged, tool, timer)
+        self.run_with(merged, tool, extra_tool, timer)
     }
 
     /// Perceives from one coloured cloud in the world frame (e.g. a merged capture).
@@ -192,10 +187,7 @@ impl Perception {
         tool: Option<&ToolState>,
     ) -> Result<Perceived, PerceptionError> {
         check_cloud(cloud)?;
-        let timer = Timer {
-            t: Instant::now(),
-            out: Vec::new(),
-        };
+        let timer = Timer { t: Instant::now(), out: Vec::new() };
         self.run(cloud.clone(), tool, timer)
     }
 
@@ -203,6 +195,16 @@ impl Perception {
         &mut self,
         merged: PointCloud,
         tool: Option<&ToolState>,
+        timer: Timer,
+    ) -> Result<Perceived, PerceptionError> {
+        self.run_with(merged, tool, None, timer)
+    }
+
+    fn run_with(
+        &mut self,
+        merged: PointCloud,
+        tool: Option<&ToolState>,
+        extra_tool: Option<&[robocook_core::TriMeshData]>,
         mut timer: Timer,
     ) -> Result<Perceived, PerceptionError> {
         let p = &self.params;
@@ -221,11 +223,7 @@ impl Perception {
         timer.lap("color_seg", dough.len());
         let need = |stage, n: usize| {
             if n < p.min_dough_points {
-                Err(PerceptionError::TooFewDoughPoints {
-                    stage,
-                    found: n,
-                    needed: p.min_dough_points,
-                })
+                Err(PerceptionError::TooFewDoughPoints { stage, found: n, needed: p.min_dough_points })
             } else {
                 Ok(())
             }
@@ -246,9 +244,7 @@ impl Perception {
         let tool_particles = tool.map(|t| t.particles_in_world()).unwrap_or_default();
         if let (Some(t), Some(prev)) = (tool, self.previous.as_ref()) {
             let opening = t.tool.category() == ToolCategory::Gripper
-                && prev
-                    .gripper_width_m
-                    .is_some_and(|w| t.gripper_width_m > w + p.consistency.opening_m);
+                && prev.gripper_width_m.is_some_and(|w| t.gripper_width_m > w + p.consistency.opening_m);
             let reuse = opening || !tool_touches_dough(&tool_particles, &observed, &p.consistency);
             timer.lap("consistency", observed.len());
             if reuse {
@@ -267,13 +263,23 @@ impl Perception {
             }
         }
 
-        let method = p.reconstruction.for_tool(tool.map(|t| t.tool));
+        let acting = tool.map(|t| t.tool).or(self.tool_hint);
+        let method = p.reconstruction.for_tool(acting);
         let solid: Solid = match method {
             Reconstruction::Poisson | Reconstruction::Auto => {
                 let center = robocook_core::point_cloud::centroid(&observed).expect("non-empty");
-                let normals = crate::normals::pca_normals(&observed, p.normal_neighbors, &center);
+                let mut normals = crate::normals::pca_normals(&observed, p.normal_neighbors, &center);
                 timer.lap("normals", observed.len());
-                let sol = poisson_reconstruct(&observed, &normals, &p.poisson)?;
+                // The cameras never see the bottom and an unscreened Poisson solve leaks through an open side; the
+                // dough rests on the table, so each observed point adds its shadow on the plane of the lowest
+                // observation, facing down (see `PerceptionParams::poisson_close_bottom`).
+                let mut oriented = observed.clone();
+                if p.poisson_close_bottom {
+                    let zmin = observed.iter().map(|q| q.z).fold(f32::INFINITY, f32::min);
+                    oriented.extend(observed.iter().map(|q| Point3::new(q.x, q.y, zmin)));
+                    normals.extend(std::iter::repeat_n(-Vector3::z(), observed.len()));
+                }
+                let sol = poisson_reconstruct(&oriented, &normals, &p.poisson)?;
                 timer.lap("poisson", observed.len());
                 Solid::Field(sol.field)
             }
@@ -286,18 +292,19 @@ impl Perception {
         let (lo, hi) = robocook_core::point_cloud::bounds(&observed).expect("non-empty");
         let mut samples = sample_inside(&solid, lo, hi, p.volume_samples, p.seed);
         timer.lap("inside_sample", samples.len());
-        let gripper = tool.is_some_and(|t| t.tool.category() == ToolCategory::Gripper);
+        let gripper = acting.is_some_and(|t| t.category() == ToolCategory::Gripper);
         if !gripper {
-            samples = crate::concavity::concavity_filter(
-                &samples,
-                &observed,
-                p.concavity_voxel_m,
-                p.concavity_tolerance_m,
-            );
+            samples =
+                crate::concavity::concavity_filter(&samples, &observed, p.concavity_voxel_m, p.concavity_tolerance_m);
             timer.lap("concavity", samples.len());
         }
         if let Some(t) = tool {
             let posed = PosedTool::new(tool_spec(t.tool), &t.world_from_tool(), t.gripper_width_m);
+            samples = remove_tool_penetration(&samples, &posed);
+            timer.lap("tool_remove", samples.len());
+        }
+        if let Some(meshes) = extra_tool {
+            let posed = PosedTool::from_world_meshes(meshes.to_vec());
             samples = remove_tool_penetration(&samples, &posed);
             timer.lap("tool_remove", samples.len());
         }
@@ -309,36 +316,22 @@ impl Perception {
             });
         }
         let keep = statistical_inliers(&samples, p.outlier_neighbors, p.outlier_std_ratio);
-        samples = samples
-            .iter()
-            .zip(&keep)
-            .filter(|(_, k)| **k)
-            .map(|(s, _)| *s)
-            .collect();
+        samples = samples.iter().zip(&keep).filter(|(_, k)| **k).map(|(s, _)| *s).collect();
         timer.lap("outlier2", samples.len());
 
-        let (particles, normals) =
-            match alpha_shape(&samples, p.surface_alpha_m, p.surface_cells_per_alpha) {
-                Ok((mesh, _)) if !mesh.indices.is_empty() => {
-                    let s = poisson_disk_on_mesh(
-                        &mesh,
-                        p.n_particles,
-                        p.poisson_disk_init_factor,
-                        p.seed,
-                    );
-                    s.into_iter().unzip()
-                }
-                _ => (Vec::new(), Vec::new()),
-            };
+        let (particles, normals) = match alpha_shape(&samples, p.surface_alpha_m, p.surface_cells_per_alpha) {
+            Ok((mesh, _)) if !mesh.indices.is_empty() => {
+                let s = poisson_disk_on_mesh(&mesh, p.n_particles, p.poisson_disk_init_factor, p.seed);
+                s.into_iter().unzip()
+            }
+            _ => (Vec::new(), Vec::new()),
+        };
         let (particles, normals) = if particles.len() == p.n_particles {
             (particles, normals)
         } else {
             // fallback as the original: farthest-point sampling of the interior samples, normals by PCA
             let idx = robocook_graph::fps::farthest_point_sampling(&samples, p.n_particles, 0)
-                .map_err(|e| PerceptionError::Reconstruction {
-                    method: "surface",
-                    reason: e.to_string(),
-                })?;
+                .map_err(|e| PerceptionError::Reconstruction { method: "surface", reason: e.to_string() })?;
             let pts: Vec<Point3<f32>> = idx.into_iter().map(|i| samples[i]).collect();
             let c = robocook_core::point_cloud::centroid(&pts).expect("non-empty");
             let n = crate::normals::pca_normals(&pts, 10, &c);
@@ -364,11 +357,7 @@ impl Perception {
 fn check_cloud(c: &PointCloud) -> Result<(), PerceptionError> {
     if let Some(cols) = &c.colors {
         if cols.len() != c.len() {
-            return Err(PerceptionError::LengthMismatch {
-                what: "colors",
-                got: cols.len(),
-                points: c.len(),
-            });
+            return Err(PerceptionError::LengthMismatch { what: "colors", got: cols.len(), points: c.len() });
         }
     }
     if let Some(index) = c.first_non_finite() {

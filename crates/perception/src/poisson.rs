@@ -27,11 +27,7 @@ pub struct PoissonParams {
 
 impl Default for PoissonParams {
     fn default() -> Self {
-        Self {
-            depth: 6,
-            scale: 1.1,
-            v_cycles: 5,
-        }
+        Self { depth: 6, scale: 1.1, v_cycles: 5 }
     }
 }
 
@@ -52,11 +48,7 @@ pub fn poisson_reconstruct(
     if points.len() < 10 || normals.len() != points.len() {
         return Err(PerceptionError::Reconstruction {
             method: "poisson",
-            reason: format!(
-                "{} points with {} normals; at least 10 needed",
-                points.len(),
-                normals.len()
-            ),
+            reason: format!("{} points with {} normals; at least 10 needed", points.len(), normals.len()),
         });
     }
     if !(1..=9).contains(&params.depth) || !(params.scale >= 1.0) {
@@ -79,17 +71,8 @@ pub fn poisson_reconstruct(
         cells.div_ceil(step) * step + 1
     });
     let origin = center
-        - Vector3::new(
-            (dims[0] - 1) as f32 * h * 0.5,
-            (dims[1] - 1) as f32 * h * 0.5,
-            (dims[2] - 1) as f32 * h * 0.5,
-        );
-    let mut grid = ScalarGrid {
-        origin,
-        cell_m: h,
-        dims,
-        values: vec![0.0; dims[0] * dims[1] * dims[2]],
-    };
+        - Vector3::new((dims[0] - 1) as f32 * h * 0.5, (dims[1] - 1) as f32 * h * 0.5, (dims[2] - 1) as f32 * h * 0.5);
+    let mut grid = ScalarGrid { origin, cell_m: h, dims, values: vec![0.0; dims[0] * dims[1] * dims[2]] };
 
     // splat the normal field
     let n = grid.values.len();
@@ -142,10 +125,7 @@ pub fn poisson_reconstruct(
     let iso = iso as f32;
     grid.values.iter_mut().for_each(|v| *v -= iso);
     if !grid.values.iter().any(|v| *v < 0.0) {
-        return Err(PerceptionError::Reconstruction {
-            method: "poisson",
-            reason: "no interior found".into(),
-        });
+        return Err(PerceptionError::Reconstruction { method: "poisson", reason: "no interior found".into() });
     }
     Ok(PoissonSolution { field: grid })
 }
@@ -180,12 +160,7 @@ impl Multigrid {
         let mut hh = h;
         for l in 0..=LEVELS {
             let n = d[0] * d[1] * d[2];
-            levels.push(Level {
-                dims: d,
-                h: hh,
-                u: vec![0.0; n],
-                f: vec![0.0; n],
-            });
+            levels.push(Level { dims: d, h: hh, u: vec![0.0; n], f: vec![0.0; n] });
             if l < LEVELS {
                 d = d.map(|x| (x - 1) / 2 + 1);
                 hh *= 2.0;
@@ -269,10 +244,8 @@ fn residual(lv: &Level) -> Vec<f32> {
         for j in 1..ny - 1 {
             for i in 1..nx - 1 {
                 let id = i + nx * j + sxy * k;
-                let lap =
-                    (u[id - 1] + u[id + 1] + u[id - nx] + u[id + nx] + u[id - sxy] + u[id + sxy]
-                        - 6.0 * u[id])
-                        * inv_h2;
+                let lap = (u[id - 1] + u[id + 1] + u[id - nx] + u[id + nx] + u[id - sxy] + u[id + sxy] - 6.0 * u[id])
+                    * inv_h2;
                 plane[i + nx * j] = lv.f[id] - lap;
             }
         }
@@ -304,11 +277,7 @@ fn restrict(r: &[f32], fd: [usize; 3], fc: &mut [f32], cd: [usize; 3]) {
 fn prolong_add(uc: &[f32], cd: [usize; 3], uf: &mut [f32], fd: [usize; 3]) {
     // trilinear: an even fine index sits on a coarse node, an odd one halfway between two
     let taps = |i: usize| -> ([usize; 2], [f32; 2]) {
-        if i % 2 == 0 {
-            ([i / 2, i / 2], [1.0, 0.0])
-        } else {
-            ([i / 2, i / 2 + 1], [0.5, 0.5])
-        }
+        if i % 2 == 0 { ([i / 2, i / 2], [1.0, 0.0]) } else { ([i / 2, i / 2 + 1], [0.5, 0.5]) }
     };
     for k in 1..fd[2] - 1 {
         let (kk, wk) = taps(k);
@@ -357,10 +326,6 @@ mod tests {
         assert!(sol.field.sample(&(c + Vector3::new(0.0, 1.2 * r, 0.0))) > 0.0);
         let mesh = sol.field.zero_surface();
         let v = 4.0 / 3.0 * std::f32::consts::PI * r.powi(3);
-        assert!(
-            (mesh.signed_volume() - v).abs() / v < 0.08,
-            "volume {} vs {v}",
-            mesh.signed_volume()
-        );
+        assert!((mesh.signed_volume() - v).abs() / v < 0.08, "volume {} vs {v}", mesh.signed_volume());
     }
 }

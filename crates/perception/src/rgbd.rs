@@ -38,17 +38,9 @@ pub fn depth_to_points(view: &CameraView, max_depth_m: f32) -> Result<PointCloud
                 if z > max_depth_m {
                     continue;
                 }
-                pts.push(Point3::new(
-                    (u as f32 + 0.5 - k.cx) / k.fx * z,
-                    (v as f32 + 0.5 - k.cy) / k.fy * z,
-                    z,
-                ));
+                pts.push(Point3::new((u as f32 + 0.5 - k.cx) / k.fx * z, (v as f32 + 0.5 - k.cy) / k.fy * z, z));
                 let c = view.color[v * w + u];
-                cols.push([
-                    c[0] as f32 / 255.0,
-                    c[1] as f32 / 255.0,
-                    c[2] as f32 / 255.0,
-                ]);
+                cols.push([c[0] as f32 / 255.0, c[1] as f32 / 255.0, c[2] as f32 / 255.0]);
             }
             (pts, cols)
         })
@@ -73,11 +65,7 @@ pub fn fuse(clouds_in_camera: &[(PointCloud, nalgebra::Isometry3<f32>)]) -> Poin
 
 /// Keeps the points inside the axis-aligned box `[lo, hi]` (inclusive).
 pub fn crop(cloud: &PointCloud, lo: Point3<f32>, hi: Point3<f32>) -> PointCloud {
-    let keep: Vec<bool> = cloud
-        .points
-        .iter()
-        .map(|p| (0..3).all(|a| p[a] >= lo[a] && p[a] <= hi[a]))
-        .collect();
+    let keep: Vec<bool> = cloud.points.iter().map(|p| (0..3).all(|a| p[a] >= lo[a] && p[a] <= hi[a])).collect();
     cloud.select(&keep)
 }
 
@@ -114,23 +102,13 @@ pub struct ColorThresholds {
 
 impl Default for ColorThresholds {
     fn default() -> Self {
-        Self {
-            hue_max_deg: 80.0,
-            saturation_min: 0.0,
-            value_min: 0.0,
-        }
+        Self { hue_max_deg: 80.0, saturation_min: 0.0, value_min: 0.0 }
     }
 }
 
 /// Keeps the dough-coloured points; the result has no colours.
-pub fn segment_by_color(
-    cloud: &PointCloud,
-    t: &ColorThresholds,
-) -> Result<PointCloud, PerceptionError> {
-    let colors = cloud
-        .colors
-        .as_ref()
-        .ok_or(PerceptionError::MissingColors)?;
+pub fn segment_by_color(cloud: &PointCloud, t: &ColorThresholds) -> Result<PointCloud, PerceptionError> {
+    let colors = cloud.colors.as_ref().ok_or(PerceptionError::MissingColors)?;
     let keep: Vec<bool> = colors
         .iter()
         .map(|&c| {
@@ -168,14 +146,7 @@ mod tests {
 
     #[test]
     fn depth_pixel_back_projects_on_its_ray() {
-        let k = CameraIntrinsics {
-            width: 4,
-            height: 2,
-            fx: 100.0,
-            fy: 100.0,
-            cx: 2.0,
-            cy: 1.0,
-        };
+        let k = CameraIntrinsics { width: 4, height: 2, fx: 100.0, fy: 100.0, cx: 2.0, cy: 1.0 };
         let mut depth = vec![0u16; 8];
         depth[3] = 500; // u = 3, v = 0
         let view = CameraView {
@@ -193,13 +164,7 @@ mod tests {
                 && (p.x - 1.5 / 100.0 * 0.5).abs() < 1e-6
                 && (p.y + 0.5 / 100.0 * 0.5).abs() < 1e-6
         );
-        let bad = CameraView {
-            depth_mm: vec![0; 3],
-            ..view
-        };
-        assert!(matches!(
-            depth_to_points(&bad, 5.0),
-            Err(PerceptionError::BadCamera { .. })
-        ));
+        let bad = CameraView { depth_mm: vec![0; 3], ..view };
+        assert!(matches!(depth_to_points(&bad, 5.0), Err(PerceptionError::BadCamera { .. })));
     }
 }

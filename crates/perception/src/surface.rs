@@ -14,11 +14,8 @@ pub fn poisson_disk_on_mesh(
     init_factor: usize,
     seed: u64,
 ) -> Vec<(Point3<f32>, Vector3<f32>)> {
-    let cand: Vec<(Point3<f32>, Vector3<f32>)> = mesh
-        .sample_surface(n * init_factor.max(1), seed)
-        .into_iter()
-        .map(|(p, nrm, _)| (p, nrm))
-        .collect();
+    let cand: Vec<(Point3<f32>, Vector3<f32>)> =
+        mesh.sample_surface(n * init_factor.max(1), seed).into_iter().map(|(p, nrm, _)| (p, nrm)).collect();
     if cand.len() <= n {
         return cand;
     }
@@ -59,17 +56,9 @@ pub fn weighted_sample_elimination(pts: &[Point3<f32>], n: usize, area_m2: f32) 
     let nbrs: Vec<Vec<(usize, f32)>> = pts
         .iter()
         .enumerate()
-        .map(|(i, p)| {
-            idx.within(p, r_max)
-                .into_iter()
-                .filter(|(j, _)| *j != i)
-                .collect()
-        })
+        .map(|(i, p)| idx.within(p, r_max).into_iter().filter(|(j, _)| *j != i).collect())
         .collect();
-    let mut w: Vec<f32> = nbrs
-        .iter()
-        .map(|l| l.iter().map(|(_, d2)| weight(*d2)).sum())
-        .collect();
+    let mut w: Vec<f32> = nbrs.iter().map(|l| l.iter().map(|(_, d2)| weight(*d2)).sum()).collect();
     let mut heap: BinaryHeap<Entry> = w.iter().enumerate().map(|(i, &x)| Entry(x, i)).collect();
     let mut removed = vec![false; m];
     let mut left = m;
@@ -103,22 +92,11 @@ mod tests {
         assert_eq!(s.len(), 300);
         let min_gap = |p: &[Point3<f32>]| {
             let idx = PointIndex::new(p);
-            p.iter()
-                .map(|q| idx.knn(q, 2)[1].1.sqrt())
-                .fold(f32::MAX, f32::min)
+            p.iter().map(|q| idx.knn(q, 2)[1].1.sqrt()).fold(f32::MAX, f32::min)
         };
         let pd: Vec<_> = s.iter().map(|x| x.0).collect();
-        let uni: Vec<_> = mesh
-            .sample_surface(300, 0)
-            .into_iter()
-            .map(|x| x.0)
-            .collect();
-        assert!(
-            min_gap(&pd) > 3.0 * min_gap(&uni),
-            "{} vs {}",
-            min_gap(&pd),
-            min_gap(&uni)
-        );
+        let uni: Vec<_> = mesh.sample_surface(300, 0).into_iter().map(|x| x.0).collect();
+        assert!(min_gap(&pd) > 3.0 * min_gap(&uni), "{} vs {}", min_gap(&pd), min_gap(&uni));
         for (p, n) in &s {
             assert!(n.dot(&p.coords) > 0.0, "outward");
         }

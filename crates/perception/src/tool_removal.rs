@@ -13,20 +13,19 @@ pub struct PosedTool {
 impl PosedTool {
     /// Poses every part of `spec` at `world_from_tool` with the fingers `width_m` apart.
     pub fn new(spec: &ToolSpec, world_from_tool: &Isometry3<f32>, width_m: f32) -> Self {
-        let parts = spec
-            .meshes_in_world(world_from_tool, width_m)
+        Self::from_world_meshes(spec.meshes_in_world(world_from_tool, width_m))
+    }
+
+    /// A tool given directly as closed, outward-oriented meshes in the world frame (e.g. a tool not in the
+    /// catalogue).
+    pub fn from_world_meshes(meshes: Vec<robocook_core::TriMeshData>) -> Self {
+        let parts = meshes
             .into_iter()
             .filter_map(|m| {
                 let (lo, hi) = robocook_core::point_cloud::bounds(&m.vertices)?;
-                let v = m
-                    .vertices
-                    .iter()
-                    .map(|p| parry3d::math::Vector::new(p.x, p.y, p.z))
-                    .collect();
+                let v = m.vertices.iter().map(|p| parry3d::math::Vector::new(p.x, p.y, p.z)).collect();
                 let flags = TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES;
-                TriMesh::with_flags(v, m.indices, flags)
-                    .ok()
-                    .map(|t| (t, lo, hi))
+                TriMesh::with_flags(v, m.indices, flags).ok().map(|t| (t, lo, hi))
             })
             .collect();
         Self { parts }
@@ -49,19 +48,14 @@ impl PosedTool {
     pub fn contains(&self, p: &Point3<f32>) -> bool {
         let q = parry3d::math::Vector::new(p.x, p.y, p.z);
         self.parts.iter().any(|(m, lo, hi)| {
-            (0..3).all(|a| p[a] >= lo[a] && p[a] <= hi[a])
-                && m.project_local_point(q, true).is_inside
+            (0..3).all(|a| p[a] >= lo[a] && p[a] <= hi[a]) && m.project_local_point(q, true).is_inside
         })
     }
 }
 
 /// Keeps the points outside the tool.
 pub fn remove_tool_penetration(points: &[Point3<f32>], tool: &PosedTool) -> Vec<Point3<f32>> {
-    points
-        .par_iter()
-        .filter(|p| !tool.contains(p))
-        .copied()
-        .collect()
+    points.par_iter().filter(|p| !tool.contains(p)).copied().collect()
 }
 
 #[cfg(test)]
@@ -80,15 +74,9 @@ mod tests {
         let outside = Point3::new(0.4, -0.1, 0.005); // below the tip
         let beside = Point3::new(0.43, -0.1, 0.02); // beside the 2 cm half width
         assert!(tool.contains(&inside) && !tool.contains(&outside) && !tool.contains(&beside));
-        let (si, so) = (
-            tool.signed_distance(&inside),
-            tool.signed_distance(&outside),
-        );
+        let (si, so) = (tool.signed_distance(&inside), tool.signed_distance(&outside));
         // the press face is at z = 0.079 in its frame; one mesh feature reaches 0.0795 (the tip used here)
-        assert!(
-            si < 0.0 && (so - 0.005).abs() < 1e-3,
-            "sd inside {si}, below {so}"
-        );
+        assert!(si < 0.0 && (so - 0.005).abs() < 1e-3, "sd inside {si}, below {so}");
         let kept = remove_tool_penetration(&[inside, outside, beside], &tool);
         assert_eq!(kept, vec![outside, beside]);
     }

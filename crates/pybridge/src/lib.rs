@@ -22,24 +22,12 @@ pyo3::create_exception!(
     RobocookError,
     "Perception could not produce the dough's particles."
 );
-pyo3::create_exception!(
-    _native,
-    MetricError,
-    RobocookError,
-    "A metric's inputs are unusable."
-);
-pyo3::create_exception!(
-    _native,
-    DataError,
-    RobocookError,
-    "A file or frame is malformed."
-);
+pyo3::create_exception!(_native, MetricError, RobocookError, "A metric's inputs are unusable.");
+pyo3::create_exception!(_native, DataError, RobocookError, "A file or frame is malformed.");
 
 fn core_err(e: CoreError) -> PyErr {
     match e {
-        CoreError::Io { path, source } => {
-            PyOSError::new_err(format!("{}: {source}", path.display()))
-        }
+        CoreError::Io { path, source } => PyOSError::new_err(format!("{}: {source}", path.display())),
         CoreError::UnknownTool { .. } | CoreError::Pose { .. } | CoreError::Shape { .. } => {
             PyValueError::new_err(e.to_string())
         }
@@ -61,31 +49,16 @@ fn points_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Point3<f32>>> 
     let arr: PyReadonlyArray2<'_, f32> = obj.extract().map_err(|_| {
         let desc = match (obj.getattr("dtype"), obj.getattr("shape")) {
             (Ok(d), Ok(s)) => format!("an array of dtype {d} and shape {s}"),
-            _ => format!(
-                "a {}",
-                obj.get_type()
-                    .name()
-                    .map(|n| n.to_string())
-                    .unwrap_or_else(|_| "value".into())
-            ),
+            _ => format!("a {}", obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "value".into())),
         };
-        PyValueError::new_err(format!(
-            "{name}: expected a numpy array of shape (N, 3) and dtype float32, got {desc}"
-        ))
+        PyValueError::new_err(format!("{name}: expected a numpy array of shape (N, 3) and dtype float32, got {desc}"))
     })?;
     let shape = arr.shape();
     if shape[1] != 3 {
-        return Err(PyValueError::new_err(format!(
-            "{name}: expected shape (N, 3), got ({}, {})",
-            shape[0], shape[1]
-        )));
+        return Err(PyValueError::new_err(format!("{name}: expected shape (N, 3), got ({}, {})", shape[0], shape[1])));
     }
     let view = arr.as_array();
-    Ok(view
-        .rows()
-        .into_iter()
-        .map(|r| Point3::new(r[0], r[1], r[2]))
-        .collect())
+    Ok(view.rows().into_iter().map(|r| Point3::new(r[0], r[1], r[2])).collect())
 }
 
 fn to_numpy<'py>(py: Python<'py>, pts: &[Point3<f32>]) -> PyResult<Bound<'py, PyArray2<f32>>> {
@@ -96,26 +69,28 @@ fn to_numpy<'py>(py: Python<'py>, pts: &[Point3<f32>]) -> PyResult<Bound<'py, Py
 fn params_arg(params_json: Option<&str>) -> PyResult<PerceptionParams> {
     match params_json {
         None => Ok(PerceptionParams::default()),
-        Some(s) => serde_json::from_str(s)
-            .map_err(|e| PyValueError::new_err(format!("perception parameters: {e}"))),
+        Some(s) => serde_json::from_str(s).map_err(|e| PyValueError::new_err(format!("perception parameters: {e}"))),
     }
 }
 
+/// The posed tool, and the tool kind that selects the per-tool variants (a tool named without a pose).
 fn tool_arg(
     tool: Option<&str>,
     ee_pose: Option<Vec<f32>>,
     gripper_width: f32,
-) -> PyResult<Option<ToolState>> {
-    match (tool, ee_pose) {
-        (None, None) => Ok(None),
-        (Some(t), Some(p)) => Ok(Some(ToolState {
-            tool: ToolKind::from_name(t).map_err(core_err)?,
-            world_from_ee: robocook_core::pose::pose_from_xyz_quat(&p).map_err(core_err)?,
-            gripper_width_m: gripper_width,
-        })),
-        (Some(_), None) => Err(PyValueError::new_err(
-            "tool needs ee_pose (x, y, z, qx, qy, qz, qw of the flange)",
+) -> PyResult<(Option<ToolState>, Option<ToolKind>)> {
+    let kind = tool.map(ToolKind::from_name).transpose().map_err(core_err)?;
+    match (kind, ee_pose) {
+        (None, None) => Ok((None, None)),
+        (Some(t), Some(p)) => Ok((
+            Some(ToolState {
+                tool: t,
+                world_from_ee: robocook_core::pose::pose_from_xyz_quat(&p).map_err(core_err)?,
+                gripper_width_m: gripper_width,
+            }),
+            Some(t),
         )),
+        (Some(t), None) => Ok((None, Some(t))),
         (None, Some(_)) => Err(PyValueError::new_err("ee_pose needs tool")),
     }
 }
@@ -132,10 +107,7 @@ fn result_dict<'py>(py: Python<'py>, r: Perceived) -> PyResult<Bound<'py, PyDict
     }
     d.set_item("timings_s", t)?;
     d.set_item("reused_previous", r.reused_previous)?;
-    d.set_item(
-        "reconstruction",
-        format!("{:?}", r.reconstruction).to_lowercase(),
-    )?;
+    d.set_item("reconstruction", format!("{:?}", r.reconstruction).to_lowercase())?;
     Ok(d)
 }
 
@@ -154,17 +126,15 @@ fn perceive_cloud<'py>(
     let pts = points_arg("points", points)?;
     let cols = points_arg("colors", colors)?;
     if cols.len() != pts.len() {
-        return Err(PyValueError::new_err(format!(
-            "colors: {} rows for {} points",
-            cols.len(),
-            pts.len()
-        )));
+        return Err(PyValueError::new_err(format!("colors: {} rows for {} points", cols.len(), pts.len())));
     }
     let params = params_arg(params_json)?;
-    let tool = tool_arg(tool, ee_pose, gripper_width)?;
+    let (tool, hint) = tool_arg(tool, ee_pose, gripper_width)?;
     let cloud = PointCloud::with_colors(pts, cols.iter().map(|c| [c.x, c.y, c.z]).collect());
     let r = py.detach(|| {
-        Perception::new(params).and_then(|mut p| p.perceive_cloud(&cloud, tool.as_ref()))
+        let mut p = Perception::new(params)?;
+        p.set_tool_hint(hint);
+        p.perceive_cloud(&cloud, tool.as_ref())
     });
     result_dict(py, r.map_err(perception_err)?)
 }
@@ -181,12 +151,11 @@ fn perceive_frame_dir<'py>(
     params_json: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let params = params_arg(params_json)?;
-    let tool = tool_arg(tool, ee_pose, gripper_width)?;
-    let frame = py
-        .detach(|| robocook_core::frame::read_frame(&frame_dir))
-        .map_err(core_err)?;
+    let (tool, hint) = tool_arg(tool, ee_pose, gripper_width)?;
+    let frame = py.detach(|| robocook_core::frame::read_frame(&frame_dir)).map_err(core_err)?;
     let r = py.detach(|| {
         let mut p = Perception::new(params)?;
+        p.set_tool_hint(hint);
         match tool {
             Some(t) => p.perceive_views(&frame.views, Some(&t)),
             None => p.perceive_frame(&frame),
@@ -201,16 +170,9 @@ fn read_ply<'py>(
     py: Python<'py>,
     path: std::path::PathBuf,
 ) -> PyResult<(Bound<'py, PyArray2<f32>>, Option<Bound<'py, PyArray2<f32>>>)> {
-    let c = py
-        .detach(|| robocook_core::io::read_ply(&path))
-        .map_err(core_err)?;
+    let c = py.detach(|| robocook_core::io::read_ply(&path)).map_err(core_err)?;
     let cols = match &c.colors {
-        Some(cs) => Some(to_numpy(
-            py,
-            &cs.iter()
-                .map(|c| Point3::new(c[0], c[1], c[2]))
-                .collect::<Vec<_>>(),
-        )?),
+        Some(cs) => Some(to_numpy(py, &cs.iter().map(|c| Point3::new(c[0], c[1], c[2])).collect::<Vec<_>>())?),
         None => None,
     };
     Ok((to_numpy(py, &c.points)?, cols))
@@ -218,8 +180,9 @@ fn read_ply<'py>(
 
 fn metric_err(e: robocook_graph::GraphError) -> PyErr {
     match e {
-        robocook_graph::GraphError::SizeMismatch { .. }
-        | robocook_graph::GraphError::NotPositive { .. } => PyValueError::new_err(e.to_string()),
+        robocook_graph::GraphError::SizeMismatch { .. } | robocook_graph::GraphError::NotPositive { .. } => {
+            PyValueError::new_err(e.to_string())
+        }
         other => MetricError::new_err(other.to_string()),
     }
 }
@@ -228,8 +191,7 @@ fn metric_err(e: robocook_graph::GraphError) -> PyErr {
 #[pyfunction]
 fn chamfer(py: Python<'_>, a: &Bound<'_, PyAny>, b: &Bound<'_, PyAny>) -> PyResult<f64> {
     let (a, b) = (points_arg("a", a)?, points_arg("b", b)?);
-    py.detach(|| robocook_graph::metrics::chamfer(&a, &b))
-        .map_err(metric_err)
+    py.detach(|| robocook_graph::metrics::chamfer(&a, &b)).map_err(metric_err)
 }
 
 /// Exact EMD: (mean matched distance in m, assignment (N,) int64 with a[i] matched to b[assignment[i]]).
@@ -240,9 +202,7 @@ fn emd<'py>(
     b: &Bound<'py, PyAny>,
 ) -> PyResult<(f64, Bound<'py, PyArray1<i64>>)> {
     let (a, b) = (points_arg("a", a)?, points_arg("b", b)?);
-    let e = py
-        .detach(|| robocook_graph::metrics::emd(&a, &b))
-        .map_err(metric_err)?;
+    let e = py.detach(|| robocook_graph::metrics::emd(&a, &b)).map_err(metric_err)?;
     let idx: Vec<i64> = e.assignment.iter().map(|&j| j as i64).collect();
     Ok((e.mean_distance_m, PyArray1::from_vec(py, idx)))
 }

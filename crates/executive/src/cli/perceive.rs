@@ -15,7 +15,8 @@ pub struct PerceiveArgs {
     /// Where to write the particles, (N, 3) float32 .npy; the normals go beside it as `<stem>_normals.npy`.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// The tool in hand (overrides the frame's metadata), e.g. press_square.
+    /// The tool in hand (overrides the frame's metadata), e.g. press_square. Without --ee-pose it only selects the
+    /// original's per-tool variants (reconstruction, concavity filter).
     #[arg(long)]
     pub tool: Option<String>,
     /// End-effector (Panda flange) pose: x,y,z,qx,qy,qz,qw in the world frame.
@@ -43,8 +44,7 @@ pub fn load_params(path: Option<&PathBuf>) -> Result<PerceptionParams> {
     match path {
         None => Ok(PerceptionParams::default()),
         Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
             toml::from_str(&text).with_context(|| format!("parsing {}", p.display()))
         }
     }
@@ -67,7 +67,14 @@ pub fn run(a: PerceiveArgs) -> Result<()> {
             world_from_ee: pose_from_xyz_quat(pose)?,
             gripper_width_m: a.gripper_width.unwrap_or(0.04),
         }),
-        (Some(_), None) => bail!("--tool needs --ee-pose (the flange pose the tool is held at)"),
+        (Some(name), None) => {
+            // the tool's pose is unknown: it selects the per-tool variants, but no tool volume is removed
+            perception.set_tool_hint(Some(ToolKind::from_name(name)?));
+            if !a.json {
+                eprintln!("note: --tool without --ee-pose: {name}'s variants are used, its volume is not removed");
+            }
+            None
+        }
         (None, Some(_)) => bail!("--ee-pose needs --tool"),
         (None, None) => None,
     };
@@ -85,10 +92,7 @@ pub fn run(a: PerceiveArgs) -> Result<()> {
     } else {
         let ext = a.input.extension().and_then(|e| e.to_str()).unwrap_or("");
         if ext != "ply" {
-            bail!(
-                "{}: expected a frame directory or a .ply cloud",
-                a.input.display()
-            );
+            bail!("{}: expected a frame directory or a .ply cloud", a.input.display());
         }
         let cloud = read_ply(&a.input)?;
         perception.perceive_cloud(&cloud, tool.as_ref())
@@ -97,20 +101,9 @@ pub fn run(a: PerceiveArgs) -> Result<()> {
 
     if let Some(out) = &a.out {
         write_npy_points(out, &result.particles)?;
-        let nrm: Vec<f32> = result
-            .normals
-            .iter()
-            .flat_map(|n| [n.x, n.y, n.z])
-            .collect();
-        let stem = out
-            .file_stem()
-            .and_then(|s| s.to_str())
-            .unwrap_or("particles");
-        write_npy_f32(
-            &out.with_file_name(format!("{stem}_normals.npy")),
-            &[result.normals.len(), 3],
-            &nrm,
-        )?;
+        let nrm: Vec<f32> = result.normals.iter().flat_map(|n| [n.x, n.y, n.z]).collect();
+        let stem = out.file_stem().and_then(|s| s.to_str()).unwrap_or("particles");
+        write_npy_f32(&out.with_file_name(format!("{stem}_normals.npy")), &[result.normals.len(), 3], &nrm)?;
     }
     let metrics = match &a.reference {
         None => None,
@@ -147,12 +140,7 @@ pub fn run(a: PerceiveArgs) -> Result<()> {
             1e3 * result.total_seconds()
         );
         for t in &result.timings {
-            println!(
-                "  {:<16} {:>8.2} ms  {:>7} points",
-                t.stage,
-                1e3 * t.seconds,
-                t.points_out
-            );
+            println!("  {:<16} {:>8.2} ms  {:>7} points", t.stage, 1e3 * t.seconds, t.points_out);
         }
         if let Some((cd, emd)) = metrics {
             print!("  vs reference: Chamfer {cd:.4} m");

@@ -18,9 +18,7 @@ fn dough_block(n: usize) -> PointCloud {
 }
 
 fn perceive(c: &PointCloud) -> Result<robocook_perception::Perceived, PerceptionError> {
-    Perception::new(PerceptionParams::default())
-        .unwrap()
-        .perceive_cloud(c, None)
+    Perception::new(PerceptionParams::default()).unwrap().perceive_cloud(c, None)
 }
 
 #[test]
@@ -32,38 +30,23 @@ fn a_clean_block_gives_300_particles() {
 
 #[test]
 fn empty_cloud() {
-    assert!(matches!(
-        perceive(&PointCloud::with_colors(vec![], vec![])),
-        Err(PerceptionError::EmptyCloud { .. })
-    ));
+    assert!(matches!(perceive(&PointCloud::with_colors(vec![], vec![])), Err(PerceptionError::EmptyCloud { .. })));
 }
 
 #[test]
 fn non_finite_point() {
     let mut c = dough_block(1000);
     c.points[17].x = f32::NAN;
-    assert!(matches!(
-        perceive(&c),
-        Err(PerceptionError::NonFinitePoint { index: 17 })
-    ));
+    assert!(matches!(perceive(&c), Err(PerceptionError::NonFinitePoint { index: 17 })));
     c.points[17].x = f32::INFINITY;
-    assert!(matches!(
-        perceive(&c),
-        Err(PerceptionError::NonFinitePoint { index: 17 })
-    ));
+    assert!(matches!(perceive(&c), Err(PerceptionError::NonFinitePoint { index: 17 })));
 }
 
 #[test]
 fn no_dough_coloured_points() {
     let mut c = dough_block(1000);
     c.colors = Some(vec![[0.2, 0.3, 0.9]; c.len()]); // blue
-    assert!(matches!(
-        perceive(&c),
-        Err(PerceptionError::TooFewDoughPoints {
-            stage: "color_seg",
-            ..
-        })
-    ));
+    assert!(matches!(perceive(&c), Err(PerceptionError::TooFewDoughPoints { stage: "color_seg", .. })));
 }
 
 #[test]
@@ -76,10 +59,7 @@ fn missing_colours() {
 #[test]
 fn dough_outside_the_crop_box() {
     let c = dough_block(1000).transformed(&nalgebra::Isometry3::translation(1.0, 0.0, 0.0));
-    assert!(matches!(
-        perceive(&c),
-        Err(PerceptionError::EmptyCloud { stage: "crop" })
-    ));
+    assert!(matches!(perceive(&c), Err(PerceptionError::EmptyCloud { stage: "crop" })));
 }
 
 #[test]
@@ -88,29 +68,14 @@ fn dough_hidden_behind_the_tool() {
     let mut c = dough_block(10);
     c.points.truncate(12);
     c.colors.as_mut().unwrap().truncate(12);
-    assert!(matches!(
-        perceive(&c),
-        Err(PerceptionError::TooFewDoughPoints { .. })
-    ));
+    assert!(matches!(perceive(&c), Err(PerceptionError::TooFewDoughPoints { .. })));
 }
 
 #[test]
 fn bad_parameters() {
-    let p = PerceptionParams {
-        voxel_m: 0.0,
-        ..PerceptionParams::default()
-    };
-    assert!(matches!(
-        Perception::new(p),
-        Err(PerceptionError::BadParameter {
-            name: "voxel_m",
-            ..
-        })
-    ));
-    let p = PerceptionParams {
-        crop_min: [1.0, 0.0, 0.0],
-        ..PerceptionParams::default()
-    };
+    let p = PerceptionParams { voxel_m: 0.0, ..PerceptionParams::default() };
+    assert!(matches!(Perception::new(p), Err(PerceptionError::BadParameter { name: "voxel_m", .. })));
+    let p = PerceptionParams { crop_min: [1.0, 0.0, 0.0], ..PerceptionParams::default() };
     assert!(Perception::new(p).is_err());
 }
 
