@@ -6,6 +6,7 @@
 
 pub mod error;
 pub mod fps;
+pub mod grid_index;
 pub mod knn;
 pub mod lap;
 pub mod metrics;

@@ -44,6 +44,15 @@ fn main() {
         .with_crop_centre(0.0, 0.0, 0.1);
     params.color.saturation_min = 0.25;
     params.color.value_min = 0.3;
+    // Any parameter can be overridden for experiments: PARAMS='{"volume_samples": 30000}'
+    if let Ok(j) = std::env::var("PARAMS") {
+        let mut v = serde_json::to_value(&params).expect("params serialise");
+        let patch: serde_json::Value = serde_json::from_str(&j).expect("PARAMS is JSON");
+        for (k, x) in patch.as_object().expect("PARAMS is an object") {
+            v[k] = x.clone();
+        }
+        params = serde_json::from_value(v).expect("PARAMS names known fields");
+    }
     if let Ok(v) = std::env::var("CONCAVITY_TOL") {
         params.concavity_tolerance_m = v.parse().expect("CONCAVITY_TOL is metres");
     }

@@ -1,19 +1,19 @@
 //! Normals by principal component analysis of each point's neighbourhood, oriented away from a centre.
 use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
 use rayon::prelude::*;
-use robocook_graph::PointIndex;
+use robocook_graph::grid_index::knn_batch;
 
 /// Unit normal of each point from the covariance of its `k` nearest neighbours (the eigenvector of the smallest
 /// eigenvalue), flipped to point away from `center` (the reference orients outward from the hull centre).
 pub fn pca_normals(points: &[Point3<f32>], k: usize, center: &Point3<f32>) -> Vec<Vector3<f32>> {
-    let idx = PointIndex::new(points);
+    let lists = knn_batch(points, points, k.max(3));
     points
         .par_iter()
-        .map(|p| {
-            let nn = idx.knn(p, k.max(3));
+        .zip(lists.par_iter())
+        .map(|(p, nn)| {
             let mean = nn.iter().fold(Vector3::zeros(), |a, (i, _)| a + points[*i].coords) / nn.len() as f32;
             let mut cov = Matrix3::zeros();
-            for (i, _) in &nn {
+            for (i, _) in nn {
                 let d = points[*i].coords - mean;
                 cov += d * d.transpose();
             }

@@ -1,7 +1,7 @@
 //! Statistical outlier removal (as Open3D's `remove_statistical_outlier`).
 use nalgebra::Point3;
 use rayon::prelude::*;
-use robocook_graph::PointIndex;
+use robocook_graph::grid_index::knn_batch;
 
 /// Flags the points whose mean distance to their `k` nearest neighbours is at most `mean + std_ratio * std` of that
 /// statistic over the cloud. Returns the keep mask.
@@ -16,12 +16,11 @@ pub fn statistical_inliers(points: &[Point3<f32>], k: usize, std_ratio: f32) -> 
 
 /// The `k` nearest other points of each point: (index, squared distance), closest first.
 fn knn_lists(points: &[Point3<f32>], k: usize) -> Vec<Vec<(usize, f32)>> {
-    let idx = PointIndex::new(points);
     // k + 1: the query point is its own first neighbour
-    points
-        .par_iter()
+    knn_batch(points, points, k + 1)
+        .into_iter()
         .enumerate()
-        .map(|(i, p)| idx.knn(p, k + 1).into_iter().filter(|(j, _)| *j != i).take(k).collect())
+        .map(|(i, l)| l.into_iter().filter(|(j, _)| *j != i).take(k).collect())
         .collect()
 }
 
@@ -52,42 +51,57 @@ pub fn remove_outliers_repeated(
     if points.len() <= k || k == 0 {
         return points.to_vec();
     }
+    // One search for k + SPARE neighbours serves every pass: removing points only drops entries from these lists,
+    // and a point is searched again only if fewer than k of its listed neighbours survive.
+    const SPARE: usize = 24;
     let mut alive: Vec<usize> = (0..points.len()).collect(); // indices into `points`
-    let mut nn = knn_lists(points, k); // neighbours as indices into `points`
+    let mut lists = knn_lists(points, k + SPARE); // neighbours as indices into `points`, closest first
+    let tree = robocook_graph::PointIndex::new(points);
+    let mut removed = vec![false; points.len()];
     let mut ratio = std_ratio;
     for _ in 0..max_passes {
         if alive.len() <= k {
             break;
         }
-        let mean_d: Vec<f64> = alive.iter().map(|&i| mean_distance(&nn[i])).collect();
+        let mean_d: Vec<f64> = alive
+            .par_iter()
+            .map(|&i| {
+                let l = &lists[i];
+                let (sum, n) = l
+                    .iter()
+                    .filter(|(j, _)| !removed[*j])
+                    .take(k)
+                    .fold((0.0f64, 0usize), |(s, n), (_, d2)| (s + (*d2 as f64).sqrt(), n + 1));
+                sum / n.max(1) as f64
+            })
+            .collect();
         let keep = threshold_mask(&mean_d, ratio);
         if keep.iter().all(|&x| x) {
             break;
         }
-        let mut removed = vec![false; points.len()];
         for (&i, &kept) in alive.iter().zip(&keep) {
             removed[i] = !kept;
         }
         alive = alive.iter().zip(&keep).filter(|(_, k)| **k).map(|(i, _)| *i).collect();
-        // search again only for the survivors that lost a neighbour
-        let stale: Vec<usize> = alive.iter().copied().filter(|&i| nn[i].iter().any(|(j, _)| removed[*j])).collect();
-        if !stale.is_empty() {
-            let pts: Vec<Point3<f32>> = alive.iter().map(|&i| points[i]).collect();
-            let idx = PointIndex::new(&pts);
-            let fresh: Vec<Vec<(usize, f32)>> = stale
-                .par_iter()
-                .map(|&i| {
-                    idx.knn(&points[i], k + 1)
-                        .into_iter()
-                        .map(|(j, d2)| (alive[j], d2))
-                        .filter(|(j, _)| *j != i)
-                        .take(k)
-                        .collect()
-                })
-                .collect();
-            for (i, l) in stale.into_iter().zip(fresh) {
-                nn[i] = l;
-            }
+        // refill the lists that ran short
+        let short: Vec<usize> =
+            alive.par_iter().copied().filter(|&i| lists[i].iter().filter(|(j, _)| !removed[*j]).count() < k).collect();
+        let fresh: Vec<Vec<(usize, f32)>> = short
+            .par_iter()
+            .map(|&i| {
+                let mut want = k + SPARE + 1;
+                loop {
+                    let got: Vec<(usize, f32)> =
+                        tree.knn(&points[i], want).into_iter().filter(|(j, _)| *j != i && !removed[*j]).collect();
+                    if got.len() >= k || want >= points.len() {
+                        return got;
+                    }
+                    want *= 2;
+                }
+            })
+            .collect();
+        for (i, l) in short.into_iter().zip(fresh) {
+            lists[i] = l;
         }
         ratio += step;
     }

@@ -1,0 +1,163 @@
+//! Exact k-nearest neighbours on a uniform grid, for the dense, bounded-density clouds of perception.
+//!
+//! Points are bucketed into cubic cells sized to the typical k-th neighbour distance; a query gathers the cells
+//! around its own and accepts the k nearest candidates only when the k-th is closer than the searched block's
+//! faces, which makes the answer exact. Otherwise it widens the block, and after three rings falls back to the k-d
+//! tree. On perception's clouds (15-40k points, k = 30-50) this is several times faster than the tree.
+use crate::knn::PointIndex;
+use nalgebra::Point3;
+use rayon::prelude::*;
+
+/// A uniform grid over points.
+pub struct GridIndex {
+    origin: [f32; 3],
+    cell: f32,
+    dims: [i64; 3],
+    starts: Vec<u32>,
+    order: Vec<u32>,
+    sorted: Vec<[f32; 3]>,
+}
+
+const MAX_RING: i64 = 3;
+
+impl GridIndex {
+    /// Buckets `points` into cells of edge `cell_m`. `None` when empty or `cell_m` is not positive, or when the grid
+    /// would be huge (sparse clouds belong in the k-d tree).
+    pub fn new(points: &[Point3<f32>], cell_m: f32) -> Option<Self> {
+        let (lo, hi) = robocook_core::point_cloud::bounds(points)?;
+        if !(cell_m > 0.0) {
+            return None;
+        }
+        let dims = [0, 1, 2].map(|a| ((hi[a] - lo[a]) / cell_m).floor() as i64 + 1);
+        let ncells = dims.iter().product::<i64>();
+        if ncells > 8 * points.len() as i64 + 1024 {
+            return None;
+        }
+        let origin = [lo.x, lo.y, lo.z];
+        let cell_of = |p: &Point3<f32>| {
+            let c = [0, 1, 2].map(|a| (((p[a] - origin[a]) / cell_m) as i64).clamp(0, dims[a] - 1));
+            (c[0] + dims[0] * (c[1] + dims[1] * c[2])) as usize
+        };
+        let ids: Vec<usize> = points.iter().map(cell_of).collect();
+        let mut starts = vec![0u32; ncells as usize + 1];
+        for &c in &ids {
+            starts[c + 1] += 1;
+        }
+        for c in 0..ncells as usize {
+            starts[c + 1] += starts[c];
+        }
+        let mut fill = starts.clone();
+        let mut order = vec![0u32; points.len()];
+        for (i, &c) in ids.iter().enumerate() {
+            order[fill[c] as usize] = i as u32;
+            fill[c] += 1;
+        }
+        let sorted = order
+            .iter()
+            .map(|&i| {
+                let p = points[i as usize];
+                [p.x, p.y, p.z]
+            })
+            .collect();
+        Some(Self { origin, cell: cell_m, dims, starts, order, sorted })
+    }
+
+    /// The `k` nearest points to `q`, closest first, as (index, squared distance); `None` when the grid cannot
+    /// certify the answer within three rings of cells (the caller then asks the k-d tree).
+    pub fn knn(&self, q: &Point3<f32>, k: usize, cand: &mut Vec<(u32, f32)>) -> Option<Vec<(usize, f32)>> {
+        let c = [0, 1, 2].map(|a| (((q[a] - self.origin[a]) / self.cell).floor() as i64).clamp(0, self.dims[a] - 1));
+        for r in 1..=MAX_RING {
+            cand.clear();
+            let lo = c.map(|x| x - r);
+            let hi = c.map(|x| x + r);
+            for z in lo[2].max(0)..=hi[2].min(self.dims[2] - 1) {
+                for y in lo[1].max(0)..=hi[1].min(self.dims[1] - 1) {
+                    let row = self.dims[0] * (y + self.dims[1] * z);
+                    let (x0, x1) = (lo[0].max(0), hi[0].min(self.dims[0] - 1));
+                    let s = self.starts[(row + x0) as usize] as usize;
+                    let e = self.starts[(row + x1) as usize + 1] as usize;
+                    for j in s..e {
+                        let p = self.sorted[j];
+                        let d = (p[0] - q.x).powi(2) + (p[1] - q.y).powi(2) + (p[2] - q.z).powi(2);
+                        cand.push((self.order[j], d));
+                    }
+                }
+            }
+            if cand.len() < k {
+                continue;
+            }
+            // distance from q to the nearest face of the searched block (faces on the grid's edge count as far)
+            let mut margin = f32::INFINITY;
+            for a in 0..3 {
+                if lo[a] > 0 {
+                    margin = margin.min(q[a] - (self.origin[a] + lo[a] as f32 * self.cell));
+                }
+                if hi[a] < self.dims[a] - 1 {
+                    margin = margin.min(self.origin[a] + (hi[a] + 1) as f32 * self.cell - q[a]);
+                }
+            }
+            if k > 0 && k < cand.len() {
+                cand.select_nth_unstable_by(k - 1, |a, b| a.1.total_cmp(&b.1));
+            }
+            let kth = cand[..k].iter().map(|x| x.1).fold(0.0f32, f32::max);
+            if kth <= margin * margin {
+                let mut out: Vec<(usize, f32)> = cand[..k].iter().map(|&(i, d)| (i as usize, d)).collect();
+                out.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+                return Some(out);
+            }
+        }
+        None
+    }
+}
+
+/// The `k` nearest points of `points` to each query, closest first: (index, squared distance). Exact; uses a grid
+/// sized from a sample of the cloud and the k-d tree where the grid cannot answer. Parallel over queries.
+pub fn knn_batch(points: &[Point3<f32>], queries: &[Point3<f32>], k: usize) -> Vec<Vec<(usize, f32)>> {
+    let k = k.min(points.len());
+    if k == 0 {
+        return vec![Vec::new(); queries.len()];
+    }
+    let tree = PointIndex::new(points);
+    // cell = the typical k-th neighbour distance, from a few queries on the tree
+    let step = (points.len() / 64).max(1);
+    let mut kth: Vec<f32> =
+        points.iter().step_by(step).map(|p| tree.knn(p, k).last().map_or(0.0, |x| x.1.sqrt())).collect();
+    kth.sort_by(f32::total_cmp);
+    let cell = kth.get(kth.len() * 3 / 4).copied().unwrap_or(0.0) * 1.05;
+    let grid = if queries.len() >= 256 { GridIndex::new(points, cell) } else { None };
+    queries
+        .par_iter()
+        .map_init(Vec::new, |cand, q| match grid.as_ref().and_then(|g| g.knn(q, k, cand)) {
+            Some(v) => v,
+            None => tree.knn(q, k),
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn equals_the_tree() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        // a surface-like cloud with a few far outliers
+        let mut pts: Vec<Point3<f32>> = (0..5000)
+            .map(|_| {
+                let (u, v): (f32, f32) = (rng.random(), rng.random());
+                Point3::new(0.06 * u, 0.05 * v, 0.01 * (6.0 * u).sin() + 0.0005 * rng.random::<f32>())
+            })
+            .collect();
+        pts.push(Point3::new(0.3, 0.3, 0.3));
+        pts.push(Point3::new(-0.2, 0.1, 0.0));
+        let tree = PointIndex::new(&pts);
+        let got = knn_batch(&pts, &pts, 30);
+        for (i, q) in pts.iter().enumerate() {
+            let want = tree.knn(q, 30);
+            let gd: Vec<f32> = got[i].iter().map(|x| x.1).collect();
+            let wd: Vec<f32> = want.iter().map(|x| x.1).collect();
+            assert_eq!(gd, wd, "query {i}");
+        }
+    }
+}
