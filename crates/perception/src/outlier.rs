@@ -14,6 +14,27 @@ pub fn statistical_inliers(points: &[Point3<f32>], k: usize, std_ratio: f32) -> 
     threshold_mask(&mean_d, std_ratio)
 }
 
+/// The neighbour count that keeps the reference's neighbourhood size on a sparser cloud: the reference's `k` is meant
+/// for clouds voxelised at `voxel_m` (dense camera clouds, one point per voxel on the surface); on a cloud whose
+/// median spacing `s` is larger (the real captures are 4096-point farthest-point samples, s ~ 2.5 mm), `k` points
+/// reach far beyond the reference's neighbourhood and the repeated passes erode thin parts (a rolled sheet's rim).
+/// Keeps the neighbourhood's area: `k * (voxel_m / s)^2`, at least `min_k`, at most `k`.
+pub fn density_adapted_neighbors(points: &[Point3<f32>], k: usize, voxel_m: f32, min_k: usize) -> usize {
+    if points.len() < 2 {
+        return k;
+    }
+    let tree = robocook_graph::PointIndex::new(points);
+    let step = (points.len() / 256).max(1);
+    let mut d: Vec<f32> =
+        points.iter().step_by(step).map(|p| tree.knn(p, 2).get(1).map_or(0.0, |x| x.1.sqrt())).collect();
+    d.sort_by(f32::total_cmp);
+    let s = d[d.len() / 2];
+    if !(s > voxel_m) {
+        return k;
+    }
+    ((k as f32 * (voxel_m / s).powi(2)).round() as usize).clamp(min_k.min(k), k)
+}
+
 /// The `k` nearest other points of each point: (index, squared distance), closest first.
 fn knn_lists(points: &[Point3<f32>], k: usize) -> Vec<Vec<(usize, f32)>> {
     // k + 1: the query point is its own first neighbour

@@ -46,6 +46,12 @@ pub struct PerceptionParams {
     pub voxel_m: f32,
     /// Statistical outlier removal: neighbours. Default 50.
     pub outlier_neighbors: usize,
+    /// Scale the neighbour count of the first outlier removal to the cloud's density (see
+    /// `outlier::density_adapted_neighbors`): the reference's 50 neighbours assume a dense 1 mm cloud. Default true.
+    pub outlier_density_adaptive: bool,
+    /// The fewest neighbours the density adaptation goes down to. Default 12, chosen on the seven real captures
+    /// that have the original's output (8 and 16 each fail one of them by up to 0.0007 m of EMD).
+    pub outlier_min_neighbors: usize,
     /// Statistical outlier removal: std ratio of the first pass. Default 1.5.
     pub outlier_std_ratio: f32,
     /// Added to the std ratio after each pass that removed something. Default 0.5.
@@ -97,6 +103,8 @@ impl Default for PerceptionParams {
             color: ColorThresholds::default(),
             voxel_m: 0.001,
             outlier_neighbors: 50,
+            outlier_density_adaptive: true,
+            outlier_min_neighbors: 12,
             outlier_std_ratio: 1.5,
             outlier_std_step: 0.5,
             outlier_max_passes: 20,

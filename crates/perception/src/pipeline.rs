@@ -231,13 +231,13 @@ impl Perception {
         need("color_seg", dough.len())?;
         let (vox, _) = voxel_downsample(&dough.points, p.voxel_m);
         timer.lap("voxel", vox.len());
-        let observed = remove_outliers_repeated(
-            &vox,
-            p.outlier_neighbors,
-            p.outlier_std_ratio,
-            p.outlier_std_step,
-            p.outlier_max_passes,
-        );
+        let k_out = if p.outlier_density_adaptive {
+            crate::outlier::density_adapted_neighbors(&vox, p.outlier_neighbors, p.voxel_m, p.outlier_min_neighbors)
+        } else {
+            p.outlier_neighbors
+        };
+        let observed =
+            remove_outliers_repeated(&vox, k_out, p.outlier_std_ratio, p.outlier_std_step, p.outlier_max_passes);
         timer.lap("outlier", observed.len());
         need("outlier", observed.len())?;
 

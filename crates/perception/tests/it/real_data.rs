@@ -21,9 +21,7 @@ const STAGES: [(&str, Option<ToolKind>, f64, f64); 7] = [
     ("dumpling/001_cutter_planar", Some(ToolKind::CutterPlanar), 0.008, 0.0055),
     ("dumpling/002_gripper_sym_plane", Some(ToolKind::GripperSymPlane), 0.008, 0.0055),
     ("dumpling/003_press_square", Some(ToolKind::PressSquare), 0.008, 0.0055),
-    // Not yet within the issue's EMD bound (0.0055): our rolled sheet comes out ~1.5 mm thicker than the original's
-    // (see the closing note of issue 2). Bounded here at what we reach so that it cannot get worse unnoticed.
-    ("dumpling/004_roller_large", Some(ToolKind::RollerLarge), 0.008, 0.0070),
+    ("dumpling/004_roller_large", Some(ToolKind::RollerLarge), 0.008, 0.0055),
     ("letters/R/stages/000", None, 0.008, 0.0055),
     ("letters/O/stages/000", None, 0.008, 0.0055),
 ];
