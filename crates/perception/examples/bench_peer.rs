@@ -53,12 +53,6 @@ fn main() {
         }
         params = serde_json::from_value(v).expect("PARAMS names known fields");
     }
-    if let Ok(v) = std::env::var("CONCAVITY_TOL") {
-        params.concavity_tolerance_m = v.parse().expect("CONCAVITY_TOL is metres");
-    }
-    if let Ok(v) = std::env::var("OUTLIER_PASSES") {
-        params.outlier_max_passes = v.parse().expect("OUTLIER_PASSES is a count");
-    }
     let mut stages: BTreeMap<&'static str, Vec<f64>> = BTreeMap::new();
     let mut order: Vec<&'static str> = Vec::new();
     let mut totals = Vec::new();

@@ -94,15 +94,11 @@ impl ScalarGrid {
 /// Exact squared Euclidean distance transform (Felzenszwalb-Huttenlocher), in cells^2: for each node, the squared
 /// distance to the nearest node where `seed` is true. Nodes with no seed anywhere get `f32::INFINITY`.
 pub fn squared_edt(dims: [usize; 3], seed: &[bool]) -> Vec<f32> {
+    use rayon::prelude::*;
     let n = dims[0] * dims[1] * dims[2];
     let mut d: Vec<f32> = seed.iter().map(|&s| if s { 0.0 } else { f32::INFINITY }).collect();
     debug_assert_eq!(d.len(), n);
     let strides = [1, dims[0], dims[0] * dims[1]];
-    let maxlen = *dims.iter().max().unwrap_or(&1);
-    let mut f = vec![0f32; maxlen];
-    let mut out = vec![0f32; maxlen];
-    let mut v = vec![0usize; maxlen];
-    let mut z = vec![0f32; maxlen + 1];
     for axis in 0..3 {
         let len = dims[axis];
         let (o1, o2) = match axis {
@@ -110,16 +106,26 @@ pub fn squared_edt(dims: [usize; 3], seed: &[bool]) -> Vec<f32> {
             1 => (0, 2),
             _ => (0, 1),
         };
-        for b in 0..dims[o2] {
-            for a in 0..dims[o1] {
-                let start = a * strides[o1] + b * strides[o2];
-                for i in 0..len {
-                    f[i] = d[start + i * strides[axis]];
-                }
-                edt_1d(&f[..len], &mut out[..len], &mut v, &mut z);
-                for i in 0..len {
-                    d[start + i * strides[axis]] = out[i];
-                }
+        // lines along `axis` are independent: transform them in parallel, then write them back
+        let lines: Vec<Vec<f32>> = (0..dims[o1] * dims[o2])
+            .into_par_iter()
+            .map_init(
+                || (vec![0f32; len], vec![0usize; len], vec![0f32; len + 1]),
+                |(f, v, z), line| {
+                    let start = (line % dims[o1]) * strides[o1] + (line / dims[o1]) * strides[o2];
+                    for (i, x) in f.iter_mut().enumerate() {
+                        *x = d[start + i * strides[axis]];
+                    }
+                    let mut out = vec![0f32; len];
+                    edt_1d(f, &mut out, v, z);
+                    out
+                },
+            )
+            .collect();
+        for (line, out) in lines.into_iter().enumerate() {
+            let start = (line % dims[o1]) * strides[o1] + (line / dims[o1]) * strides[o2];
+            for (i, x) in out.into_iter().enumerate() {
+                d[start + i * strides[axis]] = x;
             }
         }
     }

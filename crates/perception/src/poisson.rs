@@ -134,12 +134,12 @@ fn smooth_121(v: &mut [f32], dims: [usize; 3], axis: usize) {
     let s = [1, dims[0], dims[0] * dims[1]][axis];
     let len = dims[axis];
     let src = v.to_vec();
-    for (id, out) in v.iter_mut().enumerate() {
+    v.par_iter_mut().enumerate().for_each(|(id, out)| {
         let c = (id / s) % len;
         let l = if c > 0 { src[id - s] } else { 0.0 };
         let r = if c + 1 < len { src[id + s] } else { 0.0 };
         *out = 0.25 * l + 0.5 * src[id] + 0.25 * r;
-    }
+    });
 }
 
 struct Level {
@@ -256,7 +256,11 @@ fn residual(lv: &Level) -> Vec<f32> {
 fn restrict(r: &[f32], fd: [usize; 3], fc: &mut [f32], cd: [usize; 3]) {
     let w = [0.5f32, 1.0, 0.5];
     fc.fill(0.0);
-    for k in 1..cd[2] - 1 {
+    let plane = cd[0] * cd[1];
+    fc.par_chunks_mut(plane).enumerate().for_each(|(k, out)| {
+        if k == 0 || k == cd[2] - 1 {
+            return;
+        }
         for j in 1..cd[1] - 1 {
             for i in 1..cd[0] - 1 {
                 let mut acc = 0.0;
@@ -268,10 +272,10 @@ fn restrict(r: &[f32], fd: [usize; 3], fc: &mut [f32], cd: [usize; 3]) {
                         }
                     }
                 }
-                fc[i + cd[0] * (j + cd[1] * k)] = acc / 8.0;
+                out[i + cd[0] * j] = acc / 8.0;
             }
         }
-    }
+    });
 }
 
 fn prolong_add(uc: &[f32], cd: [usize; 3], uf: &mut [f32], fd: [usize; 3]) {
@@ -279,7 +283,11 @@ fn prolong_add(uc: &[f32], cd: [usize; 3], uf: &mut [f32], fd: [usize; 3]) {
     let taps = |i: usize| -> ([usize; 2], [f32; 2]) {
         if i % 2 == 0 { ([i / 2, i / 2], [1.0, 0.0]) } else { ([i / 2, i / 2 + 1], [0.5, 0.5]) }
     };
-    for k in 1..fd[2] - 1 {
+    let plane = fd[0] * fd[1];
+    uf.par_chunks_mut(plane).enumerate().for_each(|(k, out)| {
+        if k == 0 || k == fd[2] - 1 {
+            return;
+        }
         let (kk, wk) = taps(k);
         for j in 1..fd[1] - 1 {
             let (jj, wj) = taps(j);
@@ -296,10 +304,10 @@ fn prolong_add(uc: &[f32], cd: [usize; 3], uf: &mut [f32], fd: [usize; 3]) {
                         }
                     }
                 }
-                uf[i + fd[0] * (j + fd[1] * k)] += v;
+                out[i + fd[0] * j] += v;
             }
         }
-    }
+    });
 }
 
 #[cfg(test)]
