@@ -298,14 +298,17 @@ impl Perception {
                 crate::concavity::concavity_filter(&samples, &observed, p.concavity_voxel_m, p.concavity_tolerance_m);
             timer.lap("concavity", samples.len());
         }
+        let mut posed_tools = Vec::new();
         if let Some(t) = tool {
-            let posed = PosedTool::new(tool_spec(t.tool), &t.world_from_tool(), t.gripper_width_m);
-            samples = remove_tool_penetration(&samples, &posed);
-            timer.lap("tool_remove", samples.len());
+            posed_tools.push(PosedTool::new(tool_spec(t.tool), &t.world_from_tool(), t.gripper_width_m));
         }
         if let Some(meshes) = extra_tool {
-            let posed = PosedTool::from_world_meshes(meshes.to_vec());
-            samples = remove_tool_penetration(&samples, &posed);
+            posed_tools.push(PosedTool::from_world_meshes(meshes.to_vec()));
+        }
+        for posed in &posed_tools {
+            samples = remove_tool_penetration(&samples, posed);
+        }
+        if !posed_tools.is_empty() {
             timer.lap("tool_remove", samples.len());
         }
         if samples.len() < p.n_particles {
@@ -337,6 +340,10 @@ impl Perception {
             let n = crate::normals::pca_normals(&pts, 10, &c);
             (pts, n)
         };
+        // The surface's alpha shape rounds the dough's concave edges with a radius of alpha, which can reach into
+        // a tool pressed into the dough by up to alpha: such particles are moved onto the tool's surface.
+        let particles: Vec<Point3<f32>> =
+            particles.into_iter().map(|q| posed_tools.iter().find_map(|t| t.push_out(&q)).unwrap_or(q)).collect();
         timer.lap("surface", particles.len());
         self.previous = Some(Previous {
             particles: particles.clone(),

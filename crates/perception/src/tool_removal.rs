@@ -44,6 +44,18 @@ impl PosedTool {
             .fold(f32::INFINITY, f32::min)
     }
 
+    /// The nearest point on the surface of the part that contains `p`; `None` when `p` is outside every part.
+    pub fn push_out(&self, p: &Point3<f32>) -> Option<Point3<f32>> {
+        let q = parry3d::math::Vector::new(p.x, p.y, p.z);
+        self.parts.iter().find_map(|(m, lo, hi)| {
+            if !(0..3).all(|a| p[a] >= lo[a] && p[a] <= hi[a]) {
+                return None;
+            }
+            let proj = m.project_local_point(q, false);
+            proj.is_inside.then(|| Point3::new(proj.point.x, proj.point.y, proj.point.z))
+        })
+    }
+
     /// True when `p` lies inside a part.
     pub fn contains(&self, p: &Point3<f32>) -> bool {
         let q = parry3d::math::Vector::new(p.x, p.y, p.z);

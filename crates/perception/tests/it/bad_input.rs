@@ -5,13 +5,17 @@ use robocook_core::PointCloud;
 use robocook_perception::{Perception, PerceptionError, PerceptionParams};
 
 fn dough_block(n: usize) -> PointCloud {
-    // a beige block on the reference workspace centre, points on its top and sides
+    dough_block_of_height(n, 0.024)
+}
+
+fn dough_block_of_height(n: usize, top_m: f32) -> PointCloud {
+    // a beige block on the reference workspace centre, points on its top and one side
     let mut pts = Vec::new();
     for i in 0..n {
         let f = i as f32;
         let (u, v) = ((f * 0.754_877_7).fract(), (f * 0.569_840_3).fract());
-        pts.push(Point3::new(0.37 + 0.06 * u, -0.13 + 0.055 * v, 0.024));
-        pts.push(Point3::new(0.37 + 0.06 * u, -0.13, 0.003 + 0.021 * v));
+        pts.push(Point3::new(0.37 + 0.06 * u, -0.13 + 0.055 * v, top_m));
+        pts.push(Point3::new(0.37 + 0.06 * u, -0.13, 0.003 + (top_m - 0.003) * v));
     }
     let colors = vec![[0.9, 0.76, 0.48]; pts.len()];
     PointCloud::with_colors(pts, colors)
@@ -95,4 +99,38 @@ proptest! {
         let r = perceive(&c);
         if let Ok(out) = r { prop_assert_eq!(out.particles.len(), 300); }
     }
+}
+
+#[test]
+fn previous_particles_are_reused_while_the_tool_is_away() {
+    use robocook_core::ToolKind;
+    use robocook_core::pose::tool_pose_with_tip_at;
+    use robocook_core::tool::{ee_from_tool, tool_spec};
+    use robocook_perception::ToolState;
+    let spec = tool_spec(ToolKind::PressSquare);
+    let state_with_tip_at = |z: f32| {
+        let world_from_tool = tool_pose_with_tip_at(nalgebra::Vector3::new(0.40, -0.10, z), spec.tip_z_m, 0.0);
+        ToolState {
+            tool: ToolKind::PressSquare,
+            world_from_ee: world_from_tool * ee_from_tool().inverse(),
+            gripper_width_m: 0.016,
+        }
+    };
+    let cloud = dough_block_of_height(3000, 0.04);
+    let mut p = Perception::new(PerceptionParams::default()).unwrap();
+    let first = p.perceive_cloud(&cloud, Some(&state_with_tip_at(0.2))).unwrap();
+    assert!(!first.reused_previous);
+    assert!(!first.tool_particles.is_empty());
+    // the press hovers 16 cm above the dough: nothing can have changed
+    let second = p.perceive_cloud(&cloud, Some(&state_with_tip_at(0.2))).unwrap();
+    assert!(second.reused_previous);
+    assert_eq!(second.particles, first.particles);
+    // pressed 2.5 cm into the 4 cm block (deeper than the rule's 1 cm): perceive again, nothing inside the press
+    let third = p.perceive_cloud(&cloud, Some(&state_with_tip_at(0.015))).unwrap();
+    assert!(!third.reused_previous);
+    let t = state_with_tip_at(0.015);
+    let press = robocook_perception::tool_removal::PosedTool::new(spec, &t.world_from_tool(), t.gripper_width_m);
+    let inside = third.particles.iter().filter(|q| press.signed_distance(q) < -0.001).count();
+    assert_eq!(inside, 0, "particles more than 1 mm inside the press");
+    assert!(third.particles.iter().any(|q| press.signed_distance(q) < 0.004), "the dough wraps the press");
 }

@@ -1,7 +1,7 @@
 //! A camera frame on disk, end to end: render a known dough into four depth/colour images, write the frame
 //! directory, read it back and perceive it.
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
-use robocook_core::frame::{read_frame, write_frame, CameraFrame, CameraIntrinsics, CameraView};
+use robocook_core::frame::{CameraFrame, CameraIntrinsics, CameraView, read_frame, write_frame};
 use robocook_perception::{Perception, PerceptionParams};
 
 /// A dome of dough (half ellipsoid 3 x 2.5 x 2 cm) at the reference workspace centre, densely sampled.
@@ -12,7 +12,11 @@ fn dome() -> Vec<Point3<f32>> {
         for j in 0..n / 2 {
             let th = std::f32::consts::TAU * i as f32 / n as f32;
             let ph = std::f32::consts::FRAC_PI_2 * j as f32 / (n / 2) as f32;
-            pts.push(Point3::new(0.40 + 0.03 * ph.cos() * th.cos(), -0.10 + 0.025 * ph.cos() * th.sin(), 0.02 * ph.sin()));
+            pts.push(Point3::new(
+                0.40 + 0.03 * ph.cos() * th.cos(),
+                -0.10 + 0.025 * ph.cos() * th.sin(),
+                0.02 * ph.sin(),
+            ));
         }
     }
     pts
