@@ -30,9 +30,26 @@ fn main() {
         let cell = kth[kth.len() * 3 / 4] * 1.05;
         let g = robocook_graph::grid_index::GridIndex::new(&pts, cell).unwrap();
         let mut cand = Vec::new();
-        let t = Instant::now();
-        let ok = pts.iter().filter(|p| g.knn(p, k, &mut cand).is_some()).count();
-        println!("grid alone (1 thread): {:.1} ms, certified {ok} of {}", t.elapsed().as_secs_f64() * 1e3, pts.len());
+        let mut best = f64::MAX;
+        let mut ok = 0;
+        for _ in 0..5 {
+            let t = Instant::now();
+            ok = pts.iter().filter(|p| g.knn(p, k, &mut cand).is_some()).count();
+            best = best.min(t.elapsed().as_secs_f64());
+        }
+        let mut best_tree = f64::MAX;
+        for _ in 0..5 {
+            let t = Instant::now();
+            let n: usize = pts.iter().map(|p| tree2.knn(p, k).len()).sum();
+            assert_eq!(n, k * pts.len());
+            best_tree = best_tree.min(t.elapsed().as_secs_f64());
+        }
+        println!(
+            "k={k}, 1 thread, best of 5: grid {:.1} ms (certified {ok} of {}), k-d tree {:.1} ms",
+            best * 1e3,
+            pts.len(),
+            best_tree * 1e3
+        );
         println!(
             "k={k}: tree (1 thread) {:.1} ms, knn_batch ({} threads) {:.1} ms ({a} {b})",
             t_tree.as_secs_f64() * 1e3,

@@ -65,28 +65,16 @@ impl GridIndex {
     /// The `k` nearest points to `q`, closest first, as (index, squared distance); `None` when the grid cannot
     /// certify the answer within three rings of cells (the caller then asks the k-d tree).
     pub fn knn(&self, q: &Point3<f32>, k: usize, cand: &mut Vec<(u32, f32)>) -> Option<Vec<(usize, f32)>> {
+        if k == 0 {
+            return Some(Vec::new());
+        }
         let c = [0, 1, 2].map(|a| (((q[a] - self.origin[a]) / self.cell).floor() as i64).clamp(0, self.dims[a] - 1));
         for r in 1..=MAX_RING {
             cand.clear();
             let lo = c.map(|x| x - r);
             let hi = c.map(|x| x + r);
-            for z in lo[2].max(0)..=hi[2].min(self.dims[2] - 1) {
-                for y in lo[1].max(0)..=hi[1].min(self.dims[1] - 1) {
-                    let row = self.dims[0] * (y + self.dims[1] * z);
-                    let (x0, x1) = (lo[0].max(0), hi[0].min(self.dims[0] - 1));
-                    let s = self.starts[(row + x0) as usize] as usize;
-                    let e = self.starts[(row + x1) as usize + 1] as usize;
-                    for j in s..e {
-                        let p = self.sorted[j];
-                        let d = (p[0] - q.x).powi(2) + (p[1] - q.y).powi(2) + (p[2] - q.z).powi(2);
-                        cand.push((self.order[j], d));
-                    }
-                }
-            }
-            if cand.len() < k {
-                continue;
-            }
-            // distance from q to the nearest face of the searched block (faces on the grid's edge count as far)
+            // distance from q to the nearest face of the searched block (faces on the grid's edge count as far):
+            // only candidates within it can be certified as the k nearest
             let mut margin = f32::INFINITY;
             for a in 0..3 {
                 if lo[a] > 0 {
@@ -96,15 +84,32 @@ impl GridIndex {
                     margin = margin.min(self.origin[a] + (hi[a] + 1) as f32 * self.cell - q[a]);
                 }
             }
-            if k > 0 && k < cand.len() {
-                cand.select_nth_unstable_by(k - 1, |a, b| a.1.total_cmp(&b.1));
+            let m2 = margin * margin;
+            for z in lo[2].max(0)..=hi[2].min(self.dims[2] - 1) {
+                for y in lo[1].max(0)..=hi[1].min(self.dims[1] - 1) {
+                    let row = self.dims[0] * (y + self.dims[1] * z);
+                    let (x0, x1) = (lo[0].max(0), hi[0].min(self.dims[0] - 1));
+                    let s = self.starts[(row + x0) as usize] as usize;
+                    let e = self.starts[(row + x1) as usize + 1] as usize;
+                    for j in s..e {
+                        let p = self.sorted[j];
+                        let d = (p[0] - q.x).powi(2) + (p[1] - q.y).powi(2) + (p[2] - q.z).powi(2);
+                        if d <= m2 {
+                            cand.push((self.order[j], d));
+                        }
+                    }
+                }
             }
-            let kth = cand[..k].iter().map(|x| x.1).fold(0.0f32, f32::max);
-            if kth <= margin * margin {
-                let mut out: Vec<(usize, f32)> = cand[..k].iter().map(|&(i, d)| (i as usize, d)).collect();
-                out.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
-                return Some(out);
+            if cand.len() < k {
+                continue;
             }
+            let by_key = |a: &(u32, f32), b: &(u32, f32)| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0));
+            if k < cand.len() {
+                cand.select_nth_unstable_by(k - 1, by_key);
+            }
+            let top = &mut cand[..k];
+            top.sort_unstable_by(by_key);
+            return Some(top.iter().map(|&(i, d)| (i as usize, d)).collect());
         }
         None
     }
