@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The main job of the project as it stands: build `robocook` and perceive a real RoboCook capture (four cameras,
-# merged) into 300 dough particles, printing per-stage timings and the distance to the original system's output.
+# merged) into 300 dough particles, printing per-stage timings and the distance to the original system's output,
+# and drawing ours (orange) over the original's (grey) in out/particles.png.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA="${ROBOCOOK_REAL_DATA:-../shared/data/robocook-real}"
@@ -8,4 +9,4 @@ STAGE="${1:-dumpling/000}"
 cargo build --release -q -p robocook-executive
 mkdir -p out
 ./target/release/robocook perceive "$DATA/$STAGE/raw_4096_rgb.ply" \
-  --reference "$DATA/$STAGE/surface_300.npy" --out out/particles.npy
+  --reference "$DATA/$STAGE/surface_300.npy" --out out/particles.npy --png out/particles.png

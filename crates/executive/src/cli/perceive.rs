@@ -34,6 +34,9 @@ pub struct PerceiveArgs {
     /// A reference particle set (.npy) to report the Chamfer distance and exact EMD against.
     #[arg(long)]
     pub reference: Option<PathBuf>,
+    /// Write a picture of the particles (top and side views; the reference in grey when given) as PNG.
+    #[arg(long)]
+    pub png: Option<PathBuf>,
     /// Print one JSON object (particles count, per-stage timings, metrics) instead of text.
     #[arg(long)]
     pub json: bool,
@@ -105,13 +108,24 @@ pub fn run(a: PerceiveArgs) -> Result<()> {
         let stem = out.file_stem().and_then(|s| s.to_str()).unwrap_or("particles");
         write_npy_f32(&out.with_file_name(format!("{stem}_normals.npy")), &[result.normals.len(), 3], &nrm)?;
     }
-    let metrics = match &a.reference {
+    let reference = a.reference.as_ref().map(|r| read_npy_points(r)).transpose()?;
+    if let Some(png) = &a.png {
+        let mut layers = Vec::new();
+        if let Some(r) = &reference {
+            layers.push(super::render::Layer { points: r, color: [170, 170, 170] });
+        }
+        layers.push(super::render::Layer { points: &result.particles, color: [214, 140, 40] });
+        if !result.tool_particles.is_empty() {
+            layers.push(super::render::Layer { points: &result.tool_particles, color: [40, 120, 70] });
+        }
+        super::render::write_views(png, &layers)?;
+    }
+    let metrics = match &reference {
         None => None,
-        Some(r) => {
-            let reference = read_npy_points(r)?;
-            let cd = robocook_graph::metrics::chamfer(&result.particles, &reference)?;
+        Some(reference) => {
+            let cd = robocook_graph::metrics::chamfer(&result.particles, reference)?;
             let emd = if reference.len() == result.particles.len() {
-                Some(robocook_graph::metrics::emd(&result.particles, &reference)?.mean_distance_m)
+                Some(robocook_graph::metrics::emd(&result.particles, reference)?.mean_distance_m)
             } else {
                 None
             };
@@ -149,8 +163,8 @@ pub fn run(a: PerceiveArgs) -> Result<()> {
             }
             println!();
         }
-        if let Some(out) = &a.out {
-            println!("  wrote {}", out.display());
+        for path in [&a.out, &a.png].into_iter().flatten() {
+            println!("  wrote {}", path.display());
         }
     }
     Ok(())
