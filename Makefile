@@ -7,6 +7,7 @@ run:
 lint:
 	cargo fmt --all --check
 	cargo clippy --workspace --exclude robocook-pybridge --all-targets -- -D warnings
+	cargo clippy -p robocook-pybridge -- -D warnings
 docs:
 	cargo doc --workspace --exclude robocook-pybridge --no-deps
 bench:

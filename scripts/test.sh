@@ -10,6 +10,10 @@ fi
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check --upgrade pip >/dev/null
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check "maturin>=1.7,<2" "numpy>=1.24" "scipy>=1.10" "pytest>=7"
 
+echo "== cargo fmt --check, clippy -D warnings =="
+cargo fmt --all --check
+cargo clippy --workspace --exclude robocook-pybridge --all-targets -q -- -D warnings
+
 echo "== cargo test (workspace) =="
 cargo test --workspace --exclude robocook-pybridge 2>&1
 

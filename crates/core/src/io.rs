@@ -130,7 +130,9 @@ pub fn read_ply(path: &Path) -> Result<PointCloud, CoreError> {
         return Err(err("missing 'ply' magic".into()));
     }
     let mut format = None;
-    let mut elements: Vec<(String, usize, Vec<(String, PlyType)>)> = Vec::new();
+    // (name, count, properties) of each element in the header
+    type Element = (String, usize, Vec<(String, PlyType)>);
+    let mut elements: Vec<Element> = Vec::new();
     loop {
         line.clear();
         if rd.read_line(&mut line).map_err(|e| CoreError::io(path, e))? == 0 {

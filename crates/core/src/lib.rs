@@ -5,6 +5,8 @@
 //! dumpling mold ([`tool`]), the on-disk camera-frame format ([`frame`]) and small file formats ([`io`]).
 //! No heavy dependencies: no physics, no Python, no command-line parsing.
 #![warn(missing_docs)]
+// `!(x > 0.0)` is deliberate: it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod error;
 pub mod frame;

@@ -76,9 +76,18 @@ mod tests {
 
     #[test]
     fn quat_round_trip() {
-        let p = pose_from_xyz_quat(&[0.1, 0.2, 0.3, 0.0, 0.0, 0.7071068, 0.7071068]).unwrap();
+        let p = pose_from_xyz_quat(&[
+            0.1,
+            0.2,
+            0.3,
+            0.0,
+            0.0,
+            std::f32::consts::FRAC_1_SQRT_2,
+            std::f32::consts::FRAC_1_SQRT_2,
+        ])
+        .unwrap();
         let v = pose_to_xyz_quat(&p);
-        assert!((v[0] - 0.1).abs() < 1e-6 && (v[5] - 0.7071068).abs() < 1e-5);
+        assert!((v[0] - 0.1).abs() < 1e-6 && (v[5] - std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-5);
         assert!(pose_from_xyz_quat(&[0.0; 6]).is_err());
         assert!(pose_from_xyz_quat(&[0.0; 7]).is_err());
     }

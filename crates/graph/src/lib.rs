@@ -3,6 +3,8 @@
 //! Every distance the planners and the training losses compute comes from here, in Rust and (through
 //! `robocook._native`) in Python, so that the two never drift apart. Points are `Point3<f32>`, metres.
 #![warn(missing_docs)]
+// `!(x > 0.0)` is deliberate: it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod error;
 pub mod fps;

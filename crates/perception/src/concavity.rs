@@ -39,11 +39,11 @@ pub fn concavity_filter(
             let (mut sum, mut n) = (0.0f32, 0);
             for dj in -r..=r {
                 for di in -r..=r {
-                    if di.abs().max(dj.abs()) == r {
-                        if let Some(z) = top.get(&(i + di, j + dj)) {
-                            sum += z;
-                            n += 1;
-                        }
+                    if di.abs().max(dj.abs()) == r
+                        && let Some(z) = top.get(&(i + di, j + dj))
+                    {
+                        sum += z;
+                        n += 1;
                     }
                 }
             }

@@ -194,10 +194,9 @@ mod tests {
                         for jj in 0..5 {
                             for ii in 0..7 {
                                 if seed[ii + 7 * (jj + 5 * kk)] {
-                                    let dd = ((i as f32 - ii as f32).powi(2)
+                                    let dd = (i as f32 - ii as f32).powi(2)
                                         + (j as f32 - jj as f32).powi(2)
-                                        + (k as f32 - kk as f32).powi(2))
-                                        as f32;
+                                        + (k as f32 - kk as f32).powi(2);
                                     best = best.min(dd);
                                 }
                             }

@@ -9,6 +9,8 @@
 //! surface: an alpha shape of the samples, Poisson-disk sampled to 300 points with outward normals ([`surface`]).
 //! [`pipeline::Perception`] runs them in order and times each.
 #![warn(missing_docs)]
+// `!(x > 0.0)` is deliberate: it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod alpha_shape;
 pub mod concavity;

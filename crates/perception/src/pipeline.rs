@@ -362,10 +362,10 @@ impl Perception {
 }
 
 fn check_cloud(c: &PointCloud) -> Result<(), PerceptionError> {
-    if let Some(cols) = &c.colors {
-        if cols.len() != c.len() {
-            return Err(PerceptionError::LengthMismatch { what: "colors", got: cols.len(), points: c.len() });
-        }
+    if let Some(cols) = &c.colors
+        && cols.len() != c.len()
+    {
+        return Err(PerceptionError::LengthMismatch { what: "colors", got: cols.len(), points: c.len() });
     }
     if let Some(index) = c.first_non_finite() {
         return Err(PerceptionError::NonFinitePoint { index });

@@ -281,7 +281,7 @@ fn restrict(r: &[f32], fd: [usize; 3], fc: &mut [f32], cd: [usize; 3]) {
 fn prolong_add(uc: &[f32], cd: [usize; 3], uf: &mut [f32], fd: [usize; 3]) {
     // trilinear: an even fine index sits on a coarse node, an odd one halfway between two
     let taps = |i: usize| -> ([usize; 2], [f32; 2]) {
-        if i % 2 == 0 { ([i / 2, i / 2], [1.0, 0.0]) } else { ([i / 2, i / 2 + 1], [0.5, 0.5]) }
+        if i.is_multiple_of(2) { ([i / 2, i / 2], [1.0, 0.0]) } else { ([i / 2, i / 2 + 1], [0.5, 0.5]) }
     };
     let plane = fd[0] * fd[1];
     uf.par_chunks_mut(plane).enumerate().for_each(|(k, out)| {

@@ -24,7 +24,9 @@ pub fn depth_to_points(view: &CameraView, max_depth_m: f32) -> Result<PointCloud
         });
     }
     let w = k.width as usize;
-    let rows: Vec<(Vec<Point3<f32>>, Vec<[f32; 3]>)> = (0..k.height as usize)
+    // per image row: its points and their colours
+    type Row = (Vec<Point3<f32>>, Vec<[f32; 3]>);
+    let rows: Vec<Row> = (0..k.height as usize)
         .into_par_iter()
         .map(|v| {
             let mut pts = Vec::new();

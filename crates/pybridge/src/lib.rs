@@ -165,11 +165,11 @@ fn perceive_frame_dir<'py>(
 }
 
 /// Reads a `.ply` cloud: (points (N, 3) float32, colours (N, 3) float32 in [0, 1] or None).
+/// (points, colours or None) as numpy arrays.
+type PlyArrays<'py> = (Bound<'py, PyArray2<f32>>, Option<Bound<'py, PyArray2<f32>>>);
+
 #[pyfunction]
-fn read_ply<'py>(
-    py: Python<'py>,
-    path: std::path::PathBuf,
-) -> PyResult<(Bound<'py, PyArray2<f32>>, Option<Bound<'py, PyArray2<f32>>>)> {
+fn read_ply<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<PlyArrays<'py>> {
     let c = py.detach(|| robocook_core::io::read_ply(&path)).map_err(core_err)?;
     let cols = match &c.colors {
         Some(cs) => Some(to_numpy(py, &cs.iter().map(|c| Point3::new(c[0], c[1], c[2])).collect::<Vec<_>>())?),

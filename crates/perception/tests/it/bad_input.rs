@@ -93,7 +93,7 @@ proptest! {
         bad in prop::option::of(0usize..600),
     ) {
         let mut points: Vec<Point3<f32>> = pts.iter().map(|&(x, y, z)| Point3::new(x, y, z)).collect();
-        if let Some(b) = bad { if b < points.len() { points[b].z = f32::NAN; } }
+        if let Some(b) = bad && b < points.len() { points[b].z = f32::NAN; }
         let colors = (0..points.len()).map(|i| if hue_dough[i] { [0.9, 0.7, 0.5] } else { [0.3, 0.4, 0.8] }).collect();
         let c = PointCloud::with_colors(points, colors);
         let r = perceive(&c);
