@@ -79,6 +79,30 @@ fn main() {
         v[v.len() / 2]
     };
     let out = last.expect("at least one repeat");
+    if std::env::var("STAGE_QUALITY").is_ok() {
+        // where quality is lost: each intermediate set against the true surface (one way each, mm)
+        use robocook_graph::metrics::one_way_mean_nearest as owm;
+        let merged = robocook_perception::rgbd::fuse(&clouds);
+        let roi =
+            robocook_perception::rgbd::crop(&merged, Point3::from(params.crop_min), Point3::from(params.crop_max));
+        let dough = robocook_perception::rgbd::segment_by_color(&roi, &params.color).expect("colours");
+        let (vox, _) = robocook_core::mesh::voxel_downsample(&dough.points, params.voxel_m);
+        let k = robocook_perception::outlier::density_adapted_neighbors(&vox, 50, params.voxel_m, 12);
+        let obs = robocook_perception::outlier::remove_outliers_repeated(&vox, k, 1.5, 0.5, 20);
+        let obs1 = robocook_perception::outlier::remove_outliers_repeated(&vox, k, 1.5, 0.5, 1);
+        for (name, set) in
+            [("voxel", &vox), ("outlier x1", &obs1), ("outlier repeated", &obs), ("particles", &out.particles)]
+        {
+            let zmin = set.iter().map(|p| p.z).fold(f32::MAX, f32::min);
+            eprintln!(
+                "{name:<18} n {:>6}  set->true {:.2} mm  true->set {:.2} mm  min z {:.1} mm",
+                set.len(),
+                1e3 * owm(set, &truth),
+                1e3 * owm(&truth, set),
+                1e3 * zmin
+            );
+        }
+    }
     for t in &out.timings {
         eprintln!("{:<16} {:>8} points", t.stage, t.points_out);
     }

@@ -10,14 +10,16 @@ use std::collections::HashMap;
 /// How many rings of unobserved columns take the height of their observed neighbours.
 pub const FILL_RINGS: usize = 4;
 
-/// Keeps the samples at most `voxel_m` above the highest observation of their column (the cameras saw that surface
-/// from above, so anything higher in the column is seen-open space). A column with no observation takes the mean
-/// height of its observed neighbours, up to [`FILL_RINGS`] columns away (the real 4096-point captures leave most
-/// 1 mm columns empty); samples in columns still unknown after that are kept.
+/// Keeps the samples at most `tolerance_m` above the highest observation of their `voxel_m` column (the cameras saw
+/// that surface from above, so anything higher in the column is seen-open space). A column with no observation
+/// takes the mean height of the nearest ring of observed columns, up to [`FILL_RINGS`] away (the real 4096-point
+/// captures leave most 1 mm columns empty); samples in columns still unknown after that are kept.
 ///
-/// Deviation from the reference, which also drops a sample with an observation below it: on side walls every
-/// column holds wall points below the samples next to the wall, and on sparse clouds that second half removed the
-/// walls' first millimetres; holes are still carved by the first half, since their columns top out at the bottom.
+/// Deviation from the reference, which also drops a sample that has an observation below it: under an overhang
+/// (the bulge of a soft dough, the synthetic peer scene's ellipsoid) and beside steep walls, columns hold
+/// observations below samples that are inside the dough, and that half of the rule cut the dough's outer ring
+/// (it cost the synthetic scene 1.3 mm of Chamfer distance). Holes are still carved, since their columns top out at
+/// the hole's bottom. On the seven real captures both forms are within the bounds; this one is as close or closer.
 pub fn concavity_filter(
     samples: &[Point3<f32>],
     observed: &[Point3<f32>],
@@ -28,7 +30,7 @@ pub fn concavity_filter(
     let mut top: HashMap<(i32, i32), f32> = HashMap::with_capacity(observed.len());
     for p in observed {
         let e = top.entry(key(p)).or_insert(p.z);
-        *e = e.min(p.z);
+        *e = e.max(p.z);
     }
     // unobserved columns that samples need take the mean of the nearest ring of observed columns
     let wanted: std::collections::HashSet<(i32, i32)> =
@@ -54,7 +56,7 @@ pub fn concavity_filter(
         }
     }
     top.extend(filled);
-    samples.iter().filter(|s| top.get(&key(s)).is_none_or(|&zmin| s.z <= zmin + tolerance_m)).copied().collect()
+    samples.iter().filter(|s| top.get(&key(s)).is_none_or(|&zmax| s.z <= zmax + tolerance_m)).copied().collect()
 }
 
 #[cfg(test)]
@@ -79,5 +81,13 @@ mod tests {
         ];
         let kept = concavity_filter(&samples, &obs, 0.001, 0.001);
         assert_eq!(kept, vec![samples[1], samples[2], samples[3], samples[5]]);
+    }
+
+    #[test]
+    fn keeps_samples_under_an_overhang() {
+        // one column: the top seen at z = 0.03 and, under the bulge, the lower side seen at z = 0.004
+        let obs = vec![Point3::new(0.0005, 0.0005, 0.03), Point3::new(0.0005, 0.0005, 0.004)];
+        let samples = vec![Point3::new(0.0005, 0.0005, 0.015), Point3::new(0.0005, 0.0005, 0.035)];
+        assert_eq!(concavity_filter(&samples, &obs, 0.001, 0.001), vec![samples[0]]);
     }
 }

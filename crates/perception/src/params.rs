@@ -78,7 +78,7 @@ pub struct PerceptionParams {
     pub normal_neighbors: usize,
     /// Column size of the concavity filter, m. Default 0.001.
     pub concavity_voxel_m: f32,
-    /// A sample may lie this far above its column's lowest observation, m. Default 0.001 (one voxel).
+    /// A sample may lie this far above its column's highest observation, m. Default 0.001 (one voxel).
     pub concavity_tolerance_m: f32,
     /// Alpha of the surface of the samples, m. Default 0.005.
     pub surface_alpha_m: f32,
