@@ -65,6 +65,21 @@ impl GridIndex {
     /// The `k` nearest points to `q`, closest first, as (index, squared distance); `None` when the grid cannot
     /// certify the answer within three rings of cells (the caller then asks the k-d tree).
     pub fn knn(&self, q: &Point3<f32>, k: usize, cand: &mut Vec<(u32, f32)>) -> Option<Vec<(usize, f32)>> {
+        self.knn_impl(q, k, cand, true)
+    }
+
+    /// As [`Self::knn`], in no particular order (saves the sort).
+    pub fn knn_unordered(&self, q: &Point3<f32>, k: usize, cand: &mut Vec<(u32, f32)>) -> Option<Vec<(usize, f32)>> {
+        self.knn_impl(q, k, cand, false)
+    }
+
+    fn knn_impl(
+        &self,
+        q: &Point3<f32>,
+        k: usize,
+        cand: &mut Vec<(u32, f32)>,
+        sorted: bool,
+    ) -> Option<Vec<(usize, f32)>> {
         if k == 0 {
             return Some(Vec::new());
         }
@@ -108,7 +123,9 @@ impl GridIndex {
                 cand.select_nth_unstable_by(k - 1, by_key);
             }
             let top = &mut cand[..k];
-            top.sort_unstable_by(by_key);
+            if sorted {
+                top.sort_unstable_by(by_key);
+            }
             return Some(top.iter().map(|&(i, d)| (i as usize, d)).collect());
         }
         None
@@ -118,6 +135,15 @@ impl GridIndex {
 /// The `k` nearest points of `points` to each query, closest first: (index, squared distance). Exact; uses a grid
 /// sized from a sample of the cloud and the k-d tree where the grid cannot answer. Parallel over queries.
 pub fn knn_batch(points: &[Point3<f32>], queries: &[Point3<f32>], k: usize) -> Vec<Vec<(usize, f32)>> {
+    knn_batch_impl(points, queries, k, true)
+}
+
+/// As [`knn_batch`], each query's neighbours in no particular order (when only the set matters: normals, means).
+pub fn knn_batch_unordered(points: &[Point3<f32>], queries: &[Point3<f32>], k: usize) -> Vec<Vec<(usize, f32)>> {
+    knn_batch_impl(points, queries, k, false)
+}
+
+fn knn_batch_impl(points: &[Point3<f32>], queries: &[Point3<f32>], k: usize, sorted: bool) -> Vec<Vec<(usize, f32)>> {
     let k = k.min(points.len());
     if k == 0 {
         return vec![Vec::new(); queries.len()];
@@ -132,7 +158,7 @@ pub fn knn_batch(points: &[Point3<f32>], queries: &[Point3<f32>], k: usize) -> V
     let grid = if queries.len() >= 256 { GridIndex::new(points, cell) } else { None };
     queries
         .par_iter()
-        .map_init(Vec::new, |cand, q| match grid.as_ref().and_then(|g| g.knn(q, k, cand)) {
+        .map_init(Vec::new, |cand, q| match grid.as_ref().and_then(|g| g.knn_impl(q, k, cand, sorted)) {
             Some(v) => v,
             None => tree.knn(q, k),
         })
@@ -163,6 +189,12 @@ mod tests {
             let gd: Vec<f32> = got[i].iter().map(|x| x.1).collect();
             let wd: Vec<f32> = want.iter().map(|x| x.1).collect();
             assert_eq!(gd, wd, "query {i}");
+        }
+        let un = knn_batch_unordered(&pts, &pts, 30);
+        for (a, b) in un.iter().zip(&got) {
+            let mut a: Vec<f32> = a.iter().map(|x| x.1).collect();
+            a.sort_by(f32::total_cmp);
+            assert_eq!(a, b.iter().map(|x| x.1).collect::<Vec<_>>());
         }
     }
 }

@@ -1,12 +1,12 @@
 //! Normals by principal component analysis of each point's neighbourhood, oriented away from a centre.
 use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
 use rayon::prelude::*;
-use robocook_graph::grid_index::knn_batch;
+use robocook_graph::grid_index::knn_batch_unordered;
 
 /// Unit normal of each point from the covariance of its `k` nearest neighbours (the eigenvector of the smallest
 /// eigenvalue), flipped to point away from `center` (the reference orients outward from the hull centre).
 pub fn pca_normals(points: &[Point3<f32>], k: usize, center: &Point3<f32>) -> Vec<Vector3<f32>> {
-    let lists = knn_batch(points, points, k.max(3));
+    let lists = knn_batch_unordered(points, points, k.max(3));
     points
         .par_iter()
         .zip(lists.par_iter())

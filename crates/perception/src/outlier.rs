@@ -1,7 +1,7 @@
 //! Statistical outlier removal (as Open3D's `remove_statistical_outlier`).
 use nalgebra::Point3;
 use rayon::prelude::*;
-use robocook_graph::grid_index::knn_batch;
+use robocook_graph::grid_index::knn_batch_unordered;
 
 /// Flags the points whose mean distance to their `k` nearest neighbours is at most `mean + std_ratio * std` of that
 /// statistic over the cloud. Returns the keep mask.
@@ -35,10 +35,10 @@ pub fn density_adapted_neighbors(points: &[Point3<f32>], k: usize, voxel_m: f32,
     ((k as f32 * (voxel_m / s).powi(2)).round() as usize).clamp(min_k.min(k), k)
 }
 
-/// The `k` nearest other points of each point: (index, squared distance), closest first.
+/// The `k` nearest other points of each point: (index, squared distance), in no particular order.
 fn knn_lists(points: &[Point3<f32>], k: usize) -> Vec<Vec<(usize, f32)>> {
     // k + 1: the query point is its own first neighbour
-    knn_batch(points, points, k + 1)
+    knn_batch_unordered(points, points, k + 1)
         .into_iter()
         .enumerate()
         .map(|(i, l)| l.into_iter().filter(|(j, _)| *j != i).take(k).collect())
@@ -72,11 +72,21 @@ pub fn remove_outliers_repeated(
     if points.len() <= k || k == 0 {
         return points.to_vec();
     }
-    // One search for k + SPARE neighbours serves every pass: removing points only drops entries from these lists,
-    // and a point is searched again only if fewer than k of its listed neighbours survive.
+    // One search for k + SPARE neighbours serves every pass. Each list keeps its k nearest first (in no order) and
+    // the spares after; a point's mean is recomputed only when one of its k nearest is removed, and it is searched
+    // again only when fewer than k of its listed neighbours survive.
     const SPARE: usize = 24;
+    let by_d2 = |a: &(usize, f32), b: &(usize, f32)| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0));
+    let settle = |l: &mut Vec<(usize, f32)>| -> f64 {
+        if l.len() > k {
+            l.select_nth_unstable_by(k - 1, by_d2);
+        }
+        let n = l.len().min(k);
+        l[..n].iter().map(|(_, d2)| (*d2 as f64).sqrt()).sum::<f64>() / n.max(1) as f64
+    };
     let mut alive: Vec<usize> = (0..points.len()).collect(); // indices into `points`
-    let mut lists = knn_lists(points, k + SPARE); // neighbours as indices into `points`, closest first
+    let mut lists = knn_lists(points, k + SPARE); // neighbours as indices into `points`
+    let mut mean_k: Vec<f64> = lists.par_iter_mut().map(settle).collect();
     let tree = robocook_graph::PointIndex::new(points);
     let mut removed = vec![false; points.len()];
     let mut ratio = std_ratio;
@@ -84,18 +94,7 @@ pub fn remove_outliers_repeated(
         if alive.len() <= k {
             break;
         }
-        let mean_d: Vec<f64> = alive
-            .par_iter()
-            .map(|&i| {
-                let l = &lists[i];
-                let (sum, n) = l
-                    .iter()
-                    .filter(|(j, _)| !removed[*j])
-                    .take(k)
-                    .fold((0.0f64, 0usize), |(s, n), (_, d2)| (s + (*d2 as f64).sqrt(), n + 1));
-                sum / n.max(1) as f64
-            })
-            .collect();
+        let mean_d: Vec<f64> = alive.iter().map(|&i| mean_k[i]).collect();
         let keep = threshold_mask(&mean_d, ratio);
         if keep.iter().all(|&x| x) {
             break;
@@ -104,25 +103,23 @@ pub fn remove_outliers_repeated(
             removed[i] = !kept;
         }
         alive = alive.iter().zip(&keep).filter(|(_, k)| **k).map(|(i, _)| *i).collect();
-        // refill the lists that ran short
-        let short: Vec<usize> =
-            alive.par_iter().copied().filter(|&i| lists[i].iter().filter(|(j, _)| !removed[*j]).count() < k).collect();
-        let fresh: Vec<Vec<(usize, f32)>> = short
+        let updates: Vec<(usize, Vec<(usize, f32)>, f64)> = alive
             .par_iter()
+            .filter(|&&i| lists[i][..lists[i].len().min(k)].iter().any(|(j, _)| removed[*j]))
             .map(|&i| {
+                let mut l: Vec<(usize, f32)> = lists[i].iter().copied().filter(|(j, _)| !removed[*j]).collect();
                 let mut want = k + SPARE + 1;
-                loop {
-                    let got: Vec<(usize, f32)> =
-                        tree.knn(&points[i], want).into_iter().filter(|(j, _)| *j != i && !removed[*j]).collect();
-                    if got.len() >= k || want >= points.len() {
-                        return got;
-                    }
+                while l.len() < k && want < 2 * points.len() {
+                    l = tree.knn(&points[i], want).into_iter().filter(|(j, _)| *j != i && !removed[*j]).collect();
                     want *= 2;
                 }
+                let m = settle(&mut l);
+                (i, l, m)
             })
             .collect();
-        for (i, l) in short.into_iter().zip(fresh) {
+        for (i, l, m) in updates {
             lists[i] = l;
+            mean_k[i] = m;
         }
         ratio += step;
     }
