@@ -103,7 +103,9 @@ pub fn remove_outliers_repeated(
             removed[i] = !kept;
         }
         alive = alive.iter().zip(&keep).filter(|(_, k)| **k).map(|(i, _)| *i).collect();
-        let updates: Vec<(usize, Vec<(usize, f32)>, f64)> = alive
+        // (point, its refreshed neighbour list, its new mean distance)
+        type Update = (usize, Vec<(usize, f32)>, f64);
+        let updates: Vec<Update> = alive
             .par_iter()
             .filter(|&&i| lists[i][..lists[i].len().min(k)].iter().any(|(j, _)| removed[*j]))
             .map(|&i| {
