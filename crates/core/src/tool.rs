@@ -533,49 +533,30 @@ pub fn tool_spec(kind: ToolKind) -> &'static ToolSpec {
 pub fn mold_spec() -> MoldSpec {
     let radius_m = 0.06;
     let half_disc = |sign: f32| {
-        // a half disc as a fan of boxes is awkward; a 24-gon prism clipped to one side of the hinge
+        // a 24-segment half disc on one side (sign of y) of the hinge, 4 mm thick: fans on both caps, side walls
         let n = 24u32;
         let mut m = TriMeshData::default();
-        let mut ring = Vec::new();
-        for k in 0..=n {
-            let a = std::f32::consts::PI * k as f32 / n as f32;
-            ring.push([radius_m * a.cos(), sign * radius_m * a.sin()]);
-        }
         for z in [0.0f32, 0.004] {
-            for q in &ring {
-                m.vertices.push(Point3::new(q[0], q[1], z));
+            for k in 0..=n {
+                let a = std::f32::consts::PI * k as f32 / n as f32;
+                m.vertices.push(Point3::new(radius_m * a.cos(), sign * radius_m * a.sin(), z));
             }
         }
         let top = n + 1;
-        for k in 0..n {
-            // fan triangles from vertex 0 on both caps, and the side walls
-            if k >= 1 {
-                let (a, b) = (k, k + 1);
-                if sign > 0.0 {
-                    m.indices.push([0, b, a]);
-                    m.indices.push([top, top + a, top + b]);
-                } else {
-                    m.indices.push([0, a, b]);
-                    m.indices.push([top, top + b, top + a]);
-                }
-            }
-            let (a, b) = (k, k + 1);
-            if sign > 0.0 {
-                m.indices.push([a, b, top + b]);
-                m.indices.push([a, top + b, top + a]);
-            } else {
-                m.indices.push([a, top + b, b]);
-                m.indices.push([a, top + a, top + b]);
-            }
+        for k in 1..n {
+            m.indices.push([0, k + 1, k]);
+            m.indices.push([top, top + k, top + k + 1]);
         }
-        // the straight edge along the hinge
-        let (a, b) = (n, 0);
-        if sign > 0.0 {
+        for k in 0..=n {
+            let (a, b) = (k, (k + 1) % (n + 1)); // the last wall closes along the hinge
             m.indices.push([a, b, top + b]);
             m.indices.push([a, top + b, top + a]);
-        } else {
-            m.indices.push([a, top + b, b]);
-            m.indices.push([a, top + a, top + b]);
+        }
+        // one winding for both sides; mirrored (sign < 0) it comes out inward, so orient by the enclosed volume
+        if m.signed_volume() < 0.0 {
+            for t in &mut m.indices {
+                t.swap(1, 2);
+            }
         }
         m
     };
