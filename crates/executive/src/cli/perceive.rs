@@ -20,7 +20,7 @@ pub struct PerceiveArgs {
     #[arg(long)]
     pub tool: Option<String>,
     /// End-effector (Panda flange) pose: x,y,z,qx,qy,qz,qw in the world frame.
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 7)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub ee_pose: Option<Vec<f32>>,
     /// Gripper opening, m.
     #[arg(long)]

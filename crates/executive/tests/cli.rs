@@ -1,0 +1,97 @@
+//! The `robocook` binary as a user runs it.
+use std::path::PathBuf;
+use std::process::Command;
+
+fn real(stage: &str) -> PathBuf {
+    let root = std::env::var("ROBOCOOK_REAL_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/robocook-real"));
+    root.join(stage)
+}
+
+fn robocook(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_robocook")).args(args).output().expect("the binary runs")
+}
+
+#[test]
+fn perceive_writes_particles_and_json_timings() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("p.npy");
+    let png = dir.path().join("p.png");
+    let stage = real("dumpling/003_press_square");
+    let o = robocook(&[
+        "perceive",
+        stage.join("raw_4096_rgb.ply").to_str().unwrap(),
+        "--tool",
+        "press_square",
+        "--reference",
+        stage.join("surface_300.npy").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--png",
+        png.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
+    assert_eq!(j["particles"], 300);
+    assert_eq!(j["reconstruction"], "alpha");
+    assert!(j["emd_m"].as_f64().unwrap() <= 0.0055);
+    let stages: Vec<&str> = j["stages"].as_array().unwrap().iter().map(|s| s["stage"].as_str().unwrap()).collect();
+    assert!(stages.contains(&"alpha_recon") && stages.contains(&"surface"), "{stages:?}");
+    let p = robocook_core::io::read_npy_points(&out).unwrap();
+    assert_eq!(p.len(), 300);
+    assert!(robocook_core::io::read_npy_points(&dir.path().join("p_normals.npy")).unwrap().len() == 300);
+    assert!(image::open(&png).unwrap().width() > 0);
+}
+
+#[test]
+fn bad_input_fails_with_a_message() {
+    let o = robocook(&["perceive", "/nonexistent/cloud.ply"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/cloud.ply"));
+    let stage = real("dumpling/000");
+    let ply = stage.join("raw_4096_rgb.ply");
+    let o = robocook(&["perceive", ply.to_str().unwrap(), "--ee-pose", "0.4,-0.1,0.3,1,0,0,0"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--ee-pose needs --tool"));
+    let o = robocook(&["perceive", ply.to_str().unwrap(), "--tool", "spoon"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown tool"));
+    let o = robocook(&["perceive", stage.join("surface_300.npy").to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("expected a frame directory or a .ply cloud"));
+}
+
+#[test]
+fn a_posed_tool_is_cut_from_the_dough() {
+    // the press pressed 5 mm into the real dough of dumpling/000 (tool z down, tip at z = 0.03 above (0.42, -0.055))
+    let stage = real("dumpling/000");
+    let spec = robocook_core::tool::tool_spec(robocook_core::ToolKind::PressSquare);
+    let world_from_tool =
+        robocook_core::pose::tool_pose_with_tip_at(nalgebra::Vector3::new(0.42, -0.055, 0.03), spec.tip_z_m, 0.0);
+    let ee = world_from_tool * robocook_core::tool::ee_from_tool().inverse();
+    let pose: Vec<String> = robocook_core::pose::pose_to_xyz_quat(&ee).iter().map(|v| format!("{v}")).collect();
+    let o = robocook(&[
+        "perceive",
+        stage.join("raw_4096_rgb.ply").to_str().unwrap(),
+        "--tool",
+        "press_square",
+        "--ee-pose",
+        &pose.join(","),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(j["stages"].as_array().unwrap().iter().any(|s| s["stage"] == "tool_remove"));
+    let o = robocook(&[
+        "perceive",
+        stage.join("raw_4096_rgb.ply").to_str().unwrap(),
+        "--tool",
+        "press_square",
+        "--ee-pose",
+        "1,2,3",
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("expected 7 numbers"));
+}
