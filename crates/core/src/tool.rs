@@ -304,7 +304,7 @@ pub struct MoldSpec {
 }
 
 macro_rules! asset {
-    ($f:literal) => {
+    ($f:expr) => {
         ($f, include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/tools/", $f)) as &'static [u8])
     };
 }
@@ -391,62 +391,33 @@ fn build(kind: ToolKind) -> ToolSpec {
     use ParamBound::*;
     use ToolKind::*;
     let deg = |d: f32| d.to_radians();
-    let l = || {
-        real_part(asset!("gripper_l.stl"), asset!("particles/gripper_l_points.npy"), "gripper_l", PartMount::FingerLeft)
-    };
-    let r = || {
-        real_part(
-            asset!("gripper_r.stl"),
-            asset!("particles/gripper_r_points.npy"),
-            "gripper_r",
-            PartMount::FingerRight,
-        )
-    };
-    let lw = || {
-        real_part(
-            asset!("gripper_l_wall.stl"),
-            asset!("particles/gripper_l_wall_points.npy"),
-            "gripper_l_wall",
-            PartMount::FingerLeft,
-        )
-    };
-    let rw = || {
-        real_part(
-            asset!("gripper_r_wall.stl"),
-            asset!("particles/gripper_r_wall_points.npy"),
-            "gripper_r_wall",
-            PartMount::FingerRight,
-        )
-    };
-    let fixed = |stl, npy, name| real_part(stl, npy, name, PartMount::Fixed);
+    // a real part: `assets/tools/NAME.stl` and `assets/tools/particles/NAME_points.npy`
+    macro_rules! real {
+        ($name:literal, $mount:expr) => {
+            real_part(
+                asset!(concat!($name, ".stl")),
+                asset!(concat!("particles/", $name, "_points.npy")),
+                $name,
+                $mount,
+            )
+        };
+        ($name:literal) => {
+            real!($name, PartMount::Fixed)
+        };
+    }
+    let (l, r) = (|| real!("gripper_l", PartMount::FingerLeft), || real!("gripper_r", PartMount::FingerRight));
+    let (lw, rw) =
+        (|| real!("gripper_l_wall", PartMount::FingerLeft), || real!("gripper_r_wall", PartMount::FingerRight));
     let (parts, radius) = match kind {
         GripperAsym => (vec![l(), rw()], 0.007),
         GripperSymRod => (vec![l(), r()], 0.005),
         GripperSymPlane => (vec![lw(), rw()], 0.007),
-        PressSquare => (
-            vec![fixed(asset!("press_square.stl"), asset!("particles/press_square_points.npy"), "press_square")],
-            0.006,
-        ),
-        PressCircle => (
-            vec![fixed(asset!("press_circle.stl"), asset!("particles/press_circle_points.npy"), "press_circle")],
-            0.006,
-        ),
-        PunchSquare => (
-            vec![fixed(asset!("punch_square.stl"), asset!("particles/punch_square_points.npy"), "punch_square")],
-            0.004,
-        ),
-        PunchCircle => (
-            vec![fixed(asset!("punch_circle.stl"), asset!("particles/punch_circle_points.npy"), "punch_circle")],
-            0.004,
-        ),
-        RollerLarge => (
-            vec![fixed(asset!("roller_large.stl"), asset!("particles/roller_large_points.npy"), "roller_large")],
-            0.005,
-        ),
-        RollerSmall => (
-            vec![fixed(asset!("roller_small.stl"), asset!("particles/roller_small_points.npy"), "roller_small")],
-            0.005,
-        ),
+        PressSquare => (vec![real!("press_square")], 0.006),
+        PressCircle => (vec![real!("press_circle")], 0.006),
+        PunchSquare => (vec![real!("punch_square")], 0.004),
+        PunchCircle => (vec![real!("punch_circle")], 0.004),
+        RollerLarge => (vec![real!("roller_large")], 0.005),
+        RollerSmall => (vec![real!("roller_small")], 0.005),
         CutterPlanar => (vec![designed_part("cutter_planar", design_knife())], 0.0),
         CutterCircular => (vec![designed_part("cutter_circular", design_circle_cutter())], 0.0),
         Pusher => (vec![designed_part("pusher", design_pusher())], 0.0),
