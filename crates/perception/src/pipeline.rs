@@ -150,7 +150,7 @@ impl Perception {
         timer.lap("depth_to_points", per_cam.iter().map(|c| c.0.len()).sum());
         let merged = fuse(&per_cam);
         timer.lap("fuse", merged.len());
-        self.run(merged, tool, timer)
+        self.run(&merged, tool, None, timer)
     }
 
     /// Perceives from clouds already in each camera's frame with their `world_from_camera` (as the Open3D peer's
@@ -177,7 +177,7 @@ impl Perception {
         }
         let merged = fuse(clouds);
         timer.lap("fuse", merged.len());
-        self.run_with(merged, tool, extra_tool, timer)
+        self.run(&merged, tool, extra_tool, timer)
     }
 
     /// Perceives from one coloured cloud in the world frame (e.g. a merged capture).
@@ -188,21 +188,12 @@ impl Perception {
     ) -> Result<Perceived, PerceptionError> {
         check_cloud(cloud)?;
         let timer = Timer { t: Instant::now(), out: Vec::new() };
-        self.run(cloud.clone(), tool, timer)
+        self.run(cloud, tool, None, timer)
     }
 
     fn run(
         &mut self,
-        merged: PointCloud,
-        tool: Option<&ToolState>,
-        timer: Timer,
-    ) -> Result<Perceived, PerceptionError> {
-        self.run_with(merged, tool, None, timer)
-    }
-
-    fn run_with(
-        &mut self,
-        merged: PointCloud,
+        merged: &PointCloud,
         tool: Option<&ToolState>,
         extra_tool: Option<&[robocook_core::TriMeshData]>,
         mut timer: Timer,
@@ -214,7 +205,7 @@ impl Perception {
         if let Some(index) = merged.first_non_finite() {
             return Err(PerceptionError::NonFinitePoint { index });
         }
-        let roi = crop(&merged, Point3::from(p.crop_min), Point3::from(p.crop_max));
+        let roi = crop(merged, Point3::from(p.crop_min), Point3::from(p.crop_max));
         timer.lap("crop", roi.len());
         if roi.is_empty() {
             return Err(PerceptionError::EmptyCloud { stage: "crop" });
@@ -367,8 +358,5 @@ fn check_cloud(c: &PointCloud) -> Result<(), PerceptionError> {
     {
         return Err(PerceptionError::LengthMismatch { what: "colors", got: cols.len(), points: c.len() });
     }
-    if let Some(index) = c.first_non_finite() {
-        return Err(PerceptionError::NonFinitePoint { index });
-    }
-    Ok(())
+    Ok(()) // non-finite points are caught once, on the merged cloud, by `run`
 }
