@@ -39,14 +39,9 @@ pub fn emd(a: &[Point3<f32>], b: &[Point3<f32>]) -> Result<Emd, GraphError> {
     if a.len() != b.len() {
         return Err(GraphError::SizeMismatch { a: a.len(), b: b.len() });
     }
-    let a64: Vec<[f64; 3]> = a.iter().map(|p| [p.x as f64, p.y as f64, p.z as f64]).collect();
-    let b64: Vec<[f64; 3]> = b.iter().map(|p| [p.x as f64, p.y as f64, p.z as f64]).collect();
-    let dist = |i: usize, j: usize| {
-        let (p, q) = (a64[i], b64[j]);
-        ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
-    };
-    let assignment = crate::lap::solve(a.len(), dist);
-    let total: f64 = assignment.iter().enumerate().map(|(i, &j)| dist(i, j)).sum();
+    let cost = crate::lap::CostMatrix::euclidean(a, b).ok_or(GraphError::SizeMismatch { a: a.len(), b: b.len() })?;
+    let assignment = crate::lap::solve(&cost);
+    let total: f64 = assignment.iter().enumerate().map(|(i, &j)| cost.at(i, j)).sum();
     Ok(Emd { mean_distance_m: total / a.len() as f64, assignment })
 }
 
