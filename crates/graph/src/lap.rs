@@ -11,6 +11,10 @@
 //!
 //! scipy's `linear_sum_assignment` runs phase 2 alone from zero prices, where the searches are long; that is the
 //! difference in speed. Costs are f64 in a dense row-major matrix: both phases read each row many times.
+// Index loops mirror the published algorithm, where rows, columns and prices are addressed together.
+#![allow(clippy::needless_range_loop)]
+// The scan loops grow `up` (the set at the current minimum) while walking the columns that were beyond it at the start.
+#![allow(clippy::mut_range_bound)]
 use nalgebra::Point3;
 use rayon::prelude::*;
 
