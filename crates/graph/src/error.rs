@@ -25,6 +25,26 @@ pub enum GraphError {
         /// Size of the second set.
         b: usize,
     },
+    /// A per-item array does not have one entry per item.
+    #[error("{what}: {got} entries, expected {expected}")]
+    LengthMismatch {
+        /// Which array.
+        what: &'static str,
+        /// Its length.
+        got: usize,
+        /// The number of items.
+        expected: usize,
+    },
+    /// A value lies outside its allowed range.
+    #[error("{what}: {value} is out of range ({range})")]
+    OutOfRange {
+        /// Which value.
+        what: &'static str,
+        /// The value given.
+        value: f64,
+        /// The allowed range, in words.
+        range: &'static str,
+    },
     /// A radius or count that must be positive is not.
     #[error("{what} must be positive, got {value}")]
     NotPositive {

@@ -31,6 +31,14 @@ pub fn farthest_point_sampling(points: &[Point3<f32>], k: usize, start: usize) -
     Ok(picked)
 }
 
+/// Farthest-point sampling from a start index drawn from `seed` (ChaCha8: the same on every platform).
+pub fn fps(points: &[Point3<f32>], k: usize, seed: u64) -> Result<Vec<usize>, GraphError> {
+    use rand::{Rng, SeedableRng};
+    check_points("points", points)?;
+    let start = rand_chacha::ChaCha8Rng::seed_from_u64(seed).random_range(0..points.len());
+    farthest_point_sampling(points, k, start)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -44,5 +52,8 @@ mod tests {
         assert!((s[2] as i32 - 49).abs() <= 1);
         assert_eq!(farthest_point_sampling(&pts, 200, 0).unwrap().len(), 100);
         assert!(farthest_point_sampling(&[], 3, 0).is_err());
+        let a = fps(&pts, 10, 7).unwrap();
+        assert_eq!(a, fps(&pts, 10, 7).unwrap(), "seeded");
+        assert!(a.contains(&0) || a.contains(&99), "spread to an end");
     }
 }

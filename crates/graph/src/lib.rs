@@ -12,6 +12,10 @@ pub mod grid_index;
 pub mod knn;
 pub mod lap;
 pub mod metrics;
+pub mod normals;
+pub mod radius_graph;
+pub mod sampling;
 
 pub use error::GraphError;
 pub use knn::PointIndex;
+pub use radius_graph::{GraphParams, RadiusGraph, Scene, radius_graph, radius_graph_batch};

@@ -45,6 +45,71 @@ pub fn emd(a: &[Point3<f32>], b: &[Point3<f32>]) -> Result<Emd, GraphError> {
     Ok(Emd { mean_distance_m: total / a.len() as f64, assignment })
 }
 
+/// Neighbourhood of the normals that [`normal_chamfer`] computes (the GNN's: 1 cm, 8 neighbours).
+pub const NORMAL_RADIUS_M: f32 = 0.01;
+/// Neighbour count of those normals.
+pub const NORMAL_NEIGHBORS: usize = 8;
+
+/// "CD of normals" (the paper's third metric; not in the public code, defined here): the Chamfer distance between
+/// the two clouds' top-surface normals. Each cloud's outward normals come from [`crate::normals::particle_normals`]
+/// (1 cm, 8 neighbours); its top surface is the points whose normal faces up (`n_z > 0`). Each top point is paired
+/// with the nearest top point of the other cloud by position, and the distance is `|n_a - n_b|` (0 to 2): the mean
+/// over `a`'s top points plus the mean over `b`'s.
+pub fn normal_chamfer(a: &[Point3<f32>], b: &[Point3<f32>]) -> Result<f64, GraphError> {
+    let na = crate::normals::particle_normals(a, NORMAL_RADIUS_M, NORMAL_NEIGHBORS)?;
+    let nb = crate::normals::particle_normals(b, NORMAL_RADIUS_M, NORMAL_NEIGHBORS)?;
+    normal_chamfer_with(a, &na, b, &nb)
+}
+
+/// [`normal_chamfer`] with the normals given (unit, outward).
+pub fn normal_chamfer_with(
+    a: &[Point3<f32>],
+    na: &[nalgebra::Vector3<f32>],
+    b: &[Point3<f32>],
+    nb: &[nalgebra::Vector3<f32>],
+) -> Result<f64, GraphError> {
+    check_points("first cloud", a)?;
+    check_points("second cloud", b)?;
+    for (what, got, expected) in [("first normals", na.len(), a.len()), ("second normals", nb.len(), b.len())] {
+        if got != expected {
+            return Err(GraphError::LengthMismatch { what, got, expected });
+        }
+    }
+    let top = |p: &[Point3<f32>], n: &[nalgebra::Vector3<f32>]| -> (Vec<Point3<f32>>, Vec<nalgebra::Vector3<f32>>) {
+        p.iter().zip(n).filter(|(_, n)| n.z > 0.0).map(|(p, n)| (*p, *n)).unzip()
+    };
+    let (pa, ta) = top(a, na);
+    let (pb, tb) = top(b, nb);
+    if pa.is_empty() {
+        return Err(GraphError::Empty { what: "first cloud's top surface" });
+    }
+    if pb.is_empty() {
+        return Err(GraphError::Empty { what: "second cloud's top surface" });
+    }
+    let one_way =
+        |pf: &[Point3<f32>], nf: &[nalgebra::Vector3<f32>], pt: &[Point3<f32>], nt: &[nalgebra::Vector3<f32>]| {
+            let idx = PointIndex::new(pt);
+            pf.iter().zip(nf).map(|(p, n)| idx.nearest(p).map_or(0.0, |(j, _)| (n - nt[j]).norm() as f64)).sum::<f64>()
+                / pf.len() as f64
+        };
+    Ok(one_way(&pa, &ta, &pb, &tb) + one_way(&pb, &tb, &pa, &ta))
+}
+
+/// [`chamfer`] over many pairs, in parallel.
+pub fn chamfer_batch(pairs: &[(&[Point3<f32>], &[Point3<f32>])]) -> Result<Vec<f64>, GraphError> {
+    pairs.par_iter().map(|(a, b)| chamfer(a, b)).collect()
+}
+
+/// [`emd`] over many pairs, in parallel.
+pub fn emd_batch(pairs: &[(&[Point3<f32>], &[Point3<f32>])]) -> Result<Vec<Emd>, GraphError> {
+    pairs.par_iter().map(|(a, b)| emd(a, b)).collect()
+}
+
+/// [`normal_chamfer`] over many pairs, in parallel.
+pub fn normal_chamfer_batch(pairs: &[(&[Point3<f32>], &[Point3<f32>])]) -> Result<Vec<f64>, GraphError> {
+    pairs.par_iter().map(|(a, b)| normal_chamfer(a, b)).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -82,6 +147,37 @@ mod tests {
         assert!((emd(&a, &s).unwrap().mean_distance_m - 1e-4).abs() < 1e-7);
         // EMD is never below the one-way nearest distance
         assert!(e.mean_distance_m >= one_way_mean_nearest(&a, &b) - 1e-12);
+    }
+
+    #[test]
+    fn normal_chamfer_sees_a_dent() {
+        // a flat 6 x 6 cm slab top (z = 0.02) with sides, against the same slab with a bump in the middle
+        let slab = |bump: f32| -> Vec<Point3<f32>> {
+            let mut v = vec![];
+            for i in 0..20 {
+                for j in 0..20 {
+                    let (x, y) = (-0.03 + 0.06 * i as f32 / 19.0, -0.03 + 0.06 * j as f32 / 19.0);
+                    let r2 = x * x + y * y;
+                    v.push(Point3::new(x, y, 0.02 + bump * (-r2 / 1e-4).exp()));
+                    v.push(Point3::new(x, y, 0.0));
+                }
+            }
+            v
+        };
+        let (flat, bumped) = (slab(0.0), slab(0.008));
+        assert!(normal_chamfer(&flat, &flat).unwrap() < 1e-6);
+        let d = normal_chamfer(&flat, &bumped).unwrap();
+        assert!(d > 0.05 && d < 2.0, "{d}");
+        assert!((normal_chamfer(&bumped, &flat).unwrap() - d).abs() < 1e-9, "symmetric");
+        let r = chamfer_batch(&[(&flat, &bumped), (&flat, &flat)]).unwrap();
+        assert!(r[0] > 0.0 && r[1] == 0.0);
+        let e = emd_batch(&[(&flat, &bumped)]).unwrap();
+        assert_eq!(e[0], emd(&flat, &bumped).unwrap());
+        assert!((normal_chamfer_batch(&[(&flat, &bumped)]).unwrap()[0] - d).abs() < 1e-12);
+        let below: Vec<_> = flat.iter().filter(|p| p.z < 0.01).cloned().collect();
+        let nz: Vec<_> = below.iter().map(|_| nalgebra::Vector3::new(0.0, 0.0, -1.0)).collect();
+        assert!(matches!(normal_chamfer_with(&below, &nz, &flat, &nz), Err(GraphError::LengthMismatch { .. })));
+        assert!(matches!(normal_chamfer_with(&below, &nz, &below, &nz), Err(GraphError::Empty { .. })));
     }
 
     #[test]

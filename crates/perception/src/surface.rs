@@ -2,9 +2,7 @@
 //! Open3D's `sample_points_poisson_disk`), with a farthest-point fallback.
 use nalgebra::{Point3, Vector3};
 use robocook_core::TriMeshData;
-use robocook_graph::PointIndex;
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
+use robocook_graph::sampling::weighted_sample_elimination;
 
 /// `n` well-spread points on the mesh with the outward normal of the triangle each lies on. Starts from
 /// `init_factor * n` uniform samples (seeded) and removes the most crowded one at a time.
@@ -24,66 +22,10 @@ pub fn poisson_disk_on_mesh(
     keep.into_iter().map(|i| cand[i]).collect()
 }
 
-#[derive(PartialEq)]
-struct Entry(f32, usize);
-impl Eq for Entry {}
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
-    }
-}
-impl Ord for Entry {
-    fn cmp(&self, o: &Self) -> Ordering {
-        self.0.total_cmp(&o.0).then(o.1.cmp(&self.1))
-    }
-}
-
-/// Indices of `n` points kept by weighted sample elimination over a surface of `area_m2`.
-pub fn weighted_sample_elimination(pts: &[Point3<f32>], n: usize, area_m2: f32) -> Vec<usize> {
-    let m = pts.len();
-    if m <= n {
-        return (0..m).collect();
-    }
-    // Yuksel's parameters (alpha 8, beta 0.65, gamma 1.5) and his 2D r_max for a surface.
-    let r_max = 2.0 * (area_m2 / n as f32 / (2.0 * 3f32.sqrt())).sqrt();
-    let ratio = n as f32 / m as f32;
-    let r_min = r_max * 0.65 * (1.0 - ratio.powf(1.5));
-    let weight = |d2: f32| {
-        let d = d2.sqrt().max(r_min);
-        (1.0 - d / r_max).max(0.0).powi(8)
-    };
-    let idx = PointIndex::new(pts);
-    let nbrs: Vec<Vec<(usize, f32)>> = pts
-        .iter()
-        .enumerate()
-        .map(|(i, p)| idx.within(p, r_max).into_iter().filter(|(j, _)| *j != i).collect())
-        .collect();
-    let mut w: Vec<f32> = nbrs.iter().map(|l| l.iter().map(|(_, d2)| weight(*d2)).sum()).collect();
-    let mut heap: BinaryHeap<Entry> = w.iter().enumerate().map(|(i, &x)| Entry(x, i)).collect();
-    let mut removed = vec![false; m];
-    let mut left = m;
-    while left > n {
-        let Some(Entry(wi, i)) = heap.pop() else {
-            break;
-        };
-        if removed[i] || wi != w[i] {
-            continue; // stale entry
-        }
-        removed[i] = true;
-        left -= 1;
-        for &(j, d2) in &nbrs[i] {
-            if !removed[j] {
-                w[j] -= weight(d2);
-                heap.push(Entry(w[j], j));
-            }
-        }
-    }
-    (0..m).filter(|&i| !removed[i]).collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use robocook_graph::PointIndex;
 
     #[test]
     fn spreads_points_more_evenly_than_uniform() {
