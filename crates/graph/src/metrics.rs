@@ -95,18 +95,21 @@ pub fn normal_chamfer_with(
     Ok(one_way(&pa, &ta, &pb, &tb) + one_way(&pb, &tb, &pa, &ta))
 }
 
+/// Two clouds to compare.
+pub type CloudPair<'a> = (&'a [Point3<f32>], &'a [Point3<f32>]);
+
 /// [`chamfer`] over many pairs, in parallel.
-pub fn chamfer_batch(pairs: &[(&[Point3<f32>], &[Point3<f32>])]) -> Result<Vec<f64>, GraphError> {
+pub fn chamfer_batch(pairs: &[CloudPair<'_>]) -> Result<Vec<f64>, GraphError> {
     pairs.par_iter().map(|(a, b)| chamfer(a, b)).collect()
 }
 
 /// [`emd`] over many pairs, in parallel.
-pub fn emd_batch(pairs: &[(&[Point3<f32>], &[Point3<f32>])]) -> Result<Vec<Emd>, GraphError> {
+pub fn emd_batch(pairs: &[CloudPair<'_>]) -> Result<Vec<Emd>, GraphError> {
     pairs.par_iter().map(|(a, b)| emd(a, b)).collect()
 }
 
 /// [`normal_chamfer`] over many pairs, in parallel.
-pub fn normal_chamfer_batch(pairs: &[(&[Point3<f32>], &[Point3<f32>])]) -> Result<Vec<f64>, GraphError> {
+pub fn normal_chamfer_batch(pairs: &[CloudPair<'_>]) -> Result<Vec<f64>, GraphError> {
     pairs.par_iter().map(|(a, b)| normal_chamfer(a, b)).collect()
 }
 
