@@ -13,3 +13,13 @@ def points3(name: str, a: object) -> np.ndarray:
     if a.dtype != np.float32:
         raise ValueError(f"{name}: expected dtype float32, got {a.dtype} (use a.astype(np.float32))")
     return np.ascontiguousarray(a)
+
+
+def points_batch(name: str, a: object) -> np.ndarray:
+    """Returns ``a`` as a C-contiguous (B, N, 3) float32 array, or raises ValueError saying what was wrong."""
+    if not isinstance(a, np.ndarray) or a.ndim != 3 or a.shape[2] != 3:
+        shape = getattr(a, "shape", type(a).__name__)
+        raise ValueError(f"{name}: expected a numpy array of shape (B, N, 3), got {shape}")
+    if a.dtype != np.float32:
+        raise ValueError(f"{name}: expected dtype float32, got {a.dtype} (use a.astype(np.float32))")
+    return np.ascontiguousarray(a)

@@ -10,6 +10,8 @@ use pyo3::types::PyDict;
 use robocook_core::{CoreError, PointCloud, ToolKind};
 use robocook_perception::{Perceived, Perception, PerceptionError, PerceptionParams, ToolState};
 
+mod graph;
+
 pyo3::create_exception!(
     _native,
     RobocookError,
@@ -180,9 +182,10 @@ fn read_ply<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<PlyArray
 
 fn metric_err(e: robocook_graph::GraphError) -> PyErr {
     match e {
-        robocook_graph::GraphError::SizeMismatch { .. } | robocook_graph::GraphError::NotPositive { .. } => {
-            PyValueError::new_err(e.to_string())
-        }
+        robocook_graph::GraphError::SizeMismatch { .. }
+        | robocook_graph::GraphError::NotPositive { .. }
+        | robocook_graph::GraphError::LengthMismatch { .. }
+        | robocook_graph::GraphError::OutOfRange { .. } => PyValueError::new_err(e.to_string()),
         other => MetricError::new_err(other.to_string()),
     }
 }
@@ -233,6 +236,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(emd, m)?)?;
     m.add_function(wrap_pyfunction!(tool_names, m)?)?;
     m.add_function(wrap_pyfunction!(default_perception_params_json, m)?)?;
+    graph::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
