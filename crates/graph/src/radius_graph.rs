@@ -5,10 +5,11 @@
 //! each tool particle sends to its (at most) `max_tool_neighbors` nearest dough particles within `tool_radius_m`:
 //! the true nearest, where the original's selection was buggy. Floor particles are nodes without edges. Edges are
 //! `(sender, receiver)`, the PyTorch Geometric `(2, E)` layout (`edge_index[0]` = source): dough edges first, by
-//! receiver then sender; then tool edges, by tool particle then distance. The build is deterministic.
+//! receiver (each receiver's senders in a fixed order); then tool edges, by tool particle then distance. The same
+//! input always gives the same edges in the same order.
 //!
-//! The search is a uniform grid of cell edge = the larger radius over the dough particles (27 cells per query):
-//! for the few hundred particles of a GNN step it beats a k-d tree, whose build alone costs more.
+//! The search sweeps the dough particles sorted along x (see `SweepIndex`): for the few hundred particles of a GNN
+//! step it beats a grid or a k-d tree, whose bookkeeping costs more than the distance tests it saves.
 use crate::error::{GraphError, check_points};
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
@@ -21,7 +22,7 @@ pub struct GraphParams {
     pub dough_radius_m: f32,
     /// Tool->dough edges join particles at most this far apart, m (the tool's `dough_radius_m` in the catalogue).
     pub tool_radius_m: f32,
-    /// At most this many dough receivers per tool particle (the nearest).
+    /// At most this many dough receivers per tool particle (the nearest), at most 255.
     pub max_tool_neighbors: usize,
     /// Include each dough particle's edge to itself.
     pub self_loops: bool,
@@ -34,6 +35,10 @@ impl GraphParams {
     }
 
     fn check(&self) -> Result<(), GraphError> {
+        if self.max_tool_neighbors > 255 {
+            let value = self.max_tool_neighbors as f64;
+            return Err(GraphError::OutOfRange { what: "max tool neighbours", value, range: "0 ..= 255" });
+        }
         for (what, v) in [("dough radius", self.dough_radius_m), ("tool radius", self.tool_radius_m)] {
             if !(v > 0.0) || !v.is_finite() {
                 return Err(GraphError::NotPositive { what, value: v as f64 });
@@ -144,40 +149,100 @@ pub fn radius_graph(scene: &Scene<'_>, params: &GraphParams) -> Result<RadiusGra
     if n + f + m > u32::MAX as usize {
         return Err(GraphError::OutOfRange { what: "node count", value: (n + f + m) as f64, range: "< 2^32" });
     }
-    let grid = CellGrid::new(scene.dough, params.dough_radius_m.max(params.tool_radius_m));
+    let sweep = SweepIndex::new(scene.dough);
+    let mut hits = Hits::new(n);
     let mut g = RadiusGraph { n_dough: n, n_floor: f, n_tool: m, ..Default::default() };
-    let rd2 = params.dough_radius_m * params.dough_radius_m;
-    let mut found: Vec<u32> = Vec::with_capacity(64);
-    for (i, p) in scene.dough.iter().enumerate() {
-        found.clear();
-        grid.for_each_near(p, |j, d2| {
-            if d2 <= rd2 && (params.self_loops || j != i) {
-                found.push(j as u32);
-            }
-        });
-        found.sort_unstable();
-        g.senders.extend_from_slice(&found);
-        g.receivers.extend(std::iter::repeat_n(i as u32, found.len()));
+
+    // Dough pairs, each tested once: particle s (in x order) against those after it within r along x.
+    let r = params.dough_radius_m;
+    let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(8 * n);
+    let mut end = 0;
+    for s in 0..n {
+        while end < n && sweep.xs[end] <= sweep.xs[s] + r {
+            end += 1;
+        }
+        let p = Point3::new(sweep.xs[s], sweep.ys[s], sweep.zs[s]);
+        sweep.within(&p, r * r, s + 1, end, &mut hits);
+        let a = sweep.ids[s];
+        pairs.extend(hits.ids[..hits.len].iter().map(|&b| (a, b)));
     }
-    g.n_dough_edges = g.senders.len();
-    let k = params.max_tool_neighbors;
-    if k > 0 {
-        let rt2 = params.tool_radius_m * params.tool_radius_m;
+    // Group by receiver (a counting sort); a receiver's senders come in a fixed order: itself, then in x order.
+    let mut start = vec![0u32; n + 1];
+    for &(a, b) in &pairs {
+        start[a as usize + 1] += 1;
+        start[b as usize + 1] += 1;
+    }
+    if params.self_loops {
+        start.iter_mut().skip(1).for_each(|c| *c += 1);
+    }
+    for i in 0..n {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut senders = vec![0u32; start[n] as usize];
+    if params.self_loops {
+        for i in 0..n {
+            senders[fill[i] as usize] = i as u32;
+            fill[i] += 1;
+        }
+    }
+    for &(a, b) in &pairs {
+        senders[fill[b as usize] as usize] = a;
+        fill[b as usize] += 1;
+        senders[fill[a as usize] as usize] = b;
+        fill[a as usize] += 1;
+    }
+    let mut receivers = Vec::with_capacity(senders.len());
+    for i in 0..n {
+        receivers.extend(std::iter::repeat_n(i as u32, (start[i + 1] - start[i]) as usize));
+    }
+    g.n_dough_edges = senders.len();
+    g.senders = senders;
+    g.receivers = receivers;
+
+    // Tool particles: the k nearest dough particles within the tool radius.
+    let (k, rt) = (params.max_tool_neighbors, params.tool_radius_m);
+    if k > 0 && m > 0 {
+        // Tool particles in x order, so that the dough window only moves forward; results kept per particle.
+        let tools = SweepIndex::new(scene.tool);
+        let mut found = vec![0u32; m * k];
+        let mut count = vec![0u8; m];
         let mut best: Vec<(f32, u32)> = Vec::with_capacity(k + 1);
-        for (t, p) in scene.tool.iter().enumerate() {
-            if !grid.may_reach(p, params.tool_radius_m) {
-                continue;
+        let (mut lo, mut hi) = (0, 0);
+        for u in 0..m {
+            let p = Point3::new(tools.xs[u], tools.ys[u], tools.zs[u]);
+            while lo < n && sweep.xs[lo] < p.x - rt {
+                lo += 1;
             }
+            hi = hi.max(lo);
+            while hi < n && sweep.xs[hi] <= p.x + rt {
+                hi += 1;
+            }
+            sweep.within(&p, rt * rt, lo, hi, &mut hits);
             best.clear();
-            grid.for_each_near(p, |j, d2| {
-                if d2 <= rt2 && (best.len() < k || (d2, j as u32) < best[k - 1]) {
-                    let at = best.partition_point(|b| *b < (d2, j as u32));
-                    best.insert(at, (d2, j as u32));
-                    best.truncate(k);
+            for (&j, &d2) in hits.ids[..hits.len].iter().zip(&hits.d2[..hits.len]) {
+                if best.len() < k {
+                    best.push((d2, j));
+                } else if (d2, j) < best[k - 1] {
+                    best[k - 1] = (d2, j);
+                } else {
+                    continue;
                 }
-            });
+                let mut i = best.len() - 1;
+                while i > 0 && best[i] < best[i - 1] {
+                    best.swap(i, i - 1);
+                    i -= 1;
+                }
+            }
+            let t = tools.ids[u] as usize;
+            count[t] = best.len() as u8;
+            for (slot, &(_, j)) in found[t * k..].iter_mut().zip(&best) {
+                *slot = j;
+            }
+        }
+        for t in 0..m {
             let sender = (n + f + t) as u32;
-            for &(_, j) in &best {
+            for &j in &found[t * k..t * k + count[t] as usize] {
                 g.senders.push(sender);
                 g.receivers.push(j);
             }
@@ -191,75 +256,75 @@ pub fn radius_graph_batch(scenes: &[Scene<'_>], params: &GraphParams) -> Result<
     scenes.par_iter().map(|s| radius_graph(s, params)).collect()
 }
 
-/// Dough particles bucketed into cubic cells (a counting sort by cell).
-struct CellGrid<'a> {
-    pts: &'a [Point3<f32>],
-    lo: Point3<f32>,
-    hi: Point3<f32>,
-    inv: f32,
-    dims: [i32; 3],
-    starts: Vec<u32>,
-    order: Vec<u32>,
+/// Dough particles sorted along x, coordinates apart (structure of arrays). A query reads a contiguous window of
+/// particles and tests them eight at a time without branches (hits are written, and kept or overwritten, by a
+/// running count), so the compiler vectorises the distances and nothing mispredicts. For the few hundred particles
+/// of a GNN step this beats a grid or a tree, whose bookkeeping costs more than the distance tests it saves.
+struct SweepIndex {
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
+    ids: Vec<u32>,
 }
 
-impl<'a> CellGrid<'a> {
-    fn new(pts: &'a [Point3<f32>], cell: f32) -> Self {
-        let (lo, hi) = robocook_core::point_cloud::bounds(pts).expect("non-empty");
-        // Cap the cell count for clouds much larger than the radius (the cells then hold more points each).
-        let extent = hi - lo;
-        let mut cell = cell;
-        while (0..3).map(|a| (extent[a] / cell) as f64 + 1.0).product::<f64>() > 4.0 * pts.len() as f64 + 64.0 {
-            cell *= 2.0;
-        }
-        let inv = 1.0 / cell;
-        let dims = [0, 1, 2].map(|a| (extent[a] * inv) as i32 + 1);
-        let ncell = (dims[0] * dims[1] * dims[2]) as usize;
-        let mut starts = vec![0u32; ncell + 1];
-        let ids: Vec<u32> = pts.iter().map(|p| Self::cell_of(lo, inv, dims, p)).collect();
-        for &c in &ids {
-            starts[c as usize + 1] += 1;
-        }
-        for c in 0..ncell {
-            starts[c + 1] += starts[c];
-        }
-        let mut fill = starts.clone();
-        let mut order = vec![0u32; pts.len()];
-        for (i, &c) in ids.iter().enumerate() {
-            order[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
-        }
-        Self { pts, lo, hi, inv, dims, starts, order }
+const LANES: usize = 8;
+
+/// Scratch for one query's hits: original indices and squared distances.
+struct Hits {
+    ids: Vec<u32>,
+    d2: Vec<f32>,
+    len: usize,
+}
+
+impl Hits {
+    fn new(n: usize) -> Self {
+        Self { ids: vec![0; n + LANES], d2: vec![0.0; n + LANES], len: 0 }
+    }
+}
+
+impl SweepIndex {
+    fn new(pts: &[Point3<f32>]) -> Self {
+        // sort by x through integer keys that order like the floats (finite: checked by the caller)
+        let key = |x: f32| {
+            let b = x.to_bits() as i32;
+            b ^ ((((b >> 31) as u32) >> 1) as i32)
+        };
+        let mut keyed: Vec<(i32, u32)> = pts.iter().enumerate().map(|(i, p)| (key(p.x), i as u32)).collect();
+        keyed.sort_unstable();
+        let ids: Vec<u32> = keyed.into_iter().map(|k| k.1).collect();
+        let pick = |a: usize| ids.iter().map(|&i| pts[i as usize][a]).collect::<Vec<f32>>();
+        let (xs, ys, zs) = (pick(0), pick(1), pick(2));
+        Self { xs, ys, zs, ids }
     }
 
-    fn cell_of(lo: Point3<f32>, inv: f32, dims: [i32; 3], p: &Point3<f32>) -> u32 {
-        let c = [0, 1, 2].map(|a| (((p[a] - lo[a]) * inv) as i32).clamp(0, dims[a] - 1));
-        (c[0] + dims[0] * (c[1] + dims[1] * c[2])) as u32
-    }
-
-    /// False when `p` is farther than `r` from the dough's bounding box (no dough particle within `r`).
-    fn may_reach(&self, p: &Point3<f32>, r: f32) -> bool {
-        (0..3).all(|a| p[a] >= self.lo[a] - r && p[a] <= self.hi[a] + r)
-    }
-
-    /// Calls `f(index, squared distance)` for every point in the 27 cells around `p` (a superset of the points
-    /// within one cell edge), in a fixed order.
-    fn for_each_near(&self, p: &Point3<f32>, mut f: impl FnMut(usize, f32)) {
-        let c = [0, 1, 2].map(|a| ((p[a] - self.lo[a]) * self.inv).floor() as i32);
-        for z in (c[2] - 1).max(0)..=(c[2] + 1).min(self.dims[2] - 1) {
-            for y in (c[1] - 1).max(0)..=(c[1] + 1).min(self.dims[1] - 1) {
-                let row = self.dims[0] * (y + self.dims[1] * z);
-                let (x0, x1) = ((c[0] - 1).max(0), (c[0] + 1).min(self.dims[0] - 1));
-                if x0 > x1 {
-                    continue;
+    /// The points of sorted positions `a..b` within `sqrt(r2)` of `p`, into `hits` (in x order).
+    #[allow(clippy::needless_range_loop)] // lane loops: the index form is what vectorises
+    fn within(&self, p: &Point3<f32>, r2: f32, a: usize, b: usize, hits: &mut Hits) {
+        let mut cnt = 0;
+        let mut k = a;
+        while k < b {
+            let len = LANES.min(b - k);
+            let mut d2 = [f32::INFINITY; LANES];
+            if len == LANES {
+                let (xs, ys, zs) = (&self.xs[k..k + LANES], &self.ys[k..k + LANES], &self.zs[k..k + LANES]);
+                for l in 0..LANES {
+                    let (dx, dy, dz) = (xs[l] - p.x, ys[l] - p.y, zs[l] - p.z);
+                    d2[l] = dx * dx + dy * dy + dz * dz;
                 }
-                // the three cells of a row are contiguous in the sorted order
-                let (a, b) = (self.starts[(row + x0) as usize], self.starts[(row + x1) as usize + 1]);
-                for &j in &self.order[a as usize..b as usize] {
-                    let j = j as usize;
-                    f(j, (self.pts[j] - p).norm_squared());
+            } else {
+                for l in 0..len {
+                    let (dx, dy, dz) = (self.xs[k + l] - p.x, self.ys[k + l] - p.y, self.zs[k + l] - p.z);
+                    d2[l] = dx * dx + dy * dy + dz * dz;
                 }
             }
+            for l in 0..len {
+                hits.ids[cnt] = self.ids[k + l];
+                hits.d2[cnt] = d2[l];
+                cnt += (d2[l] <= r2) as usize;
+            }
+            k += LANES;
         }
+        hits.len = cnt;
     }
 }
 
@@ -283,8 +348,8 @@ mod tests {
         let floor = [Point3::new(0.0, 0.0, -0.001)];
         let g =
             radius_graph(&Scene { dough: &dough, tool: &tool, floor: &floor }, &GraphParams::reference(0.007)).unwrap();
-        // dough: 0<->1 and three self-loops; tool 0 (node 4) reaches dough 0 and 1; the floor (node 3) has none
-        assert_eq!(g.senders, vec![0, 1, 0, 1, 2, 4, 4]);
+        // dough: 0<->1 and three self-loops (first); tool 0 (node 4) reaches dough 0 and 1; the floor (node 3) none
+        assert_eq!(g.senders, vec![0, 1, 1, 0, 2, 4, 4]);
         assert_eq!(g.receivers, vec![0, 0, 1, 1, 2, 0, 1]);
         assert_eq!(g.n_dough_edges, 5);
         assert!(g.has_tool_contact());
@@ -310,7 +375,11 @@ mod tests {
                 }
             }
         }
-        let got: Vec<_> = g.senders.iter().zip(&g.receivers).take(g.n_dough_edges).map(|(s, r)| (*s, *r)).collect();
+        let mut got: Vec<_> = g.senders.iter().zip(&g.receivers).take(g.n_dough_edges).map(|(s, r)| (*r, *s)).collect();
+        assert!(got.windows(2).all(|w| w[0].0 <= w[1].0), "grouped by receiver");
+        got.sort_unstable();
+        let mut want: Vec<_> = want.into_iter().map(|(s, r)| (r, s)).collect();
+        want.sort_unstable();
         assert_eq!(got, want);
         for (t, q) in tool.iter().enumerate() {
             let mut d: Vec<(f32, u32)> = dough
