@@ -12,3 +12,4 @@ docs:
 	cargo doc --workspace --exclude robocook-pybridge --no-deps
 bench:
 	bash bench/perception.sh
+	bash bench/graph.sh
