@@ -125,6 +125,7 @@ fn auction_warm_start(cost: &CostMatrix) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
     let bid_cap = 8 * n;
     let mut queue: Vec<usize> = Vec::with_capacity(n);
     let mut cache = vec![BidCache::EMPTY; n];
+    let mut scratch: Scratch = (vec![0u32; n], Vec::with_capacity(n));
     loop {
         rowsol.fill(NONE);
         colsol.fill(NONE);
@@ -137,7 +138,8 @@ fn auction_warm_start(cost: &CostMatrix) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
                 break;
             }
             let row = cost.row(i);
-            let (j1, w1, w2) = if n > CACHE { cache[i].best_two(row, &p) } else { best_two_scan(row, &p) };
+            let (j1, w1, w2) =
+                if n > CACHE { cache[i].best_two(row, &p, &mut scratch) } else { best_two_scan(row, &p) };
             p[j1] += w2 - w1 + eps;
             let prev = colsol[j1];
             colsol[j1] = i;
@@ -156,6 +158,9 @@ fn auction_warm_start(cost: &CostMatrix) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
     (rowsol, colsol, v)
 }
 
+/// Reusable buffers of a rescan: candidate columns, and (value, column) pairs for the selection.
+type Scratch = (Vec<u32>, Vec<(f64, u32)>);
+
 /// How many of a row's cheapest columns the auction remembers between bids.
 const CACHE: usize = 24;
 
@@ -166,13 +171,15 @@ const CACHE: usize = 24;
 struct BidCache {
     cols: [u32; CACHE],
     floor: f64,
+    /// The column that set `floor`: with `cols`, thirteen columns whose current values bound the next rescan.
+    floor_col: u32,
 }
 
 impl BidCache {
-    const EMPTY: Self = Self { cols: [0; CACHE], floor: f64::NEG_INFINITY };
+    const EMPTY: Self = Self { cols: [0; CACHE], floor: f64::NEG_INFINITY, floor_col: u32::MAX };
 
     /// The column minimising `row + p`, that minimum and the second smallest value.
-    fn best_two(&mut self, row: &[f64], p: &[f64]) -> (usize, f64, f64) {
+    fn best_two(&mut self, row: &[f64], p: &[f64], scratch: &mut Scratch) -> (usize, f64, f64) {
         let (mut j1, mut w1, mut w2) = (0usize, f64::INFINITY, f64::INFINITY);
         for &j in &self.cols {
             let j = j as usize;
@@ -186,29 +193,56 @@ impl BidCache {
         if w2 <= self.floor {
             return (j1, w1, w2);
         }
-        self.rescan(row, p);
+        self.rescan(row, p, scratch);
         let j = self.cols[0] as usize;
         (j, row[j] + p[j], row[self.cols[1] as usize] + p[self.cols[1] as usize])
     }
 
     /// Full scan: the `CACHE` cheapest columns in order, and the next value as the floor.
-    fn rescan(&mut self, row: &[f64], p: &[f64]) {
+    fn rescan(&mut self, row: &[f64], p: &[f64], scratch: &mut Scratch) {
         let mut top = [(f64::INFINITY, 0u32); CACHE + 1];
+        // The last scan's thirteen columns still exist: their largest current value bounds the 13th smallest, so
+        // most columns are rejected by one comparison and few insertions happen.
+        let mut bound = f64::INFINITY;
+        if self.floor_col != u32::MAX {
+            bound = self
+                .cols
+                .iter()
+                .chain(std::iter::once(&self.floor_col))
+                .fold(f64::NEG_INFINITY, |m, &j| m.max(row[j as usize] + p[j as usize]));
+        }
+        // Pass 1, branch-free: the columns at or under the bound. Pass 2: insertion-sort those few.
+        let mut cnt = 0;
         for (j, (c, pj)) in row.iter().zip(p).enumerate() {
-            let w = c + pj;
-            if w < top[CACHE].0 {
-                let mut k = CACHE;
-                while k > 0 && top[k - 1].0 > w {
-                    top[k] = top[k - 1];
-                    k -= 1;
+            scratch.0[cnt] = j as u32;
+            cnt += (c + pj <= bound) as usize;
+        }
+        if cnt > 3 * CACHE {
+            // many under the bound: select the 13 smallest in linear time, then order them
+            let cand = &mut scratch.1;
+            cand.clear();
+            cand.extend(scratch.0[..cnt].iter().map(|&j| (row[j as usize] + p[j as usize], j)));
+            cand.select_nth_unstable_by(CACHE, |a, b| a.0.total_cmp(&b.0));
+            cand[..CACHE].sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+            top.copy_from_slice(&cand[..=CACHE]);
+        } else {
+            for &j in &scratch.0[..cnt] {
+                let w = row[j as usize] + p[j as usize];
+                if w < top[CACHE].0 {
+                    let mut k = CACHE;
+                    while k > 0 && top[k - 1].0 > w {
+                        top[k] = top[k - 1];
+                        k -= 1;
+                    }
+                    top[k] = (w, j);
                 }
-                top[k] = (w, j as u32);
             }
         }
         for (c, t) in self.cols.iter_mut().zip(&top) {
             *c = t.1;
         }
         self.floor = top[CACHE].0;
+        self.floor_col = top[CACHE].1;
     }
 }
 
