@@ -150,9 +150,22 @@ pub fn radius_graph(scene: &Scene<'_>, params: &GraphParams) -> Result<RadiusGra
         return Err(GraphError::OutOfRange { what: "node count", value: (n + f + m) as f64, range: "< 2^32" });
     }
     let sweep = SweepIndex::new(scene.dough);
-    let mut hits = Hits::new(n);
-    let mut g = RadiusGraph { n_dough: n, n_floor: f, n_tool: m, ..Default::default() };
+    // The two edge sets are independent: on two threads when the scene is big enough to pay for the hand-over.
+    let ((mut senders, mut receivers), (ts, tr)) = if n * m > 20_000 {
+        rayon::join(|| dough_edges(&sweep, params), || tool_edges(&sweep, scene, params))
+    } else {
+        (dough_edges(&sweep, params), tool_edges(&sweep, scene, params))
+    };
+    let n_dough_edges = senders.len();
+    senders.extend(ts);
+    receivers.extend(tr);
+    Ok(RadiusGraph { senders, receivers, n_dough_edges, n_dough: n, n_floor: f, n_tool: m })
+}
 
+/// Dough->dough edges, grouped by receiver.
+fn dough_edges(sweep: &SweepIndex, params: &GraphParams) -> (Vec<u32>, Vec<u32>) {
+    let n = sweep.ids.len();
+    let mut hits = Hits::new(n);
     // Dough pairs, each tested once: particle s (in x order) against those after it within r along x.
     let r = params.dough_radius_m;
     let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(8 * n);
@@ -196,12 +209,16 @@ pub fn radius_graph(scene: &Scene<'_>, params: &GraphParams) -> Result<RadiusGra
     for i in 0..n {
         receivers.extend(std::iter::repeat_n(i as u32, (start[i + 1] - start[i]) as usize));
     }
-    g.n_dough_edges = senders.len();
-    g.senders = senders;
-    g.receivers = receivers;
+    (senders, receivers)
+}
 
+/// Tool->dough edges, by tool particle (node ids after the dough and floor particles).
+fn tool_edges(sweep: &SweepIndex, scene: &Scene<'_>, params: &GraphParams) -> (Vec<u32>, Vec<u32>) {
+    let (n, f, m) = (scene.dough.len(), scene.floor.len(), scene.tool.len());
+    let mut hits = Hits::new(n);
     // Tool particles: the k nearest dough particles within the tool radius.
     let (k, rt) = (params.max_tool_neighbors, params.tool_radius_m);
+    let (mut senders, mut receivers) = (Vec::new(), Vec::new());
     if k > 0 && m > 0 {
         // Tool particles in x order, so that the dough window only moves forward; results kept per particle.
         let tools = SweepIndex::new(scene.tool);
@@ -243,12 +260,12 @@ pub fn radius_graph(scene: &Scene<'_>, params: &GraphParams) -> Result<RadiusGra
         for t in 0..m {
             let sender = (n + f + t) as u32;
             for &j in &found[t * k..t * k + count[t] as usize] {
-                g.senders.push(sender);
-                g.receivers.push(j);
+                senders.push(sender);
+                receivers.push(j);
             }
         }
     }
-    Ok(g)
+    (senders, receivers)
 }
 
 /// Builds the graphs of many scenes in parallel.
