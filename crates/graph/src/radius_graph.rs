@@ -150,8 +150,9 @@ pub fn radius_graph(scene: &Scene<'_>, params: &GraphParams) -> Result<RadiusGra
         return Err(GraphError::OutOfRange { what: "node count", value: (n + f + m) as f64, range: "< 2^32" });
     }
     let sweep = SweepIndex::new(scene.dough);
-    // The two edge sets are independent: on two threads when the scene is big enough to pay for the hand-over.
-    let ((mut senders, mut receivers), (ts, tr)) = if n * m > 20_000 {
+    // The two edge sets are independent: on two threads when there are two and the scene pays for the hand-over
+    // (measured on the peer scene: ~105 against ~135 us per graph).
+    let ((mut senders, mut receivers), (ts, tr)) = if n * m > 20_000 && rayon::current_num_threads() > 1 {
         rayon::join(|| dough_edges(&sweep, params), || tool_edges(&sweep, scene, params))
     } else {
         (dough_edges(&sweep, params), tool_edges(&sweep, scene, params))
