@@ -17,7 +17,8 @@ pub fn chamfer(a: &[Point3<f32>], b: &[Point3<f32>]) -> Result<f64, GraphError> 
 
 /// Up to this many points per cloud, Chamfer sweeps x-sorted clouds instead of querying k-d trees: for RoboCook's
 /// 300-particle clouds sorting is cheaper than building a tree, and the sweep stops as soon as the gap along x
-/// exceeds the best distance found (measured: 2x faster than the trees at 300 points, 1.5x slower at 2048).
+/// exceeds the best distance found (measured on the peer's clouds: ~70 against ~190 us at 300 points; at 2048 the two
+/// are even).
 const SWEEP_MAX: usize = 1024;
 
 /// A cloud sorted along x, coordinates apart.
@@ -27,50 +28,72 @@ struct XSorted {
     zs: Vec<f32>,
 }
 
+/// Lanes of the sweep's blocks, and the padding (points at infinity) on both ends of the sorted arrays.
+const SWEEP_LANES: usize = 8;
+
 impl XSorted {
     fn new(pts: &[Point3<f32>]) -> Self {
-        let mut v: Vec<[f32; 3]> = pts.iter().map(|p| [p.x, p.y, p.z]).collect();
-        v.sort_unstable_by(|a, b| a[0].total_cmp(&b[0]));
-        Self {
-            xs: v.iter().map(|p| p[0]).collect(),
-            ys: v.iter().map(|p| p[1]).collect(),
-            zs: v.iter().map(|p| p[2]).collect(),
-        }
+        // sort by integer keys that order like the (finite) floats: cheaper than comparing floats
+        let key = |x: f32| {
+            let b = x.to_bits() as i32;
+            b ^ ((((b >> 31) as u32) >> 1) as i32)
+        };
+        let mut k: Vec<(i32, u32)> = pts.iter().enumerate().map(|(i, p)| (key(p.x), i as u32)).collect();
+        k.sort_unstable();
+        let pick = |a: usize| {
+            let pad = std::iter::repeat_n(f32::INFINITY, SWEEP_LANES);
+            pad.clone().chain(k.iter().map(|&(_, i)| pts[i as usize][a])).chain(pad).collect()
+        };
+        Self { xs: pick(0), ys: pick(1), zs: pick(2) }
     }
 
-    /// Mean distance from each of these points to its nearest in `to` (exact: the sweep in each direction stops
-    /// only when the x gap alone exceeds the best distance).
+    /// Mean distance from each of these points to its nearest in `to`. Exact: the sweep outwards from the query's
+    /// place in x order goes block by block (eight candidates at once, vectorised) and stops in each direction once
+    /// a whole block lies farther along x alone than the best distance found.
+    #[allow(clippy::needless_range_loop)] // lane loops: the index form is what vectorises
     fn mean_nearest(&self, to: &XSorted) -> f64 {
-        let m = to.xs.len();
-        let mut pos = 0;
+        const L: usize = SWEEP_LANES;
+        let (n, m) = (self.xs.len() - 2 * L, to.xs.len() - 2 * L);
+        let block = |j: usize, px: f32, py: f32, pz: f32| {
+            let (xs, ys, zs) = (&to.xs[j..j + L], &to.ys[j..j + L], &to.zs[j..j + L]);
+            let mut d = [0.0f32; L];
+            for l in 0..L {
+                let (dx, dy, dz) = (xs[l] - px, ys[l] - py, zs[l] - pz);
+                d[l] = dx * dx + dy * dy + dz * dz;
+            }
+            d.iter().fold(f32::INFINITY, |a, &b| if b < a { b } else { a })
+        };
+        let mut pos = L; // first sorted position (padded index) with x >= the query's
         let mut sum = 0.0f64;
-        for i in 0..self.xs.len() {
+        for i in L..L + n {
             let (px, py, pz) = (self.xs[i], self.ys[i], self.zs[i]);
-            while pos < m && to.xs[pos] < px {
+            while pos < L + m && to.xs[pos] < px {
                 pos += 1;
             }
             let mut best = f32::INFINITY;
-            let d2 = |j: usize| {
-                let (dx, dy, dz) = (to.xs[j] - px, to.ys[j] - py, to.zs[j] - pz);
-                dx * dx + dy * dy + dz * dz
-            };
-            for j in pos..m {
-                let dx = to.xs[j] - px;
-                if dx * dx >= best {
+            // rightwards: blocks [j, j + L) from pos; the padding ends it
+            let mut j = pos;
+            while j < L + m {
+                best = best.min(block(j, px, py, pz));
+                let gap = to.xs[j + L - 1] - px;
+                j += L;
+                if gap * gap >= best {
                     break;
                 }
-                best = best.min(d2(j));
             }
-            for j in (0..pos).rev() {
-                let dx = px - to.xs[j];
-                if dx * dx >= best {
+            // leftwards: blocks [j - L, j) down from pos
+            let mut j = pos;
+            while j > L {
+                best = best.min(block(j - L, px, py, pz));
+                let gap = px - to.xs[j - L];
+                j -= L;
+                if gap * gap >= best {
                     break;
                 }
-                best = best.min(d2(j));
             }
             sum += (best as f64).sqrt();
         }
-        sum / self.xs.len() as f64
+        sum / n as f64
     }
 }
 
