@@ -150,13 +150,10 @@ pub fn radius_graph(scene: &Scene<'_>, params: &GraphParams) -> Result<RadiusGra
         return Err(GraphError::OutOfRange { what: "node count", value: (n + f + m) as f64, range: "< 2^32" });
     }
     let sweep = SweepIndex::new(scene.dough);
-    // The two edge sets are independent: on two threads when there are two and the scene pays for the hand-over
-    // (measured on the peer scene: ~105 against ~135 us per graph).
-    let ((mut senders, mut receivers), (ts, tr)) = if n * m > 20_000 && rayon::current_num_threads() > 1 {
-        rayon::join(|| dough_edges(&sweep, params), || tool_edges(&sweep, scene, params))
-    } else {
-        (dough_edges(&sweep, params), tool_edges(&sweep, scene, params))
-    };
+    // The two edge sets are independent. Building them on two threads (rayon::join) was tried: from a thread outside
+    // the pool (the main thread, Python) waking a worker cost as much as it saved; batches run in parallel instead.
+    let (mut senders, mut receivers) = dough_edges(&sweep, params);
+    let (ts, tr) = tool_edges(&sweep, scene, params);
     let n_dough_edges = senders.len();
     senders.extend(ts);
     receivers.extend(tr);
