@@ -9,8 +9,7 @@ pub fn chamfer(a: &[Point3<f32>], b: &[Point3<f32>]) -> Result<f64, GraphError> 
     check_points("first cloud", a)?;
     check_points("second cloud", b)?;
     if a.len().max(b.len()) <= SWEEP_MAX {
-        let (sa, sb) = (XSorted::new(a), XSorted::new(b));
-        return Ok(sa.mean_nearest(&sb) + sb.mean_nearest(&sa));
+        return Ok(sweep_chamfer(a, b));
     }
     Ok(one_way_mean_nearest(a, b) + one_way_mean_nearest(b, a))
 }
@@ -20,6 +19,29 @@ pub fn chamfer(a: &[Point3<f32>], b: &[Point3<f32>]) -> Result<f64, GraphError> 
 /// exceeds the best distance found (measured on the peer's clouds: ~70 against ~190 us at 300 points; at 2048 the two
 /// are even).
 const SWEEP_MAX: usize = 1024;
+
+/// Chamfer distance by the sweep, compiled for AVX2 where the CPU has it (measured: ~65-105 against ~90-120 us at
+/// 300 points; the radius graph showed no such gain and stays portable).
+fn sweep_chamfer(a: &[Point3<f32>], b: &[Point3<f32>]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU was just checked for the features `sweep_chamfer_avx2` is compiled with.
+        return unsafe { sweep_chamfer_avx2(a, b) };
+    }
+    sweep_chamfer_portable(a, b)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn sweep_chamfer_avx2(a: &[Point3<f32>], b: &[Point3<f32>]) -> f64 {
+    sweep_chamfer_portable(a, b)
+}
+
+#[inline(always)]
+fn sweep_chamfer_portable(a: &[Point3<f32>], b: &[Point3<f32>]) -> f64 {
+    let (sa, sb) = (XSorted::new(a), XSorted::new(b));
+    sa.mean_nearest(&sb) + sb.mean_nearest(&sa)
+}
 
 /// A cloud sorted along x, coordinates apart.
 struct XSorted {
@@ -51,6 +73,7 @@ impl XSorted {
     /// place in x order goes block by block (eight candidates at once, vectorised) and stops in each direction once
     /// a whole block lies farther along x alone than the best distance found.
     #[allow(clippy::needless_range_loop)] // lane loops: the index form is what vectorises
+    #[inline(always)]
     fn mean_nearest(&self, to: &XSorted) -> f64 {
         const L: usize = SWEEP_LANES;
         let (n, m) = (self.xs.len() - 2 * L, to.xs.len() - 2 * L);
