@@ -162,7 +162,7 @@ fn auction_warm_start(cost: &CostMatrix) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
 type Scratch = (Vec<u32>, Vec<(f64, u32)>);
 
 /// How many of a row's cheapest columns the auction remembers between bids.
-const CACHE: usize = 24;
+const CACHE: usize = 12;
 
 /// A row's cheapest columns at its last full scan, and the value `c + p` of the next cheapest then. Prices only rise
 /// during the auction, so every other column still costs at least `floor`: when the two best cached columns cost no
