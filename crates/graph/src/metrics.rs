@@ -55,16 +55,10 @@ const SWEEP_LANES: usize = 8;
 
 impl XSorted {
     fn new(pts: &[Point3<f32>]) -> Self {
-        // sort by integer keys that order like the (finite) floats: cheaper than comparing floats
-        let key = |x: f32| {
-            let b = x.to_bits() as i32;
-            b ^ ((((b >> 31) as u32) >> 1) as i32)
-        };
-        let mut k: Vec<(i32, u32)> = pts.iter().enumerate().map(|(i, p)| (key(p.x), i as u32)).collect();
-        k.sort_unstable();
+        let order = crate::radius_graph::x_order(pts);
         let pick = |a: usize| {
             let pad = std::iter::repeat_n(f32::INFINITY, SWEEP_LANES);
-            pad.clone().chain(k.iter().map(|&(_, i)| pts[i as usize][a])).chain(pad).collect()
+            pad.clone().chain(order.iter().map(|&i| pts[i as usize][a])).chain(pad).collect()
         };
         Self { xs: pick(0), ys: pick(1), zs: pick(2) }
     }

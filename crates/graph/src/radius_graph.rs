@@ -297,16 +297,21 @@ impl Hits {
     }
 }
 
+/// The indices of `pts` in order of x (ties by index), sorted through integer keys that order like the floats: cheaper
+/// than comparing floats. The points must be finite (callers check).
+pub(crate) fn x_order(pts: &[Point3<f32>]) -> Vec<u32> {
+    let key = |x: f32| {
+        let b = x.to_bits() as i32;
+        b ^ ((((b >> 31) as u32) >> 1) as i32)
+    };
+    let mut keyed: Vec<(i32, u32)> = pts.iter().enumerate().map(|(i, p)| (key(p.x), i as u32)).collect();
+    keyed.sort_unstable();
+    keyed.into_iter().map(|k| k.1).collect()
+}
+
 impl SweepIndex {
     fn new(pts: &[Point3<f32>]) -> Self {
-        // sort by x through integer keys that order like the floats (finite: checked by the caller)
-        let key = |x: f32| {
-            let b = x.to_bits() as i32;
-            b ^ ((((b >> 31) as u32) >> 1) as i32)
-        };
-        let mut keyed: Vec<(i32, u32)> = pts.iter().enumerate().map(|(i, p)| (key(p.x), i as u32)).collect();
-        keyed.sort_unstable();
-        let ids: Vec<u32> = keyed.into_iter().map(|k| k.1).collect();
+        let ids = x_order(pts);
         let pick = |a: usize| ids.iter().map(|&i| pts[i as usize][a]).collect::<Vec<f32>>();
         let (xs, ys, zs) = (pick(0), pick(1), pick(2));
         Self { xs, ys, zs, ids }
