@@ -32,6 +32,14 @@ def _floor(floor: np.ndarray | None) -> np.ndarray:
     return np.zeros((0, 3), np.float32) if floor is None else points3("floor", floor)
 
 
+def _graph_kwargs(tool_radius: float, dough_radius: float, max_tool_neighbors: int, self_loops: bool) -> dict:
+    """The graph parameters both builders take, checked and converted once."""
+    if max_tool_neighbors < 0:
+        raise ValueError(f"max_tool_neighbors must be >= 0, got {max_tool_neighbors}")
+    return dict(dough_radius=float(dough_radius), tool_radius=float(tool_radius),
+                max_tool_neighbors=int(max_tool_neighbors), self_loops=bool(self_loops))
+
+
 def radius_graph(
     dough: np.ndarray,
     tool: np.ndarray,
@@ -52,15 +60,12 @@ def radius_graph(
     within ``tool_radius``; floor particles have no edges. With ``features=True`` also the edge features;
     ``tool_groups`` (M,) int gives each tool particle's part (a gripper's finger), ``normals`` (N + F + M, 3) float32
     adds the normal difference."""
-    if max_tool_neighbors < 0:
-        raise ValueError(f"max_tool_neighbors must be >= 0, got {max_tool_neighbors}")
+    kw = _graph_kwargs(tool_radius, dough_radius, max_tool_neighbors, self_loops)
     groups = None if tool_groups is None else np.ascontiguousarray(tool_groups, dtype=np.int64)
     nrm = None if normals is None else points3("normals", normals)
     ei, nd, attr = _native.radius_graph(
         points3("dough", dough), points3("tool", tool), _floor(floor),
-        dough_radius=float(dough_radius), tool_radius=float(tool_radius),
-        max_tool_neighbors=int(max_tool_neighbors), self_loops=bool(self_loops),
-        tool_groups=groups, normals=nrm, features=bool(features),
+        tool_groups=groups, normals=nrm, features=bool(features), **kw,
     )
     return Graph(ei, nd, attr)
 
@@ -78,13 +83,8 @@ def radius_graph_batch(
     """Graphs of B scenes at once, built in parallel: dough (B, N, 3), tool (B, M, 3), floor (F, 3) shared.
     Returns (edge_index (2, E) int64 with scene b's nodes offset by b * (N + F + M), edge_ptr (B + 1,) int64):
     a PyTorch Geometric batch."""
-    if max_tool_neighbors < 0:
-        raise ValueError(f"max_tool_neighbors must be >= 0, got {max_tool_neighbors}")
-    return _native.radius_graph_batch(
-        points_batch("dough", dough), points_batch("tool", tool), _floor(floor),
-        dough_radius=float(dough_radius), tool_radius=float(tool_radius),
-        max_tool_neighbors=int(max_tool_neighbors), self_loops=bool(self_loops),
-    )
+    kw = _graph_kwargs(tool_radius, dough_radius, max_tool_neighbors, self_loops)
+    return _native.radius_graph_batch(points_batch("dough", dough), points_batch("tool", tool), _floor(floor), **kw)
 
 
 def fps(points: np.ndarray, k: int, seed: int = 0) -> np.ndarray:

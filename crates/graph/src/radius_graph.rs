@@ -213,12 +213,12 @@ fn dough_edges(sweep: &SweepIndex, params: &GraphParams) -> (Vec<u32>, Vec<u32>)
 /// Tool->dough edges, by tool particle (node ids after the dough and floor particles).
 fn tool_edges(sweep: &SweepIndex, scene: &Scene<'_>, params: &GraphParams) -> (Vec<u32>, Vec<u32>) {
     let (n, f, m) = (scene.dough.len(), scene.floor.len(), scene.tool.len());
-    let mut hits = Hits::new(n);
     // Tool particles: the k nearest dough particles within the tool radius.
     let (k, rt) = (params.max_tool_neighbors, params.tool_radius_m);
     let (mut senders, mut receivers) = (Vec::new(), Vec::new());
     if k > 0 && m > 0 {
         // Tool particles in x order, so that the dough window only moves forward; results kept per particle.
+        let mut hits = Hits::new(n);
         let tools = SweepIndex::new(scene.tool);
         let mut found = vec![0u32; m * k];
         let mut count = vec![0u8; m];

@@ -24,6 +24,11 @@ fn batch_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<Point3<f32>
     Ok(v.outer_iter().map(|c| c.rows().into_iter().map(|r| Point3::new(r[0], r[1], r[2])).collect()).collect())
 }
 
+/// The graph parameters both builders take (checked by `robocook-graph` itself).
+fn graph_params(dough_radius: f32, tool_radius: f32, max_tool_neighbors: usize, self_loops: bool) -> GraphParams {
+    GraphParams { dough_radius_m: dough_radius, tool_radius_m: tool_radius, max_tool_neighbors, self_loops }
+}
+
 fn indices<'py>(py: Python<'py>, idx: &[usize]) -> Bound<'py, PyArray1<i64>> {
     PyArray1::from_vec(py, idx.iter().map(|&i| i as i64).collect())
 }
@@ -59,8 +64,7 @@ pub fn radius_graph<'py>(
     features: bool,
 ) -> PyResult<(Bound<'py, PyArray2<i64>>, usize, Option<Bound<'py, PyArray2<f32>>>)> {
     let (d, t, f) = (points_arg("dough", dough)?, points_arg("tool", tool)?, points_arg("floor", floor)?);
-    let params =
-        GraphParams { dough_radius_m: dough_radius, tool_radius_m: tool_radius, max_tool_neighbors, self_loops };
+    let params = graph_params(dough_radius, tool_radius, max_tool_neighbors, self_loops);
     let g = py.detach(|| robocook_graph::radius_graph(&Scene { dough: &d, tool: &t, floor: &f }, &params));
     let g = g.map_err(metric_err)?;
     let attr = if features {
@@ -113,8 +117,7 @@ pub fn radius_graph_batch<'py>(
     if d.len() != t.len() {
         return Err(PyValueError::new_err(format!("dough has {} scenes, tool {}", d.len(), t.len())));
     }
-    let params =
-        GraphParams { dough_radius_m: dough_radius, tool_radius_m: tool_radius, max_tool_neighbors, self_loops };
+    let params = graph_params(dough_radius, tool_radius, max_tool_neighbors, self_loops);
     let graphs = py.detach(|| {
         let scenes: Vec<Scene<'_>> = d.iter().zip(&t).map(|(d, t)| Scene { dough: d, tool: t, floor: &f }).collect();
         robocook_graph::radius_graph_batch(&scenes, &params)
