@@ -15,6 +15,7 @@ pub mod metrics;
 pub mod normals;
 pub mod radius_graph;
 pub mod sampling;
+mod simd;
 
 pub use error::GraphError;
 pub use knn::PointIndex;

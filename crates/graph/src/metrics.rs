@@ -8,39 +8,118 @@ use rayon::prelude::*;
 pub fn chamfer(a: &[Point3<f32>], b: &[Point3<f32>]) -> Result<f64, GraphError> {
     check_points("first cloud", a)?;
     check_points("second cloud", b)?;
+    #[cfg(target_arch = "x86_64")]
+    if a.len().saturating_mul(b.len()) <= tile::MAX_PAIRS
+        && let Some(cd) = tile::chamfer(a, b)
+    {
+        return Ok(cd);
+    }
     if a.len().max(b.len()) <= SWEEP_MAX {
-        return Ok(sweep_chamfer(a, b));
+        let (sa, sb) = (XSorted::new(a), XSorted::new(b));
+        return Ok(sa.mean_nearest(&sb) + sb.mean_nearest(&sa));
     }
     Ok(one_way_mean_nearest(a, b) + one_way_mean_nearest(b, a))
 }
 
-/// Up to this many points per cloud, Chamfer sweeps x-sorted clouds instead of querying k-d trees: for RoboCook's
-/// 300-particle clouds sorting is cheaper than building a tree, and the sweep stops as soon as the gap along x
-/// exceeds the best distance found (measured on the peer's clouds: ~70 against ~190 us at 300 points; at 2048 the two
-/// are even).
+/// Where the distance tile of [`tile`] is not compiled or the CPU lacks its vector units, up to this many points per
+/// cloud Chamfer sweeps x-sorted clouds instead of querying k-d trees: sorting is cheaper than building a tree, and
+/// the sweep stops as soon as the gap along x exceeds the best distance found (measured on the peer's clouds: ~70
+/// against ~190 us at 300 points; at 2048 the two are even).
 const SWEEP_MAX: usize = 1024;
 
-/// Chamfer distance by the sweep, compiled for AVX2 where the CPU has it (measured: ~65-105 against ~90-120 us at
-/// 300 points; the radius graph showed no such gain and stays portable).
-fn sweep_chamfer(a: &[Point3<f32>], b: &[Point3<f32>]) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU was just checked for the features `sweep_chamfer_avx2` is compiled with.
-        return unsafe { sweep_chamfer_avx2(a, b) };
-    }
-    sweep_chamfer_portable(a, b)
-}
-
+/// Chamfer as one pass over the whole distance tile, both directions at once, in explicit vectors
+/// ([`crate::simd`]): 16 (or 8) points of `b` stay in registers while every point of `a` streams past, keeping each
+/// `b` point's running minimum in a register and each `a` point's lane minima in a small array reduced at the end. No
+/// sort, no tree, no branch. Measured on the peer's clouds (this machine, median of 101): 300 points 11.9 us
+/// (AVX-512) / 18.4 us (AVX2) against 38-63 us for the x-sorted sweep; 2048 points 0.43 / 0.77 ms against ~1.4 ms
+/// for the k-d trees.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn sweep_chamfer_avx2(a: &[Point3<f32>], b: &[Point3<f32>]) -> f64 {
-    sweep_chamfer_portable(a, b)
-}
+mod tile {
+    use crate::simd::{Columns, Isa};
+    use nalgebra::Point3;
 
-#[inline(always)]
-fn sweep_chamfer_portable(a: &[Point3<f32>], b: &[Point3<f32>]) -> f64 {
-    let (sa, sb) = (XSorted::new(a), XSorted::new(b));
-    sa.mean_nearest(&sb) + sb.mean_nearest(&sa)
+    /// Up to this many point pairs (|a| |b|) the tile is used: quadratic, but at 4096 x 4096 still ~2 ms, on a
+    /// par with the k-d trees.
+    pub(super) const MAX_PAIRS: usize = 4096 * 4096;
+
+    /// The Chamfer distance, or `None` when the kernels have no build for this CPU.
+    pub(super) fn chamfer(a: &[Point3<f32>], b: &[Point3<f32>]) -> Option<f64> {
+        let cols = Columns::new(b);
+        // SAFETY: `simd::best` checked the CPU for the features each kernel is compiled with.
+        match crate::simd::best()? {
+            Isa::Avx512 => Some(unsafe { avx512(a, &cols) }),
+            Isa::Avx2 => Some(unsafe { avx2(a, &cols) }),
+        }
+    }
+
+    /// One kernel per vector width, from one body.
+    macro_rules! kernel {
+        ($name:ident, $isa:ident, $features:literal) => {
+            #[target_feature(enable = $features)]
+            pub(super) fn $name(a: &[Point3<f32>], b: &Columns) -> f64 {
+                use crate::simd::$isa::*;
+                let mut row_min = vec![[f32::INFINITY; W]; a.len()];
+                let mut col_sum = 0.0f64;
+                for j in (0..b.padded_len()).step_by(W) {
+                    let [x, y, z] = b.block::<W>(j);
+                    let (qx, qy, qz) = (load(x), load(y), load(z));
+                    let mut col = splat(f32::INFINITY);
+                    for (p, row) in a.iter().zip(row_min.iter_mut()) {
+                        let d = dist2_fused(qx, qy, qz, [p.x, p.y, p.z]);
+                        col = min(col, d);
+                        let m = min(load(row), d);
+                        store(row, m);
+                    }
+                    let mut lanes = [0.0f32; W];
+                    store(&mut lanes, col);
+                    col_sum += lanes.iter().take(b.len.saturating_sub(j)).map(|&d| (d as f64).sqrt()).sum::<f64>();
+                }
+                let row_sum: f64 = row_min
+                    .iter()
+                    .map(|r| (r.iter().fold(f32::INFINITY, |m, &d| if d < m { d } else { m }) as f64).sqrt())
+                    .sum();
+                row_sum / a.len() as f64 + col_sum / b.len as f64
+            }
+        };
+    }
+    kernel!(avx512, avx512, "avx512f,avx2,fma,popcnt,bmi1");
+    kernel!(avx2, avx2, "avx2,fma,popcnt,bmi1");
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        /// Both widths, where this CPU has them, against the portable sweep, on uneven sizes (padding lanes) and
+        /// one-point clouds.
+        #[test]
+        fn kernels_match_the_sweep() {
+            let cloud = |n: usize, s: f32| -> Vec<Point3<f32>> {
+                (0..n)
+                    .map(|i| {
+                        let f = i as f32 * 0.731 + s;
+                        Point3::new(f.sin() * 0.04, (f * 1.7).cos() * 0.03, (f * 0.37).sin() * 0.02)
+                    })
+                    .collect()
+            };
+            let isa = crate::simd::best();
+            for (n, m) in [(1, 1), (1, 17), (3, 5), (300, 300), (301, 299), (15, 1000), (2048, 33)] {
+                let (a, b) = (cloud(n, 0.0), cloud(m, 5.0));
+                let (sa, sb) = (super::super::XSorted::new(&a), super::super::XSorted::new(&b));
+                let expected = sa.mean_nearest(&sb) + sb.mean_nearest(&sa);
+                let cols = Columns::new(&b);
+                let mut got = vec![];
+                if isa == Some(Isa::Avx512) {
+                    got.push(unsafe { avx512(&a, &cols) });
+                }
+                if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+                    got.push(unsafe { avx2(&a, &cols) });
+                }
+                for g in got {
+                    assert!((g - expected).abs() < 1e-9, "{n}x{m}: {g} vs {expected}");
+                }
+            }
+        }
+    }
 }
 
 /// A cloud sorted along x, coordinates apart.

@@ -5,11 +5,15 @@
 //! each tool particle sends to its (at most) `max_tool_neighbors` nearest dough particles within `tool_radius_m`:
 //! the true nearest, where the original's selection was buggy. Floor particles are nodes without edges. Edges are
 //! `(sender, receiver)`, the PyTorch Geometric `(2, E)` layout (`edge_index[0]` = source): dough edges first, by
-//! receiver (each receiver's senders in a fixed order); then tool edges, by tool particle then distance. The same
-//! input always gives the same edges in the same order.
+//! receiver, each receiver's senders in ascending order (itself among them); then tool edges, by tool particle, each
+//! tool particle's receivers by distance (ties by index). The same input always gives the same edges in the same
+//! order, whichever search below ran.
 //!
-//! The search sweeps the dough particles sorted along x (see `SweepIndex`): for the few hundred particles of a GNN
-//! step it was ~3x faster than a uniform grid, whose bookkeeping cost more than the distance tests it saved.
+//! Two searches, one result. Up to [`TILE_MAX_DOUGH`] dough particles on x86-64 CPUs with AVX2 or AVX-512, every
+//! pair is tested in explicit vectors (`tile`): for the few hundred particles of a GNN step, testing all of them 16
+//! at a time costs less than any structure that would skip some (measured on the peer's scenes, 300 dough + 200 tool
+//! particles, this machine: ~30 against ~135 us for the sweep). Elsewhere, and for bigger clouds, the dough particles
+//! are swept sorted along x (see `SweepIndex`), which was ~3x faster than a uniform grid.
 use crate::error::{GraphError, check_points};
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
@@ -149,15 +153,44 @@ pub fn radius_graph(scene: &Scene<'_>, params: &GraphParams) -> Result<RadiusGra
     if n + f + m > u32::MAX as usize {
         return Err(GraphError::OutOfRange { what: "node count", value: (n + f + m) as f64, range: "< 2^32" });
     }
-    let sweep = SweepIndex::new(scene.dough);
     // The two edge sets are independent. Building them on two threads (rayon::join) was tried: from a thread outside
     // the pool (the main thread, Python) waking a worker cost as much as it saved; batches run in parallel instead.
+    #[cfg(target_arch = "x86_64")]
+    if n <= TILE_MAX_DOUGH
+        && let Some(g) = tile::radius_graph(scene, params)
+    {
+        return Ok(g);
+    }
+    let sweep = SweepIndex::new(scene.dough);
     let (mut senders, mut receivers) = dough_edges(&sweep, params);
     let (ts, tr) = tool_edges(&sweep, scene, params);
+    Ok(assemble(scene, &mut senders, &mut receivers, ts, tr))
+}
+
+/// Up to this many dough particles the vector kernels (where the CPU has them) test every pair: quadratic, but at
+/// 2048 particles still under a millisecond.
+pub const TILE_MAX_DOUGH: usize = 2048;
+
+/// The graph from its dough edges and tool edges.
+fn assemble(
+    scene: &Scene<'_>,
+    senders: &mut Vec<u32>,
+    receivers: &mut Vec<u32>,
+    tool_senders: Vec<u32>,
+    tool_receivers: Vec<u32>,
+) -> RadiusGraph {
     let n_dough_edges = senders.len();
-    senders.extend(ts);
-    receivers.extend(tr);
-    Ok(RadiusGraph { senders, receivers, n_dough_edges, n_dough: n, n_floor: f, n_tool: m })
+    senders.extend(tool_senders);
+    receivers.extend(tool_receivers);
+    let (n_dough, n_floor, n_tool) = (scene.dough.len(), scene.floor.len(), scene.tool.len());
+    RadiusGraph {
+        senders: std::mem::take(senders),
+        receivers: std::mem::take(receivers),
+        n_dough_edges,
+        n_dough,
+        n_floor,
+        n_tool,
+    }
 }
 
 /// Dough->dough edges, grouped by receiver.
@@ -165,49 +198,92 @@ fn dough_edges(sweep: &SweepIndex, params: &GraphParams) -> (Vec<u32>, Vec<u32>)
     let n = sweep.ids.len();
     let mut hits = Hits::new(n);
     // Dough pairs, each tested once: particle s (in x order) against those after it within r along x.
-    let r = params.dough_radius_m;
+    let r2 = params.dough_radius_m.powi(2);
     let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(8 * n);
     let mut end = 0;
     for s in 0..n {
-        while end < n && sweep.xs[end] <= sweep.xs[s] + r {
+        // The window ends where the x gap alone, squared as the distance test squares it, exceeds r^2: then no pair
+        // the test would accept is left out (`x + r` rounds differently and missed pairs exactly on the radius).
+        while end < n && (sweep.xs[end] - sweep.xs[s]) * (sweep.xs[end] - sweep.xs[s]) <= r2 {
             end += 1;
         }
         let p = Point3::new(sweep.xs[s], sweep.ys[s], sweep.zs[s]);
-        sweep.within(&p, r * r, s + 1, end, &mut hits);
+        sweep.within(&p, r2, s + 1, end, &mut hits);
         let a = sweep.ids[s];
-        pairs.extend(hits.ids[..hits.len].iter().map(|&b| (a, b)));
+        pairs.extend(hits.ids[..hits.len].iter().map(|&b| (a.min(b), a.max(b))));
     }
-    // Group by receiver (a counting sort); a receiver's senders come in a fixed order: itself, then in x order.
-    let mut start = vec![0u32; n + 1];
-    for &(a, b) in &pairs {
-        start[a as usize + 1] += 1;
-        start[b as usize + 1] += 1;
-    }
-    if params.self_loops {
-        start.iter_mut().skip(1).for_each(|c| *c += 1);
-    }
-    for i in 0..n {
-        start[i + 1] += start[i];
-    }
-    let mut fill = start.clone();
-    let mut senders = vec![0u32; start[n] as usize];
-    if params.self_loops {
-        for i in 0..n {
-            senders[fill[i] as usize] = i as u32;
-            fill[i] += 1;
+    UpperPairs::from_pairs(&pairs, n, params.self_loops).edges()
+}
+
+/// The dough pairs as lists: for each particle `a`, `list[start[a]..start[a + 1]]` holds itself (with self-loops)
+/// and then, ascending, the particles `b > a` it pairs with. Both searches produce this; [`UpperPairs::edges`]
+/// turns it into edges grouped by receiver.
+struct UpperPairs {
+    list: Vec<u32>,
+    start: Vec<u32>,
+    self_loops: bool,
+}
+
+impl UpperPairs {
+    /// From pairs `(a, b)`, `a < b`, in any order (a counting sort by `a`, then each list sorted).
+    fn from_pairs(pairs: &[(u32, u32)], n: usize, self_loops: bool) -> Self {
+        let mut start = vec![0u32; n + 1];
+        for &(a, _) in pairs {
+            start[a as usize + 1] += 1;
         }
+        for i in 0..n {
+            start[i + 1] += start[i] + self_loops as u32;
+        }
+        let mut fill = start.clone();
+        let mut list = vec![0u32; start[n] as usize];
+        if self_loops {
+            for a in 0..n {
+                list[fill[a] as usize] = a as u32;
+                fill[a] += 1;
+            }
+        }
+        for &(a, b) in pairs {
+            list[fill[a as usize] as usize] = b;
+            fill[a as usize] += 1;
+        }
+        for w in start.windows(2) {
+            list[w[0] as usize + self_loops as usize..w[1] as usize].sort_unstable();
+        }
+        Self { list, start, self_loops }
     }
-    for &(a, b) in &pairs {
-        senders[fill[b as usize] as usize] = a;
-        fill[b as usize] += 1;
-        senders[fill[a as usize] as usize] = b;
-        fill[a as usize] += 1;
+
+    /// Edges both ways of each pair (one for a self-loop), grouped by receiver, each receiver's senders ascending:
+    /// first the `a < r` that listed it (a counting sort by receiver, filled in order of `a`), then its own list.
+    fn edges(&self) -> (Vec<u32>, Vec<u32>) {
+        let n = self.start.len() - 1;
+        let skip = self.self_loops as usize;
+        let upper = |a: usize| &self.list[self.start[a] as usize + skip..self.start[a + 1] as usize];
+        let mut below = vec![0u32; n]; // how many a < r listed each receiver r
+        for a in 0..n {
+            for &b in upper(a) {
+                below[b as usize] += 1;
+            }
+        }
+        let mut at = vec![0u32; n + 1]; // where each receiver's edges start
+        for r in 0..n {
+            at[r + 1] = at[r] + below[r] + (self.start[r + 1] - self.start[r]);
+        }
+        let mut senders = vec![0u32; at[n] as usize];
+        let mut fill = at.clone();
+        for a in 0..n {
+            for &b in upper(a) {
+                senders[fill[b as usize] as usize] = a as u32;
+                fill[b as usize] += 1;
+            }
+        }
+        let mut receivers = Vec::with_capacity(senders.len());
+        for r in 0..n {
+            let own = &self.list[self.start[r] as usize..self.start[r + 1] as usize];
+            senders[fill[r] as usize..at[r + 1] as usize].copy_from_slice(own);
+            receivers.extend(std::iter::repeat_n(r as u32, (at[r + 1] - at[r]) as usize));
+        }
+        (senders, receivers)
     }
-    let mut receivers = Vec::with_capacity(senders.len());
-    for i in 0..n {
-        receivers.extend(std::iter::repeat_n(i as u32, (start[i + 1] - start[i]) as usize));
-    }
-    (senders, receivers)
 }
 
 /// Tool->dough edges, by tool particle (node ids after the dough and floor particles).
@@ -222,37 +298,27 @@ fn tool_edges(sweep: &SweepIndex, scene: &Scene<'_>, params: &GraphParams) -> (V
         let tools = SweepIndex::new(scene.tool);
         let mut found = vec![0u32; m * k];
         let mut count = vec![0u8; m];
-        let mut best: Vec<(f32, u32)> = Vec::with_capacity(k + 1);
+        let mut keys: Vec<u64> = Vec::with_capacity(n);
         let (mut lo, mut hi) = (0, 0);
         for u in 0..m {
             let p = Point3::new(tools.xs[u], tools.ys[u], tools.zs[u]);
-            while lo < n && sweep.xs[lo] < p.x - rt {
+            // the window by the squared x gap, as for the dough pairs
+            let rt2 = rt * rt;
+            while lo < n && sweep.xs[lo] < p.x && (sweep.xs[lo] - p.x) * (sweep.xs[lo] - p.x) > rt2 {
                 lo += 1;
             }
             hi = hi.max(lo);
-            while hi < n && sweep.xs[hi] <= p.x + rt {
+            while hi < n && (sweep.xs[hi] <= p.x || (sweep.xs[hi] - p.x) * (sweep.xs[hi] - p.x) <= rt2) {
                 hi += 1;
             }
-            sweep.within(&p, rt * rt, lo, hi, &mut hits);
-            best.clear();
-            for (&j, &d2) in hits.ids[..hits.len].iter().zip(&hits.d2[..hits.len]) {
-                if best.len() < k {
-                    best.push((d2, j));
-                } else if (d2, j) < best[k - 1] {
-                    best[k - 1] = (d2, j);
-                } else {
-                    continue;
-                }
-                let mut i = best.len() - 1;
-                while i > 0 && best[i] < best[i - 1] {
-                    best.swap(i, i - 1);
-                    i -= 1;
-                }
-            }
+            sweep.within(&p, rt2, lo, hi, &mut hits);
+            keys.clear();
+            keys.extend(hits.ids[..hits.len].iter().zip(&hits.d2[..hits.len]).map(|(&j, &d2)| key(d2, j)));
+            let best = nearest_k(&mut keys, k);
             let t = tools.ids[u] as usize;
             count[t] = best.len() as u8;
-            for (slot, &(_, j)) in found[t * k..].iter_mut().zip(&best) {
-                *slot = j;
+            for (slot, &b) in found[t * k..].iter_mut().zip(best.iter()) {
+                *slot = b as u32;
             }
         }
         for t in 0..m {
@@ -264,6 +330,241 @@ fn tool_edges(sweep: &SweepIndex, scene: &Scene<'_>, params: &GraphParams) -> (V
         }
     }
     (senders, receivers)
+}
+
+/// A candidate as one integer that orders like `(d2, index)`: a non-negative float's bits order like its value.
+#[inline]
+fn key(d2: f32, index: u32) -> u64 {
+    ((d2.to_bits() as u64) << 32) | index as u64
+}
+
+/// The `k` smallest keys (all of them if fewer), ascending, at the front of `keys`. For small `k` a branch-free
+/// insertion (each candidate bubbles through the `k` best by min/max): the tool particles' candidates come in no
+/// useful order, and the branchy insertion it replaced mispredicted on most of them.
+fn nearest_k(keys: &mut [u64], k: usize) -> &[u64] {
+    const SMALL: usize = 8;
+    let k = k.min(keys.len());
+    if k < keys.len() {
+        if k <= SMALL {
+            let mut best = [u64::MAX; SMALL];
+            for &c in keys.iter() {
+                let mut c = c;
+                for b in &mut best[..k] {
+                    let lo = (*b).min(c);
+                    c = (*b).max(c);
+                    *b = lo;
+                }
+            }
+            keys[..k].copy_from_slice(&best[..k]);
+        } else {
+            keys.select_nth_unstable(k - 1);
+        }
+    }
+    keys[..k].sort_unstable();
+    &keys[..k]
+}
+
+/// Every pair tested, in explicit vectors ([`crate::simd`]), distances bit for bit as the sweep computes them.
+#[cfg(target_arch = "x86_64")]
+mod tile {
+    use super::{GraphParams, RadiusGraph, Scene, UpperPairs, assemble};
+    use crate::simd::{Columns, Isa};
+
+    /// The graph, or `None` when the kernels have no build for this CPU.
+    pub(super) fn radius_graph(scene: &Scene<'_>, params: &GraphParams) -> Option<RadiusGraph> {
+        let isa = crate::simd::best()?;
+        let cols = Columns::new(scene.dough);
+        let n = scene.dough.len();
+        let (rd2, rt2, k) = (params.dough_radius_m.powi(2), params.tool_radius_m.powi(2), params.max_tool_neighbors);
+        let first_tool = (n + scene.floor.len()) as u32;
+        let (mut list, mut start) = (Vec::with_capacity(16 * n), Vec::with_capacity(n + 1));
+        let (mut ts, mut tr) = (Vec::new(), Vec::new());
+        // SAFETY: `simd::best` checked the CPU for the features each kernel is compiled with.
+        unsafe {
+            match isa {
+                Isa::Avx512 => {
+                    avx512::dough_pairs(&cols, rd2, params.self_loops, &mut list, &mut start);
+                    avx512::tool_edges(&cols, scene.tool, rt2, k, first_tool, &mut ts, &mut tr);
+                }
+                Isa::Avx2 => {
+                    avx2::dough_pairs(&cols, rd2, params.self_loops, &mut list, &mut start);
+                    avx2::tool_edges(&cols, scene.tool, rt2, k, first_tool, &mut ts, &mut tr);
+                }
+            }
+        }
+        let (mut senders, mut receivers) = UpperPairs { list, start, self_loops: params.self_loops }.edges();
+        Some(assemble(scene, &mut senders, &mut receivers, ts, tr))
+    }
+
+    /// One module of kernels per vector width, from one body.
+    macro_rules! kernels {
+        ($isa:ident, $features:literal) => {
+            pub(super) mod $isa {
+                use crate::radius_graph::{key, nearest_k};
+                use crate::simd::Columns;
+                use crate::simd::$isa::*;
+                use nalgebra::Point3;
+                use std::mem::MaybeUninit;
+
+                /// For each dough particle `a`, in `list[start[a]..start[a + 1]]`: itself when `self_loops`, then
+                /// the particles `b > a` at most `sqrt(r2)` away, ascending. Branch-free: each block's hits are
+                /// compressed into the list.
+                #[target_feature(enable = $features)]
+                pub(in super::super) fn dough_pairs(
+                    cols: &Columns,
+                    r2: f32,
+                    self_loops: bool,
+                    list: &mut Vec<u32>,
+                    start: &mut Vec<u32>,
+                ) {
+                    let n = cols.len;
+                    let (r, unused) = (splat(r2), splat(0.0));
+                    start.clear();
+                    start.push(0);
+                    for a in 0..n {
+                        list.reserve(n - a + W);
+                        let spare = list.spare_capacity_mut();
+                        let mut k = 0;
+                        if self_loops {
+                            spare[0].write(a as u32);
+                            k = 1;
+                        }
+                        let p = splat3([cols.c[0][a], cols.c[1][a], cols.c[2][a]]);
+                        let first = (a + 1) / W * W;
+                        let mut j = first;
+                        while j < n {
+                            let mut mask = le_mask(dist2_at(cols, j, &p), r);
+                            if j == first {
+                                mask &= !0u32 << (a + 1 - first); // only b > a
+                            }
+                            k += compress(mask, j as u32, unused, &mut spare[k..], None);
+                            j += W;
+                        }
+                        // SAFETY: the first k spare slots were written (the self-loop, then each compress's hits).
+                        unsafe { list.set_len(list.len() + k) };
+                        start.push(list.len() as u32);
+                    }
+                }
+
+                /// Each tool particle's (at most) `k` nearest dough particles within `sqrt(r2)`, nearest first,
+                /// ties by index, as edges from node `first_sender + t`: the candidates compressed out of the
+                /// blocks, then [`nearest_k`].
+                #[target_feature(enable = $features)]
+                pub(in super::super) fn tool_edges(
+                    cols: &Columns,
+                    tool: &[Point3<f32>],
+                    r2: f32,
+                    k: usize,
+                    first_sender: u32,
+                    senders: &mut Vec<u32>,
+                    receivers: &mut Vec<u32>,
+                ) {
+                    if k == 0 {
+                        return;
+                    }
+                    let mut ids = vec![MaybeUninit::<u32>::uninit(); cols.len + W];
+                    let mut d2 = vec![MaybeUninit::<f32>::uninit(); cols.len + W];
+                    let mut keys: Vec<u64> = Vec::with_capacity(cols.len);
+                    let r = splat(r2);
+                    for (t, q) in tool.iter().enumerate() {
+                        let p = splat3([q.x, q.y, q.z]);
+                        let (mut c, mut j) = (0, 0);
+                        while j < cols.len {
+                            let d = dist2_at(cols, j, &p);
+                            c += compress(le_mask(d, r), j as u32, d, &mut ids[c..], Some(&mut d2[c..]));
+                            j += W;
+                        }
+                        keys.clear();
+                        // SAFETY: the compresses wrote the first c ids and distances.
+                        keys.extend((0..c).map(|i| unsafe { key(d2[i].assume_init(), ids[i].assume_init()) }));
+                        let sender = first_sender + t as u32;
+                        for &b in nearest_k(&mut keys, k) {
+                            senders.push(sender);
+                            receivers.push(b as u32);
+                        }
+                    }
+                }
+            }
+        };
+    }
+    kernels!(avx512, "avx512f,avx2,fma,popcnt,bmi1");
+    kernels!(avx2, "avx2,fma,popcnt,bmi1");
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+        use crate::radius_graph::{SweepIndex, dough_edges, tool_edges};
+        use nalgebra::Point3;
+
+        /// Both widths, where this CPU has them, give exactly the sweep's edges, in the same order: uneven sizes
+        /// (padding lanes), k of 0, 1, 4 and 40, points exactly on the radius, duplicates.
+        #[test]
+        fn kernels_match_the_sweep() {
+            let blob = |n: usize, s: f32, scale: f32| -> Vec<Point3<f32>> {
+                (0..n)
+                    .map(|i| {
+                        let f = i as f32 * 0.731 + s;
+                        let q = |v: f32| (v * scale * 1000.0).round() / 1000.0; // a mm lattice: exact ties
+                        Point3::new(q(f.sin()), q((f * 1.7).cos()), q((f * 0.37).sin() * 0.5))
+                    })
+                    .collect()
+            };
+            for (n, m, k) in [(1, 1, 4), (3, 0, 4), (17, 5, 1), (300, 200, 4), (301, 77, 40), (1000, 50, 0)] {
+                let (dough, tool) = (blob(n, 0.0, 0.03), blob(m, 3.0, 0.035));
+                let scene = Scene { dough: &dough, tool: &tool, floor: &[] };
+                for self_loops in [true, false] {
+                    let p =
+                        GraphParams { dough_radius_m: 0.01, tool_radius_m: 0.012, max_tool_neighbors: k, self_loops };
+                    let sweep = SweepIndex::new(&dough);
+                    let (mut s, mut r) = dough_edges(&sweep, &p);
+                    let (ts, tr) = tool_edges(&sweep, &scene, &p);
+                    let want = assemble(&scene, &mut s, &mut r, ts, tr);
+                    let cols = Columns::new(&dough);
+                    let rd2 = p.dough_radius_m.powi(2);
+                    let rt2 = p.tool_radius_m.powi(2);
+                    let run = |isa: Isa| {
+                        let (mut list, mut start, mut ts, mut tr) = (vec![], vec![], vec![], vec![]);
+                        unsafe {
+                            match isa {
+                                Isa::Avx512 => {
+                                    avx512::dough_pairs(&cols, rd2, self_loops, &mut list, &mut start);
+                                    avx512::tool_edges(&cols, &tool, rt2, k, n as u32, &mut ts, &mut tr);
+                                }
+                                Isa::Avx2 => {
+                                    avx2::dough_pairs(&cols, rd2, self_loops, &mut list, &mut start);
+                                    avx2::tool_edges(&cols, &tool, rt2, k, n as u32, &mut ts, &mut tr);
+                                }
+                            }
+                        }
+                        let (mut s, mut r) = UpperPairs { list, start, self_loops }.edges();
+                        assemble(&scene, &mut s, &mut r, ts, tr)
+                    };
+                    let check = |got: RadiusGraph, isa: &str| {
+                        let edges = |g: &RadiusGraph| {
+                            g.senders.iter().zip(&g.receivers).map(|(&s, &r)| (s, r)).collect::<Vec<_>>()
+                        };
+                        let (g, w) = (edges(&got), edges(&want));
+                        if let Some(e) = (0..g.len().max(w.len())).find(|&e| g.get(e) != w.get(e)) {
+                            panic!(
+                                "{isa} n={n} m={m} k={k} self={self_loops}: edge {e} of {}/{}: {:?} vs the sweep's {:?}",
+                                g.len(),
+                                w.len(),
+                                g.get(e),
+                                w.get(e)
+                            );
+                        }
+                        assert_eq!(got, want, "{isa} n={n} m={m} k={k}");
+                    };
+                    if is_x86_feature_detected!("avx512f") {
+                        check(run(Isa::Avx512), "avx512");
+                    }
+                    if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+                        check(run(Isa::Avx2), "avx2");
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// Builds the graphs of many scenes in parallel.
@@ -368,8 +669,9 @@ mod tests {
         let floor = [Point3::new(0.0, 0.0, -0.001)];
         let g =
             radius_graph(&Scene { dough: &dough, tool: &tool, floor: &floor }, &GraphParams::reference(0.007)).unwrap();
-        // dough: 0<->1 and three self-loops (first); tool 0 (node 4) reaches dough 0 and 1; the floor (node 3) none
-        assert_eq!(g.senders, vec![0, 1, 1, 0, 2, 4, 4]);
+        // dough: 0<->1 and three self-loops (senders ascending); tool 0 (node 4) reaches dough 0 and 1; the floor
+        // (node 3) none
+        assert_eq!(g.senders, vec![0, 1, 0, 1, 2, 4, 4]);
         assert_eq!(g.receivers, vec![0, 0, 1, 1, 2, 0, 1]);
         assert_eq!(g.n_dough_edges, 5);
         assert!(g.has_tool_contact());

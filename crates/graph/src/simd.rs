@@ -1,0 +1,271 @@
+//! The few vector operations the distance kernels need (Chamfer's distance tile, the radius graph's pair tests),
+//! once per x86-64 vector width, under the same names so that one kernel body written as a macro compiles for both:
+//! `avx512` (16 lanes, AVX-512F) and `avx2` (8 lanes, AVX2 + FMA), both also with POPCNT and BMI1 (which every CPU with
+//! AVX2 has). Each function is compiled for its features, so a
+//! kernel compiled for the same features calls them safely and inlines them; [`best`] says which one the CPU runs.
+//!
+//! Explicit because the compiler did not vectorise the portable form of these loops (measured on Chamfer at 300
+//! points: 154 us portable against 12 us in AVX-512 vectors). Other CPUs and architectures keep the portable paths.
+
+/// The widest vector unit of this CPU that the kernels have a build for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Isa {
+    /// 16 lanes.
+    Avx512,
+    /// 8 lanes.
+    Avx2,
+}
+
+/// The vector unit to run the kernels on, or `None` where they have no build for this CPU (the portable paths run).
+/// `ROBOCOOK_SIMD=avx2` or `=portable` in the environment (read once) caps it, to compare the paths on one machine.
+pub(crate) fn best() -> Option<Isa> {
+    static CHOICE: std::sync::OnceLock<Option<Isa>> = std::sync::OnceLock::new();
+    *CHOICE.get_or_init(|| {
+        let cap = std::env::var("ROBOCOOK_SIMD").unwrap_or_default();
+        detect().filter(|_| cap != "portable").map(|isa| if cap == "avx2" { Isa::Avx2 } else { isa })
+    })
+}
+
+fn detect() -> Option<Isa> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let avx2 = is_x86_feature_detected!("avx2")
+            && is_x86_feature_detected!("fma")
+            && is_x86_feature_detected!("popcnt")
+            && is_x86_feature_detected!("bmi1");
+        if is_x86_feature_detected!("avx512f") && avx2 {
+            return Some(Isa::Avx512);
+        }
+        if avx2 {
+            return Some(Isa::Avx2);
+        }
+    }
+    None
+}
+
+/// Generates one width's module: `W` lanes of `f32` in `V`.
+#[cfg(target_arch = "x86_64")]
+macro_rules! isa {
+    ($module:ident, $features:literal, $w:literal, $v:ty, $load:ident, $store:ident, $set1:ident, $sub:ident,
+     $mul:ident, $add:ident, $fmadd:ident, $min:ident, { $($own:item)* }) => {
+        #[allow(dead_code)] // each kernel uses the operations it needs
+        pub(crate) mod $module {
+            use std::arch::x86_64::*;
+
+            /// Lanes.
+            pub(crate) const W: usize = $w;
+            /// A vector of `W` floats.
+            pub(crate) type V = $v;
+
+            /// Loads `W` floats.
+            #[inline]
+            #[target_feature(enable = $features)]
+            pub(crate) fn load(s: &[f32; W]) -> V {
+                // SAFETY: `s` holds W floats; the load is unaligned.
+                unsafe { $load(s.as_ptr()) }
+            }
+            /// Stores `W` floats.
+            #[inline]
+            #[target_feature(enable = $features)]
+            pub(crate) fn store(s: &mut [f32; W], v: V) {
+                // SAFETY: as `load`.
+                unsafe { $store(s.as_mut_ptr(), v) }
+            }
+            /// All lanes `x`.
+            #[inline]
+            #[target_feature(enable = $features)]
+            pub(crate) fn splat(x: f32) -> V {
+                $set1(x)
+            }
+            /// A point in all lanes, coordinate by coordinate.
+            #[inline]
+            #[target_feature(enable = $features)]
+            pub(crate) fn splat3(p: [f32; 3]) -> [V; 3] {
+                [$set1(p[0]), $set1(p[1]), $set1(p[2])]
+            }
+            /// Squared distances from `p` (splatted) to the points `[j, j + W)` of `cols`, evaluated as
+            /// `(dx dx + dy dy) + dz dz` without fused operations: bit for bit what the portable code computes, so
+            /// a pair exactly on a radius is in or out alike on every path.
+            #[inline]
+            #[target_feature(enable = $features)]
+            pub(crate) fn dist2_at(cols: &super::Columns, j: usize, p: &[V; 3]) -> V {
+                assert!(j + W <= cols.padded_len());
+                // SAFETY: just checked; all three columns have the padded length.
+                let (x, y, z) = unsafe {
+                    ($load(cols.c[0].as_ptr().add(j)), $load(cols.c[1].as_ptr().add(j)), $load(cols.c[2].as_ptr().add(j)))
+                };
+                let (dx, dy, dz) = ($sub(x, p[0]), $sub(y, p[1]), $sub(z, p[2]));
+                $add($add($mul(dx, dx), $mul(dy, dy)), $mul(dz, dz))
+            }
+            /// [`dist2`] with fused multiply-adds: faster, for sums where the last bit does not decide anything.
+            #[inline]
+            #[target_feature(enable = $features)]
+            pub(crate) fn dist2_fused(x: V, y: V, z: V, p: [f32; 3]) -> V {
+                let (dx, dy, dz) = ($sub(x, $set1(p[0])), $sub(y, $set1(p[1])), $sub(z, $set1(p[2])));
+                $fmadd(dz, dz, $fmadd(dy, dy, $mul(dx, dx)))
+            }
+            /// Lane-wise minimum.
+            #[inline]
+            #[target_feature(enable = $features)]
+            pub(crate) fn min(a: V, b: V) -> V {
+                $min(a, b)
+            }
+            // What differs between the widths: the masks and the compress.
+            $($own)*
+        }
+    };
+}
+
+#[cfg(target_arch = "x86_64")]
+isa!(
+    avx512,
+    "avx512f",
+    16,
+    __m512,
+    _mm512_loadu_ps,
+    _mm512_storeu_ps,
+    _mm512_set1_ps,
+    _mm512_sub_ps,
+    _mm512_mul_ps,
+    _mm512_add_ps,
+    _mm512_fmadd_ps,
+    _mm512_min_ps,
+    {
+        /// Bit `l` set where lane `l` of `a` is `<= b` (false for NaN).
+        #[inline]
+        #[target_feature(enable = "avx512f")]
+        pub(crate) fn le_mask(a: V, b: V) -> u32 {
+            _mm512_cmp_ps_mask::<_CMP_LE_OQ>(a, b) as u32
+        }
+        /// Bit `l` set where lane `l` of `a` is `< b` (false for NaN).
+        #[inline]
+        #[target_feature(enable = "avx512f")]
+        pub(crate) fn lt_mask(a: V, b: V) -> u32 {
+            _mm512_cmp_ps_mask::<_CMP_LT_OQ>(a, b) as u32
+        }
+        /// `base + l` for each set bit `l` of `mask`, in order, to the front of `ids`, and lane `l` of `v` to the front
+        /// of `vals` (each needs `W` slots: whole vectors are stored); returns how many.
+        #[inline]
+        #[target_feature(enable = "avx512f")]
+        pub(crate) fn compress(
+            mask: u32,
+            base: u32,
+            v: V,
+            ids: &mut [std::mem::MaybeUninit<u32>],
+            vals: Option<&mut [std::mem::MaybeUninit<f32>]>,
+        ) -> usize {
+            assert!(ids.len() >= W);
+            let lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+            let idx = _mm512_maskz_compress_epi32(mask as u16, _mm512_add_epi32(_mm512_set1_epi32(base as i32), lanes));
+            // SAFETY: `ids` has W slots (checked); the store is unaligned.
+            unsafe { _mm512_storeu_si512(ids.as_mut_ptr().cast(), idx) };
+            if let Some(vals) = vals {
+                assert!(vals.len() >= W);
+                // SAFETY: as above.
+                unsafe { _mm512_storeu_ps(vals.as_mut_ptr().cast(), _mm512_maskz_compress_ps(mask as u16, v)) };
+            }
+            mask.count_ones() as usize
+        }
+    }
+);
+#[cfg(target_arch = "x86_64")]
+isa!(
+    avx2,
+    "avx2,fma",
+    8,
+    __m256,
+    _mm256_loadu_ps,
+    _mm256_storeu_ps,
+    _mm256_set1_ps,
+    _mm256_sub_ps,
+    _mm256_mul_ps,
+    _mm256_add_ps,
+    _mm256_fmadd_ps,
+    _mm256_min_ps,
+    {
+        /// Bit `l` set where lane `l` of `a` is `<= b` (false for NaN).
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        pub(crate) fn le_mask(a: V, b: V) -> u32 {
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(a, b)) as u32
+        }
+        /// Bit `l` set where lane `l` of `a` is `< b` (false for NaN).
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        pub(crate) fn lt_mask(a: V, b: V) -> u32 {
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(a, b)) as u32
+        }
+        /// For each 8-bit mask, the indices of its set bits in order (AVX2 has no compress instruction).
+        static SET_LANES: [[u32; 8]; 256] = {
+            let mut t = [[0u32; 8]; 256];
+            let mut m = 0;
+            while m < 256 {
+                let (mut k, mut l) = (0, 0);
+                while l < 8 {
+                    if (m >> l) & 1 == 1 {
+                        t[m][k] = l as u32;
+                        k += 1;
+                    }
+                    l += 1;
+                }
+                m += 1;
+            }
+            t
+        };
+        /// As AVX-512's `compress`, through a table of lane permutations.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        pub(crate) fn compress(
+            mask: u32,
+            base: u32,
+            v: V,
+            ids: &mut [std::mem::MaybeUninit<u32>],
+            vals: Option<&mut [std::mem::MaybeUninit<f32>]>,
+        ) -> usize {
+            assert!(ids.len() >= W);
+            let m = (mask & 0xff) as usize;
+            // SAFETY: a table row is 8 u32; `ids` has W = 8 slots (checked); the loads and stores are unaligned.
+            unsafe {
+                let perm = _mm256_loadu_si256(SET_LANES[m].as_ptr().cast());
+                _mm256_storeu_si256(ids.as_mut_ptr().cast(), _mm256_add_epi32(perm, _mm256_set1_epi32(base as i32)));
+                if let Some(vals) = vals {
+                    assert!(vals.len() >= W);
+                    _mm256_storeu_ps(vals.as_mut_ptr().cast(), _mm256_permutevar8x32_ps(v, perm));
+                }
+            }
+            m.count_ones() as usize
+        }
+    }
+);
+
+/// Coordinates apart, each padded with points at infinity to a whole number of 16-lane blocks (so of 8-lane ones
+/// too): a padding lane is never within any radius and never anyone's nearest.
+pub(crate) struct Columns {
+    /// x, y, z.
+    pub(crate) c: [Vec<f32>; 3],
+    /// Points before the padding.
+    pub(crate) len: usize,
+}
+
+impl Columns {
+    pub(crate) fn new(pts: &[nalgebra::Point3<f32>]) -> Self {
+        let padded = pts.len().div_ceil(16) * 16;
+        let c = std::array::from_fn(|a| {
+            let mut c: Vec<f32> = pts.iter().map(|p| p[a]).collect();
+            c.resize(padded, f32::INFINITY);
+            c
+        });
+        Self { c, len: pts.len() }
+    }
+
+    /// Lanes `[j, j + W)` of each coordinate, as arrays (`j` a multiple of `W`, `W` dividing 16).
+    #[inline(always)]
+    pub(crate) fn block<const W: usize>(&self, j: usize) -> [&[f32; W]; 3] {
+        std::array::from_fn(|a| self.c[a][j..j + W].try_into().expect("padded to whole blocks"))
+    }
+
+    /// Length including the padding.
+    pub(crate) fn padded_len(&self) -> usize {
+        self.c[0].len()
+    }
+}
