@@ -125,7 +125,7 @@ fn auction_warm_start(cost: &CostMatrix) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
     let bid_cap = 8 * n;
     let mut queue: Vec<usize> = Vec::with_capacity(n);
     let mut cache = vec![BidCache::EMPTY; n];
-    let mut scratch: Scratch = (vec![0u32; n], Vec::with_capacity(n));
+    let mut scratch = Scratch { ids: vec![0; n + 16], vals: vec![0.0; n + 16], cand: Vec::with_capacity(n) };
     loop {
         rowsol.fill(NONE);
         colsol.fill(NONE);
@@ -158,8 +158,13 @@ fn auction_warm_start(cost: &CostMatrix) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
     (rowsol, colsol, v)
 }
 
-/// Reusable buffers of a rescan: candidate columns, and (value, column) pairs for the selection.
-type Scratch = (Vec<u32>, Vec<(f64, u32)>);
+/// Reusable buffers of a rescan: candidate columns and their values (16 slots of slack for the vector stores), and
+/// (value, column) pairs for the selection.
+struct Scratch {
+    ids: Vec<u32>,
+    vals: Vec<f64>,
+    cand: Vec<(f64, u32)>,
+}
 
 /// How many of a row's cheapest columns the auction remembers between bids.
 const CACHE: usize = 12;
@@ -211,23 +216,20 @@ impl BidCache {
                 .chain(std::iter::once(&self.floor_col))
                 .fold(f64::NEG_INFINITY, |m, &j| m.max(row[j as usize] + p[j as usize]));
         }
-        // Pass 1, branch-free: the columns at or under the bound. Pass 2: insertion-sort those few.
-        let mut cnt = 0;
-        for (j, (c, pj)) in row.iter().zip(p).enumerate() {
-            scratch.0[cnt] = j as u32;
-            cnt += (c + pj <= bound) as usize;
-        }
+        // Pass 1, branch-free: the columns at or under the bound and their values (in AVX-512 vectors where the CPU
+        // has them). Pass 2: order the few found.
+        let cnt = under_bound(row, p, bound, scratch);
+        let (ids, vals) = (&scratch.ids[..cnt], &scratch.vals[..cnt]);
         if cnt > 3 * CACHE {
             // many under the bound: select the 13 smallest in linear time, then order them
-            let cand = &mut scratch.1;
+            let cand = &mut scratch.cand;
             cand.clear();
-            cand.extend(scratch.0[..cnt].iter().map(|&j| (row[j as usize] + p[j as usize], j)));
+            cand.extend(vals.iter().zip(ids).map(|(&w, &j)| (w, j)));
             cand.select_nth_unstable_by(CACHE, |a, b| a.0.total_cmp(&b.0));
             cand[..CACHE].sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
             top.copy_from_slice(&cand[..=CACHE]);
         } else {
-            for &j in &scratch.0[..cnt] {
-                let w = row[j as usize] + p[j as usize];
+            for (&w, &j) in vals.iter().zip(ids) {
                 if w < top[CACHE].0 {
                     let mut k = CACHE;
                     while k > 0 && top[k - 1].0 > w {
@@ -244,6 +246,22 @@ impl BidCache {
         self.floor = top[CACHE].0;
         self.floor_col = top[CACHE].1;
     }
+}
+
+/// The columns with `row + p <= bound`, ascending, and their values, into `scratch`; how many.
+fn under_bound(row: &[f64], p: &[f64], bound: f64, scratch: &mut Scratch) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::best() == Some(crate::simd::Isa::Avx512) {
+        // SAFETY: the CPU has AVX-512F (and POPCNT), which the function is compiled for.
+        return unsafe { crate::simd::avx512::under_bound_f64(row, p, bound, &mut scratch.ids, &mut scratch.vals) };
+    }
+    let mut cnt = 0;
+    for (j, (c, pj)) in row.iter().zip(p).enumerate() {
+        scratch.ids[cnt] = j as u32;
+        scratch.vals[cnt] = c + pj;
+        cnt += (c + pj <= bound) as usize;
+    }
+    cnt
 }
 
 /// The column minimising `row + p`, that minimum and the second smallest value, by a full scan.

@@ -134,7 +134,7 @@ const SWEEP_LANES: usize = 8;
 
 impl XSorted {
     fn new(pts: &[Point3<f32>]) -> Self {
-        let order = crate::radius_graph::x_order(pts);
+        let order = crate::simd::x_order(pts);
         let pick = |a: usize| {
             let pad = std::iter::repeat_n(f32::INFINITY, SWEEP_LANES);
             pad.clone().chain(order.iter().map(|&i| pts[i as usize][a])).chain(pad).collect()

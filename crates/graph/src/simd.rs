@@ -137,34 +137,60 @@ isa!(
         pub(crate) fn le_mask(a: V, b: V) -> u32 {
             _mm512_cmp_ps_mask::<_CMP_LE_OQ>(a, b) as u32
         }
-        /// Bit `l` set where lane `l` of `a` is `< b` (false for NaN).
-        #[inline]
-        #[target_feature(enable = "avx512f")]
-        pub(crate) fn lt_mask(a: V, b: V) -> u32 {
-            _mm512_cmp_ps_mask::<_CMP_LT_OQ>(a, b) as u32
-        }
-        /// `base + l` for each set bit `l` of `mask`, in order, to the front of `ids`, and lane `l` of `v` to the front
-        /// of `vals` (each needs `W` slots: whole vectors are stored); returns how many.
+        /// For each set bit `l` of `mask`, in order: the id of point `j + l` of `cols` to the front of `ids`, and
+        /// lane `l` of `v` to the front of `vals` (each needs `W` slots: whole vectors are stored); returns how many.
         #[inline]
         #[target_feature(enable = "avx512f")]
         pub(crate) fn compress(
             mask: u32,
-            base: u32,
+            cols: &super::Columns,
+            j: usize,
             v: V,
             ids: &mut [std::mem::MaybeUninit<u32>],
             vals: Option<&mut [std::mem::MaybeUninit<f32>]>,
         ) -> usize {
-            assert!(ids.len() >= W);
-            let lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-            let idx = _mm512_maskz_compress_epi32(mask as u16, _mm512_add_epi32(_mm512_set1_epi32(base as i32), lanes));
-            // SAFETY: `ids` has W slots (checked); the store is unaligned.
-            unsafe { _mm512_storeu_si512(ids.as_mut_ptr().cast(), idx) };
+            assert!(ids.len() >= W && j + W <= cols.ids.len());
+            // SAFETY: [j, j + W) is within the ids (checked); `ids` has W slots (checked); unaligned loads/stores.
+            unsafe {
+                let at = _mm512_loadu_si512(cols.ids.as_ptr().add(j).cast());
+                _mm512_storeu_si512(ids.as_mut_ptr().cast(), _mm512_maskz_compress_epi32(mask as u16, at));
+            }
             if let Some(vals) = vals {
                 assert!(vals.len() >= W);
                 // SAFETY: as above.
                 unsafe { _mm512_storeu_ps(vals.as_mut_ptr().cast(), _mm512_maskz_compress_ps(mask as u16, v)) };
             }
             mask.count_ones() as usize
+        }
+        /// The columns `j` with `row[j] + p[j] <= bound`, ascending, to the front of `ids`, and those sums to the
+        /// front of `vals` (each needs 16 slots beyond `row.len()`: whole vectors are stored); returns how many.
+        /// Eight f64 lanes, the tail by masked loads. (The auction's rescan; AVX-512 only: AVX2 machines keep the
+        /// scalar loop.)
+        #[target_feature(enable = "avx512f,popcnt")]
+        pub(crate) fn under_bound_f64(row: &[f64], p: &[f64], bound: f64, ids: &mut [u32], vals: &mut [f64]) -> usize {
+            let n = row.len();
+            assert!(p.len() == n && ids.len() >= n + 16 && vals.len() >= n + 16);
+            let b = _mm512_set1_pd(bound);
+            let lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+            let (mut cnt, mut j) = (0usize, 0usize);
+            while j < n {
+                let live: u8 = if n - j >= 8 { 0xff } else { (1u8 << (n - j)) - 1 };
+                // SAFETY: masked loads read only the live lanes, all within `row` and `p`; the stores write 16 u32
+                // and 8 f64 at `cnt <= j < n`, within the slack checked above.
+                unsafe {
+                    let w = _mm512_add_pd(
+                        _mm512_maskz_loadu_pd(live, row.as_ptr().add(j)),
+                        _mm512_maskz_loadu_pd(live, p.as_ptr().add(j)),
+                    );
+                    let mask = _mm512_mask_cmp_pd_mask::<_CMP_LE_OQ>(live, w, b);
+                    let at = _mm512_add_epi32(_mm512_set1_epi32(j as i32), lanes);
+                    _mm512_storeu_si512(ids.as_mut_ptr().add(cnt).cast(), _mm512_maskz_compress_epi32(mask as u16, at));
+                    _mm512_storeu_pd(vals.as_mut_ptr().add(cnt), _mm512_maskz_compress_pd(mask, w));
+                    cnt += mask.count_ones() as usize;
+                }
+                j += 8;
+            }
+            cnt
         }
     }
 );
@@ -189,12 +215,6 @@ isa!(
         pub(crate) fn le_mask(a: V, b: V) -> u32 {
             _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(a, b)) as u32
         }
-        /// Bit `l` set where lane `l` of `a` is `< b` (false for NaN).
-        #[inline]
-        #[target_feature(enable = "avx2,fma")]
-        pub(crate) fn lt_mask(a: V, b: V) -> u32 {
-            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(a, b)) as u32
-        }
         /// For each 8-bit mask, the indices of its set bits in order (AVX2 has no compress instruction).
         static SET_LANES: [[u32; 8]; 256] = {
             let mut t = [[0u32; 8]; 256];
@@ -217,17 +237,20 @@ isa!(
         #[target_feature(enable = "avx2,fma")]
         pub(crate) fn compress(
             mask: u32,
-            base: u32,
+            cols: &super::Columns,
+            j: usize,
             v: V,
             ids: &mut [std::mem::MaybeUninit<u32>],
             vals: Option<&mut [std::mem::MaybeUninit<f32>]>,
         ) -> usize {
-            assert!(ids.len() >= W);
+            assert!(ids.len() >= W && j + W <= cols.ids.len());
             let m = (mask & 0xff) as usize;
-            // SAFETY: a table row is 8 u32; `ids` has W = 8 slots (checked); the loads and stores are unaligned.
+            // SAFETY: a table row is 8 u32; [j, j + W) is within the ids and `ids` has W = 8 slots (checked); the
+            // loads and stores are unaligned.
             unsafe {
                 let perm = _mm256_loadu_si256(SET_LANES[m].as_ptr().cast());
-                _mm256_storeu_si256(ids.as_mut_ptr().cast(), _mm256_add_epi32(perm, _mm256_set1_epi32(base as i32)));
+                let at = _mm256_loadu_si256(cols.ids.as_ptr().add(j).cast());
+                _mm256_storeu_si256(ids.as_mut_ptr().cast(), _mm256_permutevar8x32_epi32(at, perm));
                 if let Some(vals) = vals {
                     assert!(vals.len() >= W);
                     _mm256_storeu_ps(vals.as_mut_ptr().cast(), _mm256_permutevar8x32_ps(v, perm));
@@ -238,24 +261,108 @@ isa!(
     }
 );
 
+/// The same operations on plain arrays of 8 lanes, for CPUs and architectures without the vector builds: the radius
+/// graph's kernels compile from the same body for all three, so every path finds the same edges in the same order.
+pub(crate) mod portable {
+    use super::Columns;
+    use std::mem::MaybeUninit;
+
+    /// Lanes.
+    pub(crate) const W: usize = 8;
+    /// `W` floats.
+    pub(crate) type V = [f32; W];
+
+    /// All lanes `x`.
+    #[inline(always)]
+    pub(crate) fn splat(x: f32) -> V {
+        [x; W]
+    }
+    /// A point in all lanes, coordinate by coordinate.
+    #[inline(always)]
+    pub(crate) fn splat3(p: [f32; 3]) -> [V; 3] {
+        [[p[0]; W], [p[1]; W], [p[2]; W]]
+    }
+    /// Squared distances from `p` to the points `[j, j + W)` of `cols`, `(dx dx + dy dy) + dz dz`.
+    #[inline(always)]
+    pub(crate) fn dist2_at(cols: &Columns, j: usize, p: &[V; 3]) -> V {
+        let (x, y, z) = (&cols.c[0][j..j + W], &cols.c[1][j..j + W], &cols.c[2][j..j + W]);
+        std::array::from_fn(|l| {
+            let (dx, dy, dz) = (x[l] - p[0][l], y[l] - p[1][l], z[l] - p[2][l]);
+            dx * dx + dy * dy + dz * dz
+        })
+    }
+    /// Bit `l` set where `a[l] <= b[l]`.
+    #[inline(always)]
+    pub(crate) fn le_mask(a: V, b: V) -> u32 {
+        (0..W).fold(0, |m, l| m | (((a[l] <= b[l]) as u32) << l))
+    }
+    /// As the vector `compress`: every lane is written, and the count advances only past the selected ones.
+    #[inline(always)]
+    pub(crate) fn compress(
+        mask: u32,
+        cols: &Columns,
+        j: usize,
+        v: V,
+        ids: &mut [MaybeUninit<u32>],
+        mut vals: Option<&mut [MaybeUninit<f32>]>,
+    ) -> usize {
+        let (ids, at) = (&mut ids[..W], &cols.ids[j..j + W]);
+        let mut k = 0;
+        for l in 0..W {
+            ids[k].write(at[l]);
+            if let Some(vals) = vals.as_deref_mut() {
+                vals[k].write(v[l]);
+            }
+            k += ((mask >> l) & 1) as usize;
+        }
+        k
+    }
+}
+
+/// The indices of `pts` in order of x (ties by index), sorted through integer keys that order like the floats: cheaper
+/// than comparing floats. The points must be finite (callers check).
+pub(crate) fn x_order(pts: &[nalgebra::Point3<f32>]) -> Vec<u32> {
+    let key = |x: f32| {
+        let b = x.to_bits() as i32;
+        b ^ ((((b >> 31) as u32) >> 1) as i32)
+    };
+    let mut keyed: Vec<(i32, u32)> = pts.iter().enumerate().map(|(i, p)| (key(p.x), i as u32)).collect();
+    keyed.sort_unstable();
+    keyed.into_iter().map(|k| k.1).collect()
+}
+
 /// Coordinates apart, each padded with points at infinity to a whole number of 16-lane blocks (so of 8-lane ones
-/// too): a padding lane is never within any radius and never anyone's nearest.
+/// too): a padding lane is never within any radius and never anyone's nearest. With each point's id (its index in
+/// the caller's slice).
 pub(crate) struct Columns {
     /// x, y, z.
     pub(crate) c: [Vec<f32>; 3],
+    /// The id of each point (`u32::MAX` for the padding).
+    pub(crate) ids: Vec<u32>,
     /// Points before the padding.
     pub(crate) len: usize,
 }
 
 impl Columns {
+    /// The points in their order.
     pub(crate) fn new(pts: &[nalgebra::Point3<f32>]) -> Self {
+        Self::in_order(pts, (0..pts.len() as u32).collect())
+    }
+
+    /// The points sorted along x (ties by index).
+    pub(crate) fn sorted_by_x(pts: &[nalgebra::Point3<f32>]) -> Self {
+        Self::in_order(pts, x_order(pts))
+    }
+
+    fn in_order(pts: &[nalgebra::Point3<f32>], mut ids: Vec<u32>) -> Self {
         let padded = pts.len().div_ceil(16) * 16;
         let c = std::array::from_fn(|a| {
-            let mut c: Vec<f32> = pts.iter().map(|p| p[a]).collect();
+            let mut c: Vec<f32> = ids.iter().map(|&i| pts[i as usize][a]).collect();
             c.resize(padded, f32::INFINITY);
             c
         });
-        Self { c, len: pts.len() }
+        ids.resize(padded, u32::MAX);
+        Self { c, ids, len: pts.len() }
     }
 
     /// Lanes `[j, j + W)` of each coordinate, as arrays (`j` a multiple of `W`, `W` dividing 16).
