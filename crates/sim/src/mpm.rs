@@ -1,0 +1,567 @@
+//! MLS-MPM (Hu et al. 2018, "A moving least squares material point method") for the dough, as PlasticineLab runs it:
+//! quadratic B-splines, APIC affine velocities, fixed-corotated elasticity, von Mises plasticity as a return mapping
+//! on the logarithm of the singular values, grid-node contact with the table and the rigid bodies.
+//!
+//! A substep is four passes, each parallel and each deterministic whatever the thread count:
+//! 1. particles: deformation update, plasticity, stress, and each particle's momentum and affine matrix;
+//! 2. particle to grid: the grid is cut into slabs of `SLAB` planes along x, contiguous in memory. A particle writes
+//!    only to the three planes from its base cell, so slabs two apart never touch the same nodes: the even slabs are
+//!    scattered in parallel, then the odd ones, each as its own `&mut` chunk of the grid (no atomics, no locks), each
+//!    slab's particles in index order, so every node sums the same contributions in the same order on any number of
+//!    threads;
+//! 3. grid: momentum to velocity, gravity, the table, the bodies, the walls, over the box the particles occupy only;
+//! 4. grid to particle: new velocities, affine matrices and positions.
+use crate::boundary::{RigidBoundary, Table};
+use crate::material::Material;
+use nalgebra::{Matrix3, Vector3};
+use rayon::prelude::*;
+
+/// What can go wrong in the simulation.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A material file that cannot be read or parsed (an unknown key included).
+    #[error("material file {path}: {reason}")]
+    MaterialFile {
+        /// The file.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+    /// A material value out of range.
+    #[error("material {name}: {what} = {value} is out of range ({range})")]
+    BadMaterial {
+        /// The material.
+        name: String,
+        /// The key.
+        what: &'static str,
+        /// Its value.
+        value: f32,
+        /// The allowed range.
+        range: &'static str,
+    },
+    /// A material name that is not shipped.
+    #[error("unknown material {0:?} (known: dough, play_doh, air_dry_clay, model_foam)")]
+    UnknownMaterial(String),
+    /// Other bad input: empty or non-finite particles, bad settings.
+    #[error("{what}: {reason}")]
+    BadInput {
+        /// What was wrong.
+        what: &'static str,
+        /// Why.
+        reason: String,
+    },
+}
+
+fn bad(what: &'static str, reason: impl Into<String>) -> SimError {
+    SimError::BadInput { what, reason: reason.into() }
+}
+
+/// The background grid: nodes at `origin + dx * (i, j, k)`, `size` nodes per axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grid {
+    /// Position of node (0, 0, 0), m.
+    pub origin: Vector3<f32>,
+    /// Node spacing, m.
+    pub dx: f32,
+    /// Nodes per axis.
+    pub size: [usize; 3],
+}
+
+impl Grid {
+    /// A grid of spacing `dx` whose interior (all but the `WALL` cells on each side) covers the box `lo..hi`.
+    pub fn covering(lo: Vector3<f32>, hi: Vector3<f32>, dx: f32) -> Result<Self, SimError> {
+        if !(dx > 0.0) || !dx.is_finite() || !(0..3).all(|a| lo[a].is_finite() && hi[a].is_finite() && hi[a] > lo[a]) {
+            return Err(bad("grid", format!("need dx > 0 and a box with lo < hi, got dx {dx}, {lo:?} .. {hi:?}")));
+        }
+        let margin = WALL as f32 * dx;
+        let size = std::array::from_fn(|a| ((hi[a] - lo[a] + 2.0 * margin) / dx).ceil() as usize + 1);
+        Ok(Self { origin: lo.add_scalar(-margin), dx, size })
+    }
+
+    /// The lowest and highest positions a particle may take: its 3x3x3 stencil stays inside the grid.
+    pub fn particle_bounds(&self) -> (Vector3<f32>, Vector3<f32>) {
+        let lo = self.origin.add_scalar(self.dx);
+        let hi = Vector3::from_fn(|a, _| self.origin[a] + (self.size[a] as f32 - 3.0) * self.dx);
+        (lo, hi)
+    }
+
+    fn nodes(&self) -> usize {
+        self.size.iter().product()
+    }
+}
+
+/// Cells next to each face of the grid where the walls act (inflow removed), as PlasticineLab's `bound`.
+pub const WALL: usize = 3;
+
+/// Planes of the grid per slab of the particle-to-grid pass (at least 3: a particle writes three planes).
+const SLAB: usize = 4;
+
+/// Solver settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MpmParams {
+    /// Substep, s.
+    pub dt: f32,
+    /// Gravity, m/s^2.
+    pub gravity: Vector3<f32>,
+    /// PlasticineLab's contact softness, per metre: a node at distance `d` outside a body feels it with weight
+    /// `min(exp(-d softness), 1)`, and only where that exceeds 0.1.
+    pub contact_softness: f32,
+}
+
+impl MpmParams {
+    /// Gravity down and PlasticineLab's contact band (its softness 666 on a grid of 64 cells per unit, scaled to
+    /// `dx`); `dt` from [`MpmParams::stable_dt`].
+    pub fn for_grid(material: &Material, dx: f32) -> Self {
+        Self {
+            dt: Self::stable_dt(material, dx),
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+            contact_softness: 666.0 / (64.0 * dx),
+        }
+    }
+
+    /// A substep the elastic waves cannot outrun: 0.3 dx over the P-wave speed.
+    pub fn stable_dt(material: &Material, dx: f32) -> f32 {
+        let (mu, lam) = material.lame();
+        0.3 * dx / ((lam + 2.0 * mu) / material.density).sqrt()
+    }
+}
+
+/// The dough: particles, the grid they move on, and what they touch.
+pub struct Mpm {
+    grid: Grid,
+    /// Solver settings.
+    pub params: MpmParams,
+    material: Material,
+    x: Vec<Vector3<f32>>,
+    v: Vec<Vector3<f32>>,
+    c: Vec<Matrix3<f32>>,
+    f: Vec<Matrix3<f32>>,
+    p_vol: f32,
+    p_mass: f32,
+    /// The table, if any.
+    pub table: Option<Table>,
+    /// The rigid bodies the dough touches (tools, fingers, mold), moved by their velocities each substep.
+    pub bodies: Vec<RigidBoundary>,
+    scratch: Scratch,
+    time: f64,
+}
+
+/// Buffers reused by every substep.
+#[derive(Default)]
+struct Scratch {
+    /// Per grid node: momentum (then velocity) and mass.
+    nodes: Vec<[f32; 4]>,
+    /// Per particle: base cell, momentum, and the affine matrix of its grid contribution.
+    base: Vec<[u32; 3]>,
+    momentum: Vec<Vector3<f32>>,
+    affine: Vec<Matrix3<f32>>,
+    /// Particles grouped by slab (index order within a slab) and where each slab's group starts.
+    order: Vec<u32>,
+    slab_start: Vec<u32>,
+}
+
+impl Mpm {
+    /// Dough particles at `positions`, at rest and undeformed, each of volume `particle_volume` (m^3).
+    pub fn new(
+        grid: Grid,
+        params: MpmParams,
+        material: Material,
+        positions: Vec<Vector3<f32>>,
+        particle_volume: f32,
+    ) -> Result<Self, SimError> {
+        material.validate()?;
+        if positions.is_empty() {
+            return Err(bad("particles", "no particles"));
+        }
+        if !(particle_volume > 0.0) || !particle_volume.is_finite() {
+            return Err(bad("particle volume", format!("must be > 0, got {particle_volume}")));
+        }
+        if !(params.dt > 0.0) || !params.dt.is_finite() || !params.gravity.iter().all(|g| g.is_finite()) {
+            return Err(bad("parameters", format!("need a finite dt > 0 and finite gravity, got {params:?}")));
+        }
+        if grid.size.iter().any(|&s| s < 2 * WALL + 2) || grid.nodes() > u32::MAX as usize {
+            return Err(bad("grid", format!("each axis needs at least {} nodes, got {:?}", 2 * WALL + 2, grid.size)));
+        }
+        let (lo, hi) = grid.particle_bounds();
+        if let Some(i) = positions.iter().position(|p| !(0..3).all(|a| p[a] >= lo[a] && p[a] <= hi[a])) {
+            return Err(bad(
+                "particles",
+                format!("particle {i} at {:?} is outside the grid's usable box {lo:?} .. {hi:?}", positions[i]),
+            ));
+        }
+        let n = positions.len();
+        let p_mass = material.density * particle_volume;
+        Ok(Self {
+            grid,
+            params,
+            material,
+            v: vec![Vector3::zeros(); n],
+            c: vec![Matrix3::zeros(); n],
+            f: vec![Matrix3::identity(); n],
+            x: positions,
+            p_vol: particle_volume,
+            p_mass,
+            table: None,
+            bodies: Vec::new(),
+            scratch: Scratch::default(),
+            time: 0.0,
+        })
+    }
+
+    /// Particle positions, m.
+    pub fn positions(&self) -> &[Vector3<f32>] {
+        &self.x
+    }
+
+    /// Particle velocities, m/s.
+    pub fn velocities(&self) -> &[Vector3<f32>] {
+        &self.v
+    }
+
+    /// Deformation gradients.
+    pub fn deformation(&self) -> &[Matrix3<f32>] {
+        &self.f
+    }
+
+    /// Mass of each particle, kg.
+    pub fn particle_mass(&self) -> f32 {
+        self.p_mass
+    }
+
+    /// Total mass, kg: particles are never created or destroyed, so this never changes.
+    pub fn total_mass(&self) -> f64 {
+        self.p_mass as f64 * self.x.len() as f64
+    }
+
+    /// Current volume, m^3: the sum of the particles' rest volumes times `det F`.
+    pub fn volume(&self) -> f64 {
+        self.f.iter().map(|f| f.determinant() as f64).sum::<f64>() * self.p_vol as f64
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// The material.
+    pub fn material(&self) -> &Material {
+        &self.material
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// The grid's mass after the last substep's particle-to-grid pass, kg (for checks: it equals the particles'
+    /// mass up to rounding).
+    pub fn grid_mass(&self) -> f64 {
+        self.scratch.nodes.iter().map(|n| n[3] as f64).sum()
+    }
+
+    /// Advances `n` substeps.
+    pub fn run(&mut self, n: usize) {
+        for _ in 0..n {
+            self.substep();
+        }
+    }
+
+    /// One substep of `params.dt`.
+    pub fn substep(&mut self) {
+        let (lo, hi) = self.particles_to_momentum();
+        self.particles_to_grid(lo, hi);
+        self.grid_update(lo, hi);
+        self.grid_to_particles();
+        for b in &mut self.bodies {
+            b.advance(self.params.dt);
+        }
+        self.time += self.params.dt as f64;
+    }
+
+    /// Pass 1: each particle's deformation, plasticity and stress; its momentum and affine matrix for the grid.
+    /// Returns the box of base cells the particles occupy (inclusive).
+    fn particles_to_momentum(&mut self) -> ([u32; 3], [u32; 3]) {
+        let n = self.x.len();
+        let s = &mut self.scratch;
+        s.base.resize(n, [0; 3]);
+        s.momentum.resize(n, Vector3::zeros());
+        s.affine.resize(n, Matrix3::zeros());
+        let (dt, inv_dx) = (self.params.dt, 1.0 / self.grid.dx);
+        let (mu, lam) = self.material.lame();
+        let yield_strain = self.material.yield_stress / (2.0 * mu);
+        let (p_mass, origin) = (self.p_mass, self.grid.origin);
+        let stress_scale = -dt * self.p_vol * 4.0 * inv_dx * inv_dx;
+        let per_particle = (&self.x, &self.v, &self.c, &mut self.f);
+        let out = (&mut s.base, &mut s.momentum, &mut s.affine);
+        let (bl, bh) = (per_particle.0.par_iter(), per_particle.1.par_iter());
+        bl.zip(bh)
+            .zip(per_particle.2.par_iter())
+            .zip(per_particle.3.par_iter_mut())
+            .zip(out.0.par_iter_mut())
+            .zip(out.1.par_iter_mut())
+            .zip(out.2.par_iter_mut())
+            .map(|((((((x, v), c), f), base), mom), aff)| {
+                let g = (x - origin) * inv_dx;
+                *base = [0, 1, 2].map(|a| (g[a] - 0.5).floor() as u32);
+                let new_f = (Matrix3::identity() + c * dt) * *f;
+                let (new_f, r) = plastic_return(new_f, yield_strain);
+                *f = new_f;
+                let j = new_f.determinant();
+                let tau = (new_f - r) * new_f.transpose() * (2.0 * mu) + Matrix3::identity() * (lam * j * (j - 1.0));
+                *aff = tau * stress_scale + c * p_mass;
+                *mom = v * p_mass;
+                (*base, *base)
+            })
+            .reduce(
+                || ([u32::MAX; 3], [0; 3]),
+                |a, b| ([0, 1, 2].map(|k| a.0[k].min(b.0[k])), [0, 1, 2].map(|k| a.1[k].max(b.1[k]))),
+            )
+    }
+
+    /// Pass 2: scatter to the grid, even slabs then odd slabs, each slab a disjoint chunk of the node array.
+    fn particles_to_grid(&mut self, lo: [u32; 3], hi: [u32; 3]) {
+        let [_, ny, nz] = self.grid.size;
+        let plane = ny * nz;
+        let s = &mut self.scratch;
+        s.nodes.resize(self.grid.nodes(), [0.0; 4]);
+        // clear the box the particles can reach (their stencils span base .. base + 2)
+        let (y0, y1, z0, z1) = (lo[1] as usize, hi[1] as usize + 3, lo[2] as usize, hi[2] as usize + 3);
+        s.nodes[lo[0] as usize * plane..(hi[0] as usize + 3) * plane].par_chunks_mut(plane).for_each(|p| {
+            for y in y0..y1 {
+                p[y * nz + z0..y * nz + z1].fill([0.0; 4]);
+            }
+        });
+        // group the particles by slab (a stable counting sort: index order within a slab)
+        let slabs = self.grid.size[0].div_ceil(SLAB);
+        s.slab_start.clear();
+        s.slab_start.resize(slabs + 1, 0);
+        for b in &s.base {
+            s.slab_start[b[0] as usize / SLAB + 1] += 1;
+        }
+        for i in 0..slabs {
+            s.slab_start[i + 1] += s.slab_start[i];
+        }
+        s.order.resize(self.x.len(), 0);
+        let mut fill = s.slab_start.clone();
+        for (p, b) in s.base.iter().enumerate() {
+            let slab = b[0] as usize / SLAB;
+            s.order[fill[slab] as usize] = p as u32;
+            fill[slab] += 1;
+        }
+        let (inv_dx, dx, p_mass, origin) = (1.0 / self.grid.dx, self.grid.dx, self.p_mass, self.grid.origin);
+        let (x, order, start) = (&self.x, &s.order, &s.slab_start);
+        let (base, momentum, affine) = (&s.base, &s.momentum, &s.affine);
+        let scatter = |first_plane: usize, slab: usize, chunk: &mut [[f32; 4]]| {
+            if slab >= slabs {
+                return;
+            }
+            for &p in &order[start[slab] as usize..start[slab + 1] as usize] {
+                let p = p as usize;
+                let b = base[p];
+                let fx = (x[p] - origin) * inv_dx - Vector3::new(b[0] as f32, b[1] as f32, b[2] as f32);
+                let w = weights(&fx);
+                let (mv, aff) = (momentum[p], affine[p]);
+                for i in 0..3 {
+                    let row = (b[0] as usize + i - first_plane) * plane;
+                    for j in 0..3 {
+                        let col = row + (b[1] as usize + j) * nz + b[2] as usize;
+                        let wij = w[i][0] * w[j][1];
+                        for k in 0..3 {
+                            let weight = wij * w[k][2];
+                            let dpos = Vector3::new(i as f32 - fx.x, j as f32 - fx.y, k as f32 - fx.z) * dx;
+                            let m = (mv + aff * dpos) * weight;
+                            let node = &mut chunk[col + k];
+                            node[0] += m.x;
+                            node[1] += m.y;
+                            node[2] += m.z;
+                            node[3] += weight * p_mass;
+                        }
+                    }
+                }
+            }
+        };
+        let span = 2 * SLAB * plane;
+        s.nodes.par_chunks_mut(span).enumerate().for_each(|(c, chunk)| scatter(2 * c * SLAB, 2 * c, chunk));
+        s.nodes[SLAB * plane..]
+            .par_chunks_mut(span)
+            .enumerate()
+            .for_each(|(c, chunk)| scatter((2 * c + 1) * SLAB, 2 * c + 1, chunk));
+    }
+
+    /// Pass 3: node velocities, gravity and the boundaries, over the nodes the particles reached.
+    fn grid_update(&mut self, lo: [u32; 3], hi: [u32; 3]) {
+        let g = self.grid;
+        let [nx, ny, nz] = g.size;
+        let plane = ny * nz;
+        let (dt, gravity, softness) = (self.params.dt, self.params.gravity, self.params.contact_softness);
+        // a body acts on nodes closer than the distance where its contact weight falls to 0.1
+        let band = std::f32::consts::LN_10 / softness;
+        let bodies: Vec<(&RigidBoundary, Vector3<f32>, Vector3<f32>, f32)> = self
+            .bodies
+            .iter()
+            .map(|b| {
+                let (blo, bhi) = b.bounds(band);
+                (b, blo, bhi, b.friction.unwrap_or(self.material.tool_friction))
+            })
+            .collect();
+        let table = self.table.map(|t| (t.height, t.friction.unwrap_or(self.material.table_friction)));
+        let (y0, y1, z0, z1) = (lo[1] as usize, hi[1] as usize + 3, lo[2] as usize, hi[2] as usize + 3);
+        let x0 = lo[0] as usize;
+        self.scratch.nodes[x0 * plane..(hi[0] as usize + 3) * plane].par_chunks_mut(plane).enumerate().for_each(
+            |(pi, p)| {
+                let i = x0 + pi;
+                for j in y0..y1 {
+                    for k in z0..z1 {
+                        let node = &mut p[j * nz + k];
+                        if node[3] <= 0.0 {
+                            continue;
+                        }
+                        let mut vg = Vector3::new(node[0], node[1], node[2]) / node[3] + gravity * dt;
+                        let pos = g.origin + Vector3::new(i as f32, j as f32, k as f32) * g.dx;
+                        for &(b, blo, bhi, friction) in &bodies {
+                            if (0..3).all(|a| pos[a] >= blo[a] && pos[a] <= bhi[a]) {
+                                vg = body_contact(b, pos, vg, softness, friction);
+                            }
+                        }
+                        if let Some((height, friction)) = table
+                            && pos.z < height
+                            && vg.z < 0.0
+                        {
+                            vg = coulomb_floor(vg, friction);
+                        }
+                        walls(&mut vg, [i, j, k], [nx, ny, nz]);
+                        node[..3].copy_from_slice(vg.as_slice());
+                    }
+                }
+            },
+        );
+    }
+
+    /// Pass 4: velocities, affine matrices and positions from the grid.
+    fn grid_to_particles(&mut self) {
+        let g = self.grid;
+        let [_, ny, nz] = g.size;
+        let plane = ny * nz;
+        let (dt, inv_dx) = (self.params.dt, 1.0 / g.dx);
+        let (lo, hi) = g.particle_bounds();
+        let (nodes, base) = (&self.scratch.nodes, &self.scratch.base);
+        self.x.par_iter_mut().zip(self.v.par_iter_mut()).zip(self.c.par_iter_mut()).zip(base.par_iter()).for_each(
+            |(((x, v), c), b)| {
+                let fx = (*x - g.origin) * inv_dx - Vector3::new(b[0] as f32, b[1] as f32, b[2] as f32);
+                let w = weights(&fx);
+                let mut nv = Vector3::zeros();
+                let mut nc = Matrix3::zeros();
+                for i in 0..3 {
+                    for j in 0..3 {
+                        let col = (b[0] as usize + i) * plane + (b[1] as usize + j) * nz + b[2] as usize;
+                        let wij = w[i][0] * w[j][1];
+                        for k in 0..3 {
+                            let weight = wij * w[k][2];
+                            let n = &nodes[col + k];
+                            let gv = Vector3::new(n[0], n[1], n[2]);
+                            let dpos = Vector3::new(i as f32 - fx.x, j as f32 - fx.y, k as f32 - fx.z);
+                            nv += gv * weight;
+                            nc += gv * dpos.transpose() * (4.0 * inv_dx * weight);
+                        }
+                    }
+                }
+                *v = nv;
+                *c = nc;
+                *x = (*x + nv * dt).zip_zip_map(&lo, &hi, |p, l, h| p.clamp(l, h));
+            },
+        );
+    }
+}
+
+/// Quadratic B-spline weights per axis for the offsets 0, 1, 2 from the base cell; `fx` in [0.5, 1.5).
+#[inline(always)]
+fn weights(fx: &Vector3<f32>) -> [[f32; 3]; 3] {
+    let sq = |v: f32| v * v;
+    [
+        [0.5 * sq(1.5 - fx.x), 0.5 * sq(1.5 - fx.y), 0.5 * sq(1.5 - fx.z)],
+        [0.75 - sq(fx.x - 1.0), 0.75 - sq(fx.y - 1.0), 0.75 - sq(fx.z - 1.0)],
+        [0.5 * sq(fx.x - 0.5), 0.5 * sq(fx.y - 0.5), 0.5 * sq(fx.z - 0.5)],
+    ]
+}
+
+/// Von Mises return mapping on the Hencky strain (PlasticineLab's `von_mises`): the deviatoric part of
+/// `log(sigma)` is brought back to `yield_strain`. Returns the new deformation gradient and the rotation `U V^T` of
+/// the trial one (for the fixed-corotated stress).
+#[inline]
+fn plastic_return(f: Matrix3<f32>, yield_strain: f32) -> (Matrix3<f32>, Matrix3<f32>) {
+    let (u, sig, vt) = svd_rotations(f);
+    let r = u * vt;
+    let eps = sig.map(|s| s.max(0.05).ln());
+    let mean = eps.sum() / 3.0;
+    let dev = eps.add_scalar(-mean);
+    let norm = dev.norm() + 1e-20;
+    let dg = norm - yield_strain;
+    if dg > 0.0 {
+        let eps = eps - dev * (dg / norm);
+        let s = Matrix3::from_diagonal(&eps.map(f32::exp));
+        (u * s * vt, r)
+    } else {
+        (f, r)
+    }
+}
+
+/// SVD with proper rotations: `f = U diag(sig) V^T` with `det U = det V = 1`; the smallest singular value takes the
+/// sign of `det f` (an inverted element shows as a negative value, as Taichi's `svd` returns it).
+#[inline]
+fn svd_rotations(f: Matrix3<f32>) -> (Matrix3<f32>, Vector3<f32>, Matrix3<f32>) {
+    let svd = f.svd(true, true);
+    let (mut u, mut vt, mut sig) = (svd.u.expect("asked for U"), svd.v_t.expect("asked for V^T"), svd.singular_values);
+    // nalgebra sorts the singular values in decreasing order: the last is the smallest
+    if u.determinant() < 0.0 {
+        u.column_mut(2).neg_mut();
+        sig[2] = -sig[2];
+    }
+    if vt.determinant() < 0.0 {
+        vt.row_mut(2).neg_mut();
+        sig[2] = -sig[2];
+    }
+    (u, sig, vt)
+}
+
+/// PlasticineLab's contact of a grid node with a rigid body: inside, the node moves with the body; in the thin band
+/// outside, the inflow of its velocity relative to the body is removed (softly, by the contact weight) and Coulomb
+/// friction slows the tangential part.
+#[inline]
+fn body_contact(b: &RigidBoundary, pos: Vector3<f32>, vg: Vector3<f32>, softness: f32, friction: f32) -> Vector3<f32> {
+    let (dist, normal) = b.signed_distance(pos);
+    let cv = b.velocity_at(pos);
+    if dist <= 0.0 {
+        return cv;
+    }
+    let influence = (-dist * softness).exp().min(1.0);
+    if influence <= 0.1 {
+        return vg;
+    }
+    let iv = vg - cv;
+    let nc = iv.dot(&normal);
+    let mut vt = iv - normal * nc.min(0.0);
+    let vtn = vt.norm();
+    if nc < 0.0 && vtn > 1e-30 {
+        vt = vt / vtn * (vtn + nc * friction).max(0.0);
+    }
+    cv + iv * (1.0 - influence) + vt * influence
+}
+
+/// A node below the table: no downward velocity, Coulomb friction on the rest.
+#[inline]
+fn coulomb_floor(mut vg: Vector3<f32>, friction: f32) -> Vector3<f32> {
+    let vn = vg.z;
+    vg.z = 0.0;
+    let vt = vg.norm();
+    if vt > 1e-30 { vg * ((vt + friction * vn).max(0.0) / vt) } else { Vector3::zeros() }
+}
+
+/// The grid's walls: no velocity out of the domain within `WALL` cells of a face (PlasticineLab's slip walls).
+#[inline]
+fn walls(vg: &mut Vector3<f32>, idx: [usize; 3], size: [usize; 3]) {
+    for a in 0..3 {
+        if (idx[a] < WALL && vg[a] < 0.0) || (idx[a] + WALL > size[a] && vg[a] > 0.0) {
+            vg[a] = 0.0;
+        }
+    }
+}

@@ -1,0 +1,118 @@
+//! Physics checks of the dough solver at the real dough's scale (a 6 x 5.5 x 2.4 cm block on the table at z = 0),
+//! coarse enough to run in seconds in a debug build.
+use nalgebra::Vector3;
+use robocook_sim::{Grid, Material, Mpm, MpmParams, RigidBoundary, SimError, Table, dough};
+
+const DX: f32 = 0.005;
+const TOP: f32 = 0.024;
+
+/// The real dough's block on the table, centred at (0.39, -0.06), and a 10 x 10 x 2 cm plate 2 mm above it.
+fn press_scene(seed: u64) -> Mpm {
+    let (lo, hi) = (Vector3::new(0.36, -0.0875, 0.0), Vector3::new(0.42, -0.0325, TOP));
+    let (pts, vol) = dough::block(lo, hi, DX / 2.0, seed);
+    let material = Material::builtin("dough").unwrap();
+    let grid = Grid::covering(Vector3::new(0.29, -0.15, -0.01), Vector3::new(0.49, 0.03, 0.08), DX).unwrap();
+    let params = MpmParams::for_grid(&material, DX);
+    let mut sim = Mpm::new(grid, params, material, pts, vol).unwrap();
+    sim.table = Some(Table { height: 0.0, friction: None });
+    let mut plate = RigidBoundary::cuboid(Vector3::new(0.05, 0.05, 0.01), Vector3::new(0.39, -0.06, TOP + 0.012));
+    plate.linear_velocity = Vector3::new(0.0, 0.0, -0.05);
+    sim.bodies.push(plate);
+    sim
+}
+
+fn extent(sim: &Mpm, axis: usize) -> f32 {
+    let v = sim.positions().iter().map(|p| p[axis]);
+    v.clone().fold(f32::MIN, f32::max) - v.fold(f32::MAX, f32::min)
+}
+
+fn top(sim: &Mpm) -> f32 {
+    sim.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max)
+}
+
+/// Runs until the plate's bottom has come down to `z`, checking penetration into the plate on the way.
+fn press_to(sim: &mut Mpm, z: f32) -> f32 {
+    let mut worst = 0.0f32;
+    while sim.bodies[0].pose.translation.z - 0.01 > z {
+        sim.substep();
+        let b = &sim.bodies[0];
+        worst = sim.positions().iter().map(|p| -b.signed_distance(*p).0).fold(worst, f32::max);
+    }
+    worst
+}
+
+#[test]
+fn a_press_flattens_and_widens_keeps_volume_and_mass_and_does_not_pass_through() {
+    let mut sim = press_scene(1);
+    let (n0, m0, v0) = (sim.positions().len(), sim.total_mass(), sim.volume());
+    let (w0, d0) = (extent(&sim, 0), extent(&sim, 1));
+    let penetration = press_to(&mut sim, 0.012); // half the height
+    assert!(sim.positions().iter().all(|p| p.iter().all(|c| c.is_finite())), "NaN");
+    // mass: the same particles, and the grid received all of it
+    assert_eq!(sim.positions().len(), n0);
+    assert_eq!(sim.total_mass(), m0);
+    assert!((sim.grid_mass() - m0).abs() < 1e-4 * m0, "grid mass {} against {m0}", sim.grid_mass());
+    // flattened to the plate, widened both ways
+    let h = top(&sim);
+    assert!(h < 0.012 + DX, "top at {h}, plate at 0.012");
+    let (w1, d1) = (extent(&sim, 0), extent(&sim, 1));
+    assert!(w1 > w0 * 1.15 && d1 > d0 * 1.15, "extents {w0} x {d0} -> {w1} x {d1}");
+    // volume within 5 %
+    let v1 = sim.volume();
+    assert!((v1 / v0 - 1.0).abs() < 0.05, "volume {v0} -> {v1}");
+    // nothing deeper in the plate than one cell
+    assert!(penetration < DX, "penetration {penetration} m, dx {DX}");
+    // nothing under the table by more than one cell
+    let low = sim.positions().iter().map(|p| p.z).fold(f32::MAX, f32::min);
+    eprintln!(
+        "press to half height: {n0} particles, top {h:.4} m, extents {w0:.4} x {d0:.4} -> {w1:.4} x {d1:.4} m, \
+         volume x{:.4}, deepest in the plate {:.2} dx, lowest {low:.4} m",
+        v1 / v0,
+        penetration / DX
+    );
+    assert!(low > -DX, "lowest particle at {low}");
+}
+
+#[test]
+fn resting_dough_stays_put() {
+    let mut sim = press_scene(2);
+    sim.bodies[0].linear_velocity = Vector3::zeros();
+    let before = sim.positions().to_vec();
+    sim.run(200);
+    let moved = sim.positions().iter().zip(&before).map(|(a, b)| (a - b).norm()).fold(0.0f32, f32::max);
+    assert!(moved < 0.2 * DX, "a block at rest moved {moved} m under gravity alone");
+}
+
+#[test]
+fn the_same_on_any_number_of_threads() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut sim = press_scene(3);
+            sim.run(60);
+            sim.positions().to_vec()
+        })
+    };
+    let one = run(1);
+    assert_eq!(one, run(2), "1 and 2 threads differ");
+    assert_eq!(one, run(3), "1 and 3 threads differ");
+    assert_ne!(one, press_scene(4).positions().to_vec(), "another seed gives another dough");
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    let m = Material::builtin("dough").unwrap();
+    let grid = Grid::covering(Vector3::zeros(), Vector3::repeat(0.1), DX).unwrap();
+    let p = MpmParams::for_grid(&m, DX);
+    let ok = vec![Vector3::repeat(0.05)];
+    assert!(matches!(Mpm::new(grid, p, m.clone(), vec![], 1e-9), Err(SimError::BadInput { .. })));
+    assert!(Mpm::new(grid, p, m.clone(), vec![Vector3::new(f32::NAN, 0.05, 0.05)], 1e-9).is_err());
+    assert!(Mpm::new(grid, p, m.clone(), vec![Vector3::repeat(5.0)], 1e-9).is_err());
+    assert!(Mpm::new(grid, p, m.clone(), ok.clone(), 0.0).is_err());
+    assert!(Mpm::new(grid, MpmParams { dt: f32::NAN, ..p }, m.clone(), ok.clone(), 1e-9).is_err());
+    let mut bad = m.clone();
+    bad.density = -1.0;
+    assert!(matches!(Mpm::new(grid, p, bad, ok.clone(), 1e-9), Err(SimError::BadMaterial { .. })));
+    assert!(Grid::covering(Vector3::zeros(), Vector3::zeros(), DX).is_err());
+    assert!(Mpm::new(grid, p, m, ok, 1e-9).is_ok());
+}
