@@ -14,12 +14,15 @@ struct Args {
 enum Command {
     /// Perceive the dough: a camera frame directory or a coloured .ply cloud to 300 surface particles.
     Perceive(cli::perceive::PerceiveArgs),
+    /// Simulate the dough in the cell: `robocook sim press` (pictures of before and after with --png).
+    Sim(cli::sim::SimArgs),
 }
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
     let result = match args.command {
         Command::Perceive(a) => cli::perceive::run(a),
+        Command::Sim(a) => cli::sim::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -95,3 +95,27 @@ fn a_posed_tool_is_cut_from_the_dough() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("expected 7 numbers"));
 }
+
+#[test]
+fn sim_press_flattens_the_block_and_draws_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (png, npy) = (dir.path().join("press.png"), dir.path().join("after.npy"));
+    let args = ["sim", "press", "--dx", "0.008", "--depth", "0.4", "--json", "--png", png.to_str().unwrap()];
+    let out = robocook(&[&args[..], &["--out", npy.to_str().unwrap()]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let (h0, h1) = (v["height_m"][0].as_f64().unwrap(), v["height_m"][1].as_f64().unwrap());
+    assert!(h1 < 0.65 * h0, "height {h0} -> {h1}");
+    assert!(v["extent_x_m"][1].as_f64().unwrap() > v["extent_x_m"][0].as_f64().unwrap());
+    assert!((v["volume_ratio"].as_f64().unwrap() - 1.0).abs() < 0.05, "{v}");
+    assert!(image::open(&png).unwrap().width() > 0);
+    let pts = robocook_core::io::read_npy_points(&npy).unwrap();
+    assert_eq!(pts.len() as u64, v["particles"].as_u64().unwrap());
+    // bad input: a clear message, not a panic
+    for bad in [&["sim", "press", "--depth", "2"][..], &["sim", "press", "--material", "cheese"][..]] {
+        let out = robocook(bad);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("error:") && !err.contains("panicked"), "{err}");
+    }
+}

@@ -6,7 +6,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use robocook_sim::{Grid, Material, Mpm, MpmParams, RigidBoundary, Table, dough};
+use robocook_sim::{Grid, Material, Mpm, MpmParams, RigidBoundary, Table, scene};
 
 fn peer_scene() -> Mpm {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
@@ -37,16 +37,8 @@ fn peer_scene() -> Mpm {
 }
 
 fn real_scale() -> Mpm {
-    let dx = 0.005;
-    let (pts, vol) = dough::block(Vector3::new(0.36, -0.0875, 0.0), Vector3::new(0.42, -0.0325, 0.024), dx / 2.0, 1);
-    let m = Material::builtin("dough").expect("shipped");
-    let grid = Grid::covering(Vector3::new(0.29, -0.15, -0.01), Vector3::new(0.49, 0.03, 0.08), dx).expect("grid");
-    let params = MpmParams::for_grid(&m, dx);
-    let mut sim = Mpm::new(grid, params, m, pts, vol).expect("scene");
-    sim.table = Some(Table { height: 0.0, friction: None });
-    let mut plate = RigidBoundary::cuboid(Vector3::new(0.05, 0.05, 0.01), Vector3::new(0.39, -0.06, 0.035));
-    plate.linear_velocity = Vector3::new(0.0, 0.0, -0.05);
-    sim.bodies.push(plate);
+    let mut sim = scene::dough_block(Material::builtin("dough").expect("shipped"), 0.005, 1).expect("scene");
+    sim.bodies.push(scene::press_plate(0.002, 0.05));
     sim.run(100);
     sim
 }

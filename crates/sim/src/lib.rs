@@ -16,6 +16,8 @@ pub mod boundary;
 pub mod dough;
 pub mod material;
 pub mod mpm;
+pub mod scene;
+pub mod svd3;
 
 pub use boundary::{RigidBoundary, Table};
 pub use material::Material;

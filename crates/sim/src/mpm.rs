@@ -505,22 +505,11 @@ fn plastic_return(f: Matrix3<f32>, yield_strain: f32) -> (Matrix3<f32>, Matrix3<
     }
 }
 
-/// SVD with proper rotations: `f = U diag(sig) V^T` with `det U = det V = 1`; the smallest singular value takes the
-/// sign of `det f` (an inverted element shows as a negative value, as Taichi's `svd` returns it).
+/// SVD with proper rotations ([`crate::svd3`]): `f = U diag(sig) V^T` with `det U = det V = 1`; the smallest
+/// singular value takes the sign of `det f` (an inverted element shows as a negative value, as Taichi's `svd`).
 #[inline]
 fn svd_rotations(f: Matrix3<f32>) -> (Matrix3<f32>, Vector3<f32>, Matrix3<f32>) {
-    let svd = f.svd(true, true);
-    let (mut u, mut vt, mut sig) = (svd.u.expect("asked for U"), svd.v_t.expect("asked for V^T"), svd.singular_values);
-    // nalgebra sorts the singular values in decreasing order: the last is the smallest
-    if u.determinant() < 0.0 {
-        u.column_mut(2).neg_mut();
-        sig[2] = -sig[2];
-    }
-    if vt.determinant() < 0.0 {
-        vt.row_mut(2).neg_mut();
-        sig[2] = -sig[2];
-    }
-    (u, sig, vt)
+    crate::svd3::svd(&f)
 }
 
 /// PlasticineLab's contact of a grid node with a rigid body: inside, the node moves with the body; in the thin band

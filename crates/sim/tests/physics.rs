@@ -1,23 +1,15 @@
 //! Physics checks of the dough solver at the real dough's scale (a 6 x 5.5 x 2.4 cm block on the table at z = 0),
 //! coarse enough to run in seconds in a debug build.
 use nalgebra::Vector3;
-use robocook_sim::{Grid, Material, Mpm, MpmParams, RigidBoundary, SimError, Table, dough};
+use robocook_sim::{Grid, Material, Mpm, MpmParams, SimError, scene};
 
 const DX: f32 = 0.005;
-const TOP: f32 = 0.024;
+const TOP: f32 = scene::BLOCK_SIZE[2];
 
-/// The real dough's block on the table, centred at (0.39, -0.06), and a 10 x 10 x 2 cm plate 2 mm above it.
+/// The real dough's block on the table and a plate 2 mm above it, coming down at 5 cm/s.
 fn press_scene(seed: u64) -> Mpm {
-    let (lo, hi) = (Vector3::new(0.36, -0.0875, 0.0), Vector3::new(0.42, -0.0325, TOP));
-    let (pts, vol) = dough::block(lo, hi, DX / 2.0, seed);
-    let material = Material::builtin("dough").unwrap();
-    let grid = Grid::covering(Vector3::new(0.29, -0.15, -0.01), Vector3::new(0.49, 0.03, 0.08), DX).unwrap();
-    let params = MpmParams::for_grid(&material, DX);
-    let mut sim = Mpm::new(grid, params, material, pts, vol).unwrap();
-    sim.table = Some(Table { height: 0.0, friction: None });
-    let mut plate = RigidBoundary::cuboid(Vector3::new(0.05, 0.05, 0.01), Vector3::new(0.39, -0.06, TOP + 0.012));
-    plate.linear_velocity = Vector3::new(0.0, 0.0, -0.05);
-    sim.bodies.push(plate);
+    let mut sim = scene::dough_block(Material::builtin("dough").unwrap(), DX, seed).unwrap();
+    sim.bodies.push(scene::press_plate(0.002, 0.05));
     sim
 }
 
@@ -33,7 +25,7 @@ fn top(sim: &Mpm) -> f32 {
 /// Runs until the plate's bottom has come down to `z`, checking penetration into the plate on the way.
 fn press_to(sim: &mut Mpm, z: f32) -> f32 {
     let mut worst = 0.0f32;
-    while sim.bodies[0].pose.translation.z - 0.01 > z {
+    while scene::bottom(&sim.bodies[0]) > z {
         sim.substep();
         let b = &sim.bodies[0];
         worst = sim.positions().iter().map(|p| -b.signed_distance(*p).0).fold(worst, f32::max);
@@ -46,7 +38,7 @@ fn a_press_flattens_and_widens_keeps_volume_and_mass_and_does_not_pass_through()
     let mut sim = press_scene(1);
     let (n0, m0, v0) = (sim.positions().len(), sim.total_mass(), sim.volume());
     let (w0, d0) = (extent(&sim, 0), extent(&sim, 1));
-    let penetration = press_to(&mut sim, 0.012); // half the height
+    let penetration = press_to(&mut sim, TOP / 2.0);
     assert!(sim.positions().iter().all(|p| p.iter().all(|c| c.is_finite())), "NaN");
     // mass: the same particles, and the grid received all of it
     assert_eq!(sim.positions().len(), n0);
@@ -54,7 +46,7 @@ fn a_press_flattens_and_widens_keeps_volume_and_mass_and_does_not_pass_through()
     assert!((sim.grid_mass() - m0).abs() < 1e-4 * m0, "grid mass {} against {m0}", sim.grid_mass());
     // flattened to the plate, widened both ways
     let h = top(&sim);
-    assert!(h < 0.012 + DX, "top at {h}, plate at 0.012");
+    assert!(h < TOP / 2.0 + DX, "top at {h}, plate at {}", TOP / 2.0);
     let (w1, d1) = (extent(&sim, 0), extent(&sim, 1));
     assert!(w1 > w0 * 1.15 && d1 > d0 * 1.15, "extents {w0} x {d0} -> {w1} x {d1}");
     // volume within 5 %

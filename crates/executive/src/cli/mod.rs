@@ -1,3 +1,4 @@
 //! One module per subcommand.
 pub mod perceive;
 pub mod render;
+pub mod sim;
