@@ -13,3 +13,4 @@ docs:
 bench:
 	bash bench/perception.sh
 	bash bench/graph.sh
+	bash bench/mpm.sh

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job of the project as it stands: build `robocook` and perceive a real RoboCook capture (four cameras,
 # merged) into 300 dough particles, printing per-stage timings and the distance to the original system's output,
-# and drawing ours (orange) over the original's (grey) in out/particles.png.
+# and drawing ours (orange) over the original's (grey) in out/particles.png; then press the simulated dough (the real
+# initial block) to half its height, drawing before and after in out/press.png.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA="${ROBOCOOK_REAL_DATA:-../shared/data/robocook-real}"
@@ -10,3 +11,4 @@ cargo build --release -q -p robocook-executive
 mkdir -p out
 ./target/release/robocook perceive "$DATA/$STAGE/raw_4096_rgb.ply" \
   --reference "$DATA/$STAGE/surface_300.npy" --out out/particles.npy --png out/particles.png
+./target/release/robocook sim press --png out/press.png
