@@ -6,7 +6,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use robocook_sim::{Grid, Material, Mpm, MpmParams, RigidBoundary, Table, scene};
+use robocook_sim::{Material, Mpm, scene};
 
 fn peer_scene() -> Mpm {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
@@ -15,23 +15,7 @@ fn peer_scene() -> Mpm {
     let x: Vec<Vector3<f32>> = (0..10_000)
         .map(|_| lo + Vector3::new(0.2 * rng.random::<f32>(), 0.2 * rng.random::<f32>(), 0.12 * rng.random::<f32>()))
         .collect();
-    let m = Material {
-        name: "taichi-peer".into(),
-        youngs_modulus: 5e3,
-        poisson_ratio: 0.2,
-        yield_stress: 50.0,
-        density: 1.0,
-        table_friction: 1.5,
-        tool_friction: 0.9,
-        description: String::new(),
-    };
-    let grid = Grid { origin: Vector3::zeros(), dx, size: [64; 3] };
-    let params = MpmParams { dt: 1e-4, gravity: Vector3::new(0.0, 0.0, -30.0), contact_softness: 666.0 };
-    let mut sim = Mpm::new(grid, params, m, x, 0.2 * 0.2 * 0.12 / 1e4).expect("scene");
-    sim.table = Some(Table { height: 3.0 * dx, friction: None });
-    let mut tool = RigidBoundary::cuboid(Vector3::new(0.06, 0.06, 0.05), Vector3::new(0.5, 0.5, lo.z + 0.174));
-    tool.linear_velocity = Vector3::new(0.0, 0.0, -0.3);
-    sim.bodies.push(tool);
+    let mut sim = scene::taichi_peer(x).expect("scene");
     sim.run(300); // the tool in contact
     sim
 }

@@ -5,7 +5,7 @@
 //! median time per substep over REPEATS chunks of CHUNK substeps (after a warm-up chunk), and the peer's sanity
 //! figures, computed the same way after as many substeps as the peer runs.
 use nalgebra::Vector3;
-use robocook_sim::{Grid, Material, Mpm, MpmParams, RigidBoundary, Table};
+use robocook_sim::scene;
 use std::time::Instant;
 
 fn main() {
@@ -18,26 +18,10 @@ fn main() {
         std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e} (run the peer with DUMP_INPUTS)", path.display()));
     let flat: Vec<f64> = npyz::NpyFile::new(&bytes[..]).expect("npy").into_vec().expect("f64 (N, 3)");
     let x0: Vec<Vector3<f32>> = flat.chunks(3).map(|c| Vector3::new(c[0] as f32, c[1] as f32, c[2] as f32)).collect();
-    let material = Material {
-        name: "taichi-peer".into(),
-        youngs_modulus: 5e3,
-        poisson_ratio: 0.2,
-        yield_stress: 50.0,
-        density: 1.0,
-        table_friction: 1.5,
-        tool_friction: 0.9,
-        description: String::new(),
-    };
-    let dx = 1.0 / 64.0;
-    let grid = Grid { origin: Vector3::zeros(), dx, size: [64; 3] };
-    let params = MpmParams { dt: 1e-4, gravity: Vector3::new(0.0, 0.0, -30.0), contact_softness: 666.0 };
     let n = x0.len();
-    let mut sim = Mpm::new(grid, params, material, x0.clone(), 0.2 * 0.2 * 0.12 / n as f32).expect("the peer's scene");
-    sim.table = Some(Table { height: 3.0 * dx, friction: None });
-    let half = Vector3::new(0.06, 0.06, 0.05);
-    let mut tool = RigidBoundary::cuboid(half, Vector3::new(0.5, 0.5, 3.0 * dx + 0.12 + 0.05 + 0.004));
-    tool.linear_velocity = Vector3::new(0.0, 0.0, -0.3);
-    sim.bodies.push(tool);
+    let dx = 1.0 / 64.0;
+    let half = Vector3::from(scene::TAICHI_TOOL_HALF);
+    let mut sim = scene::taichi_peer(x0.clone()).expect("the peer's scene");
     let t = Instant::now();
     sim.substep();
     let first = t.elapsed().as_secs_f64();

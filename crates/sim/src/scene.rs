@@ -37,3 +37,36 @@ pub fn press_plate(gap: f32, speed: f32) -> RigidBoundary {
 pub fn bottom(b: &RigidBoundary) -> f32 {
     b.bounds(0.0).0.z
 }
+
+/// The Taichi MPM peer's scene (`shared/bench/peers/mpm_taichi.py`) around the given particles (its block of
+/// 0.2 x 0.2 x 0.12 on the floor of the unit cube): a 64^3 grid, E = 5e3, nu = 0.2, yield stress 50, density 1,
+/// gravity 30, dt = 1e-4, contact softness 666, floor friction 1.5 at z = 3 dx, and its 0.12 x 0.12 x 0.1 box tool 4 mm
+/// above the block, coming down at 0.3 units/s. Normalised units, as the peer's.
+pub fn taichi_peer(positions: Vec<Vector3<f32>>) -> Result<Mpm, SimError> {
+    let material = Material {
+        name: "taichi-peer".into(),
+        youngs_modulus: 5e3,
+        poisson_ratio: 0.2,
+        yield_stress: 50.0,
+        density: 1.0,
+        table_friction: 1.5,
+        tool_friction: 0.9,
+        description: "the Taichi peer's normalised material".into(),
+    };
+    let dx = 1.0 / 64.0;
+    let grid = Grid { origin: Vector3::zeros(), dx, size: [64; 3] };
+    let params = MpmParams { dt: 1e-4, gravity: Vector3::new(0.0, 0.0, -30.0), contact_softness: 666.0 };
+    let n = positions.len().max(1);
+    let mut sim = Mpm::new(grid, params, material, positions, 0.2 * 0.2 * 0.12 / n as f32)?;
+    sim.table = Some(Table { height: 3.0 * dx, friction: None });
+    let mut tool = RigidBoundary::cuboid(Vector3::from(TAICHI_TOOL_HALF), Vector3::new(0.5, 0.5, TAICHI_TOOL_START_Z));
+    tool.linear_velocity = Vector3::new(0.0, 0.0, -0.3);
+    sim.bodies.push(tool);
+    Ok(sim)
+}
+
+/// Height of the peer's tool centre at the start: block top (3 dx + 0.12) + half height 0.05 + 4 mm.
+const TAICHI_TOOL_START_Z: f32 = 3.0 / 64.0 + 0.12 + 0.05 + 0.004;
+
+/// Half extents of the peer's tool.
+pub const TAICHI_TOOL_HALF: [f32; 3] = [0.06, 0.06, 0.05];
