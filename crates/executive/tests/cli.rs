@@ -97,7 +97,7 @@ fn a_posed_tool_is_cut_from_the_dough() {
 }
 
 #[test]
-fn sim_press_flattens_the_block_and_draws_it() {
+fn sim_press_and_pinch_shape_the_block_and_draw_it() {
     let dir = tempfile::tempdir().unwrap();
     let (png, npy) = (dir.path().join("press.png"), dir.path().join("after.npy"));
     let args = ["sim", "press", "--dx", "0.008", "--depth", "0.4", "--json", "--png", png.to_str().unwrap()];
@@ -111,8 +111,14 @@ fn sim_press_flattens_the_block_and_draws_it() {
     assert!(image::open(&png).unwrap().width() > 0);
     let pts = robocook_core::io::read_npy_points(&npy).unwrap();
     assert_eq!(pts.len() as u64, v["particles"].as_u64().unwrap());
+    let pinch = dir.path().join("pinch.png");
+    let out = robocook(&["sim", "pinch", "--dx", "0.008", "--json", "--png", pinch.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert!((v["volume_ratio"].as_f64().unwrap() - 1.0).abs() < 0.05, "{v}");
+    assert!(image::open(&pinch).unwrap().width() > 0);
     // bad input: a clear message, not a panic
-    for bad in [&["sim", "press", "--depth", "2"][..], &["sim", "press", "--material", "cheese"][..]] {
+    for bad in [&["sim", "press", "--depth", "2"][..], &["sim", "pinch", "--material", "cheese"][..]] {
         let out = robocook(bad);
         assert!(!out.status.success());
         let err = String::from_utf8_lossy(&out.stderr);

@@ -23,3 +23,92 @@ pub fn block(lo: Vector3<f32>, hi: Vector3<f32>, spacing: f32, seed: u64) -> (Ve
     let volume = (hi - lo).product() / pts.len() as f32;
     (pts, volume)
 }
+
+/// Particles filling the volume that a dense cloud samples (the original's `dense.npy`: points inside the
+/// reconstructed dough): the cells of a lattice of spacing `spacing` that hold at least one cloud point, one jittered
+/// particle per cell. Returns the positions and the volume each stands for (one cell), so the dough's volume is the
+/// occupied cells' volume. `None` for an empty cloud or one with a non-finite point.
+pub fn from_dense(cloud: &[Vector3<f32>], spacing: f32, seed: u64) -> Option<(Vec<Vector3<f32>>, f32)> {
+    if cloud.is_empty() || !(spacing > 0.0) || cloud.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
+        return None;
+    }
+    let lo = cloud.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
+    let cell = |p: &Vector3<f32>| [0, 1, 2].map(|a| ((p[a] - lo[a]) / spacing).floor() as i64);
+    let mut cells: Vec<[i64; 3]> = cloud.iter().map(cell).collect();
+    cells.sort_unstable();
+    cells.dedup();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let pts = cells
+        .iter()
+        .map(|c| {
+            let u = Vector3::new(rng.random::<f32>(), rng.random::<f32>(), rng.random::<f32>());
+            lo + (Vector3::new(c[0] as f32, c[1] as f32, c[2] as f32) + u) * spacing
+        })
+        .collect();
+    Some((pts, spacing.powi(3)))
+}
+
+/// A random blob: a lumpy ellipsoid of roughly the given half extents on the table around `centre` (x, y; its bottom
+/// at z = 0), its radius modulated by a few random low-order bumps, filled with one jittered particle per lattice
+/// cell of `spacing`. The same seed gives the same blob.
+pub fn blob(centre: [f32; 2], half: Vector3<f32>, spacing: f32, seed: u64) -> (Vec<Vector3<f32>>, f32) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    // three bumps: direction, strength
+    let bumps: Vec<(Vector3<f32>, f32)> = (0..3)
+        .map(|_| {
+            let d = Vector3::new(rng.random::<f32>() - 0.5, rng.random::<f32>() - 0.5, rng.random::<f32>() - 0.5);
+            (d.try_normalize(1e-6).unwrap_or(Vector3::x()), 0.1 + 0.15 * rng.random::<f32>())
+        })
+        .collect();
+    let c = Vector3::new(centre[0], centre[1], half.z);
+    let inside = |p: &Vector3<f32>| {
+        let q = (p - c).component_div(&half);
+        let r = q.norm();
+        let dir = if r > 1e-9 { q / r } else { Vector3::z() };
+        let scale: f32 = 1.0 + bumps.iter().map(|(d, s)| s * (dir.dot(d).max(0.0).powi(2) - 0.25)).sum::<f32>();
+        r <= scale && p.z >= 0.0
+    };
+    let ext = half * 1.5;
+    let (grid, _) = block(c - ext, c + ext, spacing, rng.random());
+    let pts: Vec<Vector3<f32>> = grid.into_iter().filter(|p| inside(p)).collect();
+    (pts, spacing.powi(3))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dense_cloud_fills_its_volume() {
+        // a dense sample of a 4 x 3 x 2 cm box, 1 mm apart
+        let mut cloud = vec![];
+        for i in 0..40 {
+            for j in 0..30 {
+                for k in 0..20 {
+                    cloud.push(Vector3::new(i as f32, j as f32, k as f32) * 0.001 + Vector3::repeat(0.0005));
+                }
+            }
+        }
+        let (pts, vol) = from_dense(&cloud, 0.002, 1).unwrap();
+        let total = pts.len() as f32 * vol;
+        assert!((total / 2.4e-5 - 1.0).abs() < 0.01, "volume {total}");
+        // the lattice starts at the cloud's lowest corner (0.5 mm): particles stay within its cells
+        let hi = [0.0405, 0.0305, 0.0205];
+        assert!(pts.iter().all(|p| (0..3).all(|a| p[a] >= 0.0005 - 1e-6 && p[a] <= hi[a] + 1e-6)));
+        assert!(from_dense(&[], 0.002, 1).is_none());
+        assert!(from_dense(&[Vector3::new(f32::NAN, 0.0, 0.0)], 0.002, 1).is_none());
+    }
+
+    #[test]
+    fn blobs_are_lumpy_seeded_and_on_the_table() {
+        let half = Vector3::new(0.03, 0.028, 0.012);
+        let (a, va) = blob([0.39, -0.06], half, 0.002, 1);
+        let (b, _) = blob([0.39, -0.06], half, 0.002, 2);
+        assert_eq!(a, blob([0.39, -0.06], half, 0.002, 1).0);
+        assert_ne!(a.len(), b.len());
+        let ellipsoid = 4.0 / 3.0 * std::f32::consts::PI * half.x * half.y * half.z;
+        let v = a.len() as f32 * va;
+        assert!(v > 0.6 * ellipsoid && v < 1.6 * ellipsoid, "{v} against {ellipsoid}");
+        assert!(a.iter().all(|p| p.z >= 0.0));
+    }
+}

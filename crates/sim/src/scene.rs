@@ -70,3 +70,29 @@ const TAICHI_TOOL_START_Z: f32 = 3.0 / 64.0 + 0.12 + 0.05 + 0.004;
 
 /// Half extents of the peer's tool.
 pub const TAICHI_TOOL_HALF: [f32; 3] = [0.06, 0.06, 0.05];
+
+/// Radius of the rod fingers of [`rod_fingers`], m (thick enough to span three cells of a 5 mm grid: a rod thinner
+/// than the grid lets the dough through between its nodes).
+pub const ROD_RADIUS: f32 = 0.008;
+
+/// Two vertical rods (radius 8 mm, 5 cm tall, their bottoms 2 mm above the table) on either side of the block along
+/// x, `gap` outside its faces, closing towards its centre at `speed` m/s each: a pinch by a rod gripper.
+pub fn rod_fingers(gap: f32, speed: f32) -> [RigidBoundary; 2] {
+    let upright =
+        parry3d::math::Rot3::from_scaled_axis(parry3d::math::Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0));
+    [-1.0f32, 1.0].map(|side| {
+        let x = DOUGH_CENTRE[0] + side * (BLOCK_SIZE[0] / 2.0 + gap + ROD_RADIUS);
+        let mut rod = RigidBoundary::new(
+            parry3d::shape::SharedShape::cylinder(0.025, ROD_RADIUS),
+            parry3d::math::Pose::from_parts(parry3d::math::Vector::new(x, DOUGH_CENTRE[1], 0.027), upright),
+        );
+        rod.linear_velocity = Vector3::new(-side * speed, 0.0, 0.0);
+        rod
+    })
+}
+
+/// The inner gap between the two rods of [`rod_fingers`] (surface to surface along x), m.
+pub fn rod_gap(rods: &[RigidBoundary]) -> f32 {
+    let x: Vec<f32> = rods.iter().map(|r| r.pose.translation.x).collect();
+    (x[1] - x[0]).abs() - 2.0 * ROD_RADIUS
+}

@@ -108,3 +108,43 @@ fn bad_input_is_an_error() {
     assert!(Grid::covering(Vector3::zeros(), Vector3::zeros(), DX).is_err());
     assert!(Mpm::new(grid, p, m, ok, 1e-9).is_ok());
 }
+
+/// The dough's extent along x within the slice `|y - y0| < half`, above z = 6 mm (the rods end 2 mm over the
+/// table: the thin layer under them is not pinched).
+fn width_at(sim: &Mpm, y0: f32, half: f32) -> f32 {
+    let xs: Vec<f32> = sim.positions().iter().filter(|p| (p.y - y0).abs() < half && p.z > 0.006).map(|p| p.x).collect();
+    xs.iter().cloned().fold(f32::MIN, f32::max) - xs.iter().cloned().fold(f32::MAX, f32::min)
+}
+
+#[test]
+fn a_rod_pinch_leaves_two_dents_where_the_rods_were() {
+    let mut sim = scene::dough_block(Material::builtin("dough").unwrap(), DX, 5).unwrap();
+    sim.bodies.extend(scene::rod_fingers(0.002, 0.05));
+    let yc = scene::DOUGH_CENTRE[1];
+    let (mid0, end0) = (width_at(&sim, yc, 0.004), width_at(&sim, yc + 0.02, 0.004));
+    // close to a 3 cm gap (each rod 1.5 cm into the 6 cm block), then open again
+    while scene::rod_gap(&sim.bodies) > 0.03 {
+        sim.substep();
+    }
+    let pen =
+        sim.bodies.iter().flat_map(|b| sim.positions().iter().map(|p| -b.signed_distance(*p).0)).fold(0.0f32, f32::max);
+    eprintln!("closed: width at the rods {:.4}, deepest in a rod {:.2} dx", width_at(&sim, yc, 0.004), pen / DX);
+    for b in &mut sim.bodies {
+        b.linear_velocity = -b.linear_velocity;
+    }
+    sim.run(100);
+    let (mid1, end1) = (width_at(&sim, yc, 0.004), width_at(&sim, yc + 0.02, 0.004));
+    eprintln!("rod pinch: width at the rods {mid0:.4} -> {mid1:.4} m, 2 cm away {end0:.4} -> {end1:.4} m");
+    // dents at the rods: the slice between them lost most of the 3 cm the rods pushed in, and kept it after release
+    assert!(mid1 < mid0 - 0.02, "width at the rods {mid0} -> {mid1}");
+    // away from the rods the dough did not narrow (it bulges a little, if anything)
+    assert!(end1 > end0 - 0.005, "width 2 cm away {end0} -> {end1}");
+    // the narrowest slice is where the rods were
+    let (narrow, _) = (-20..=20)
+        .map(|i| {
+            let y = yc + i as f32 * 0.001;
+            (y, width_at(&sim, y, 0.002))
+        })
+        .fold((0.0, f32::MAX), |best, (y, w)| if w < best.1 { (y, w) } else { best });
+    assert!((narrow - yc).abs() < 0.006, "narrowest slice at y = {narrow}, the rods at {yc}");
+}

@@ -1,4 +1,4 @@
-//! `robocook sim press`: the simulated dough under a tool, with pictures of before and after.
+//! `robocook sim press|pinch`: the simulated dough under a tool, with pictures of before and after.
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use nalgebra::Point3;
@@ -17,22 +17,25 @@ pub struct SimArgs {
 #[derive(Subcommand, Debug)]
 pub enum SimAction {
     /// Press the real initial block (6 x 5.5 x 2.4 cm) with a flat 10 x 10 cm plate.
-    Press(PressArgs),
+    Press(ActionArgs),
+    /// Pinch the real initial block between two rods (radius 8 mm) closing along x, then open them.
+    Pinch(ActionArgs),
 }
 
-/// Arguments of `robocook sim press`.
+/// Arguments of `robocook sim press` and `robocook sim pinch`.
 #[derive(Args, Debug)]
-pub struct PressArgs {
+pub struct ActionArgs {
     /// A shipped material (dough, play_doh, air_dry_clay, model_foam).
     #[arg(long, default_value = "dough")]
     pub material: String,
     /// A material file (TOML, the keys of crates/sim/materials/dough.toml), instead of --material.
     #[arg(long)]
     pub material_file: Option<PathBuf>,
-    /// How far to press, as a fraction of the block's height (0 to 0.9).
+    /// How far: a press goes down this fraction of the block's height, a pinch closes the rods to leave this
+    /// fraction of its width between them (0 to 0.9).
     #[arg(long, default_value_t = 0.5)]
     pub depth: f32,
-    /// Plate speed, m/s.
+    /// Tool speed, m/s.
     #[arg(long, default_value_t = 0.05)]
     pub speed: f32,
     /// Grid spacing, m (two particles per cell along each axis).
@@ -54,13 +57,20 @@ pub struct PressArgs {
 
 pub fn run(a: SimArgs) -> Result<()> {
     match a.action {
-        SimAction::Press(p) => press(p),
+        SimAction::Press(p) => act(p, Kind::Press),
+        SimAction::Pinch(p) => act(p, Kind::Pinch),
     }
 }
 
-fn press(a: PressArgs) -> Result<()> {
+#[derive(Clone, Copy, PartialEq)]
+enum Kind {
+    Press,
+    Pinch,
+}
+
+fn act(a: ActionArgs, kind: Kind) -> Result<()> {
     if !(0.0..=0.9).contains(&a.depth) {
-        bail!("--depth must be between 0 and 0.9 of the block's height, got {}", a.depth);
+        bail!("--depth must be between 0 and 0.9, got {}", a.depth);
     }
     if !(a.speed > 0.0 && a.speed <= 1.0) {
         bail!("--speed must be in (0, 1] m/s, got {}", a.speed);
@@ -74,28 +84,55 @@ fn press(a: PressArgs) -> Result<()> {
     };
     let mut sim = scene::dough_block(material, a.dx, a.seed)?;
     let gap = 0.002;
-    sim.bodies.push(scene::press_plate(gap, a.speed));
+    match kind {
+        Kind::Press => sim.bodies.push(scene::press_plate(gap, a.speed)),
+        Kind::Pinch => sim.bodies.extend(scene::rod_fingers(gap, a.speed)),
+    }
     let before: Vec<Point3<f32>> = sim.positions().iter().map(|p| Point3::from(*p)).collect();
     let (v0, h0) = (sim.volume(), top(&before));
-    let target = scene::BLOCK_SIZE[2] * (1.0 - a.depth);
-    let steps = ((gap + scene::BLOCK_SIZE[2] - target) / (a.speed * sim.params.dt)).ceil() as u64;
+    // how far the tool travels: down to the target height, or in to the target gap (each rod half the way)
+    let (press_to, pinch_to) = (scene::BLOCK_SIZE[2] * (1.0 - a.depth), scene::BLOCK_SIZE[0] * a.depth);
+    let travel = match kind {
+        Kind::Press => gap + scene::BLOCK_SIZE[2] - press_to,
+        Kind::Pinch => gap + (scene::BLOCK_SIZE[0] - pinch_to) / 2.0,
+    };
+    const RELEASE: u64 = 100; // substeps opening the rods after a pinch
+    let steps = (travel / (a.speed * sim.params.dt)).ceil() as u64 + if kind == Kind::Pinch { RELEASE } else { 0 };
     let bar = (!a.json).then(|| {
         let b = indicatif::ProgressBar::new(steps);
         b.set_style(
-            indicatif::ProgressStyle::with_template("pressing {bar:40} {pos}/{len} substeps, {elapsed} ({eta} left)")
+            indicatif::ProgressStyle::with_template("simulating {bar:40} {pos}/{len} substeps, {elapsed} ({eta} left)")
                 .expect("template"),
         );
         b
     });
     let t = Instant::now();
     let mut n = 0u64;
-    while scene::bottom(&sim.bodies[0]) > target {
+    let mut step = |sim: &mut robocook_sim::Mpm| {
         sim.substep();
         n += 1;
         if n.is_multiple_of(50)
             && let Some(b) = &bar
         {
             b.set_position(n);
+        }
+    };
+    match kind {
+        Kind::Press => {
+            while scene::bottom(&sim.bodies[0]) > press_to {
+                step(&mut sim);
+            }
+        }
+        Kind::Pinch => {
+            while scene::rod_gap(&sim.bodies) > pinch_to {
+                step(&mut sim);
+            }
+            for b in &mut sim.bodies {
+                b.linear_velocity = -b.linear_velocity;
+            }
+            for _ in 0..RELEASE {
+                step(&mut sim);
+            }
         }
     }
     if let Some(b) = bar {
