@@ -15,18 +15,22 @@ const SWEEPS: usize = 6;
 
 /// `(U, sigma, V^T)`.
 pub fn svd(a: &Matrix3<f32>) -> (Matrix3<f32>, Vector3<f32>, Matrix3<f32>) {
-    let mut s = a.transpose() * a;
-    let mut v = Matrix3::identity();
+    // A^T A as its diagonal and off-diagonal (01, 02, 12); V row-major
+    let ata = a.transpose() * a;
+    let mut d = [ata[(0, 0)], ata[(1, 1)], ata[(2, 2)]];
+    let mut o = [ata[(0, 1)], ata[(0, 2)], ata[(1, 2)]];
+    let mut vr = [[1.0f32, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
     for _ in 0..SWEEPS {
-        let off = s[(0, 1)].powi(2) + s[(0, 2)].powi(2) + s[(1, 2)].powi(2);
-        let diag = s[(0, 0)].powi(2) + s[(1, 1)].powi(2) + s[(2, 2)].powi(2);
-        if off <= 1e-12 * diag {
+        let off = o[0] * o[0] + o[1] * o[1] + o[2] * o[2];
+        if off <= 1e-12 * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) {
             break;
         }
-        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
-            jacobi(&mut s, &mut v, p, q);
+        // (p, q, index of pq, of rp, of rq) for the pairs (0, 1), (0, 2), (1, 2)
+        for (p, q, pq, rp, rq) in [(0, 1, 0, 1, 2), (0, 2, 1, 0, 2), (1, 2, 2, 0, 1)] {
+            jacobi(&mut d, &mut o, &mut vr, [p, q, pq, rp, rq]);
         }
     }
+    let mut v = Matrix3::from_fn(|i, j| vr[i][j]);
     // B = a V; order its columns by decreasing norm, keeping det V = 1 (a swap flips one column's sign)
     let mut b = a * v;
     let mut norms = Vector3::new(b.column(0).norm_squared(), b.column(1).norm_squared(), b.column(2).norm_squared());
@@ -71,32 +75,29 @@ pub fn svd(a: &Matrix3<f32>) -> (Matrix3<f32>, Vector3<f32>, Matrix3<f32>) {
     (u, sigma, v.transpose())
 }
 
-/// One Jacobi rotation in the (p, q) plane zeroing `s[p][q]`, accumulated into `v`.
+/// One Jacobi rotation in the (p, q) plane zeroing the off-diagonal `pq` of the symmetric matrix (diagonal `d`,
+/// off-diagonal `o`; `rp`, `rq` index the entries that pair p and q with the third axis), accumulated into the
+/// columns p, q of `v` (Numerical Recipes' update: only the entries the rotation changes).
 #[inline(always)]
-fn jacobi(s: &mut Matrix3<f32>, v: &mut Matrix3<f32>, p: usize, q: usize) {
-    let apq = s[(p, q)];
+fn jacobi(d: &mut [f32; 3], o: &mut [f32; 3], v: &mut [[f32; 3]; 3], [p, q, pq, rp, rq]: [usize; 5]) {
+    let apq = o[pq];
     if apq == 0.0 {
         return;
     }
-    let theta = (s[(q, q)] - s[(p, p)]) / (2.0 * apq);
+    let theta = (d[q] - d[p]) / (2.0 * apq);
     let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
     let c = 1.0 / (t * t + 1.0).sqrt();
     let sn = t * c;
-    // S <- J^T S J with J the rotation of (p, q) by (c, s)
-    for k in 0..3 {
-        let (skp, skq) = (s[(k, p)], s[(k, q)]);
-        s[(k, p)] = c * skp - sn * skq;
-        s[(k, q)] = sn * skp + c * skq;
-    }
-    for k in 0..3 {
-        let (spk, sqk) = (s[(p, k)], s[(q, k)]);
-        s[(p, k)] = c * spk - sn * sqk;
-        s[(q, k)] = sn * spk + c * sqk;
-    }
-    for k in 0..3 {
-        let (vkp, vkq) = (v[(k, p)], v[(k, q)]);
-        v[(k, p)] = c * vkp - sn * vkq;
-        v[(k, q)] = sn * vkp + c * vkq;
+    d[p] -= t * apq;
+    d[q] += t * apq;
+    o[pq] = 0.0;
+    let (orp, orq) = (o[rp], o[rq]);
+    o[rp] = c * orp - sn * orq;
+    o[rq] = sn * orp + c * orq;
+    for row in v.iter_mut() {
+        let (vp, vq) = (row[p], row[q]);
+        row[p] = c * vp - sn * vq;
+        row[q] = sn * vp + c * vq;
     }
 }
 
