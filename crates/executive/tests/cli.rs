@@ -118,7 +118,13 @@ fn sim_press_and_pinch_shape_the_block_and_draw_it() {
     assert!((v["volume_ratio"].as_f64().unwrap() - 1.0).abs() < 0.05, "{v}");
     assert!(image::open(&pinch).unwrap().width() > 0);
     // bad input: a clear message, not a panic
-    for bad in [&["sim", "press", "--depth", "2"][..], &["sim", "pinch", "--material", "cheese"][..]] {
+    let bad_inputs = [
+        &["sim", "press", "--depth", "2"][..],
+        &["sim", "pinch", "--material", "cheese"][..],
+        &["sim", "roll", "--speed", "-1"][..],
+        &["sim", "roll", "--material-file", "/nonexistent.toml"][..],
+    ];
+    for bad in bad_inputs {
         let out = robocook(bad);
         assert!(!out.status.success());
         let err = String::from_utf8_lossy(&out.stderr);

@@ -44,6 +44,12 @@ impl RigidBoundary {
         Self::new(shape, Pose::from_translation(Vector::new(centre.x, centre.y, centre.z)))
     }
 
+    /// The same body with another shape.
+    pub fn with_shape(mut self, shape: SharedShape) -> Self {
+        self.shape = shape;
+        self
+    }
+
     /// Signed distance from `p` to the surface (negative inside) and the outward unit normal there.
     pub fn signed_distance(&self, p: Vector3<f32>) -> (f32, Vector3<f32>) {
         let q = Vector::new(p.x, p.y, p.z);

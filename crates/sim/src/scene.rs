@@ -96,3 +96,26 @@ pub fn rod_gap(rods: &[RigidBoundary]) -> f32 {
     let x: Vec<f32> = rods.iter().map(|r| r.pose.translation.x).collect();
     (x[1] - x[0]).abs() - 2.0 * ROD_RADIUS
 }
+
+/// Radius of the roller of [`roller`], m.
+pub const ROLLER_RADIUS: f32 = 0.015;
+
+/// A rolling pin: a horizontal cylinder (radius 1.5 cm, 12 cm long, its axis along y) over the block's -x end, its
+/// bottom `gap` above the block, at rest; [`roll`] drives it.
+pub fn roller(gap: f32) -> RigidBoundary {
+    // parry's cylinder axis is y already
+    let centre = Vector3::new(
+        DOUGH_CENTRE[0] - BLOCK_SIZE[0] / 2.0 + ROLLER_RADIUS,
+        DOUGH_CENTRE[1],
+        BLOCK_SIZE[2] + gap + ROLLER_RADIUS,
+    );
+    RigidBoundary::cuboid(Vector3::zeros(), centre)
+        .with_shape(parry3d::shape::SharedShape::cylinder(0.06, ROLLER_RADIUS))
+}
+
+/// Sets body `b` rolling along +x at `speed` m/s without slipping on a surface below it (angular velocity
+/// `speed / radius` about +y).
+pub fn roll(b: &mut RigidBoundary, speed: f32, radius: f32) {
+    b.linear_velocity = Vector3::new(speed, 0.0, 0.0);
+    b.angular_velocity = Vector3::new(0.0, speed / radius, 0.0);
+}

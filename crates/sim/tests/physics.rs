@@ -148,3 +148,43 @@ fn a_rod_pinch_leaves_two_dents_where_the_rods_were() {
         .fold((0.0, f32::MAX), |best, (y, w)| if w < best.1 { (y, w) } else { best });
     assert!((narrow - yc).abs() < 0.006, "narrowest slice at y = {narrow}, the rods at {yc}");
 }
+
+/// The dough's top within the slice `|x - x0| < half` across the block's middle (|y - centre| < 1 cm).
+fn height_at(sim: &Mpm, x0: f32, half: f32) -> f32 {
+    let yc = scene::DOUGH_CENTRE[1];
+    sim.positions()
+        .iter()
+        .filter(|p| (p.x - x0).abs() < half && (p.y - yc).abs() < 0.01)
+        .map(|p| p.z)
+        .fold(f32::MIN, f32::max)
+}
+
+#[test]
+fn the_roller_lowers_the_height_along_its_path() {
+    let mut sim = scene::dough_block(Material::builtin("dough").unwrap(), DX, 6).unwrap();
+    sim.bodies.push(scene::roller(0.002));
+    let xc = scene::DOUGH_CENTRE[0];
+    let stations = [xc - 0.015, xc, xc + 0.015];
+    let before: Vec<f32> = stations.iter().map(|&x| height_at(&sim, x, 0.004)).collect();
+    let (len0, target) = (extent(&sim, 0), 0.7 * TOP);
+    // press down to 70 % of the height, then roll 5 cm along +x
+    sim.bodies[0].linear_velocity = Vector3::new(0.0, 0.0, -0.05);
+    while scene::bottom(&sim.bodies[0]) > target {
+        sim.substep();
+    }
+    scene::roll(&mut sim.bodies[0], 0.1, scene::ROLLER_RADIUS);
+    let x_start = sim.bodies[0].pose.translation.x;
+    while sim.bodies[0].pose.translation.x < x_start + 0.05 {
+        sim.substep();
+    }
+    let after: Vec<f32> = stations.iter().map(|&x| height_at(&sim, x, 0.004)).collect();
+    eprintln!(
+        "roller: heights at x - 1.5 cm, x, x + 1.5 cm {before:?} -> {after:?} (rolled at {target} m), length {len0:.4} -> {:.4} m",
+        extent(&sim, 0)
+    );
+    for (b, a) in before.iter().zip(&after) {
+        assert!(*a < b - 0.003 && *a < target + DX, "height {b} -> {a} on the roller's path (rolled at {target})");
+    }
+    assert!(extent(&sim, 0) > len0 + 0.005, "rolling did not lengthen the dough");
+    assert!(sim.positions().iter().all(|p| p.iter().all(|c| c.is_finite())));
+}

@@ -1,4 +1,4 @@
-//! `robocook sim press|pinch`: the simulated dough under a tool, with pictures of before and after.
+//! `robocook sim press|pinch|roll`: the simulated dough under a tool, with pictures of before and after.
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use nalgebra::Point3;
@@ -20,6 +20,8 @@ pub enum SimAction {
     Press(ActionArgs),
     /// Pinch the real initial block between two rods (radius 8 mm) closing along x, then open them.
     Pinch(ActionArgs),
+    /// Roll the real initial block: a rolling pin (radius 1.5 cm) presses down at its -x end, then rolls 5 cm along x.
+    Roll(ActionArgs),
 }
 
 /// Arguments of `robocook sim press` and `robocook sim pinch`.
@@ -31,8 +33,8 @@ pub struct ActionArgs {
     /// A material file (TOML, the keys of crates/sim/materials/dough.toml), instead of --material.
     #[arg(long)]
     pub material_file: Option<PathBuf>,
-    /// How far: a press goes down this fraction of the block's height, a pinch closes the rods to leave this
-    /// fraction of its width between them (0 to 0.9).
+    /// How far: a press or a roll goes down this fraction of the block's height, a pinch closes the rods to leave
+    /// this fraction of its width between them (0 to 0.9).
     #[arg(long, default_value_t = 0.5)]
     pub depth: f32,
     /// Tool speed, m/s.
@@ -59,6 +61,7 @@ pub fn run(a: SimArgs) -> Result<()> {
     match a.action {
         SimAction::Press(p) => act(p, Kind::Press),
         SimAction::Pinch(p) => act(p, Kind::Pinch),
+        SimAction::Roll(p) => act(p, Kind::Roll),
     }
 }
 
@@ -66,6 +69,7 @@ pub fn run(a: SimArgs) -> Result<()> {
 enum Kind {
     Press,
     Pinch,
+    Roll,
 }
 
 fn act(a: ActionArgs, kind: Kind) -> Result<()> {
@@ -87,14 +91,21 @@ fn act(a: ActionArgs, kind: Kind) -> Result<()> {
     match kind {
         Kind::Press => sim.bodies.push(scene::press_plate(gap, a.speed)),
         Kind::Pinch => sim.bodies.extend(scene::rod_fingers(gap, a.speed)),
+        Kind::Roll => {
+            let mut pin = scene::roller(gap);
+            pin.linear_velocity.z = -a.speed;
+            sim.bodies.push(pin);
+        }
     }
     let before: Vec<Point3<f32>> = sim.positions().iter().map(|p| Point3::from(*p)).collect();
     let (v0, h0) = (sim.volume(), top(&before));
     // how far the tool travels: down to the target height, or in to the target gap (each rod half the way)
     let (press_to, pinch_to) = (scene::BLOCK_SIZE[2] * (1.0 - a.depth), scene::BLOCK_SIZE[0] * a.depth);
+    const ROLL: f32 = 0.05; // how far the pin rolls, m
     let travel = match kind {
         Kind::Press => gap + scene::BLOCK_SIZE[2] - press_to,
         Kind::Pinch => gap + (scene::BLOCK_SIZE[0] - pinch_to) / 2.0,
+        Kind::Roll => gap + scene::BLOCK_SIZE[2] - press_to + ROLL,
     };
     const RELEASE: u64 = 100; // substeps opening the rods after a pinch
     let steps = (travel / (a.speed * sim.params.dt)).ceil() as u64 + if kind == Kind::Pinch { RELEASE } else { 0 };
@@ -120,6 +131,16 @@ fn act(a: ActionArgs, kind: Kind) -> Result<()> {
     match kind {
         Kind::Press => {
             while scene::bottom(&sim.bodies[0]) > press_to {
+                step(&mut sim);
+            }
+        }
+        Kind::Roll => {
+            while scene::bottom(&sim.bodies[0]) > press_to {
+                step(&mut sim);
+            }
+            scene::roll(&mut sim.bodies[0], a.speed, scene::ROLLER_RADIUS);
+            let start = sim.bodies[0].pose.translation.x;
+            while sim.bodies[0].pose.translation.x < start + ROLL {
                 step(&mut sim);
             }
         }
