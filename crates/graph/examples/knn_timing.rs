@@ -29,7 +29,7 @@ fn main() {
         kth.sort_by(f32::total_cmp);
         let cell = kth[kth.len() * 3 / 4] * 1.05;
         let g = robocook_graph::grid_index::GridIndex::new(&pts, cell).unwrap();
-        let mut cand = Vec::new();
+        let mut cand = robocook_graph::grid_index::Scratch::default();
         let mut best = f64::MAX;
         let mut ok = 0;
         for _ in 0..5 {

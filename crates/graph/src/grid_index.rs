@@ -5,8 +5,10 @@
 //! faces, which makes the answer exact. Otherwise it widens the block, and after three rings falls back to the k-d
 //! tree. On perception's clouds (15-40k points, k = 30-50) this is several times faster than the tree.
 use crate::knn::PointIndex;
+use crate::simd::{Columns, Isa};
 use nalgebra::Point3;
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 
 /// A uniform grid over points.
 pub struct GridIndex {
@@ -14,8 +16,17 @@ pub struct GridIndex {
     cell: f32,
     dims: [i64; 3],
     starts: Vec<u32>,
-    order: Vec<u32>,
-    sorted: Vec<[f32; 3]>,
+    /// The points in cell order, coordinates apart, with their indices.
+    cols: Columns,
+    isa: Option<Isa>,
+}
+
+/// Reusable buffers of one thread's queries.
+#[derive(Default)]
+pub struct Scratch {
+    ids: Vec<MaybeUninit<u32>>,
+    d2: Vec<MaybeUninit<f32>>,
+    keys: Vec<u64>,
 }
 
 const MAX_RING: i64 = 3;
@@ -52,40 +63,28 @@ impl GridIndex {
             order[fill[c] as usize] = i as u32;
             fill[c] += 1;
         }
-        let sorted = order
-            .iter()
-            .map(|&i| {
-                let p = points[i as usize];
-                [p.x, p.y, p.z]
-            })
-            .collect();
-        Some(Self { origin, cell: cell_m, dims, starts, order, sorted })
+        let cols = Columns::in_order(points, order);
+        Some(Self { origin, cell: cell_m, dims, starts, cols, isa: crate::simd::best() })
     }
 
     /// The `k` nearest points to `q`, closest first, as (index, squared distance); `None` when the grid cannot
     /// certify the answer within three rings of cells (the caller then asks the k-d tree).
-    pub fn knn(&self, q: &Point3<f32>, k: usize, cand: &mut Vec<(u32, f32)>) -> Option<Vec<(usize, f32)>> {
+    pub fn knn(&self, q: &Point3<f32>, k: usize, cand: &mut Scratch) -> Option<Vec<(usize, f32)>> {
         self.knn_impl(q, k, cand, true)
     }
 
     /// As [`Self::knn`], in no particular order (saves the sort).
-    pub fn knn_unordered(&self, q: &Point3<f32>, k: usize, cand: &mut Vec<(u32, f32)>) -> Option<Vec<(usize, f32)>> {
+    pub fn knn_unordered(&self, q: &Point3<f32>, k: usize, cand: &mut Scratch) -> Option<Vec<(usize, f32)>> {
         self.knn_impl(q, k, cand, false)
     }
 
-    fn knn_impl(
-        &self,
-        q: &Point3<f32>,
-        k: usize,
-        cand: &mut Vec<(u32, f32)>,
-        sorted: bool,
-    ) -> Option<Vec<(usize, f32)>> {
+    fn knn_impl(&self, q: &Point3<f32>, k: usize, sc: &mut Scratch, sorted: bool) -> Option<Vec<(usize, f32)>> {
         if k == 0 {
             return Some(Vec::new());
         }
         let c = [0, 1, 2].map(|a| (((q[a] - self.origin[a]) / self.cell).floor() as i64).clamp(0, self.dims[a] - 1));
+        let mut runs: Vec<(u32, u32)> = Vec::with_capacity(49);
         for r in 1..=MAX_RING {
-            cand.clear();
             let lo = c.map(|x| x - r);
             let hi = c.map(|x| x + r);
             // distance from q to the nearest face of the searched block (faces on the grid's edge count as far):
@@ -99,38 +98,107 @@ impl GridIndex {
                     margin = margin.min(self.origin[a] + (hi[a] + 1) as f32 * self.cell - q[a]);
                 }
             }
-            let m2 = margin * margin;
+            // the block's rows of cells along x are contiguous runs of the cell-ordered points
+            runs.clear();
+            let mut total = 0usize;
             for z in lo[2].max(0)..=hi[2].min(self.dims[2] - 1) {
                 for y in lo[1].max(0)..=hi[1].min(self.dims[1] - 1) {
                     let row = self.dims[0] * (y + self.dims[1] * z);
                     let (x0, x1) = (lo[0].max(0), hi[0].min(self.dims[0] - 1));
-                    let s = self.starts[(row + x0) as usize] as usize;
-                    let e = self.starts[(row + x1) as usize + 1] as usize;
-                    for j in s..e {
-                        let p = self.sorted[j];
-                        let d = (p[0] - q.x).powi(2) + (p[1] - q.y).powi(2) + (p[2] - q.z).powi(2);
-                        if d <= m2 {
-                            cand.push((self.order[j], d));
-                        }
+                    let (s, e) = (self.starts[(row + x0) as usize], self.starts[(row + x1) as usize + 1]);
+                    if e > s {
+                        runs.push((s, e));
+                        total += (e - s) as usize;
                     }
                 }
             }
-            if cand.len() < k {
+            if total < k {
                 continue;
             }
-            let by_key = |a: &(u32, f32), b: &(u32, f32)| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0));
-            if k < cand.len() {
-                cand.select_nth_unstable_by(k - 1, by_key);
+            let slots = total + 2 * runs.len() * 16 + 16;
+            if sc.ids.len() < slots {
+                sc.ids.resize(slots, MaybeUninit::uninit());
+                sc.d2.resize(slots, MaybeUninit::uninit());
             }
-            let top = &mut cand[..k];
+            let p = [q.x, q.y, q.z];
+            let m2 = margin * margin;
+            let found = match self.isa {
+                // SAFETY: `simd::best` checked the CPU for the features these kernels are compiled with.
+                #[cfg(target_arch = "x86_64")]
+                Some(Isa::Avx512) => unsafe { avx512::gather(&self.cols, &runs, p, m2, &mut sc.ids, &mut sc.d2) },
+                #[cfg(target_arch = "x86_64")]
+                Some(Isa::Avx2) => unsafe { avx2::gather(&self.cols, &runs, p, m2, &mut sc.ids, &mut sc.d2) },
+                _ => portable::gather(&self.cols, &runs, p, m2, &mut sc.ids, &mut sc.d2),
+            };
+            if found < k {
+                continue;
+            }
+            // (squared distance, index) as one integer: a non-negative float's bits order like its value
+            sc.keys.clear();
+            // SAFETY: `gather` wrote the first `found` ids and distances.
+            sc.keys.extend((0..found).map(|i| unsafe {
+                ((sc.d2[i].assume_init().to_bits() as u64) << 32) | sc.ids[i].assume_init() as u64
+            }));
+            if k < found {
+                sc.keys.select_nth_unstable(k - 1);
+            }
+            let top = &mut sc.keys[..k];
             if sorted {
-                top.sort_unstable_by(by_key);
+                top.sort_unstable();
             }
-            return Some(top.iter().map(|&(i, d)| (i as usize, d)).collect());
+            return Some(
+                top.iter().map(|&key| ((key & 0xffff_ffff) as usize, f32::from_bits((key >> 32) as u32))).collect(),
+            );
         }
         None
     }
 }
+
+/// The candidate gathering, one body per vector width ([`crate::simd`]): each run's points tested `W` at a time,
+/// those within the margin compressed out without branches.
+macro_rules! gather_kernels {
+    ($isa:ident $(, $features:literal)?) => {
+        mod $isa {
+            use crate::simd::$isa::*;
+            use crate::simd::Columns;
+            use std::mem::MaybeUninit;
+
+            /// The points of the runs `[s, e)` within `sqrt(m2)` of `p`: their indices and squared distances, to the
+            /// front of `ids` and `d2`; how many.
+            $(#[target_feature(enable = $features)])?
+            pub(super) fn gather(
+                cols: &Columns,
+                runs: &[(u32, u32)],
+                p: [f32; 3],
+                m2: f32,
+                ids: &mut [MaybeUninit<u32>],
+                d2: &mut [MaybeUninit<f32>],
+            ) -> usize {
+                let (ps, r) = (splat3(p), splat(m2));
+                let mut c = 0;
+                for &(s, e) in runs {
+                    let (s, e) = (s as usize, e as usize);
+                    let mut j = s / W * W;
+                    while j < e {
+                        // the lanes of this block that lie in [s, e)
+                        let from = s.saturating_sub(j);
+                        let to = (e - j).min(W);
+                        let live = ((1u64 << to) - 1) as u32 & !(((1u64 << from) - 1) as u32);
+                        let d = dist2_at(cols, j, &ps);
+                        c += compress(le_mask(d, r) & live, cols, j, d, &mut ids[c..], Some(&mut d2[c..]));
+                        j += W;
+                    }
+                }
+                c
+            }
+        }
+    };
+}
+#[cfg(target_arch = "x86_64")]
+gather_kernels!(avx512, "avx512f,avx2,fma,popcnt,bmi1");
+#[cfg(target_arch = "x86_64")]
+gather_kernels!(avx2, "avx2,fma,popcnt,bmi1");
+gather_kernels!(portable);
 
 /// The `k` nearest points of `points` to each query, closest first: (index, squared distance). Exact; uses a grid
 /// sized from a sample of the cloud and the k-d tree where the grid cannot answer. Parallel over queries.
@@ -158,7 +226,7 @@ fn knn_batch_impl(points: &[Point3<f32>], queries: &[Point3<f32>], k: usize, sor
     let grid = if queries.len() >= 256 { GridIndex::new(points, cell) } else { None };
     queries
         .par_iter()
-        .map_init(Vec::new, |cand, q| match grid.as_ref().and_then(|g| g.knn_impl(q, k, cand, sorted)) {
+        .map_init(Scratch::default, |sc, q| match grid.as_ref().and_then(|g| g.knn_impl(q, k, sc, sorted)) {
             Some(v) => v,
             None => tree.knn(q, k),
         })

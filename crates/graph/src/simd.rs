@@ -354,7 +354,8 @@ impl Columns {
         Self::in_order(pts, x_order(pts))
     }
 
-    fn in_order(pts: &[nalgebra::Point3<f32>], mut ids: Vec<u32>) -> Self {
+    /// The points in the order `ids` gives (each point's id its index in `pts`).
+    pub(crate) fn in_order(pts: &[nalgebra::Point3<f32>], mut ids: Vec<u32>) -> Self {
         let padded = pts.len().div_ceil(16) * 16;
         let c = std::array::from_fn(|a| {
             let mut c: Vec<f32> = ids.iter().map(|&i| pts[i as usize][a]).collect();
