@@ -322,13 +322,14 @@ pub(crate) mod portable {
 /// The indices of `pts` in order of x (ties by index), sorted through integer keys that order like the floats: cheaper
 /// than comparing floats. The points must be finite (callers check).
 pub(crate) fn x_order(pts: &[nalgebra::Point3<f32>]) -> Vec<u32> {
+    // the float's bits as an unsigned integer that orders like the float, above the index: one u64 per point
     let key = |x: f32| {
-        let b = x.to_bits() as i32;
-        b ^ ((((b >> 31) as u32) >> 1) as i32)
+        let b = x.to_bits();
+        if b >> 31 == 1 { !b } else { b | (1 << 31) }
     };
-    let mut keyed: Vec<(i32, u32)> = pts.iter().enumerate().map(|(i, p)| (key(p.x), i as u32)).collect();
+    let mut keyed: Vec<u64> = pts.iter().enumerate().map(|(i, p)| ((key(p.x) as u64) << 32) | i as u64).collect();
     keyed.sort_unstable();
-    keyed.into_iter().map(|k| k.1).collect()
+    keyed.into_iter().map(|k| k as u32).collect()
 }
 
 /// Coordinates apart, each padded with points at infinity to a whole number of 16-lane blocks (so of 8-lane ones
