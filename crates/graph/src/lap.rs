@@ -84,7 +84,7 @@ pub fn solve(cost: &CostMatrix) -> Vec<usize> {
         let j = rowsol[i];
         if j != NONE {
             let row = cost.row(i);
-            let best = row.iter().zip(&v).map(|(c, vj)| c - vj).fold(f64::INFINITY, f64::min);
+            let best = min_reduced(row, &v);
             v[j] += (row[j] - v[j]) - best;
         }
     }
@@ -92,7 +92,7 @@ pub fn solve(cost: &CostMatrix) -> Vec<usize> {
     for i in 0..n {
         let j = rowsol[i];
         let row = cost.row(i);
-        let best = row.iter().zip(&v).map(|(c, vj)| c - vj).fold(f64::INFINITY, f64::min);
+        let best = min_reduced(row, &v);
         if j == NONE || row[j] - v[j] > best {
             if j != NONE {
                 colsol[j] = NONE;
@@ -103,6 +103,27 @@ pub fn solve(cost: &CostMatrix) -> Vec<usize> {
     }
     augment_all(cost, &free, &mut rowsol, &mut colsol, &mut v);
     rowsol
+}
+
+/// The smallest reduced cost `row[j] - v[j]` of a row: eight independent minima, so that the compiler can keep them
+/// in vector registers (one running minimum is a chain of dependent comparisons; `f64::min` also forbids it).
+#[inline]
+fn min_reduced(row: &[f64], v: &[f64]) -> f64 {
+    const L: usize = 8;
+    let mut m = [f64::INFINITY; L];
+    let (rc, vc) = (row.chunks_exact(L), v.chunks_exact(L));
+    let (rt, vt) = (rc.remainder(), vc.remainder());
+    for (r, w) in rc.zip(vc) {
+        for l in 0..L {
+            let d = r[l] - w[l];
+            m[l] = if d < m[l] { d } else { m[l] };
+        }
+    }
+    for (r, w) in rt.iter().zip(vt) {
+        let d = r - w;
+        m[0] = if d < m[0] { d } else { m[0] };
+    }
+    m.iter().fold(f64::INFINITY, |a, &b| if b < a { b } else { a })
 }
 
 /// Auction with epsilon scaling, in the minimisation form: a free row bids for the column minimising `c + p`,
