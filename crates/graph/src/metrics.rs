@@ -44,9 +44,10 @@ mod tile {
 
     /// The Chamfer distance, or `None` when the kernels have no build for this CPU.
     pub(super) fn chamfer(a: &[Point3<f32>], b: &[Point3<f32>]) -> Option<f64> {
+        let isa = crate::simd::best()?;
         let cols = Columns::new(b);
         // SAFETY: `simd::best` checked the CPU for the features each kernel is compiled with.
-        match crate::simd::best()? {
+        match isa {
             Isa::Avx512 => Some(unsafe { avx512(a, &cols) }),
             Isa::Avx2 => Some(unsafe { avx2(a, &cols) }),
         }

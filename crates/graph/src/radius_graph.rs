@@ -5,15 +5,16 @@
 //! each tool particle sends to its (at most) `max_tool_neighbors` nearest dough particles within `tool_radius_m`:
 //! the true nearest, where the original's selection was buggy. Floor particles are nodes without edges. Edges are
 //! `(sender, receiver)`, the PyTorch Geometric `(2, E)` layout (`edge_index[0]` = source): dough edges first, by
-//! receiver, each receiver's senders in ascending order (itself among them); then tool edges, by tool particle, each
-//! tool particle's receivers by distance (ties by index). The same input always gives the same edges in the same
-//! order, whichever search below ran.
+//! receiver, each receiver's senders in x order (ties by index; itself among them); then tool edges, by tool particle,
+//! each tool particle's receivers by distance (ties by index). The same input always gives the same edges in the same
+//! order on every CPU.
 //!
-//! Two searches, one result. Up to [`TILE_MAX_DOUGH`] dough particles on x86-64 CPUs with AVX2 or AVX-512, every
-//! pair is tested in explicit vectors (`tile`): for the few hundred particles of a GNN step, testing all of them 16
-//! at a time costs less than any structure that would skip some (measured on the peer's scenes, 300 dough + 200 tool
-//! particles, this machine: ~30 against ~135 us for the sweep). Elsewhere, and for bigger clouds, the dough particles
-//! are swept sorted along x (see `SweepIndex`), which was ~3x faster than a uniform grid.
+//! The search: the dough sorted along x (structure of arrays), each query (dough or tool particle, in x order) against
+//! the window of dough whose x gap could be within the radius, sliding as the queries advance; the window's blocks are
+//! tested 16 or 8 lanes at a time and the hits compressed out without branches (`crate::simd`; AVX-512, AVX2, or
+//! plain arrays elsewhere, one kernel body for all three). Measured on the peer's scenes (300 dough + 200 tool
+//! particles): ~55-85 us per graph against ~135 us for the scalar sweep it replaced, which was itself ~3x faster than
+//! a uniform grid.
 use crate::error::{GraphError, check_points};
 use crate::simd::{Columns, Isa};
 use nalgebra::{Point3, Vector3};
@@ -166,8 +167,6 @@ fn build(scene: &Scene<'_>, params: &GraphParams, isa: Option<Isa>) -> RadiusGra
     let (rd2, rt2, k) = (params.dough_radius_m.powi(2), params.tool_radius_m.powi(2), params.max_tool_neighbors);
     let first_tool = (n + scene.floor.len()) as u32;
     let dough = DoughQuery { cols: &cols, r2: rd2, self_loops: params.self_loops };
-    let tool_order = crate::simd::x_order(scene.tool);
-    let tool = ToolQuery { cols: &cols, tool: scene.tool, order: &tool_order, r2: rt2, k };
     let mut found = Found { ids: Vec::with_capacity(32 * n), start: vec![0; n.max(m) + 1] };
     let mut e = Edges { senders: Vec::with_capacity(32 * n + k * m), receivers: Vec::with_capacity(32 * n + k * m) };
     match isa {
@@ -178,9 +177,11 @@ fn build(scene: &Scene<'_>, params: &GraphParams, isa: Option<Isa>) -> RadiusGra
         Some(Isa::Avx2) => unsafe { avx2::dough_edges(&dough, &mut found) },
         _ => portable::dough_edges(&dough, &mut found),
     }
-    found.emit(n, 0, &mut e);
+    found.emit(n, None, &mut e);
     let n_dough_edges = e.senders.len();
-    if k > 0 {
+    if k > 0 && m > 0 {
+        let tool_order = crate::simd::x_order(scene.tool);
+        let tool = ToolQuery { cols: &cols, tool: scene.tool, order: &tool_order, r2: rt2, k };
         match isa {
             // SAFETY: as above.
             #[cfg(target_arch = "x86_64")]
@@ -189,7 +190,7 @@ fn build(scene: &Scene<'_>, params: &GraphParams, isa: Option<Isa>) -> RadiusGra
             Some(Isa::Avx2) => unsafe { avx2::tool_edges(&tool, &mut found) },
             _ => portable::tool_edges(&tool, &mut found),
         }
-        found.emit(m, first_tool, &mut e);
+        found.emit(m, Some(first_tool), &mut e);
     }
     let (senders, receivers) = (e.senders, e.receivers);
     RadiusGraph { senders, receivers, n_dough_edges, n_dough: n, n_floor: scene.floor.len(), n_tool: m }
@@ -214,18 +215,21 @@ impl Found {
         self.start[query as usize] = ((offset as u64) << 32) | len as u64;
     }
 
-    /// Edges, queries in index order: for the dough, `(found, query)` (senders found for each receiver); for the
-    /// tool, `(first_tool + query, found)`.
-    fn emit(&self, queries: usize, first_tool: u32, e: &mut Edges) {
+    /// Edges, queries in index order: for the dough (`tool_node` `None`), `(found, query)`, the senders found for
+    /// each receiver; for the tool, `(first tool node + query, found)`.
+    fn emit(&self, queries: usize, tool_node: Option<u32>, e: &mut Edges) {
         for q in 0..queries {
             let (off, len) = ((self.start[q] >> 32) as usize, (self.start[q] & 0xffff_ffff) as usize);
             let ids = &self.ids[off..off + len];
-            if first_tool == 0 {
-                e.senders.extend_from_slice(ids);
-                e.receivers.extend(std::iter::repeat_n(q as u32, len));
-            } else {
-                e.senders.extend(std::iter::repeat_n(first_tool + q as u32, len));
-                e.receivers.extend_from_slice(ids);
+            match tool_node {
+                None => {
+                    e.senders.extend_from_slice(ids);
+                    e.receivers.extend(std::iter::repeat_n(q as u32, len));
+                }
+                Some(first) => {
+                    e.senders.extend(std::iter::repeat_n(first + q as u32, len));
+                    e.receivers.extend_from_slice(ids);
+                }
             }
         }
     }
@@ -407,7 +411,7 @@ mod tests {
         let floor = [Point3::new(0.0, 0.0, -0.001)];
         let g =
             radius_graph(&Scene { dough: &dough, tool: &tool, floor: &floor }, &GraphParams::reference(0.007)).unwrap();
-        // dough: 0<->1 and three self-loops (senders ascending); tool 0 (node 4) reaches dough 0 and 1; the floor
+        // dough: 0<->1 and three self-loops (senders in x order); tool 0 (node 4) reaches dough 0 and 1; the floor
         // (node 3) none
         assert_eq!(g.senders, vec![0, 1, 0, 1, 2, 4, 4]);
         assert_eq!(g.receivers, vec![0, 0, 1, 1, 2, 0, 1]);

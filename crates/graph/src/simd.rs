@@ -1,5 +1,6 @@
-//! The few vector operations the distance kernels need (Chamfer's distance tile, the radius graph's pair tests),
-//! once per x86-64 vector width, under the same names so that one kernel body written as a macro compiles for both:
+//! The few vector operations the distance kernels need (Chamfer's distance tile, the radius graph's window tests, the
+//! grid kNN's candidate gathering, the EMD auction's rescan), once per x86-64 vector width, under the same names so
+//! that one kernel body written as a macro compiles for both:
 //! `avx512` (16 lanes, AVX-512F) and `avx2` (8 lanes, AVX2 + FMA), both also with POPCNT and BMI1 (which every CPU with
 //! AVX2 has). Each function is compiled for its features, so a
 //! kernel compiled for the same features calls them safely and inlines them; [`best`] says which one the CPU runs.
@@ -97,7 +98,8 @@ macro_rules! isa {
                 let (dx, dy, dz) = ($sub(x, p[0]), $sub(y, p[1]), $sub(z, p[2]));
                 $add($add($mul(dx, dx), $mul(dy, dy)), $mul(dz, dz))
             }
-            /// [`dist2`] with fused multiply-adds: faster, for sums where the last bit does not decide anything.
+            /// [`dist2_at`]'s distances, from coordinates already in registers, with fused multiply-adds: faster,
+            /// for sums where the last bit does not decide anything.
             #[inline]
             #[target_feature(enable = $features)]
             pub(crate) fn dist2_fused(x: V, y: V, z: V, p: [f32; 3]) -> V {
