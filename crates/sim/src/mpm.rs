@@ -158,6 +158,9 @@ struct Scratch {
     /// Particles grouped by slab (index order within a slab) and where each slab's group starts.
     order: Vec<u32>,
     slab_start: Vec<u32>,
+    /// The box of base cells of the last scatter (inclusive): only the nodes up to two cells beyond it are current;
+    /// the rest of `nodes` may hold earlier substeps' values, never read.
+    last_box: ([u32; 3], [u32; 3]),
 }
 
 impl Mpm {
@@ -253,10 +256,23 @@ impl Mpm {
         self.time
     }
 
-    /// The grid's mass after the last substep's particle-to-grid pass, kg (for checks: it equals the particles'
-    /// mass up to rounding).
+    /// The grid's mass after the last substep's particle-to-grid pass, kg, over the nodes that pass wrote (for checks:
+    /// it equals the particles' mass up to rounding).
     pub fn grid_mass(&self) -> f64 {
-        self.scratch.nodes.iter().map(|n| n[3] as f64).sum()
+        let s = &self.scratch;
+        if s.nodes.is_empty() {
+            return 0.0;
+        }
+        let [_, ny, nz] = self.grid.size;
+        let (lo, hi) = s.last_box;
+        let mut m = 0.0;
+        for i in lo[0] as usize..hi[0] as usize + 3 {
+            for j in lo[1] as usize..hi[1] as usize + 3 {
+                let row = (i * ny + j) * nz;
+                m += s.nodes[row + lo[2] as usize..row + hi[2] as usize + 3].iter().map(|n| n[3] as f64).sum::<f64>();
+            }
+        }
+        m
     }
 
     /// Advances `n` substeps.
@@ -324,6 +340,7 @@ impl Mpm {
         let plane = ny * nz;
         let s = &mut self.scratch;
         s.nodes.resize(self.grid.nodes(), [0.0; 4]);
+        s.last_box = (lo, hi);
         // clear the box the particles can reach (their stencils span base .. base + 2)
         let (y0, y1, z0, z1) = (lo[1] as usize, hi[1] as usize + 3, lo[2] as usize, hi[2] as usize + 3);
         s.nodes[lo[0] as usize * plane..(hi[0] as usize + 3) * plane].par_chunks_mut(plane).for_each(|p| {

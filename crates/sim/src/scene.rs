@@ -119,3 +119,38 @@ pub fn roll(b: &mut RigidBoundary, speed: f32, radius: f32) {
     b.linear_velocity = Vector3::new(speed, 0.0, 0.0);
     b.angular_velocity = Vector3::new(0.0, speed / radius, 0.0);
 }
+
+/// Substeps until the bottom of body 0 (the plate, the pin) has come down to `z`; `each` sees the scene after every
+/// substep (a progress bar, a check).
+pub fn lower_to(sim: &mut Mpm, z: f32, mut each: impl FnMut(&Mpm)) {
+    while bottom(&sim.bodies[0]) > z {
+        sim.substep();
+        each(sim);
+    }
+}
+
+/// A pinch by the rods of [`rod_fingers`] (bodies 0 and 1): substeps until their inner gap is down to `gap`, then
+/// they open at the same speed for `release` substeps.
+pub fn pinch(sim: &mut Mpm, gap: f32, release: usize, mut each: impl FnMut(&Mpm)) {
+    while rod_gap(&sim.bodies) > gap {
+        sim.substep();
+        each(sim);
+    }
+    for b in &mut sim.bodies {
+        b.linear_velocity = -b.linear_velocity;
+    }
+    for _ in 0..release {
+        sim.substep();
+        each(sim);
+    }
+}
+
+/// Rolls the pin of [`roller`] (body 0) `distance` along +x at `speed`, without slipping.
+pub fn roll_along(sim: &mut Mpm, speed: f32, distance: f32, mut each: impl FnMut(&Mpm)) {
+    roll(&mut sim.bodies[0], speed, ROLLER_RADIUS);
+    let start = sim.bodies[0].pose.translation.x;
+    while sim.bodies[0].pose.translation.x < start + distance {
+        sim.substep();
+        each(sim);
+    }
+}

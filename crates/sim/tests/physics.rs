@@ -22,14 +22,13 @@ fn top(sim: &Mpm) -> f32 {
     sim.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max)
 }
 
-/// Runs until the plate's bottom has come down to `z`, checking penetration into the plate on the way.
+/// Presses until the plate's bottom has come down to `z`; the deepest any particle went into the plate meanwhile.
 fn press_to(sim: &mut Mpm, z: f32) -> f32 {
     let mut worst = 0.0f32;
-    while scene::bottom(&sim.bodies[0]) > z {
-        sim.substep();
+    scene::lower_to(sim, z, |sim| {
         let b = &sim.bodies[0];
         worst = sim.positions().iter().map(|p| -b.signed_distance(*p).0).fold(worst, f32::max);
-    }
+    });
     worst
 }
 
@@ -123,16 +122,7 @@ fn a_rod_pinch_leaves_two_dents_where_the_rods_were() {
     let yc = scene::DOUGH_CENTRE[1];
     let (mid0, end0) = (width_at(&sim, yc, 0.004), width_at(&sim, yc + 0.02, 0.004));
     // close to a 3 cm gap (each rod 1.5 cm into the 6 cm block), then open again
-    while scene::rod_gap(&sim.bodies) > 0.03 {
-        sim.substep();
-    }
-    let pen =
-        sim.bodies.iter().flat_map(|b| sim.positions().iter().map(|p| -b.signed_distance(*p).0)).fold(0.0f32, f32::max);
-    eprintln!("closed: width at the rods {:.4}, deepest in a rod {:.2} dx", width_at(&sim, yc, 0.004), pen / DX);
-    for b in &mut sim.bodies {
-        b.linear_velocity = -b.linear_velocity;
-    }
-    sim.run(100);
+    scene::pinch(&mut sim, 0.03, 100, |_| {});
     let (mid1, end1) = (width_at(&sim, yc, 0.004), width_at(&sim, yc + 0.02, 0.004));
     eprintln!("rod pinch: width at the rods {mid0:.4} -> {mid1:.4} m, 2 cm away {end0:.4} -> {end1:.4} m");
     // dents at the rods: the slice between them lost most of the 3 cm the rods pushed in, and kept it after release
@@ -169,14 +159,8 @@ fn the_roller_lowers_the_height_along_its_path() {
     let (len0, target) = (extent(&sim, 0), 0.7 * TOP);
     // press down to 70 % of the height, then roll 5 cm along +x
     sim.bodies[0].linear_velocity = Vector3::new(0.0, 0.0, -0.05);
-    while scene::bottom(&sim.bodies[0]) > target {
-        sim.substep();
-    }
-    scene::roll(&mut sim.bodies[0], 0.1, scene::ROLLER_RADIUS);
-    let x_start = sim.bodies[0].pose.translation.x;
-    while sim.bodies[0].pose.translation.x < x_start + 0.05 {
-        sim.substep();
-    }
+    scene::lower_to(&mut sim, target, |_| {});
+    scene::roll_along(&mut sim, 0.1, 0.05, |_| {});
     let after: Vec<f32> = stations.iter().map(|&x| height_at(&sim, x, 0.004)).collect();
     eprintln!(
         "roller: heights at x - 1.5 cm, x, x + 1.5 cm {before:?} -> {after:?} (rolled at {target} m), length {len0:.4} -> {:.4} m",

@@ -119,8 +119,7 @@ fn act(a: ActionArgs, kind: Kind) -> Result<()> {
     });
     let t = Instant::now();
     let mut n = 0u64;
-    let mut step = |sim: &mut robocook_sim::Mpm| {
-        sim.substep();
+    let each = |_: &robocook_sim::Mpm| {
         n += 1;
         if n.is_multiple_of(50)
             && let Some(b) = &bar
@@ -129,32 +128,13 @@ fn act(a: ActionArgs, kind: Kind) -> Result<()> {
         }
     };
     match kind {
-        Kind::Press => {
-            while scene::bottom(&sim.bodies[0]) > press_to {
-                step(&mut sim);
-            }
-        }
+        Kind::Press => scene::lower_to(&mut sim, press_to, each),
         Kind::Roll => {
-            while scene::bottom(&sim.bodies[0]) > press_to {
-                step(&mut sim);
-            }
-            scene::roll(&mut sim.bodies[0], a.speed, scene::ROLLER_RADIUS);
-            let start = sim.bodies[0].pose.translation.x;
-            while sim.bodies[0].pose.translation.x < start + ROLL {
-                step(&mut sim);
-            }
+            let mut each = each;
+            scene::lower_to(&mut sim, press_to, &mut each);
+            scene::roll_along(&mut sim, a.speed, ROLL, &mut each);
         }
-        Kind::Pinch => {
-            while scene::rod_gap(&sim.bodies) > pinch_to {
-                step(&mut sim);
-            }
-            for b in &mut sim.bodies {
-                b.linear_velocity = -b.linear_velocity;
-            }
-            for _ in 0..RELEASE {
-                step(&mut sim);
-            }
-        }
+        Kind::Pinch => scene::pinch(&mut sim, pinch_to, RELEASE as usize, each),
     }
     if let Some(b) = bar {
         b.finish_and_clear();
