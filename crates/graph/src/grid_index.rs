@@ -27,6 +27,7 @@ pub struct Scratch {
     ids: Vec<MaybeUninit<u32>>,
     d2: Vec<MaybeUninit<f32>>,
     keys: Vec<u64>,
+    runs: Vec<(u32, u32)>,
 }
 
 const MAX_RING: i64 = 3;
@@ -83,7 +84,6 @@ impl GridIndex {
             return Some(Vec::new());
         }
         let c = [0, 1, 2].map(|a| (((q[a] - self.origin[a]) / self.cell).floor() as i64).clamp(0, self.dims[a] - 1));
-        let mut runs: Vec<(u32, u32)> = Vec::with_capacity(49);
         for r in 1..=MAX_RING {
             let lo = c.map(|x| x - r);
             let hi = c.map(|x| x + r);
@@ -99,6 +99,7 @@ impl GridIndex {
                 }
             }
             // the block's rows of cells along x are contiguous runs of the cell-ordered points
+            let runs = &mut sc.runs;
             runs.clear();
             let mut total = 0usize;
             for z in lo[2].max(0)..=hi[2].min(self.dims[2] - 1) {
@@ -125,10 +126,10 @@ impl GridIndex {
             let found = match self.isa {
                 // SAFETY: `simd::best` checked the CPU for the features these kernels are compiled with.
                 #[cfg(target_arch = "x86_64")]
-                Some(Isa::Avx512) => unsafe { avx512::gather(&self.cols, &runs, p, m2, &mut sc.ids, &mut sc.d2) },
+                Some(Isa::Avx512) => unsafe { avx512::gather(&self.cols, &sc.runs, p, m2, &mut sc.ids, &mut sc.d2) },
                 #[cfg(target_arch = "x86_64")]
-                Some(Isa::Avx2) => unsafe { avx2::gather(&self.cols, &runs, p, m2, &mut sc.ids, &mut sc.d2) },
-                _ => portable::gather(&self.cols, &runs, p, m2, &mut sc.ids, &mut sc.d2),
+                Some(Isa::Avx2) => unsafe { avx2::gather(&self.cols, &sc.runs, p, m2, &mut sc.ids, &mut sc.d2) },
+                _ => portable::gather(&self.cols, &sc.runs, p, m2, &mut sc.ids, &mut sc.d2),
             };
             if found < k {
                 continue;
