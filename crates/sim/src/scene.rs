@@ -121,17 +121,31 @@ pub fn roll(b: &mut RigidBoundary, speed: f32, radius: f32) {
 }
 
 /// Substeps until the bottom of body 0 (the plate, the pin) has come down to `z`; `each` sees the scene after every
-/// substep (a progress bar, a check).
-pub fn lower_to(sim: &mut Mpm, z: f32, mut each: impl FnMut(&Mpm)) {
+/// substep (a progress bar, a check). An error, before any substep, when there is no body 0 or it is not moving down.
+pub fn lower_to(sim: &mut Mpm, z: f32, mut each: impl FnMut(&Mpm)) -> Result<(), SimError> {
+    match sim.bodies.first() {
+        Some(b) if b.linear_velocity.z < 0.0 && z.is_finite() => {}
+        _ => return Err(bad_action("lowering needs body 0 moving down and a finite target height")),
+    }
     while bottom(&sim.bodies[0]) > z {
         sim.substep();
         each(sim);
     }
+    Ok(())
 }
 
 /// A pinch by the rods of [`rod_fingers`] (bodies 0 and 1): substeps until their inner gap is down to `gap`, then
-/// they open at the same speed for `release` substeps.
-pub fn pinch(sim: &mut Mpm, gap: f32, release: usize, mut each: impl FnMut(&Mpm)) {
+/// they open at the same speed for `release` substeps. An error, before any substep, unless bodies 0 and 1 close on
+/// each other along x.
+pub fn pinch(sim: &mut Mpm, gap: f32, release: usize, mut each: impl FnMut(&Mpm)) -> Result<(), SimError> {
+    let closing = sim.bodies.len() >= 2 && {
+        let (a, b) = (&sim.bodies[0], &sim.bodies[1]);
+        let (dx, dv) = (b.pose.translation.x - a.pose.translation.x, b.linear_velocity.x - a.linear_velocity.x);
+        dx * dv < 0.0
+    };
+    if !closing || !gap.is_finite() {
+        return Err(bad_action("a pinch needs bodies 0 and 1 closing on each other along x and a finite gap"));
+    }
     while rod_gap(&sim.bodies) > gap {
         sim.substep();
         each(sim);
@@ -143,14 +157,25 @@ pub fn pinch(sim: &mut Mpm, gap: f32, release: usize, mut each: impl FnMut(&Mpm)
         sim.substep();
         each(sim);
     }
+    Ok(())
 }
 
-/// Rolls the pin of [`roller`] (body 0) `distance` along +x at `speed`, without slipping.
-pub fn roll_along(sim: &mut Mpm, speed: f32, distance: f32, mut each: impl FnMut(&Mpm)) {
+/// Rolls the pin of [`roller`] (body 0) `distance` along +x at `speed`, without slipping. An error, before any
+/// substep, without a body 0 or for a speed or distance that is not positive and finite.
+pub fn roll_along(sim: &mut Mpm, speed: f32, distance: f32, mut each: impl FnMut(&Mpm)) -> Result<(), SimError> {
+    let positive = |v: f32| v > 0.0 && v.is_finite();
+    if sim.bodies.is_empty() || !positive(speed) || !positive(distance) {
+        return Err(bad_action("rolling needs body 0 and a positive, finite speed and distance"));
+    }
     roll(&mut sim.bodies[0], speed, ROLLER_RADIUS);
     let start = sim.bodies[0].pose.translation.x;
     while sim.bodies[0].pose.translation.x < start + distance {
         sim.substep();
         each(sim);
     }
+    Ok(())
+}
+
+fn bad_action(reason: &str) -> SimError {
+    SimError::BadInput { what: "action", reason: reason.into() }
 }

@@ -28,7 +28,8 @@ fn press_to(sim: &mut Mpm, z: f32) -> f32 {
     scene::lower_to(sim, z, |sim| {
         let b = &sim.bodies[0];
         worst = sim.positions().iter().map(|p| -b.signed_distance(*p).0).fold(worst, f32::max);
-    });
+    })
+    .unwrap();
     worst
 }
 
@@ -105,6 +106,17 @@ fn bad_input_is_an_error() {
     bad.density = -1.0;
     assert!(matches!(Mpm::new(grid, p, bad, ok.clone(), 1e-9), Err(SimError::BadMaterial { .. })));
     assert!(Grid::covering(Vector3::zeros(), Vector3::zeros(), DX).is_err());
+    // actions that could never end, or lack their bodies: errors before any substep, the scene as it was
+    let mut sim = press_scene(1);
+    sim.bodies[0].linear_velocity = Vector3::zeros();
+    let before = sim.positions().to_vec();
+    assert!(scene::lower_to(&mut sim, 0.0, |_| {}).is_err());
+    assert!(scene::pinch(&mut sim, 0.03, 10, |_| {}).is_err());
+    assert!(scene::roll_along(&mut sim, f32::NAN, 0.05, |_| {}).is_err());
+    sim.bodies.clear();
+    assert!(scene::roll_along(&mut sim, 0.1, 0.05, |_| {}).is_err());
+    assert_eq!(sim.positions(), &before[..]);
+    assert_eq!(sim.time(), 0.0);
     assert!(Mpm::new(grid, p, m, ok, 1e-9).is_ok());
 }
 
@@ -122,7 +134,7 @@ fn a_rod_pinch_leaves_two_dents_where_the_rods_were() {
     let yc = scene::DOUGH_CENTRE[1];
     let (mid0, end0) = (width_at(&sim, yc, 0.004), width_at(&sim, yc + 0.02, 0.004));
     // close to a 3 cm gap (each rod 1.5 cm into the 6 cm block), then open again
-    scene::pinch(&mut sim, 0.03, 100, |_| {});
+    scene::pinch(&mut sim, 0.03, 100, |_| {}).unwrap();
     let (mid1, end1) = (width_at(&sim, yc, 0.004), width_at(&sim, yc + 0.02, 0.004));
     eprintln!("rod pinch: width at the rods {mid0:.4} -> {mid1:.4} m, 2 cm away {end0:.4} -> {end1:.4} m");
     // dents at the rods: the slice between them lost most of the 3 cm the rods pushed in, and kept it after release
@@ -159,8 +171,8 @@ fn the_roller_lowers_the_height_along_its_path() {
     let (len0, target) = (extent(&sim, 0), 0.7 * TOP);
     // press down to 70 % of the height, then roll 5 cm along +x
     sim.bodies[0].linear_velocity = Vector3::new(0.0, 0.0, -0.05);
-    scene::lower_to(&mut sim, target, |_| {});
-    scene::roll_along(&mut sim, 0.1, 0.05, |_| {});
+    scene::lower_to(&mut sim, target, |_| {}).unwrap();
+    scene::roll_along(&mut sim, 0.1, 0.05, |_| {}).unwrap();
     let after: Vec<f32> = stations.iter().map(|&x| height_at(&sim, x, 0.004)).collect();
     eprintln!(
         "roller: heights at x - 1.5 cm, x, x + 1.5 cm {before:?} -> {after:?} (rolled at {target} m), length {len0:.4} -> {:.4} m",

@@ -128,13 +128,13 @@ fn act(a: ActionArgs, kind: Kind) -> Result<()> {
         }
     };
     match kind {
-        Kind::Press => scene::lower_to(&mut sim, press_to, each),
+        Kind::Press => scene::lower_to(&mut sim, press_to, each)?,
         Kind::Roll => {
             let mut each = each;
-            scene::lower_to(&mut sim, press_to, &mut each);
-            scene::roll_along(&mut sim, a.speed, ROLL, &mut each);
+            scene::lower_to(&mut sim, press_to, &mut each)?;
+            scene::roll_along(&mut sim, a.speed, ROLL, &mut each)?;
         }
-        Kind::Pinch => scene::pinch(&mut sim, pinch_to, RELEASE as usize, each),
+        Kind::Pinch => scene::pinch(&mut sim, pinch_to, RELEASE as usize, each)?,
     }
     if let Some(b) = bar {
         b.finish_and_clear();
