@@ -111,6 +111,23 @@ fn sim_press_and_pinch_shape_the_block_and_draw_it() {
     assert!(image::open(&png).unwrap().width() > 0);
     let pts = robocook_core::io::read_npy_points(&npy).unwrap();
     assert_eq!(pts.len() as u64, v["particles"].as_u64().unwrap());
+    // the cameras' frames of the pressed dough, perceived by `robocook perceive`: a flat cake, the true surface
+    let frames = dir.path().join("frames");
+    let out =
+        robocook(&["sim", "press", "--dx", "0.008", "--depth", "0.4", "--json", "--frames", frames.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["render_s"].as_array().unwrap().len(), 2);
+    let perceived = dir.path().join("perceived.npy");
+    let after = frames.join("after");
+    let out = robocook(&["perceive", after.to_str().unwrap(), "--out", perceived.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let pts = robocook_core::io::read_npy_points(&perceived).unwrap();
+    let truth = robocook_core::io::read_npy_points(&after.join("truth_surface.npy")).unwrap();
+    assert_eq!(pts.len(), 300);
+    let top = |p: &[nalgebra::Point3<f32>]| p.iter().map(|p| p.z).fold(f32::MIN, f32::max);
+    assert!((top(&pts) - top(&truth)).abs() < 0.003, "perceived top {} vs true {}", top(&pts), top(&truth));
+    assert!(top(&pts) < h0 as f32 - 0.005, "the perceived dough is pressed: top {} from {h0}", top(&pts));
     let pinch = dir.path().join("pinch.png");
     let out = robocook(&["sim", "pinch", "--dx", "0.008", "--json", "--png", pinch.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -123,6 +140,8 @@ fn sim_press_and_pinch_shape_the_block_and_draw_it() {
         &["sim", "pinch", "--material", "cheese"][..],
         &["sim", "roll", "--speed", "-1"][..],
         &["sim", "roll", "--material-file", "/nonexistent.toml"][..],
+        &["sim", "press", "--camera-size", "640"][..],
+        &["sim", "press", "--camera-size", "0x0"][..],
     ];
     for bad in bad_inputs {
         let out = robocook(bad);

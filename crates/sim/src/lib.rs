@@ -13,10 +13,12 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // `!(x > 0.0)` also rejects NaN
 
 pub mod boundary;
+pub mod camera;
 pub mod dough;
 pub mod material;
 pub mod mpm;
 pub mod scene;
+pub mod surface;
 pub mod svd3;
 
 pub use boundary::{RigidBoundary, Table};

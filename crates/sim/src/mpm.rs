@@ -236,6 +236,11 @@ impl Mpm {
         self.p_mass as f64 * self.x.len() as f64
     }
 
+    /// Rest volume each particle stands for, m^3 (its spacing is the cube root).
+    pub fn particle_volume(&self) -> f32 {
+        self.p_vol
+    }
+
     /// Current volume, m^3: the sum of the particles' rest volumes times `det F`.
     pub fn volume(&self) -> f64 {
         self.f.iter().map(|f| f.determinant() as f64).sum::<f64>() * self.p_vol as f64

@@ -54,3 +54,46 @@ fn dot(img: &mut image::RgbImage, u: i64, v: i64, c: [u8; 3]) {
         }
     }
 }
+
+/// Writes a contact sheet of a camera frame to `path`: for each camera, a window around the dough (the reddish
+/// pixels) of its colour image above the same window of its depth image (near bright, far dark, no reading black),
+/// side by side at full resolution.
+pub fn write_contact_sheet(path: &Path, frame: &robocook_core::frame::CameraFrame) -> Result<()> {
+    let (w, h) = frame
+        .views
+        .iter()
+        .fold((u32::MAX, u32::MAX), |(w, h), v| (w.min(v.intrinsics.width / 3), h.min(v.intrinsics.height / 3)));
+    let mut img = image::RgbImage::new(w * frame.views.len() as u32, 2 * h);
+    for (c, v) in frame.views.iter().enumerate() {
+        let (vw, vh) = (v.intrinsics.width, v.intrinsics.height);
+        let dough: Vec<(u32, u32)> = (0..vw * vh)
+            .filter(|&i| {
+                let [r, _, b] = v.color[i as usize];
+                r as i32 > b as i32 + 30
+            })
+            .map(|i| (i % vw, i / vw))
+            .collect();
+        let n = dough.len().max(1) as u64;
+        let (mx, my) = dough.iter().fold((0u64, 0u64), |(a, b), &(x, y)| (a + x as u64, b + y as u64));
+        let (cx, cy) = if dough.is_empty() { (vw / 2, vh / 2) } else { ((mx / n) as u32, (my / n) as u32) };
+        let (x0, y0) = (cx.saturating_sub(w / 2).min(vw - w), cy.saturating_sub(h / 2).min(vh - h));
+        let window = |x: u32, y: u32| ((y0 + y) * vw + x0 + x) as usize;
+        let seen: Vec<u16> = (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .map(|(x, y)| v.depth_mm[window(x, y)])
+            .filter(|&d| d > 0)
+            .collect();
+        let near = seen.iter().min().copied().unwrap_or(0) as f32;
+        let far = seen.iter().max().copied().unwrap_or(1) as f32;
+        for y in 0..h {
+            for x in 0..w {
+                let i = window(x, y);
+                img.put_pixel(c as u32 * w + x, y, image::Rgb(v.color[i]));
+                let d = v.depth_mm[i];
+                let g = if d == 0 { 0 } else { (255.0 - 200.0 * (d as f32 - near) / (far - near).max(1.0)) as u8 };
+                img.put_pixel(c as u32 * w + x, h + y, image::Rgb([g, g, g]));
+            }
+        }
+    }
+    img.save(path).with_context(|| format!("writing {}", path.display()))
+}

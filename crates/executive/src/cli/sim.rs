@@ -2,6 +2,7 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use nalgebra::Point3;
+use robocook_sim::camera::{DepthSensor, Rig, View};
 use robocook_sim::{Material, scene};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -52,9 +53,46 @@ pub struct ActionArgs {
     /// The final particles, (N, 3) float32 .npy.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write what the four corner cameras see before and after, with the tool lifted clear, as camera frames
+    /// DIR/before and DIR/after (the format `robocook perceive` reads), each with the ground truth beside it:
+    /// truth_particles.npy (the MPM particles) and truth_surface.npy (vertices of the dough's true surface), and a
+    /// picture of the four cameras' images, cameras.png.
+    #[arg(long, value_name = "DIR")]
+    pub frames: Option<PathBuf>,
+    /// Size of the camera images, WIDTHxHEIGHT (the real cell's D415s: 1280x720).
+    #[arg(long, default_value = "640x360", value_parser = parse_size)]
+    pub camera_size: (u32, u32),
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("expected WIDTHxHEIGHT, e.g. 640x360, got '{s}'");
+    let (w, h) = s.split_once('x').ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
+    if !(16..=4096).contains(&w) || !(16..=4096).contains(&h) {
+        return Err(format!("camera size {w}x{h}: each side must be 16 to 4096 pixels"));
+    }
+    Ok((w, h))
+}
+
+/// The cameras' frame of the dough alone (the tool lifted clear) into `dir`, with the ground truth beside it.
+fn write_frames(dir: &std::path::Path, rig: &Rig, sim: &robocook_sim::Mpm, frame_id: u64, seed: u64) -> Result<f64> {
+    let t = Instant::now();
+    let spacing = sim.particle_volume().cbrt();
+    let view = View::of_dough(sim.positions(), spacing);
+    let frame = rig.render(&view, &DepthSensor::d415(seed.wrapping_add(frame_id)), sim.time(), frame_id, None);
+    let render_s = t.elapsed().as_secs_f64();
+    robocook_core::frame::write_frame(dir, &frame).with_context(|| format!("writing the frame {}", dir.display()))?;
+    super::render::write_contact_sheet(&dir.join("cameras.png"), &frame)?;
+    let particles: Vec<Point3<f32>> = sim.positions().iter().map(|p| Point3::from(*p)).collect();
+    let surface = &view.meshes[0].mesh.vertices;
+    for (name, pts) in [("truth_particles.npy", &particles), ("truth_surface.npy", surface)] {
+        let p = dir.join(name);
+        robocook_core::io::write_npy_points(&p, pts).with_context(|| format!("writing {}", p.display()))?;
+    }
+    Ok(render_s)
 }
 
 pub fn run(a: SimArgs) -> Result<()> {
@@ -96,6 +134,11 @@ fn act(a: ActionArgs, kind: Kind) -> Result<()> {
             pin.linear_velocity.z = -a.speed;
             sim.bodies.push(pin);
         }
+    }
+    let rig = a.frames.as_ref().map(|_| Rig::corners(a.camera_size.0, a.camera_size.1));
+    let mut render_s = Vec::new();
+    if let (Some(dir), Some(rig)) = (&a.frames, &rig) {
+        render_s.push(write_frames(&dir.join("before"), rig, &sim, 0, a.seed)?);
     }
     let before: Vec<Point3<f32>> = sim.positions().iter().map(|p| Point3::from(*p)).collect();
     let (v0, h0) = (sim.volume(), top(&before));
@@ -151,6 +194,9 @@ fn act(a: ActionArgs, kind: Kind) -> Result<()> {
         ];
         super::render::write_views(png, &layers)?;
     }
+    if let (Some(dir), Some(rig)) = (&a.frames, &rig) {
+        render_s.push(write_frames(&dir.join("after"), rig, &sim, 1, a.seed)?);
+    }
     if let Some(out) = &a.out {
         robocook_core::io::write_npy_points(out, &after).with_context(|| format!("writing {}", out.display()))?;
     }
@@ -163,6 +209,7 @@ fn act(a: ActionArgs, kind: Kind) -> Result<()> {
                 "material": sim.material().name, "particles": after.len(), "substeps": n, "dt_s": sim.params.dt,
                 "simulated_s": sim.time(), "wall_s": wall, "height_m": [h0, h1], "extent_x_m": [w0, w1],
                 "extent_y_m": [d0, d1], "volume_ratio": vol,
+                "render_s": render_s,
             })
         );
     } else {
@@ -174,6 +221,13 @@ fn act(a: ActionArgs, kind: Kind) -> Result<()> {
             sim.params.dt,
             sim.time()
         );
+        if let Some(dir) = &a.frames {
+            println!(
+                "camera frames in {} (before, after), rendered in {} s",
+                dir.display(),
+                render_s.iter().map(|s| format!("{s:.3}")).collect::<Vec<_>>().join(", ")
+            );
+        }
     }
     Ok(())
 }
