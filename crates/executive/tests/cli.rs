@@ -150,3 +150,39 @@ fn sim_press_and_pinch_shape_the_block_and_draw_it() {
         assert!(err.contains("error:") && !err.contains("panicked"), "{err}");
     }
 }
+
+#[test]
+fn sim_act_fetches_presses_and_returns_the_tool() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("act");
+    let args = ["sim", "act", "press_square", "--params", "0,0,0.012", "--dx", "0.008", "--camera-size", "160x90"];
+    let out = robocook(&[&args[..], &["--json", "--frames", frames.to_str().unwrap()]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let (h0, h1) = (v["top_under_tool_m"][0].as_f64().unwrap(), v["top_under_tool_m"][1].as_f64().unwrap());
+    assert!(h1 < h0 - 0.005, "top under the press {h0} -> {h1}");
+    assert_eq!(v["tool_back_on_rack"], serde_json::json!(true));
+    assert_eq!(v["keyframes"], serde_json::json!(15));
+    for stage in ["before", "during", "after"] {
+        let f = robocook_core::frame::read_frame(&frames.join(stage)).unwrap();
+        assert_eq!(f.views.len(), 4);
+        assert!(image::open(frames.join(stage).join("cameras.png")).is_ok());
+    }
+    let during = robocook_core::frame::read_frame(&frames.join("during")).unwrap();
+    assert_eq!(during.robot.unwrap().tool, Some(robocook_core::ToolKind::PressSquare));
+    let bytes = std::fs::read(frames.join("keyframes.npy")).unwrap();
+    let (shape, _) = robocook_core::io::npy_f32_from_bytes(&bytes).unwrap();
+    assert_eq!((shape[0], shape[2]), (15, 3));
+    for bad in [
+        &["sim", "act", "knife", "--params", "0,0"][..],
+        &["sim", "act", "press_square", "--params", "0,0,0.5"][..],
+        &["sim", "act", "press_square", "--params", "0,0"][..],
+        &["sim", "act", "press_square", "--params", "0,x,0.01"][..],
+        &["sim", "act", "roller_large", "--params", "0,0,0.02,0"][..],
+    ] {
+        let out = robocook(bad);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("error:") && !err.contains("panicked"), "{err}");
+    }
+}

@@ -1,6 +1,7 @@
-//! The simulated RoboCook cell.
+//! The simulated RoboCook cell: the dough, the four cameras, the Panda with the tool rack, and the cell that steps
+//! them together ([`cell`]: fetch a tool, act on the dough through the inverse kinematics, put the tool back).
 //!
-//! This first part is the dough: a 3D MLS-MPM solver (Hu et al. 2018) with fixed-corotated elasticity and von Mises
+//! The dough: a 3D MLS-MPM solver (Hu et al. 2018) with fixed-corotated elasticity and von Mises
 //! plasticity on the logarithm of the singular values, as PlasticineLab does, parallel with rayon and deterministic
 //! whatever the thread count ([`mpm`]); materials in TOML ([`material`]); the table and the tools acting on the dough
 //! as moving signed-distance boundaries with friction, the tools as parry shapes ([`boundary`]). Written here rather
@@ -12,11 +13,14 @@
 #![warn(missing_docs)]
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // `!(x > 0.0)` also rejects NaN
 
+pub mod arm;
 pub mod boundary;
 pub mod camera;
+pub mod cell;
 pub mod dough;
 pub mod material;
 pub mod mpm;
+pub mod rigid;
 pub mod scene;
 pub mod surface;
 pub mod svd3;

@@ -42,6 +42,18 @@ pub enum SimError {
     /// A material name that is not shipped.
     #[error("unknown material {0:?} (known: dough, play_doh, air_dry_clay, model_foam)")]
     UnknownMaterial(String),
+    /// A pose the arm cannot reach within its joint limits.
+    #[error(
+        "unreachable pose: the flange at {target} is out of the arm's reach within its joint limits (best try off by {position_error_m} m, {rotation_error_rad} rad)"
+    )]
+    Unreachable {
+        /// The target's position.
+        target: String,
+        /// The best attempt's position error, m.
+        position_error_m: f32,
+        /// The best attempt's rotation error, rad.
+        rotation_error_rad: f32,
+    },
     /// Other bad input: empty or non-finite particles, bad settings.
     #[error("{what}: {reason}")]
     BadInput {
@@ -534,17 +546,16 @@ fn svd_rotations(f: Matrix3<f32>) -> (Matrix3<f32>, Vector3<f32>, Matrix3<f32>) 
     crate::svd3::svd(&f)
 }
 
-/// PlasticineLab's contact of a grid node with a rigid body: inside, the node moves with the body; in the thin band
-/// outside, the inflow of its velocity relative to the body is removed (softly, by the contact weight) and Coulomb
-/// friction slows the tangential part.
+/// The contact of a grid node with a rigid body, after PlasticineLab's: in the thin band outside the body (and, with
+/// full weight, inside it) the inflow of the node's velocity relative to the body is removed, softly by the contact
+/// weight, and Coulomb friction slows the tangential part. A node moving away from the body keeps its velocity, inside
+/// too: PlasticineLab gives inside nodes the body's velocity, which glues the dough to a tool that lifts off (a
+/// press pulled the block's top up by 3 mm after it, at 4 mm cells); dough does not stick so here.
 #[inline]
 fn body_contact(b: &RigidBoundary, pos: Vector3<f32>, vg: Vector3<f32>, softness: f32, friction: f32) -> Vector3<f32> {
     let (dist, normal) = b.signed_distance(pos);
     let cv = b.velocity_at(pos);
-    if dist <= 0.0 {
-        return cv;
-    }
-    let influence = (-dist * softness).exp().min(1.0);
+    let influence = if dist <= 0.0 { 1.0 } else { (-dist * softness).exp().min(1.0) };
     if influence <= 0.1 {
         return vg;
     }

@@ -56,13 +56,13 @@ fn dot(img: &mut image::RgbImage, u: i64, v: i64, c: [u8; 3]) {
 }
 
 /// Writes a contact sheet of a camera frame to `path`: for each camera, a window around the dough (the reddish
-/// pixels) of its colour image above the same window of its depth image (near bright, far dark, no reading black),
+/// pixels, a third of the image wide, half of it high) of its colour image above the same window of its depth image (near bright, far dark, no reading black),
 /// side by side at full resolution.
 pub fn write_contact_sheet(path: &Path, frame: &robocook_core::frame::CameraFrame) -> Result<()> {
     let (w, h) = frame
         .views
         .iter()
-        .fold((u32::MAX, u32::MAX), |(w, h), v| (w.min(v.intrinsics.width / 3), h.min(v.intrinsics.height / 3)));
+        .fold((u32::MAX, u32::MAX), |(w, h), v| (w.min(v.intrinsics.width / 3), h.min(v.intrinsics.height / 2)));
     let mut img = image::RgbImage::new(w * frame.views.len() as u32, 2 * h);
     for (c, v) in frame.views.iter().enumerate() {
         let (vw, vh) = (v.intrinsics.width, v.intrinsics.height);
@@ -76,7 +76,8 @@ pub fn write_contact_sheet(path: &Path, frame: &robocook_core::frame::CameraFram
         let n = dough.len().max(1) as u64;
         let (mx, my) = dough.iter().fold((0u64, 0u64), |(a, b), &(x, y)| (a + x as u64, b + y as u64));
         let (cx, cy) = if dough.is_empty() { (vw / 2, vh / 2) } else { ((mx / n) as u32, (my / n) as u32) };
-        let (x0, y0) = (cx.saturating_sub(w / 2).min(vw - w), cy.saturating_sub(h / 2).min(vh - h));
+        // the dough a little below the middle: the tool and the arm come from above
+        let (x0, y0) = (cx.saturating_sub(w / 2).min(vw - w), cy.saturating_sub(5 * h / 8).min(vh - h));
         let window = |x: u32, y: u32| ((y0 + y) * vw + x0 + x) as usize;
         let seen: Vec<u16> = (0..h)
             .flat_map(|y| (0..w).map(move |x| (x, y)))

@@ -2,6 +2,7 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use nalgebra::Point3;
+use robocook_core::tool::tool_spec;
 use robocook_sim::camera::{DepthSensor, Rig, View};
 use robocook_sim::{Material, scene};
 use std::path::PathBuf;
@@ -23,6 +24,39 @@ pub enum SimAction {
     Pinch(ActionArgs),
     /// Roll the real initial block: a rolling pin (radius 1.5 cm) presses down at its -x end, then rolls 5 cm along x.
     Roll(ActionArgs),
+    /// The whole cell: the Panda fetches TOOL from the rack, acts on the real initial block with it through the
+    /// inverse kinematics (so far the presses and punches, {x, y, z(, theta)}), and puts it back.
+    Act(ActArgs),
+}
+
+/// Arguments of `robocook sim act`.
+#[derive(Args, Debug)]
+pub struct ActArgs {
+    /// The tool (press_square, press_circle, punch_square, punch_circle).
+    pub tool: String,
+    /// The action's parameters, comma-separated: x,y,z for presses and circle punch, x,y,z,theta for the square
+    /// punch (m, m, m, rad; x, y from the dough's centre, z the tip's final height over the dough's lowest point).
+    #[arg(long, allow_hyphen_values = true)]
+    pub params: String,
+    /// A shipped material (dough, play_doh, air_dry_clay, model_foam).
+    #[arg(long, default_value = "dough")]
+    pub material: String,
+    /// Grid spacing, m.
+    #[arg(long, default_value_t = 0.004)]
+    pub dx: f32,
+    /// Seed of the particle sampling and the camera noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Camera frames DIR/before, DIR/during (the tool at its lowest), DIR/after (the tool back on the rack), each
+    /// with cameras.png, and keyframes.npy: the 15 keyframes' particles, (15, N, 3) float32.
+    #[arg(long, value_name = "DIR")]
+    pub frames: Option<PathBuf>,
+    /// Size of the camera images, WIDTHxHEIGHT.
+    #[arg(long, default_value = "640x360", value_parser = parse_size)]
+    pub camera_size: (u32, u32),
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Arguments of `robocook sim press` and `robocook sim pinch`.
@@ -100,6 +134,7 @@ pub fn run(a: SimArgs) -> Result<()> {
         SimAction::Press(p) => act(p, Kind::Press),
         SimAction::Pinch(p) => act(p, Kind::Pinch),
         SimAction::Roll(p) => act(p, Kind::Roll),
+        SimAction::Act(a) => act_in_cell(a),
     }
 }
 
@@ -234,4 +269,111 @@ fn act(a: ActionArgs, kind: Kind) -> Result<()> {
 
 fn top(p: &[Point3<f32>]) -> f32 {
     p.iter().map(|p| p.z).fold(f32::MIN, f32::max)
+}
+
+fn act_in_cell(a: ActArgs) -> Result<()> {
+    let tool = robocook_core::ToolKind::from_name(&a.tool)?;
+    let params: Vec<f32> = a
+        .params
+        .split(',')
+        .map(|v| v.trim().parse::<f32>().with_context(|| format!("--params: '{v}' is not a number")))
+        .collect::<Result<_>>()?;
+    if !(a.dx >= 0.002 && a.dx <= 0.01) {
+        bail!("--dx must be between 0.002 and 0.01 m, got {}", a.dx);
+    }
+    let material = Material::builtin(&a.material)?;
+    let mut cell = robocook_sim::cell::Cell::new(material, a.dx, a.seed, a.camera_size)?;
+    // refuse bad parameters before the arm moves
+    let (extent, _, _) = cell.dough_extent();
+    robocook_sim::cell::check_params(tool, &params, extent)?;
+    if !matches!(tool.category(), robocook_core::ToolCategory::Press | robocook_core::ToolCategory::Punch) {
+        bail!("robocook sim act: {} is not simulated in the cell yet (so far: presses and punches)", tool.name());
+    }
+    let write = |cell: &mut robocook_sim::cell::Cell, name: &str| -> Result<()> {
+        if let Some(dir) = &a.frames {
+            let frame = cell.observe();
+            let d = dir.join(name);
+            robocook_core::frame::write_frame(&d, &frame).with_context(|| format!("writing {}", d.display()))?;
+            super::render::write_contact_sheet(&d.join("cameras.png"), &frame)?;
+        }
+        Ok(())
+    };
+    let t = Instant::now();
+    write(&mut cell, "before")?;
+    cell.fetch(tool)?;
+    let fetched = t.elapsed().as_secs_f64();
+    // the dough's top under the tool's centre (within 1 cm of it)
+    let (_, c0, _) = cell.dough_extent();
+    let (ux, uy) = (c0.x + params[0], c0.y + params[1]);
+    let top_under = |cell: &robocook_sim::cell::Cell| {
+        let under = cell.dough.positions().iter().filter(|p| (p.x - ux).abs() < 0.01 && (p.y - uy).abs() < 0.01);
+        under.map(|p| p.z).fold(f32::MIN, f32::max)
+    };
+    let h0 = top_under(&cell);
+    let bar = (!a.json).then(|| {
+        let b = indicatif::ProgressBar::new_spinner();
+        b.set_message(format!("{} pressing", tool.name()));
+        b
+    });
+    // the frame 'during': the cameras' view when the tip first reaches its lowest point
+    let (_, _, bottom) = cell.dough_extent();
+    let tip_z = tool_spec(tool).tip_z_m;
+    let target = bottom + params[2];
+    let rig = cell.rig.clone();
+    let seed = cell.seed;
+    let mut during = None;
+    let mut n = 0u64;
+    let record = cell.press(&params, |rigid, dough| {
+        n += 1;
+        if let Some(b) = &bar
+            && n.is_multiple_of(200)
+        {
+            b.tick();
+        }
+        let tip = rigid.fingertip() * Point3::new(0.0, 0.0, tip_z);
+        if a.frames.is_some() && during.is_none() && tip.z < target + 1e-4 {
+            during = Some(robocook_sim::cell::frame_of(&rig, rigid, dough, seed, 1_000));
+        }
+    })?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let pressed = t.elapsed().as_secs_f64() - fetched;
+    if let Some(dir) = &a.frames {
+        if let Some(frame) = &during {
+            let d = dir.join("during");
+            robocook_core::frame::write_frame(&d, frame).with_context(|| format!("writing {}", d.display()))?;
+            super::render::write_contact_sheet(&d.join("cameras.png"), frame)?;
+        }
+        let flat: Vec<f32> =
+            record.keyframes.iter().flat_map(|k| k.particles.iter().flat_map(|p| [p.x, p.y, p.z])).collect();
+        let shape = [record.keyframes.len(), cell.dough.positions().len(), 3];
+        let p = dir.join("keyframes.npy");
+        robocook_core::io::write_npy_f32(&p, &shape, &flat).with_context(|| format!("writing {}", p.display()))?;
+    }
+    cell.put_back()?;
+    write(&mut cell, "after")?;
+    let wall = t.elapsed().as_secs_f64();
+    let h1 = top_under(&cell);
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "tool": tool.name(), "params": params, "keyframes": record.keyframes.len(),
+                "substeps": record.substeps, "simulated_s": cell.rigid.time(), "wall_s": wall,
+                "fetch_wall_s": fetched, "press_wall_s": pressed, "top_under_tool_m": [h0, h1],
+                "tool_back_on_rack": cell.rigid.held().is_none(),
+            })
+        );
+    } else {
+        println!(
+            "{}: fetched, pressed ({} MPM substeps, {} keyframes) and put back in {wall:.1} s wall, {:.1} s simulated; \
+             the dough's top under the tool {h0:.4} -> {h1:.4} m",
+            tool.name(),
+            record.substeps,
+            record.keyframes.len(),
+            cell.rigid.time()
+        );
+    }
+    Ok(())
 }

@@ -1,0 +1,368 @@
+//! The simulated cell: the rigid world (arm, tools, table; [`crate::rigid`]), the dough (MPM; [`crate::mpm`]) and the
+//! four cameras ([`crate::camera`]) together. The arm moves through the inverse kinematics; while the arm or its tool
+//! is over the dough's grid, every MPM substep takes the rapier colliders there as its moving boundaries, so the
+//! dough feels the real tool meshes at the speed the arm moves them.
+//!
+//! Actions so far: presses and punches `{x, y, z(, theta)}` as the reference parameterises them (an offset from the
+//! dough's centre; the tip ends `z` above the dough's lowest point; a punch turned by `theta`), each fetched from the
+//! rack, carried over the dough, pressed down and lifted, with 15 keyframes of the dough recorded during the press.
+use crate::arm::DOF;
+use crate::camera::{DepthSensor, Painted, Rig, View, colors};
+use crate::rigid::RigidCell;
+use crate::surface::dough_surface;
+use crate::{Material, Mpm, SimError, scene};
+use nalgebra::{Isometry3, Translation3, Vector3};
+use robocook_core::ToolKind;
+use robocook_core::frame::{CameraFrame, RobotSnapshot};
+use robocook_core::tool::{DoughExtent, ToolCategory, ee_from_tool, tool_spec};
+
+/// How high the tool's tip travels over the table between the rack and the dough, m.
+pub const SAFE_HEIGHT_M: f32 = 0.12;
+/// Arm speed in free space, m/s.
+pub const TRAVEL_SPEED: f32 = 0.25;
+/// Tool speed in and near the dough, m/s.
+pub const PRESS_SPEED: f32 = 0.05;
+/// How far above the dough's top the press starts and ends, m.
+pub const APPROACH_M: f32 = 0.01;
+/// Step of the arm in free space, s.
+const TRAVEL_DT: f32 = 0.01;
+/// How near the dough a collider must come for the dough to be simulated, m.
+pub const CONTACT_MARGIN_M: f32 = 0.005;
+/// Keyframes recorded per action (the reference's 15).
+pub const KEYFRAMES: usize = 15;
+
+/// The dough at one instant of an action.
+#[derive(Clone, Debug)]
+pub struct Keyframe {
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// The flange in the world.
+    pub ee_pose: Isometry3<f32>,
+    /// Gripper opening, m.
+    pub gripper_width_m: f32,
+    /// The MPM particles.
+    pub particles: Vec<Vector3<f32>>,
+}
+
+/// What an action did.
+#[derive(Clone, Debug)]
+pub struct ActionRecord {
+    /// The tool.
+    pub tool: ToolKind,
+    /// Its parameters, as given.
+    pub params: Vec<f32>,
+    /// [`KEYFRAMES`] keyframes from the start of the press to its end.
+    pub keyframes: Vec<Keyframe>,
+    /// MPM substeps run.
+    pub substeps: usize,
+}
+
+/// The simulated cell.
+pub struct Cell {
+    /// Arm, tools, table.
+    pub rigid: RigidCell,
+    /// The dough.
+    pub dough: Mpm,
+    /// The cameras.
+    pub rig: Rig,
+    frames: u64,
+    /// Seed of the particles and the camera noise.
+    pub seed: u64,
+}
+
+impl Cell {
+    /// A cell with the real initial block of `material` on a grid of `dx` (particles sampled from `seed`), the arm
+    /// ready, every tool on the rack, and the four corner cameras at `camera_size`.
+    pub fn new(material: Material, dx: f32, seed: u64, camera_size: (u32, u32)) -> Result<Self, SimError> {
+        let mut dough = scene::dough_block(material, dx, seed)?;
+        dough.bodies.clear();
+        Ok(Self { rigid: RigidCell::new()?, dough, rig: Rig::corners(camera_size.0, camera_size.1), frames: 0, seed })
+    }
+
+    /// The robot's state as a frame records it.
+    pub fn robot(&self) -> RobotSnapshot {
+        RobotSnapshot {
+            ee_pose: self.rigid.flange(),
+            gripper_width_m: self.rigid.gripper_width(),
+            tool: self.rigid.held(),
+        }
+    }
+
+    /// What the cameras see now: the dough, the arm, the tools, with the D415 sensor model (a fresh seed each frame).
+    pub fn observe(&mut self) -> CameraFrame {
+        let frame = frame_of(&self.rig, &self.rigid, &self.dough, self.seed, self.frames);
+        self.frames += 1;
+        frame
+    }
+
+    /// The dough's extent that the action bounds refer to, its centre (mean of the particles) and lowest point.
+    pub fn dough_extent(&self) -> (DoughExtent, Vector3<f32>, f32) {
+        let x = self.dough.positions();
+        let n = x.len().max(1) as f32;
+        let centre = x.iter().sum::<Vector3<f32>>() / n;
+        let lo = x.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
+        let hi = x.iter().fold(Vector3::repeat(f32::MIN), |m, p| m.sup(p));
+        let ext = DoughExtent { half_min_xy_m: 0.5 * (hi.x - lo.x).min(hi.y - lo.y), height_m: hi.z - lo.z };
+        (ext, centre, lo.z)
+    }
+
+    /// The flange pose that puts the tool (fingertip) frame at `world_from_tool`.
+    fn flange_for(world_from_tool: &Isometry3<f32>) -> Isometry3<f32> {
+        world_from_tool * ee_from_tool().inverse()
+    }
+
+    /// The tool frame with its tip at `tip` (world), pointing down, turned by `yaw` about z.
+    fn tool_with_tip_at(kind: ToolKind, tip: Vector3<f32>, yaw: f32) -> Isometry3<f32> {
+        robocook_core::pose::tool_pose_with_tip_at(tip, tool_spec(kind).tip_z_m, yaw)
+    }
+
+    /// Moves the tool frame to `target` at `speed`. In the dough (`in_dough`) the tool goes in a straight line,
+    /// the arm stepping with the MPM substep, and at every step where the arm or its tool is within
+    /// [`CONTACT_MARGIN_M`] of the dough the dough is simulated with the colliders there as its boundaries. In free
+    /// space the arm takes steps of 10 ms through Cartesian waypoints 5 cm apart, or, where a waypoint is out of
+    /// reach, straight through joint space to the target; the dough is left alone. The joints never exceed their
+    /// velocity limits (a step that would is split). `each` sees the arm and the dough after every step. Returns
+    /// the MPM substeps run.
+    fn travel(
+        &mut self,
+        target: &Isometry3<f32>,
+        speed: f32,
+        in_dough: bool,
+        mut each: impl FnMut(&RigidCell, &Mpm),
+    ) -> Result<usize, SimError> {
+        let flange = Self::flange_for(target);
+        let start = self.rigid.flange();
+        let dist = (flange.translation.vector - start.translation.vector).norm();
+        let turn = 0.1 * start.rotation.angle_to(&flange.rotation);
+        let dt = if in_dough { self.dough.params.dt } else { TRAVEL_DT };
+        let spacing = if in_dough { speed * dt } else { 0.05 };
+        let n = ((dist.max(turn) / spacing).ceil() as usize).max(1);
+        let steps_per_leg = ((dist.max(turn) / n as f32 / (speed * dt)).ceil() as usize).max(1);
+        let waypoint = |k: usize| {
+            let s = k as f32 / n as f32;
+            let p = start.translation.vector.lerp(&flange.translation.vector, s);
+            Isometry3::from_parts(Translation3::from(p), start.rotation.slerp(&flange.rotation, s))
+        };
+        // every waypoint's configuration first, each seeded by the last: nothing moves unless all are reachable
+        let mut qs = Vec::with_capacity(n);
+        let mut seed = self.rigid.configuration();
+        for k in 1..=n {
+            match self.rigid.panda.inverse_kinematics(&waypoint(k), &seed) {
+                Ok(q) => {
+                    qs.push(q);
+                    seed = q;
+                }
+                Err(e) if in_dough => return Err(e),
+                Err(_) => {
+                    qs = vec![self.rigid.panda.inverse_kinematics(&flange, &self.rigid.configuration())?];
+                    break;
+                }
+            }
+        }
+        let legs = qs.len();
+        let min_steps = if legs == n { steps_per_leg } else { ((dist / (speed * dt)).ceil() as usize).max(1) };
+        let mut substeps = 0;
+        let dough = &mut self.dough;
+        for q in qs {
+            self.rigid.move_to_paced(q, dt, min_steps, |rigid| {
+                if in_dough {
+                    let (lo, hi) = contact_box(dough);
+                    let bodies = rigid.boundaries(lo, hi);
+                    if !bodies.is_empty() {
+                        dough.bodies = bodies;
+                        dough.substep();
+                        substeps += 1;
+                    }
+                }
+                each(rigid, dough);
+            })?;
+        }
+        self.dough.bodies.clear();
+        Ok(substeps)
+    }
+
+    /// Substeps with no body until the dough is at rest (no particle faster than 2 mm/s) or `max` substeps.
+    fn settle(&mut self, max: usize) -> usize {
+        for k in 0..max {
+            if self.dough.velocities().iter().all(|v| v.norm() < 0.002) {
+                return k;
+            }
+            self.dough.substep();
+        }
+        max
+    }
+
+    /// Fetches `tool` from its rack slot: over the slot, down onto the connector, grasp, back up. Refused when
+    /// another tool is held (return it first); holding `tool` already is a no-op.
+    pub fn fetch(&mut self, tool: ToolKind) -> Result<(), SimError> {
+        match self.rigid.held() {
+            Some(t) if t == tool => return Ok(()),
+            Some(t) => {
+                return Err(SimError::BadInput {
+                    what: "fetch",
+                    reason: format!("holding {}: return it before fetching {}", t.name(), tool.name()),
+                });
+            }
+            None => {}
+        }
+        let slot = tool_spec(tool).rack_pose;
+        let over = lift(&slot, SAFE_HEIGHT_M);
+        self.travel(&lift(&self.rigid.fingertip(), 0.0).with_z(over.translation.z), TRAVEL_SPEED, false, |_, _| ())?;
+        self.travel(&over, TRAVEL_SPEED, false, |_, _| ())?;
+        self.travel(&slot, TRAVEL_SPEED, false, |_, _| ())?;
+        self.rigid.grasp()?;
+        self.travel(&over, TRAVEL_SPEED, false, |_, _| ())?;
+        Ok(())
+    }
+
+    /// Returns the held tool to its rack slot and lets go of it; a no-op when nothing is held.
+    pub fn put_back(&mut self) -> Result<(), SimError> {
+        let Some(tool) = self.rigid.held() else { return Ok(()) };
+        let slot = tool_spec(tool).rack_pose;
+        let over = lift(&slot, SAFE_HEIGHT_M);
+        let here = self.rigid.fingertip();
+        self.travel(&here.with_z(over.translation.z.max(here.translation.z)), TRAVEL_SPEED, false, |_, _| ())?;
+        self.travel(&over, TRAVEL_SPEED, false, |_, _| ())?;
+        self.travel(&slot, TRAVEL_SPEED, false, |_, _| ())?;
+        self.rigid.release()?;
+        self.travel(&over, TRAVEL_SPEED, false, |_, _| ())?;
+        Ok(())
+    }
+
+    /// A press or punch action `{x, y, z(, theta)}` with the held tool (fetch it first): over the dough's centre
+    /// offset by (x, y), down until the tip is `z` above the dough's lowest point, back up. Parameters out of the
+    /// tool's bounds (for the dough as it is now), of the wrong count or not finite are refused before anything
+    /// moves.
+    pub fn press(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
+        let tool = self.rigid.held().ok_or_else(|| SimError::BadInput {
+            what: "press",
+            reason: "no tool is held: fetch a press or a punch first".into(),
+        })?;
+        if !matches!(tool.category(), ToolCategory::Press | ToolCategory::Punch) {
+            return Err(SimError::BadInput {
+                what: "press",
+                reason: format!("{} is not a press or a punch", tool.name()),
+            });
+        }
+        let (extent, centre, bottom) = self.dough_extent();
+        check_params(tool, params, extent)?;
+        let (x, y, z) = (params[0], params[1], params[2]);
+        let theta = params.get(3).copied().unwrap_or(0.0);
+        // the rack holds each tool at a yaw of its own; the press keeps the reference's: the tool's x along world x
+        let top = self.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
+        let (cx, cy) = (centre.x + x, centre.y + y);
+        let at = |tip_z: f32| Self::tool_with_tip_at(tool, Vector3::new(cx, cy, tip_z), theta);
+        self.travel(&at(SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
+        self.travel(&at(top + APPROACH_M), TRAVEL_SPEED, false, |_, _| ())?;
+        // down and up in the dough: keyframes evenly over the way
+        let target = bottom + z;
+        let mut keyframes = Vec::with_capacity(KEYFRAMES);
+        let mut substeps = 0;
+        let legs = [at(target), at(top + APPROACH_M)];
+        let per_leg = [KEYFRAMES.div_ceil(2), KEYFRAMES / 2];
+        for (goal, &frames) in legs.iter().zip(&per_leg) {
+            let from = self.rigid.fingertip();
+            for k in 1..=frames {
+                let s = k as f32 / frames as f32;
+                let p = from.translation.vector.lerp(&goal.translation.vector, s);
+                let waypoint = Isometry3::from_parts(Translation3::from(p), goal.rotation);
+                substeps += self.travel(&waypoint, PRESS_SPEED, true, &mut each)?;
+                keyframes.push(self.keyframe());
+            }
+        }
+        substeps += self.settle(2000);
+        self.travel(&at(SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
+        Ok(ActionRecord { tool, params: params.to_vec(), keyframes, substeps })
+    }
+
+    fn keyframe(&self) -> Keyframe {
+        Keyframe {
+            time_s: self.rigid.time(),
+            ee_pose: self.rigid.flange(),
+            gripper_width_m: self.rigid.gripper_width(),
+            particles: self.dough.positions().to_vec(),
+        }
+    }
+
+    /// The arm's configuration.
+    pub fn configuration(&self) -> [f32; DOF] {
+        self.rigid.configuration()
+    }
+}
+
+/// What the cameras of `rig` see of the arm and tools of `rigid` and the dough `dough`, as frame number `frame_id`
+/// (its sensor noise drawn from `seed` and the number): [`Cell::observe`], also usable in the middle of an action.
+pub fn frame_of(rig: &Rig, rigid: &RigidCell, dough: &Mpm, seed: u64, frame_id: u64) -> CameraFrame {
+    let spacing = dough.particle_volume().cbrt();
+    let mut view =
+        View { meshes: vec![Painted { mesh: dough_surface(dough.positions(), spacing), color: colors::DOUGH }] };
+    view.meshes.extend(rigid.meshes());
+    let sensor = DepthSensor::d415(seed.wrapping_mul(1_000_003).wrapping_add(frame_id));
+    let robot = RobotSnapshot { ee_pose: rigid.flange(), gripper_width_m: rigid.gripper_width(), tool: rigid.held() };
+    rig.render(&view, &sensor, rigid.time(), frame_id, Some(robot))
+}
+
+/// Checks an action's parameters against the tool's bounds for the dough as it is.
+pub fn check_params(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Result<(), SimError> {
+    let space = &tool_spec(tool).action_space;
+    let bad = |reason: String| SimError::BadInput { what: "action parameters", reason };
+    if params.len() != space.params.len() {
+        let names: Vec<&str> = space.params.iter().map(|p| p.name).collect();
+        return Err(bad(format!("{} takes {} parameters {names:?}, got {}", tool.name(), names.len(), params.len())));
+    }
+    for ((v, spec), [lo, hi]) in params.iter().zip(&space.params).zip(space.bounds(dough)) {
+        if !v.is_finite() || *v < lo - 1e-6 || *v > hi + 1e-6 {
+            return Err(bad(format!(
+                "{} = {v} {} is outside [{lo:.4}, {hi:.4}] for {}",
+                spec.name,
+                spec.unit,
+                tool.name()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The dough's bounding box grown by [`CONTACT_MARGIN_M`].
+fn contact_box(dough: &Mpm) -> (Vector3<f32>, Vector3<f32>) {
+    let x = dough.positions();
+    let lo = x.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
+    let hi = x.iter().fold(Vector3::repeat(f32::MIN), |m, p| m.sup(p));
+    (lo.add_scalar(-CONTACT_MARGIN_M), hi.add_scalar(CONTACT_MARGIN_M))
+}
+
+/// `p` raised by `dz` along world z.
+fn lift(p: &Isometry3<f32>, dz: f32) -> Isometry3<f32> {
+    Isometry3::from_parts(Translation3::from(p.translation.vector + Vector3::new(0.0, 0.0, dz)), p.rotation)
+}
+
+trait WithZ {
+    fn with_z(&self, z: f32) -> Self;
+}
+
+impl WithZ for Isometry3<f32> {
+    fn with_z(&self, z: f32) -> Self {
+        let mut t = self.translation.vector;
+        t.z = z;
+        Isometry3::from_parts(Translation3::from(t), self.rotation)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_actions_are_refused_before_anything_moves() {
+        let mut cell = Cell::new(Material::builtin("dough").unwrap(), 0.008, 0, (64, 36)).unwrap();
+        let q0 = cell.configuration();
+        assert!(cell.press(&[0.0, 0.0, 0.01], |_, _| ()).is_err(), "no tool held");
+        cell.rigid = RigidCell::new().unwrap();
+        let (ext, _, _) = cell.dough_extent();
+        assert!(check_params(ToolKind::PressSquare, &[0.0, 0.0], ext).is_err(), "too few");
+        assert!(check_params(ToolKind::PressSquare, &[0.5, 0.0, 0.01], ext).is_err(), "x out of bounds");
+        assert!(check_params(ToolKind::PressSquare, &[0.0, f32::NAN, 0.01], ext).is_err());
+        assert!(check_params(ToolKind::PressSquare, &[0.0, 0.0, 0.01], ext).is_ok());
+        assert_eq!(cell.configuration(), q0);
+    }
+}
