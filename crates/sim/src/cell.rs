@@ -3,9 +3,11 @@
 //! is over the dough's grid, every MPM substep takes the rapier colliders there as its moving boundaries, so the
 //! dough feels the real tool meshes at the speed the arm moves them.
 //!
-//! Actions so far: presses and punches `{x, y, z(, theta)}` as the reference parameterises them (an offset from the
-//! dough's centre; the tip ends `z` above the dough's lowest point; a punch turned by `theta`), each fetched from the
-//! rack, carried over the dough, pressed down and lifted, with 15 keyframes of the dough recorded during the press.
+//! Actions so far, as the reference parameterises them, each with 15 keyframes of the dough: presses and punches
+//! `{x, y, z(, theta)}` (an offset from the dough's centre; the tip ends `z` above the dough's lowest point; a punch
+//! turned by `theta`), and grippers `{r, theta, d}` (the fingers come down open beside the dough, close until the
+//! finger frames are `d` apart, open). The tool is fetched from the rack first and put back after ([`Cell::fetch`],
+//! [`Cell::put_back`]).
 use crate::arm::DOF;
 use crate::camera::{DepthSensor, Painted, Rig, View, colors};
 use crate::rigid::RigidCell;
@@ -26,6 +28,12 @@ pub const PRESS_SPEED: f32 = 0.05;
 pub const APPROACH_M: f32 = 0.01;
 /// Step of the arm in free space, s.
 const TRAVEL_DT: f32 = 0.01;
+/// How far above the dough's lowest point a gripper's finger tips come down, m.
+pub const GRIP_TIP_M: f32 = 0.002;
+/// How fast a gripper closes and opens (the rate of the finger frames' distance), m/s.
+pub const GRIP_SPEED: f32 = 0.05;
+/// The inner gap between the original finger meshes exceeds the finger frames' distance by about this, m.
+const FINGER_INNER_OFFSET_M: f32 = 0.021;
 /// How near the dough a collider must come for the dough to be simulated, m.
 pub const CONTACT_MARGIN_M: f32 = 0.005;
 /// Keyframes recorded per action (the reference's 15).
@@ -270,6 +278,78 @@ impl Cell {
                 keyframes.push(self.keyframe());
             }
         }
+        substeps += self.settle(2000);
+        self.travel(&at(SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
+        Ok(ActionRecord { tool, params: params.to_vec(), keyframes, substeps })
+    }
+
+    /// Opens or closes the held gripper to `width` at `speed` (m/s of width), the arm still, the dough simulated
+    /// along whenever a collider is within [`CONTACT_MARGIN_M`] of it. Returns the MPM substeps run.
+    fn squeeze(&mut self, width: f32, speed: f32, mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<usize, SimError> {
+        let dt = self.dough.params.dt;
+        let w0 = self.rigid.gripper_width();
+        let n = (((width - w0).abs() / (speed * dt)).ceil() as usize).max(1);
+        let q = self.rigid.configuration();
+        let mut substeps = 0;
+        for k in 1..=n {
+            let w = w0 + (width - w0) * k as f32 / n as f32;
+            self.rigid.move_arm(q, w, dt)?;
+            let (lo, hi) = contact_box(&self.dough);
+            let bodies = self.rigid.boundaries(lo, hi);
+            if !bodies.is_empty() {
+                self.dough.bodies = bodies;
+                self.dough.substep();
+                substeps += 1;
+            }
+            each(&self.rigid, &self.dough);
+        }
+        self.dough.bodies.clear();
+        Ok(substeps)
+    }
+
+    /// A gripper action `{r, theta, d}` with the held gripper (fetch it first), as the reference's planner places it:
+    /// the gripper's centre at the dough's centre + r (-sin(theta - pi/4), cos(theta - pi/4)), the fingers closing
+    /// along (-sin(theta + pi/4), cos(theta + pi/4)) until the two finger frames are `d` apart, then opening. The
+    /// fingers come down open beside the dough until their tips are [`GRIP_TIP_M`] above its lowest point, close,
+    /// open to where they started (twice as fast), and lift. 15 keyframes: 8 while closing, 7 while opening.
+    pub fn grip(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
+        let tool = self.rigid.held().ok_or_else(|| SimError::BadInput {
+            what: "grip",
+            reason: "no tool is held: fetch a gripper first".into(),
+        })?;
+        if tool.category() != ToolCategory::Gripper {
+            return Err(SimError::BadInput { what: "grip", reason: format!("{} is not a gripper", tool.name()) });
+        }
+        let (extent, centre, bottom) = self.dough_extent();
+        check_params(tool, params, extent)?;
+        let (r, theta, d) = (params[0], params[1], params[2]);
+        let quarter = std::f32::consts::FRAC_PI_4;
+        let c = Vector3::new(centre.x - r * (theta - quarter).sin(), centre.y + r * (theta - quarter).cos(), 0.0);
+        // the tool's x axis (its fingers' axis) along the closing direction
+        let yaw = theta + 3.0 * quarter;
+        let at = |tip_z: f32| Self::tool_with_tip_at(tool, Vector3::new(c.x, c.y, tip_z), yaw);
+        // open wide enough to clear the dough along the closing direction (the inner gap is about width + 2.1 cm)
+        let axis = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
+        let reach = self.dough.positions().iter().map(|p| ((p - c).dot(&axis)).abs()).fold(0.0f32, f32::max);
+        let open = (2.0 * (reach + APPROACH_M) - FINGER_INNER_OFFSET_M).clamp(d, crate::rigid::OPEN_WIDTH_M);
+        let top = self.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
+        self.travel(&at(SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
+        self.squeeze(open, TRAVEL_SPEED, |_, _| ())?;
+        self.travel(&at(top + APPROACH_M), TRAVEL_SPEED, false, |_, _| ())?;
+        // beside the dough, not on it: down and back up at the travel speed's half, the dough simulated along
+        let beside = 0.5 * TRAVEL_SPEED;
+        let mut substeps = self.travel(&at(bottom + GRIP_TIP_M), beside, true, &mut each)?;
+        let mut keyframes = Vec::with_capacity(KEYFRAMES);
+        // closing at GRIP_SPEED, opening (the fingers leave the dough) twice as fast
+        for (goal, frames, speed) in [(d, KEYFRAMES.div_ceil(2), GRIP_SPEED), (open, KEYFRAMES / 2, 2.0 * GRIP_SPEED)] {
+            let from = self.rigid.gripper_width();
+            for k in 1..=frames {
+                let w = from + (goal - from) * k as f32 / frames as f32;
+                substeps += self.squeeze(w, speed, &mut each)?;
+                keyframes.push(self.keyframe());
+            }
+        }
+        substeps += self.travel(&at(top + APPROACH_M), beside, true, &mut each)?;
         substeps += self.settle(2000);
         self.travel(&at(SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
         Ok(ActionRecord { tool, params: params.to_vec(), keyframes, substeps })

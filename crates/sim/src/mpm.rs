@@ -430,6 +430,7 @@ impl Mpm {
         let (dt, gravity, softness) = (self.params.dt, self.params.gravity, self.params.contact_softness);
         // a body acts on nodes closer than the distance where its contact weight falls to 0.1
         let band = std::f32::consts::LN_10 / softness;
+        let shallow = 0.5 * self.grid.dx;
         let bodies: Vec<(&RigidBoundary, Vector3<f32>, Vector3<f32>, f32)> = self
             .bodies
             .iter()
@@ -454,7 +455,7 @@ impl Mpm {
                         let pos = g.origin + Vector3::new(i as f32, j as f32, k as f32) * g.dx;
                         for &(b, blo, bhi, friction) in &bodies {
                             if (0..3).all(|a| pos[a] >= blo[a] && pos[a] <= bhi[a]) {
-                                vg = body_contact(b, pos, vg, softness, friction);
+                                vg = body_contact(b, pos, vg, softness, friction, shallow);
                             }
                         }
                         if let Some((height, friction)) = table
@@ -546,15 +547,28 @@ fn svd_rotations(f: Matrix3<f32>) -> (Matrix3<f32>, Vector3<f32>, Matrix3<f32>) 
     crate::svd3::svd(&f)
 }
 
-/// The contact of a grid node with a rigid body, after PlasticineLab's: in the thin band outside the body (and, with
-/// full weight, inside it) the inflow of the node's velocity relative to the body is removed, softly by the contact
-/// weight, and Coulomb friction slows the tangential part. A node moving away from the body keeps its velocity, inside
-/// too: PlasticineLab gives inside nodes the body's velocity, which glues the dough to a tool that lifts off (a
-/// press pulled the block's top up by 3 mm after it, at 4 mm cells); dough does not stick so here.
+/// The contact of a grid node with a rigid body, after PlasticineLab's: in the thin band outside the body, and with
+/// full weight in a skin of depth `shallow` inside it, the inflow of the node's velocity relative to the body is
+/// removed, softly by the contact weight, and Coulomb friction slows the tangential part; a node moving away from the
+/// body keeps its velocity. Deeper inside, the node moves with the body, as all inside nodes do in PlasticineLab.
+/// The skin is what lets the dough come off a tool: with every inside node moving with the body, a press lifting
+/// off pulled the block's top up by 3 mm at 4 mm cells. Only the skin: deep inside, the nearest face's normal says
+/// nothing of where the dough comes from (in a finger thinner across than along its motion it points sideways, and
+/// the dough went through).
 #[inline]
-fn body_contact(b: &RigidBoundary, pos: Vector3<f32>, vg: Vector3<f32>, softness: f32, friction: f32) -> Vector3<f32> {
+fn body_contact(
+    b: &RigidBoundary,
+    pos: Vector3<f32>,
+    vg: Vector3<f32>,
+    softness: f32,
+    friction: f32,
+    shallow: f32,
+) -> Vector3<f32> {
     let (dist, normal) = b.signed_distance(pos);
     let cv = b.velocity_at(pos);
+    if dist < -shallow {
+        return cv;
+    }
     let influence = if dist <= 0.0 { 1.0 } else { (-dist * softness).exp().min(1.0) };
     if influence <= 0.1 {
         return vg;

@@ -56,3 +56,36 @@ fn the_arm_fetches_a_press_presses_the_dough_and_puts_the_press_back() {
     assert_eq!(cell.rigid.held(), None);
     assert_eq!(cell.rigid.tool_pose(ToolKind::PressSquare), tool_spec(ToolKind::PressSquare).rack_pose);
 }
+
+/// The dough's width along x on the rods' line (|y - centre| < 3 mm, above 6 mm: the rods are round, the dough
+/// wraps around them off the line).
+fn width_across(cell: &Cell) -> f32 {
+    let (_, c, _) = cell.dough_extent();
+    let xs: Vec<f32> =
+        cell.dough.positions().iter().filter(|p| p.z > 0.006 && (p.y - c.y).abs() < 0.003).map(|p| p.x).collect();
+    xs.iter().cloned().fold(f32::MIN, f32::max) - xs.iter().cloned().fold(f32::MAX, f32::min)
+}
+
+#[test]
+fn the_arm_fetches_a_gripper_pinches_the_dough_and_puts_the_gripper_back() {
+    // 6 mm cells: the rod fingers are 2.2 cm thick across their motion, under 3 cells of 8 mm (dough leaks through
+    // bodies that thin)
+    let mut cell = Cell::new(Material::builtin("dough").unwrap(), 0.006, 1, (64, 36)).unwrap();
+    let m0 = cell.dough.total_mass();
+    let w0 = width_across(&cell);
+    cell.fetch(ToolKind::GripperSymRod).unwrap();
+    assert!(cell.grip(&[0.0, 0.0, 0.5], |_, _| ()).is_err(), "d beyond the fingers' range");
+    // theta = pi/4 closes the fingers along (-sin(theta + pi/4), cos(theta + pi/4)) = (-1, 0): along x; the finger
+    // frames end 1 cm apart (an inner gap of about 3 cm)
+    let mut narrowest = f32::MAX;
+    let record = cell
+        .grip(&[0.0, std::f32::consts::FRAC_PI_4, 0.01], |rigid, _| narrowest = narrowest.min(rigid.gripper_width()))
+        .unwrap();
+    assert_eq!(record.keyframes.len(), KEYFRAMES);
+    assert!((narrowest - 0.01).abs() < 1e-4, "the fingers closed to {narrowest}");
+    let w1 = width_across(&cell);
+    assert!(w1 < w0 - 0.01, "width across the fingers' line {w0} -> {w1}");
+    assert_eq!(cell.dough.total_mass(), m0);
+    cell.put_back().unwrap();
+    assert_eq!(cell.rigid.tool_pose(ToolKind::GripperSymRod), tool_spec(ToolKind::GripperSymRod).rack_pose);
+}

@@ -137,10 +137,9 @@ fn a_rod_pinch_leaves_two_dents_where_the_rods_were() {
     scene::pinch(&mut sim, 0.03, 100, |_| {}).unwrap();
     let (mid1, end1) = (width_at(&sim, yc, 0.004), width_at(&sim, yc + 0.02, 0.004));
     eprintln!("rod pinch: width at the rods {mid0:.4} -> {mid1:.4} m, 2 cm away {end0:.4} -> {end1:.4} m");
-    // dents at the rods: the slice between them kept a good part of the 3 cm the rods pushed in after they let go
-    // (the uncalibrated dough springs back elastically: 6.0 -> 4.3 cm since the contact lets dough come off a tool;
-    // 3.6 cm while the rods' inside dragged it along)
-    assert!(mid1 < mid0 - 0.012, "width at the rods {mid0} -> {mid1}");
+    // dents at the rods: the slice between them kept most of the 3 cm the rods pushed in after they let go (6.0 ->
+    // 3.8 cm; 3.6 cm when every node inside the rods moved with them, which dragged the dough along as they opened)
+    assert!(mid1 < mid0 - 0.018, "width at the rods {mid0} -> {mid1}");
     // away from the rods the dough did not narrow (it bulges a little, if anything)
     assert!(end1 > end0 - 0.005, "width 2 cm away {end0} -> {end1}");
     // the narrowest slice is where the rods were

@@ -25,17 +25,21 @@ pub enum SimAction {
     /// Roll the real initial block: a rolling pin (radius 1.5 cm) presses down at its -x end, then rolls 5 cm along x.
     Roll(ActionArgs),
     /// The whole cell: the Panda fetches TOOL from the rack, acts on the real initial block with it through the
-    /// inverse kinematics (so far the presses and punches, {x, y, z(, theta)}), and puts it back.
+    /// inverse kinematics (so far the grippers {r, theta, d}, presses and punches {x, y, z(, theta)}), and puts it
+    /// back.
     Act(ActArgs),
 }
 
 /// Arguments of `robocook sim act`.
 #[derive(Args, Debug)]
 pub struct ActArgs {
-    /// The tool (press_square, press_circle, punch_square, punch_circle).
+    /// The tool (a gripper, press or punch: gripper_asym, gripper_sym_rod, gripper_sym_plane, press_square,
+    /// press_circle, punch_square, punch_circle).
     pub tool: String,
-    /// The action's parameters, comma-separated: x,y,z for presses and circle punch, x,y,z,theta for the square
-    /// punch (m, m, m, rad; x, y from the dough's centre, z the tip's final height over the dough's lowest point).
+    /// The action's parameters, comma-separated: r,theta,d for grippers (m, rad, m: the reference's placement of the
+    /// gripper's centre and closing direction, d the final distance of the finger frames); x,y,z for presses and the
+    /// circle punch, x,y,z,theta for the square punch (m, m, m, rad; x, y from the dough's centre, z the tip's final
+    /// height over the dough's lowest point).
     #[arg(long, allow_hyphen_values = true)]
     pub params: String,
     /// A shipped material (dough, play_doh, air_dry_clay, model_foam).
@@ -286,8 +290,13 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     // refuse bad parameters before the arm moves
     let (extent, _, _) = cell.dough_extent();
     robocook_sim::cell::check_params(tool, &params, extent)?;
-    if !matches!(tool.category(), robocook_core::ToolCategory::Press | robocook_core::ToolCategory::Punch) {
-        bail!("robocook sim act: {} is not simulated in the cell yet (so far: presses and punches)", tool.name());
+    use robocook_core::ToolCategory as C;
+    let gripper = tool.category() == C::Gripper;
+    if !matches!(tool.category(), C::Press | C::Punch | C::Gripper) {
+        bail!(
+            "robocook sim act: {} is not simulated in the cell yet (so far: grippers, presses, punches)",
+            tool.name()
+        );
     }
     let write = |cell: &mut robocook_sim::cell::Cell, name: &str| -> Result<()> {
         if let Some(dir) = &a.frames {
@@ -302,20 +311,39 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     write(&mut cell, "before")?;
     cell.fetch(tool)?;
     let fetched = t.elapsed().as_secs_f64();
-    // the dough's top under the tool's centre (within 1 cm of it)
+    // what the action changes: the dough's top under a press's centre (within 1 cm of it); for a gripper its width
+    // along the closing direction on the fingers' line (within 3 mm of it, above 6 mm)
     let (_, c0, _) = cell.dough_extent();
-    let (ux, uy) = (c0.x + params[0], c0.y + params[1]);
-    let top_under = |cell: &robocook_sim::cell::Cell| {
-        let under = cell.dough.positions().iter().filter(|p| (p.x - ux).abs() < 0.01 && (p.y - uy).abs() < 0.01);
-        under.map(|p| p.z).fold(f32::MIN, f32::max)
+    let quarter = std::f32::consts::FRAC_PI_4;
+    let (centre, axis) = if gripper {
+        let (r, theta) = (params[0], params[1]);
+        let c = nalgebra::Vector2::new(c0.x - r * (theta - quarter).sin(), c0.y + r * (theta - quarter).cos());
+        (c, nalgebra::Vector2::new(-(theta + quarter).sin(), (theta + quarter).cos()))
+    } else {
+        (nalgebra::Vector2::new(c0.x + params[0], c0.y + params[1]), nalgebra::Vector2::x())
     };
-    let h0 = top_under(&cell);
+    let measure = |cell: &robocook_sim::cell::Cell| {
+        let x = cell.dough.positions();
+        if gripper {
+            let normal = nalgebra::Vector2::new(-axis.y, axis.x);
+            let along: Vec<f32> = x
+                .iter()
+                .filter(|p| p.z > 0.006 && (p.xy() - centre).dot(&normal).abs() < 0.003)
+                .map(|p| (p.xy() - centre).dot(&axis))
+                .collect();
+            along.iter().cloned().fold(f32::MIN, f32::max) - along.iter().cloned().fold(f32::MAX, f32::min)
+        } else {
+            let under = x.iter().filter(|p| (p.x - centre.x).abs() < 0.01 && (p.y - centre.y).abs() < 0.01);
+            under.map(|p| p.z).fold(f32::MIN, f32::max)
+        }
+    };
+    let h0 = measure(&cell);
     let bar = (!a.json).then(|| {
         let b = indicatif::ProgressBar::new_spinner();
-        b.set_message(format!("{} pressing", tool.name()));
+        b.set_message(format!("{} acting on the dough", tool.name()));
         b
     });
-    // the frame 'during': the cameras' view when the tip first reaches its lowest point
+    // the frame 'during': the cameras' view when the tip first reaches its lowest point, or the gripper its width
     let (_, _, bottom) = cell.dough_extent();
     let tip_z = tool_spec(tool).tip_z_m;
     let target = bottom + params[2];
@@ -323,7 +351,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     let seed = cell.seed;
     let mut during = None;
     let mut n = 0u64;
-    let record = cell.press(&params, |rigid, dough| {
+    let each = |rigid: &robocook_sim::rigid::RigidCell, dough: &robocook_sim::Mpm| {
         n += 1;
         if let Some(b) = &bar
             && n.is_multiple_of(200)
@@ -331,10 +359,12 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
             b.tick();
         }
         let tip = rigid.fingertip() * Point3::new(0.0, 0.0, tip_z);
-        if a.frames.is_some() && during.is_none() && tip.z < target + 1e-4 {
+        let deepest = if gripper { rigid.gripper_width() < params[2] + 1e-4 } else { tip.z < target + 1e-4 };
+        if a.frames.is_some() && during.is_none() && deepest {
             during = Some(robocook_sim::cell::frame_of(&rig, rigid, dough, seed, 1_000));
         }
-    })?;
+    };
+    let record = if gripper { cell.grip(&params, each)? } else { cell.press(&params, each)? };
     if let Some(b) = bar {
         b.finish_and_clear();
     }
@@ -354,25 +384,27 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     cell.put_back()?;
     write(&mut cell, "after")?;
     let wall = t.elapsed().as_secs_f64();
-    let h1 = top_under(&cell);
+    let h1 = measure(&cell);
     if a.json {
         println!(
             "{}",
             serde_json::json!({
                 "tool": tool.name(), "params": params, "keyframes": record.keyframes.len(),
                 "substeps": record.substeps, "simulated_s": cell.rigid.time(), "wall_s": wall,
-                "fetch_wall_s": fetched, "press_wall_s": pressed, "top_under_tool_m": [h0, h1],
+                "fetch_wall_s": fetched, "act_wall_s": pressed,
+                (if gripper { "width_between_fingers_m" } else { "top_under_tool_m" }): [h0, h1],
                 "tool_back_on_rack": cell.rigid.held().is_none(),
             })
         );
     } else {
         println!(
-            "{}: fetched, pressed ({} MPM substeps, {} keyframes) and put back in {wall:.1} s wall, {:.1} s simulated; \
-             the dough's top under the tool {h0:.4} -> {h1:.4} m",
+            "{}: fetched, acted ({} MPM substeps, {} keyframes) and put back in {wall:.1} s wall, {:.1} s simulated; \
+             {} {h0:.4} -> {h1:.4} m",
             tool.name(),
             record.substeps,
             record.keyframes.len(),
-            cell.rigid.time()
+            cell.rigid.time(),
+            if gripper { "the dough's width between the fingers" } else { "the dough's top under the tool" }
         );
     }
     Ok(())
