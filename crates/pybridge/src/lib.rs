@@ -11,6 +11,7 @@ use robocook_core::{CoreError, PointCloud, ToolKind};
 use robocook_perception::{Perceived, Perception, PerceptionError, PerceptionParams, ToolState};
 
 mod graph;
+mod sim;
 
 pyo3::create_exception!(
     _native,
@@ -237,6 +238,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tool_names, m)?)?;
     m.add_function(wrap_pyfunction!(default_perception_params_json, m)?)?;
     graph::register(m)?;
+    sim::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -55,12 +55,8 @@ pub struct ActArgs {
     /// with cameras.png, and keyframes.npy: the 15 keyframes' particles, (15, N, 3) float32.
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
-    /// Size of the camera images, WIDTHxHEIGHT.
-    #[arg(long, default_value = "640x360", value_parser = parse_size)]
-    pub camera_size: (u32, u32),
-    /// Print one JSON object instead of text.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub report: Report,
 }
 
 /// Arguments of `robocook sim press` and `robocook sim pinch`.
@@ -97,6 +93,13 @@ pub struct ActionArgs {
     /// picture of the four cameras' images, cameras.png.
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
+    #[command(flatten)]
+    pub report: Report,
+}
+
+/// The camera size and the output format, shared by the `sim` subcommands.
+#[derive(Args, Debug)]
+pub struct Report {
     /// Size of the camera images, WIDTHxHEIGHT (the real cell's D415s: 1280x720).
     #[arg(long, default_value = "640x360", value_parser = parse_size)]
     pub camera_size: (u32, u32),
@@ -174,7 +177,7 @@ fn act(a: ActionArgs, kind: Kind) -> Result<()> {
             sim.bodies.push(pin);
         }
     }
-    let rig = a.frames.as_ref().map(|_| Rig::corners(a.camera_size.0, a.camera_size.1));
+    let rig = a.frames.as_ref().map(|_| Rig::corners(a.report.camera_size.0, a.report.camera_size.1));
     let mut render_s = Vec::new();
     if let (Some(dir), Some(rig)) = (&a.frames, &rig) {
         render_s.push(write_frames(&dir.join("before"), rig, &sim, 0, a.seed)?);
@@ -191,7 +194,7 @@ fn act(a: ActionArgs, kind: Kind) -> Result<()> {
     };
     const RELEASE: u64 = 100; // substeps opening the rods after a pinch
     let steps = (travel / (a.speed * sim.params.dt)).ceil() as u64 + if kind == Kind::Pinch { RELEASE } else { 0 };
-    let bar = (!a.json).then(|| {
+    let bar = (!a.report.json).then(|| {
         let b = indicatif::ProgressBar::new(steps);
         b.set_style(
             indicatif::ProgressStyle::with_template("simulating {bar:40} {pos}/{len} substeps, {elapsed} ({eta} left)")
@@ -241,7 +244,7 @@ fn act(a: ActionArgs, kind: Kind) -> Result<()> {
     }
     let (h1, vol) = (top(&after), sim.volume() / v0);
     let (w0, w1, d0, d1) = (ext(&before, 0), ext(&after, 0), ext(&before, 1), ext(&after, 1));
-    if a.json {
+    if a.report.json {
         println!(
             "{}",
             serde_json::json!({
@@ -286,7 +289,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
         bail!("--dx must be between 0.002 and 0.01 m, got {}", a.dx);
     }
     let material = Material::builtin(&a.material)?;
-    let mut cell = robocook_sim::cell::Cell::new(material, a.dx, a.seed, a.camera_size)?;
+    let mut cell = robocook_sim::cell::Cell::new(material, a.dx, a.seed, a.report.camera_size)?;
     // refuse bad parameters before the arm moves
     let (extent, _, _) = cell.dough_extent();
     robocook_sim::cell::check_params(tool, &params, extent)?;
@@ -338,7 +341,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
         }
     };
     let h0 = measure(&cell);
-    let bar = (!a.json).then(|| {
+    let bar = (!a.report.json).then(|| {
         let b = indicatif::ProgressBar::new_spinner();
         b.set_message(format!("{} acting on the dough", tool.name()));
         b
@@ -385,7 +388,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     write(&mut cell, "after")?;
     let wall = t.elapsed().as_secs_f64();
     let h1 = measure(&cell);
-    if a.json {
+    if a.report.json {
         println!(
             "{}",
             serde_json::json!({

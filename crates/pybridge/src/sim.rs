@@ -1,0 +1,135 @@
+//! Bindings of `robocook-sim`: the simulated cell as a Python object (`robocook.sim.Cell` wraps it).
+#![allow(clippy::type_complexity)]
+use crate::to_numpy;
+use nalgebra::Point3;
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use robocook_core::{ToolCategory, ToolKind};
+use robocook_sim::{Material, SimError};
+
+pyo3::create_exception!(_native, SimFailed, crate::RobocookError, "The simulated cell refused or failed an action.");
+
+fn sim_err(e: SimError) -> PyErr {
+    match e {
+        SimError::BadInput { .. } | SimError::UnknownMaterial(_) | SimError::BadMaterial { .. } => {
+            PyValueError::new_err(e.to_string())
+        }
+        other => SimFailed::new_err(other.to_string()),
+    }
+}
+
+/// The simulated cell: the Panda, the tool rack, the dough (MPM) and the four cameras.
+#[pyclass(module = "robocook._native")]
+pub struct SimCell {
+    cell: robocook_sim::cell::Cell,
+}
+
+#[pymethods]
+impl SimCell {
+    /// A cell with the real initial block of `material` on a grid of `dx` m, sampled from `seed`, the arm ready,
+    /// every tool on its rack, and cameras of `camera_size` (width, height).
+    #[new]
+    #[pyo3(signature = (material, dx, seed, camera_size))]
+    fn new(py: Python<'_>, material: &str, dx: f32, seed: u64, camera_size: (u32, u32)) -> PyResult<Self> {
+        if !(0.002..=0.01).contains(&dx) {
+            return Err(PyValueError::new_err(format!("dx must be between 0.002 and 0.01 m, got {dx}")));
+        }
+        let (w, h) = camera_size;
+        if !(16..=4096).contains(&w) || !(16..=4096).contains(&h) {
+            return Err(PyValueError::new_err(format!("camera size {w}x{h}: each side must be 16 to 4096 px")));
+        }
+        let m = Material::builtin(material).map_err(sim_err)?;
+        let cell = py.detach(|| robocook_sim::cell::Cell::new(m, dx, seed, camera_size)).map_err(sim_err)?;
+        Ok(Self { cell })
+    }
+
+    /// The held tool's name, or None.
+    fn held(&self) -> Option<&'static str> {
+        self.cell.rigid.held().map(|t| t.name())
+    }
+
+    /// The MPM particles, (N, 3) float32, m.
+    fn particles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let pts: Vec<Point3<f32>> = self.cell.dough.positions().iter().map(|p| Point3::from(*p)).collect();
+        to_numpy(py, &pts)
+    }
+
+    /// Simulated time, s.
+    fn time(&self) -> f64 {
+        self.cell.rigid.time()
+    }
+
+    /// The arm's joint angles (7,), rad, and the gripper's opening, m.
+    fn robot_state<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f32>>, f32) {
+        (PyArray1::from_vec(py, self.cell.configuration().to_vec()), self.cell.rigid.gripper_width())
+    }
+
+    /// Fetches the tool from its rack slot (returning the held one first), acts with `params` as the reference
+    /// parameterises the tool's action, and keeps holding it. Returns the 15 keyframes' particles, (15, N, 3)
+    /// float32. The GIL is released while the cell steps.
+    fn apply<'py>(&mut self, py: Python<'py>, tool: &str, params: Vec<f32>) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let kind = ToolKind::from_name(tool).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let (extent, _, _) = self.cell.dough_extent();
+        robocook_sim::cell::check_params(kind, &params, extent).map_err(sim_err)?;
+        if !matches!(kind.category(), ToolCategory::Gripper | ToolCategory::Press | ToolCategory::Punch) {
+            return Err(SimFailed::new_err(format!(
+                "{tool} is not simulated in the cell yet (so far: grippers, presses, punches)"
+            )));
+        }
+        let cell = &mut self.cell;
+        let record = py
+            .detach(|| -> Result<_, SimError> {
+                if cell.rigid.held() != Some(kind) {
+                    cell.put_back()?;
+                    cell.fetch(kind)?;
+                }
+                if kind.category() == ToolCategory::Gripper {
+                    cell.grip(&params, |_, _| ())
+                } else {
+                    cell.press(&params, |_, _| ())
+                }
+            })
+            .map_err(sim_err)?;
+        let n = self.cell.dough.positions().len();
+        let flat: Vec<f32> =
+            record.keyframes.iter().flat_map(|k| k.particles.iter().flat_map(|p| [p.x, p.y, p.z])).collect();
+        PyArray1::from_vec(py, flat).reshape([record.keyframes.len(), n, 3])
+    }
+
+    /// Returns the held tool to its rack slot; nothing held is a no-op.
+    fn put_back(&mut self, py: Python<'_>) -> PyResult<()> {
+        let cell = &mut self.cell;
+        py.detach(|| cell.put_back()).map_err(sim_err)
+    }
+
+    /// What the four cameras see now: a list of dicts with `name`, `depth_mm` (H, W) uint16 (0: no reading),
+    /// `color` (H, W, 3) uint8, `intrinsics` (fx, fy, cx, cy) and `world_from_camera` (4, 4) float32.
+    fn observe<'py>(&mut self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        let cell = &mut self.cell;
+        let frame = py.detach(|| cell.observe());
+        let mut out = Vec::new();
+        for v in &frame.views {
+            let (w, h) = (v.intrinsics.width as usize, v.intrinsics.height as usize);
+            let d = PyDict::new(py);
+            d.set_item("name", &v.name)?;
+            d.set_item("depth_mm", PyArray1::from_vec(py, v.depth_mm.clone()).reshape([h, w])?)?;
+            let rgb: Vec<u8> = v.color.iter().flat_map(|c| *c).collect();
+            d.set_item("color", PyArray1::from_vec(py, rgb).reshape([h, w, 3])?)?;
+            let k = v.intrinsics;
+            d.set_item("intrinsics", (k.fx, k.fy, k.cx, k.cy))?;
+            let m = v.world_from_camera.to_homogeneous();
+            let rows: Vec<f32> = (0..4).flat_map(|r| (0..4).map(move |c| m[(r, c)])).collect();
+            d.set_item("world_from_camera", PyArray1::from_vec(py, rows).reshape([4, 4])?)?;
+            out.push(d);
+        }
+        Ok(out)
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("SimFailed", m.py().get_type::<SimFailed>())?;
+    m.add_class::<SimCell>()?;
+    Ok(())
+}

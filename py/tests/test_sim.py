@@ -1,0 +1,62 @@
+"""robocook.sim.Cell: the arm fetches a tool, acts on the dough, the cameras see it."""
+import numpy as np
+import pytest
+
+import robocook
+from robocook import sim
+
+
+@pytest.fixture(scope="module")
+def pressed():
+    cell = sim.Cell(seed=0, dx=0.008, camera_size=(64, 36))
+    before = cell.particles()
+    keyframes = cell.apply("press_square", [0.0, 0.0, 0.012])
+    return cell, before, keyframes
+
+
+def top_under_centre(x: np.ndarray) -> float:
+    c = x.mean(axis=0)
+    near = (np.abs(x[:, 0] - c[0]) < 0.01) & (np.abs(x[:, 1] - c[1]) < 0.01)
+    return float(x[near, 2].max())
+
+
+def test_a_press_lowers_the_dough_and_records_15_keyframes(pressed):
+    cell, before, keyframes = pressed
+    assert keyframes.shape == (15, before.shape[0], 3) and keyframes.dtype == np.float32
+    after = cell.particles()
+    assert top_under_centre(after) < top_under_centre(before) - 0.005
+    # the deepest keyframe is deeper than the last one (the dough springs back a little after the press)
+    assert min(top_under_centre(k) for k in keyframes) <= top_under_centre(keyframes[-1]) + 1e-6
+    assert cell.held == "press_square" and cell.time > 0
+
+
+def test_the_cameras_see_four_views(pressed):
+    cell, _, _ = pressed
+    views = cell.observe()
+    assert [v["name"] for v in views] == ["cam0", "cam1", "cam2", "cam3"]
+    for v in views:
+        assert v["depth_mm"].shape == (36, 64) and v["depth_mm"].dtype == np.uint16
+        assert v["color"].shape == (36, 64, 3) and v["color"].dtype == np.uint8
+        assert v["world_from_camera"].shape == (4, 4)
+        assert (v["depth_mm"] > 0).mean() > 0.5
+    cell.put_back()
+    assert cell.held is None
+
+
+def test_bad_input_is_a_clear_error():
+    cell = sim.Cell(seed=1, dx=0.008, camera_size=(32, 18))
+    with pytest.raises(ValueError):
+        cell.apply("knife", [0.0])
+    with pytest.raises(ValueError):
+        cell.apply("press_square", [0.0, 0.0, 0.5])
+    with pytest.raises(ValueError):
+        cell.apply("press_square", [0.0, float("nan"), 0.01])
+    with pytest.raises(robocook.RobocookError):
+        cell.apply("roller_large", [0.0, 0.0, 0.02, 0.0])
+    with pytest.raises(ValueError):
+        sim.Cell(material="cheese")
+    with pytest.raises(ValueError):
+        sim.Cell(dx=0.5)
+    with pytest.raises(ValueError):
+        cell.reset(dough="blob")
+    assert cell.held is None
