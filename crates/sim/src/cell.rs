@@ -89,11 +89,7 @@ impl Cell {
 
     /// The robot's state as a frame records it.
     pub fn robot(&self) -> RobotSnapshot {
-        RobotSnapshot {
-            ee_pose: self.rigid.flange(),
-            gripper_width_m: self.rigid.gripper_width(),
-            tool: self.rigid.held(),
-        }
+        self.rigid.snapshot()
     }
 
     /// What the cameras see now: the dough, the arm, the tools, with the D415 sensor model (a fresh seed each frame).
@@ -378,8 +374,7 @@ pub fn frame_of(rig: &Rig, rigid: &RigidCell, dough: &Mpm, seed: u64, frame_id: 
         View { meshes: vec![Painted { mesh: dough_surface(dough.positions(), spacing), color: colors::DOUGH }] };
     view.meshes.extend(rigid.meshes());
     let sensor = DepthSensor::d415(seed.wrapping_mul(1_000_003).wrapping_add(frame_id));
-    let robot = RobotSnapshot { ee_pose: rigid.flange(), gripper_width_m: rigid.gripper_width(), tool: rigid.held() };
-    rig.render(&view, &sensor, rigid.time(), frame_id, Some(robot))
+    rig.render(&view, &sensor, rigid.time(), frame_id, Some(rigid.snapshot()))
 }
 
 /// Checks an action's parameters against the tool's bounds for the dough as it is.

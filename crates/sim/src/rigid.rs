@@ -174,6 +174,11 @@ impl RigidCell {
         self.panda.fingertip(&self.q)
     }
 
+    /// The robot's state as a camera frame records it: the flange, the gripper's opening, the held tool.
+    pub fn snapshot(&self) -> robocook_core::frame::RobotSnapshot {
+        robocook_core::frame::RobotSnapshot { ee_pose: self.flange(), gripper_width_m: self.width, tool: self.held() }
+    }
+
     /// Where a tool's frame is now.
     pub fn tool_pose(&self, kind: ToolKind) -> Isometry3<f32> {
         self.tools[kind.index()].world_from_tool
