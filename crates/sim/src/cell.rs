@@ -211,7 +211,7 @@ impl Cell {
         }
         let slot = tool_spec(tool).rack_pose;
         let over = lift(&slot, SAFE_HEIGHT_M);
-        self.travel(&lift(&self.rigid.fingertip(), 0.0).with_z(over.translation.z), TRAVEL_SPEED, false, |_, _| ())?;
+        self.travel(&self.rigid.fingertip().with_z(over.translation.z), TRAVEL_SPEED, false, |_, _| ())?;
         self.travel(&over, TRAVEL_SPEED, false, |_, _| ())?;
         self.travel(&slot, TRAVEL_SPEED, false, |_, _| ())?;
         self.rigid.grasp()?;
