@@ -52,7 +52,7 @@ def test_bad_input_is_a_clear_error():
     with pytest.raises(ValueError):
         cell.apply("press_square", [0.0, float("nan"), 0.01])
     with pytest.raises(robocook.RobocookError):
-        cell.apply("roller_large", [0.0, 0.0, 0.02, 0.0])
+        cell.apply("cutter_circular", [0.0, 0.0])
     with pytest.raises(ValueError):
         sim.Cell(material="cheese")
     with pytest.raises(ValueError):
@@ -60,3 +60,16 @@ def test_bad_input_is_a_clear_error():
     with pytest.raises(ValueError):
         cell.reset(dough="blob")
     assert cell.held is None
+
+
+def test_a_roller_rolls_the_dough_longer_along_its_way():
+    cell = sim.Cell(seed=2, dx=0.008, camera_size=(32, 18))
+    before = cell.particles()
+    height = float(before[:, 2].max() - before[:, 2].min())
+    # press to 60% of the height over the centre, roll 12 cm along +y (theta = pi/2); the press is put back first
+    keyframes = cell.apply("roller_small", [0.0, 0.0, 0.6 * height, float(np.pi / 2)])
+    assert keyframes.shape == (15, before.shape[0], 3)
+    after = cell.particles()
+    span = lambda x: float(x[:, 1].max() - x[:, 1].min())  # noqa: E731
+    assert span(after) > span(before) + 0.005
+    assert cell.held == "roller_small"

@@ -33,13 +33,6 @@ impl SimCell {
     #[new]
     #[pyo3(signature = (material, dx, seed, camera_size))]
     fn new(py: Python<'_>, material: &str, dx: f32, seed: u64, camera_size: (u32, u32)) -> PyResult<Self> {
-        if !(0.002..=0.01).contains(&dx) {
-            return Err(PyValueError::new_err(format!("dx must be between 0.002 and 0.01 m, got {dx}")));
-        }
-        let (w, h) = camera_size;
-        if !(16..=4096).contains(&w) || !(16..=4096).contains(&h) {
-            return Err(PyValueError::new_err(format!("camera size {w}x{h}: each side must be 16 to 4096 px")));
-        }
         let m = Material::builtin(material).map_err(sim_err)?;
         let cell = py.detach(|| robocook_sim::cell::Cell::new(m, dx, seed, camera_size)).map_err(sim_err)?;
         Ok(Self { cell })
@@ -73,9 +66,12 @@ impl SimCell {
         let kind = ToolKind::from_name(tool).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let (extent, _, _) = self.cell.dough_extent();
         robocook_sim::cell::check_params(kind, &params, extent).map_err(sim_err)?;
-        if !matches!(kind.category(), ToolCategory::Gripper | ToolCategory::Press | ToolCategory::Punch) {
+        if !matches!(
+            kind.category(),
+            ToolCategory::Gripper | ToolCategory::Press | ToolCategory::Punch | ToolCategory::Roller
+        ) {
             return Err(SimFailed::new_err(format!(
-                "{tool} is not simulated in the cell yet (so far: grippers, presses, punches)"
+                "{tool} is not simulated in the cell yet (so far: grippers, presses, punches, rollers)"
             )));
         }
         let cell = &mut self.cell;
@@ -85,10 +81,10 @@ impl SimCell {
                     cell.put_back()?;
                     cell.fetch(kind)?;
                 }
-                if kind.category() == ToolCategory::Gripper {
-                    cell.grip(&params, |_, _| ())
-                } else {
-                    cell.press(&params, |_, _| ())
+                match kind.category() {
+                    ToolCategory::Gripper => cell.grip(&params, |_, _| ()),
+                    ToolCategory::Roller => cell.roll(&params, |_, _| ()),
+                    _ => cell.press(&params, |_, _| ()),
                 }
             })
             .map_err(sim_err)?;

@@ -6,7 +6,8 @@
 //! Actions so far, as the reference parameterises them, each with 15 keyframes of the dough: presses and punches
 //! `{x, y, z(, theta)}` (an offset from the dough's centre; the tip ends `z` above the dough's lowest point; a punch
 //! turned by `theta`), and grippers `{r, theta, d}` (the fingers come down open beside the dough, close until the
-//! finger frames are `d` apart, open). The tool is fetched from the rack first and put back after ([`Cell::fetch`],
+//! finger frames are `d` apart, open), and rollers `{x, y, z, theta}` (press down over the centre offset by (x, y),
+//! roll 0.12 m along `theta`, turning freely). The tool is fetched from the rack first and put back after ([`Cell::fetch`],
 //! [`Cell::put_back`]).
 use crate::arm::DOF;
 use crate::camera::{DepthSensor, Painted, Rig, View, colors};
@@ -36,6 +37,12 @@ pub const GRIP_SPEED: f32 = 0.05;
 const FINGER_INNER_OFFSET_M: f32 = 0.021;
 /// How near the dough a collider must come for the dough to be simulated, m.
 pub const CONTACT_MARGIN_M: f32 = 0.005;
+/// The MPM cell sizes a [`Cell`] accepts, m.
+pub const DX_RANGE_M: std::ops::RangeInclusive<f32> = 0.002..=0.01;
+/// The camera image sides a [`Cell`] accepts, px.
+pub const CAMERA_SIDE_RANGE: std::ops::RangeInclusive<u32> = 16..=4096;
+/// How far a roller rolls after pressing (the reference's 0.12 m), m.
+pub const ROLL_DISTANCE_M: f32 = 0.12;
 /// Keyframes recorded per action (the reference's 15).
 pub const KEYFRAMES: usize = 15;
 
@@ -80,8 +87,27 @@ pub struct Cell {
 
 impl Cell {
     /// A cell with the real initial block of `material` on a grid of `dx` (particles sampled from `seed`), the arm
-    /// ready, every tool on the rack, and the four corner cameras at `camera_size`.
+    /// ready, every tool on the rack, and the four corner cameras at `camera_size`. Refused: `dx` outside
+    /// [`DX_RANGE_M`] (finer runs out of memory and time, coarser has under 3 cells across the tools), a camera side
+    /// outside [`CAMERA_SIDE_RANGE`].
     pub fn new(material: Material, dx: f32, seed: u64, camera_size: (u32, u32)) -> Result<Self, SimError> {
+        if !DX_RANGE_M.contains(&dx) {
+            return Err(SimError::BadInput {
+                what: "cell",
+                reason: format!("dx must be between {} and {} m, got {dx}", DX_RANGE_M.start(), DX_RANGE_M.end()),
+            });
+        }
+        let (w, h) = camera_size;
+        if !CAMERA_SIDE_RANGE.contains(&w) || !CAMERA_SIDE_RANGE.contains(&h) {
+            return Err(SimError::BadInput {
+                what: "cell",
+                reason: format!(
+                    "camera size {w}x{h}: each side must be {} to {} px",
+                    CAMERA_SIDE_RANGE.start(),
+                    CAMERA_SIDE_RANGE.end()
+                ),
+            });
+        }
         let mut dough = scene::dough_block(material, dx, seed)?;
         dough.bodies.clear();
         Ok(Self { rigid: RigidCell::new()?, dough, rig: Rig::corners(camera_size.0, camera_size.1), frames: 0, seed })
@@ -351,6 +377,68 @@ impl Cell {
         Ok(ActionRecord { tool, params: params.to_vec(), keyframes, substeps })
     }
 
+    /// A roller action `{x, y, z, theta}` with the held roller (fetch it first), as the reference parameterises
+    /// it: the roller comes down over the dough's centre offset by (x, y) until its lowest point is `z` above the
+    /// dough's lowest point (the first part presses), then rolls [`ROLL_DISTANCE_M`] along the direction `theta`
+    /// (from world x towards y) at that height, its axis across the way, turning freely on its handle (the surface
+    /// under it does not slide: it spins at speed / radius), and lifts. 15 keyframes, shared between the press and
+    /// the roll in proportion to their lengths (at least one each).
+    pub fn roll(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
+        let tool = self.rigid.held().ok_or_else(|| SimError::BadInput {
+            what: "roll",
+            reason: "no tool is held: fetch a roller first".into(),
+        })?;
+        if tool.category() != ToolCategory::Roller {
+            return Err(SimError::BadInput { what: "roll", reason: format!("{} is not a roller", tool.name()) });
+        }
+        let (extent, centre, bottom) = self.dough_extent();
+        check_params(tool, params, extent)?;
+        let (x, y, z, theta) = (params[0], params[1], params[2], params[3]);
+        let way = Vector3::new(theta.cos(), theta.sin(), 0.0);
+        // the roller's axis is the tool's x: across the way
+        let yaw = theta + std::f32::consts::FRAC_PI_2;
+        let (radius, axis_point) = roller_axis(tool);
+        let top = self.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
+        let start = Vector3::new(centre.x + x, centre.y + y, 0.0);
+        let at = |p: Vector3<f32>, tip_z: f32| Self::tool_with_tip_at(tool, Vector3::new(p.x, p.y, tip_z), yaw);
+        self.travel(&at(start, SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
+        self.travel(&at(start, top + APPROACH_M), TRAVEL_SPEED, false, |_, _| ())?;
+        let target = bottom + z;
+        let press = (top + APPROACH_M - target).max(0.0);
+        let press_frames =
+            ((KEYFRAMES as f32 * press / (press + ROLL_DISTANCE_M)).round() as usize).clamp(1, KEYFRAMES - 1);
+        let mut keyframes = Vec::with_capacity(KEYFRAMES);
+        let mut substeps = 0;
+        for k in 1..=press_frames {
+            let tip = top + APPROACH_M - press * k as f32 / press_frames as f32;
+            substeps += self.travel(&at(start, tip), PRESS_SPEED, true, &mut each)?;
+            keyframes.push(self.keyframe());
+        }
+        // rolling without slipping along `way`: the spin about the axis is speed / radius about z x way
+        let spin = Vector3::z().cross(&way) * (PRESS_SPEED / radius);
+        self.rigid.spin_held(Some((axis_point, spin)));
+        let roll_frames = KEYFRAMES - press_frames;
+        let mut rolled = Ok(());
+        for k in 1..=roll_frames {
+            let p = start + way * (ROLL_DISTANCE_M * k as f32 / roll_frames as f32);
+            match self.travel(&at(p, target), PRESS_SPEED, true, &mut each) {
+                Ok(n) => substeps += n,
+                Err(e) => {
+                    rolled = Err(e);
+                    break;
+                }
+            }
+            keyframes.push(self.keyframe());
+        }
+        self.rigid.spin_held(None);
+        rolled?;
+        let end = start + way * ROLL_DISTANCE_M;
+        substeps += self.travel(&at(end, top + APPROACH_M), PRESS_SPEED, true, &mut each)?;
+        substeps += self.settle(2000);
+        self.travel(&at(end, SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
+        Ok(ActionRecord { tool, params: params.to_vec(), keyframes, substeps })
+    }
+
     fn keyframe(&self) -> Keyframe {
         Keyframe {
             time_s: self.rigid.time(),
@@ -396,6 +484,16 @@ pub fn check_params(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Resul
         }
     }
     Ok(())
+}
+
+/// A roller's radius and a point of its axis in the tool frame: its mesh is a cylinder along the tool's x, its lowest
+/// point (the tip, along the tool's z) one radius from the axis.
+fn roller_axis(tool: ToolKind) -> (f32, nalgebra::Point3<f32>) {
+    let spec = tool_spec(tool);
+    let ys = spec.parts.iter().flat_map(|p| p.mesh.vertices.iter().map(|v| v.y));
+    let (lo, hi) = ys.fold((f32::MAX, f32::MIN), |(lo, hi), y| (lo.min(y), hi.max(y)));
+    let radius = 0.5 * (hi - lo);
+    (radius, nalgebra::Point3::new(0.0, 0.5 * (lo + hi), spec.tip_z_m - radius))
 }
 
 /// The dough's bounding box grown by [`CONTACT_MARGIN_M`].

@@ -12,7 +12,7 @@ use crate::arm::{DOF, Panda, READY};
 use crate::boundary::RigidBoundary;
 use crate::camera::{Painted, body_mesh, colors};
 use crate::{SimError, arm};
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use parry3d::math::{Pose, Rot3, Vector};
 use rapier3d::prelude::*;
 use robocook_core::ToolKind;
@@ -60,8 +60,19 @@ pub struct RigidCell {
     q: [f32; DOF],
     width: f32,
     held: Option<usize>,
+    /// A spin of the held tool's surface about an axis of its own ([`RigidCell::spin_held`]).
+    spin: Option<Spin>,
     /// Simulated time, s.
     time: f64,
+}
+
+/// The held tool's surface turning about an axis fixed in the tool (a rolling pin on its handle).
+#[derive(Clone, Copy, Debug)]
+struct Spin {
+    /// A point of the axis, in the tool frame.
+    axis_point: Point3<f32>,
+    /// The angular velocity, in the world, rad/s.
+    angular_velocity: Vector3<f32>,
 }
 
 impl std::fmt::Debug for RigidCell {
@@ -144,7 +155,8 @@ impl RigidCell {
             }
             tools.push(ToolBodies { kind, parts, world_from_tool: spec.rack_pose });
         }
-        let mut cell = Self { world, panda, links, tools, q: READY, width: OPEN_WIDTH_M, held: None, time: 0.0 };
+        let mut cell =
+            Self { world, panda, links, tools, q: READY, width: OPEN_WIDTH_M, held: None, spin: None, time: 0.0 };
         cell.place(0.0);
         Ok(cell)
     }
@@ -399,17 +411,29 @@ impl RigidCell {
         }
         self.tools[i].world_from_tool = spec.rack_pose;
         self.held = None;
+        self.spin = None;
         self.width = OPEN_WIDTH_M;
         self.place(0.0);
         Ok(spec.kind)
     }
 
+    /// Lets the held tool's surface turn, on top of the tool's own motion, at `angular_velocity` (world, rad/s) about
+    /// the axis through `axis_point` (tool frame): a rolling pin turning freely on its handle. `None` stops it. The
+    /// tool's pose does not change (its mesh is round about the axis); only the velocity its boundaries carry does.
+    /// Dropped when the tool is released.
+    pub fn spin_held(&mut self, spin: Option<(Point3<f32>, Vector3<f32>)>) {
+        self.spin = spin.map(|(axis_point, angular_velocity)| Spin { axis_point, angular_velocity });
+    }
+
     /// Every collider of the arm and the tools whose bounding box meets the box `lo..hi` (the dough's grid), as a
-    /// moving boundary: its shape, its pose, its body's velocity.
+    /// moving boundary: its shape, its pose, its body's velocity (with the held tool's spin, if any).
     pub fn boundaries(&self, lo: Vector3<f32>, hi: Vector3<f32>) -> Vec<RigidBoundary> {
+        let held_parts: &[RigidBodyHandle] = self.held.map_or(&[], |i| &self.tools[i].parts);
+        let spin = self.held.zip(self.spin).map(|(i, s)| (self.tools[i].world_from_tool * s.axis_point, s));
         let mut out = Vec::new();
         for (_, c) in self.world.colliders.iter() {
-            let Some(body) = c.parent().and_then(|h| self.world.bodies.get(h)) else { continue };
+            let Some(handle) = c.parent() else { continue };
+            let Some(body) = self.world.bodies.get(handle) else { continue };
             let a = c.compute_aabb();
             if (0..3).any(|k| a.maxs[k] < lo[k] || a.mins[k] > hi[k]) {
                 continue;
@@ -420,6 +444,14 @@ impl RigidCell {
             let mut b = RigidBoundary::new(c.shared_shape().clone(), pose);
             b.linear_velocity = Vector3::new(v.x, v.y, v.z);
             b.angular_velocity = Vector3::new(w.x, w.y, w.z);
+            if let Some((axis, s)) = spin.filter(|_| held_parts.contains(&handle)) {
+                // the axis moves with the body; the surface turns about it at the body's rate plus the spin
+                let va = body.velocity_at_point(Vector::new(axis.x, axis.y, axis.z));
+                let total = b.angular_velocity + s.angular_velocity;
+                let o = Point3::new(pose.translation.x, pose.translation.y, pose.translation.z);
+                b.linear_velocity = Vector3::new(va.x, va.y, va.z) + total.cross(&(o - axis));
+                b.angular_velocity = total;
+            }
             out.push(b);
         }
         out

@@ -89,3 +89,55 @@ fn the_arm_fetches_a_gripper_pinches_the_dough_and_puts_the_gripper_back() {
     cell.put_back().unwrap();
     assert_eq!(cell.rigid.tool_pose(ToolKind::GripperSymRod), tool_spec(ToolKind::GripperSymRod).rack_pose);
 }
+
+#[test]
+fn the_arm_fetches_a_roller_presses_and_rolls_the_dough_flatter_and_longer() {
+    let mut cell = Cell::new(Material::builtin("dough").unwrap(), 0.008, 2, (64, 36)).unwrap();
+    let m0 = cell.dough.total_mass();
+    let (ext0, c0, _) = cell.dough_extent();
+    let span = |c: &Cell| {
+        let xs = c.dough.positions().iter().map(|p| p.x);
+        let (lo, hi) = xs.fold((f32::MAX, f32::MIN), |(lo, hi), x| (lo.min(x), hi.max(x)));
+        hi - lo
+    };
+    let x0 = span(&cell);
+    cell.fetch(ToolKind::RollerLarge).unwrap();
+    assert!(cell.press(&[0.0, 0.0, 0.01], |_, _| ()).is_err(), "a roller does not press");
+    assert!(cell.roll(&[0.0, 0.0, 0.1 * ext0.height_m, 0.0], |_, _| ()).is_err(), "z under half the height");
+    // press to 60% of the height over the centre, then roll 12 cm along +x (theta = 0)
+    let z = 0.6 * ext0.height_m;
+    let mut lowest_tip = f32::MAX;
+    let mut furthest = f32::MIN;
+    // while rolling, the roller's surface at its lowest point stands still (it rolls, it does not drag the dough)
+    let mut fastest_contact = 0.0f32;
+    let mut rolling_steps = 0;
+    let record = cell
+        .roll(&[0.0, 0.0, z, 0.0], |rigid, _| {
+            let tip = rigid.fingertip() * nalgebra::Point3::new(0.0, 0.0, tool_spec(ToolKind::RollerLarge).tip_z_m);
+            lowest_tip = lowest_tip.min(tip.z);
+            furthest = furthest.max(tip.x);
+            if (tip.z - z).abs() < 1e-4 && tip.x > c0.x + 0.01 && tip.x < c0.x + 0.11 {
+                // the colliders at the tip: the roller's alone (the fingers hold it 4 cm higher)
+                for b in rigid.boundaries(tip.coords.add_scalar(-0.002), tip.coords.add_scalar(0.002)) {
+                    fastest_contact = fastest_contact.max(b.velocity_at(tip.coords).norm());
+                }
+                rolling_steps += 1;
+            }
+        })
+        .unwrap();
+    assert!(rolling_steps > 0);
+    assert!(fastest_contact < 0.005, "the contact point moves at {fastest_contact} m/s while rolling at 0.05");
+    assert_eq!(record.keyframes.len(), KEYFRAMES);
+    assert!(record.substeps > 0);
+    assert!((lowest_tip - z).abs() < 1e-3, "the roller went down to {lowest_tip}, asked {z}");
+    assert!((furthest - (c0.x + 0.12)).abs() < 2e-3, "rolled to x = {furthest}");
+    // the half it rolled over is lower, the dough is longer along the roll; mass kept
+    let (ext1, _, _) = cell.dough_extent();
+    let ahead_top = cell.dough.positions().iter().filter(|p| p.x > c0.x + 0.005).map(|p| p.z).fold(f32::MIN, f32::max);
+    assert!(ahead_top < ext0.height_m - 0.004, "top of the rolled half {ahead_top} (height was {})", ext0.height_m);
+    assert!(span(&cell) > x0 + 0.005, "length along the roll {x0} -> {}", span(&cell));
+    assert!(ext1.height_m <= ext0.height_m + 1e-3);
+    assert_eq!(cell.dough.total_mass(), m0);
+    cell.put_back().unwrap();
+    assert_eq!(cell.rigid.held(), None);
+}

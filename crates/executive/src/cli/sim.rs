@@ -112,8 +112,9 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let bad = || format!("expected WIDTHxHEIGHT, e.g. 640x360, got '{s}'");
     let (w, h) = s.split_once('x').ok_or_else(bad)?;
     let (w, h): (u32, u32) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
-    if !(16..=4096).contains(&w) || !(16..=4096).contains(&h) {
-        return Err(format!("camera size {w}x{h}: each side must be 16 to 4096 pixels"));
+    let sides = robocook_sim::cell::CAMERA_SIDE_RANGE;
+    if !sides.contains(&w) || !sides.contains(&h) {
+        return Err(format!("camera size {w}x{h}: each side must be {} to {} pixels", sides.start(), sides.end()));
     }
     Ok((w, h))
 }
@@ -285,9 +286,6 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
         .split(',')
         .map(|v| v.trim().parse::<f32>().with_context(|| format!("--params: '{v}' is not a number")))
         .collect::<Result<_>>()?;
-    if !(a.dx >= 0.002 && a.dx <= 0.01) {
-        bail!("--dx must be between 0.002 and 0.01 m, got {}", a.dx);
-    }
     let material = Material::builtin(&a.material)?;
     let mut cell = robocook_sim::cell::Cell::new(material, a.dx, a.seed, a.report.camera_size)?;
     // refuse bad parameters before the arm moves
@@ -295,9 +293,9 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     robocook_sim::cell::check_params(tool, &params, extent)?;
     use robocook_core::ToolCategory as C;
     let gripper = tool.category() == C::Gripper;
-    if !matches!(tool.category(), C::Press | C::Punch | C::Gripper) {
+    if !matches!(tool.category(), C::Press | C::Punch | C::Gripper | C::Roller) {
         bail!(
-            "robocook sim act: {} is not simulated in the cell yet (so far: grippers, presses, punches)",
+            "robocook sim act: {} is not simulated in the cell yet (so far: grippers, presses, punches, rollers)",
             tool.name()
         );
     }
@@ -367,7 +365,11 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
             during = Some(robocook_sim::cell::frame_of(&rig, rigid, dough, seed, 1_000));
         }
     };
-    let record = if gripper { cell.grip(&params, each)? } else { cell.press(&params, each)? };
+    let record = match tool.category() {
+        C::Gripper => cell.grip(&params, each)?,
+        C::Roller => cell.roll(&params, each)?,
+        _ => cell.press(&params, each)?,
+    };
     if let Some(b) = bar {
         b.finish_and_clear();
     }
