@@ -5,7 +5,9 @@
 # initial block) to half its height, drawing before and after in out/press.png; then drive the simulated cell: the
 # Panda fetches the square press from the rack, presses the dough through its inverse kinematics, puts the press
 # back, and the four cameras' frames land in out/act (before, during, after, each with cameras.png), and perception
-# reads the last of them into out/act_particles.npy.
+# reads the last of them into out/act_particles.npy; last, the closed loop on a task: `robocook run letter R` replays
+# the real robot's actions for the letter R from the real initial dough (perceive, plan, fetch, act, lift, return the
+# tools), and prints the perceived dough's Chamfer distance and EMD to the letter's target before and after.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA="${ROBOCOOK_REAL_DATA:-../shared/data/robocook-real}"
@@ -17,3 +19,4 @@ mkdir -p out
 ./target/release/robocook sim press --png out/press.png
 ./target/release/robocook sim act press_square --params 0,0,0.012 --frames out/act
 ./target/release/robocook perceive out/act/after --out out/act_particles.npy
+./target/release/robocook run letter R --dx 0.006 --camera-size 320x180

@@ -19,7 +19,7 @@ pub mod tool;
 pub use error::CoreError;
 pub use mesh::TriMeshData;
 pub use point_cloud::PointCloud;
-pub use tool::{ToolCategory, ToolKind, ToolSpec};
+pub use tool::{Action, ToolCategory, ToolKind, ToolSpec};
 
 /// Re-export so downstream crates use the same nalgebra.
 pub use nalgebra;

@@ -223,6 +223,15 @@ pub struct DoughExtent {
     pub height_m: f32,
 }
 
+/// One action: a tool and its parameters in the tool's action space (see [`ActionSpace`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Action {
+    /// The tool.
+    pub tool: ToolKind,
+    /// Its parameters, in the order of the tool's [`ActionSpace::params`].
+    pub params: Vec<f32>,
+}
+
 /// A tool's action space: the parameters of one action, each with its bound.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ActionSpace {

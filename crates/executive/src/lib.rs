@@ -1,5 +1,8 @@
-//! `robocook-executive`: what drives a cell through a task. So far the tool-switching state machine ([`state`]); the
-//! `Cell` trait and its implementations, the IPC contract and the recording follow (issue 5).
+//! `robocook-executive`: what drives a cell through a task: the tool-switching state machine ([`state`]), the
+//! [`cell::Cell`] trait (implemented by the simulated cell), and the closed loop that drives one with perception and
+//! a planner ([`driver`]). The IPC client and server and the recording follow (issue 5).
 #![warn(missing_docs)]
 
+pub mod cell;
+pub mod driver;
 pub mod state;

@@ -7,17 +7,9 @@
 //! perceive again. The tool accounting is the machine's own: at most one tool is held, a tool is fetched only with
 //! the gripper empty, and [`State::Done`] is reached only with every tool back on the rack. A failure ends the run in
 //! [`State::Failed`], which says why and what the gripper may still hold (the driver's clean-up returns it).
+pub use robocook_core::Action;
 use robocook_core::ToolKind;
 use std::fmt;
-
-/// A tool and its action parameters, as the planner gives them.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Action {
-    /// The tool.
-    pub tool: ToolKind,
-    /// Its parameters, in the tool's action space.
-    pub params: Vec<f32>,
-}
 
 /// What to do once the held tool is back on the rack.
 #[derive(Clone, Debug, PartialEq)]
@@ -65,6 +57,11 @@ pub enum Failure {
         /// How long the executive waited, ms.
         waited_ms: u64,
     },
+    /// The planner could not plan.
+    PlanFailed {
+        /// The planner's error.
+        reason: String,
+    },
     /// Stopped on request (Ctrl-C).
     Stopped,
 }
@@ -78,6 +75,7 @@ impl fmt::Display for Failure {
             Failure::Unreachable { reason } => write!(f, "out of the arm's reach: {reason}"),
             Failure::ActionFailed { tool, reason } => write!(f, "the {} action failed: {reason}", tool.name()),
             Failure::CellTimeout { waited_ms } => write!(f, "the cell stopped answering (waited {waited_ms} ms)"),
+            Failure::PlanFailed { reason } => write!(f, "the planner failed: {reason}"),
             Failure::Stopped => write!(f, "stopped on request"),
         }
     }
@@ -179,6 +177,11 @@ pub enum Event {
     Planned(Action),
     /// The planner says the goal is reached.
     GoalReached,
+    /// The planner could not plan.
+    PlanFailed {
+        /// The planner's error.
+        reason: String,
+    },
     /// The cell has the tool in the gripper.
     ToolFetched,
     /// The cell put the tool back in its slot.
@@ -207,6 +210,7 @@ impl Event {
             Event::PerceptionFailed { .. } => "perception_failed",
             Event::Planned(_) => "planned",
             Event::GoalReached => "goal_reached",
+            Event::PlanFailed { .. } => "plan_failed",
             Event::ToolFetched => "tool_fetched",
             Event::ToolReturned => "tool_returned",
             Event::ActionDone => "action_done",
@@ -271,6 +275,8 @@ pub fn next(state: &State, event: &Event) -> Result<State, TransitionError> {
             Some(t) => S::ReturningTool { tool: *t, then: AfterReturn::Finish },
             None => S::Done,
         }),
+
+        (S::Planning { .. }, E::PlanFailed { reason }) => Ok(fail(Failure::PlanFailed { reason: reason.clone() })),
 
         (S::FetchingTool { action }, E::ToolFetched) => Ok(S::Acting { action: action.clone() }),
         (S::Acting { action }, E::ActionDone) => Ok(S::Lifting { tool: action.tool }),
@@ -380,6 +386,13 @@ mod tests {
             }),
             // Ctrl-C while planning with nothing held
             (vec![Event::Start, Event::Perceived], Event::Stop, Failure::Stopped, None),
+            // the planner fails
+            (
+                vec![Event::Start, Event::Perceived],
+                Event::PlanFailed { reason: "no stages".into() },
+                Failure::PlanFailed { reason: "no stages".into() },
+                None,
+            ),
         ];
         for (before, e, failure, held) in cases {
             let s = next(&run(&before), &e).unwrap();

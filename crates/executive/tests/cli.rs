@@ -186,3 +186,38 @@ fn sim_act_fetches_presses_and_returns_the_tool() {
         assert!(err.contains("error:") && !err.contains("panicked"), "{err}");
     }
 }
+
+#[test]
+fn run_letter_r_replays_the_real_actions_and_brings_the_dough_nearer_its_target() {
+    // 6 mm cells: the rod fingers need 3 cells across (see the sim's cell tests); 320x180 cameras
+    let out = robocook(&[
+        "run",
+        "letter",
+        "R",
+        "--data",
+        real("").to_str().unwrap(),
+        "--dx",
+        "0.006",
+        "--camera-size",
+        "320x180",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["end"], "done");
+    assert_eq!(v["actions"], 2);
+    assert_eq!(v["tools_on_rack"], true);
+    let (cd0, cd1) =
+        (v["initial_to_target"]["chamfer_m"].as_f64().unwrap(), v["final_to_target"]["chamfer_m"].as_f64().unwrap());
+    assert!(cd1 < cd0 - 0.001, "Chamfer to the target {cd0} -> {cd1}");
+    let names: Vec<&str> = v["transitions"].as_array().unwrap().iter().map(|t| t["to"].as_str().unwrap()).collect();
+    assert_eq!(names.iter().filter(|n| **n == "fetching_tool").count(), 2);
+    assert_eq!(names.last(), Some(&"done"));
+    // a letter without a recording, and a missing data folder: clear errors
+    for bad in [&["run", "letter", "Z"][..], &["run", "letter", "R", "--data", "/nonexistent"][..]] {
+        let out = robocook(bad);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("error:") && !err.contains("panicked"), "{err}");
+    }
+}

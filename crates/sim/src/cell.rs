@@ -83,6 +83,19 @@ pub struct Cell {
     frames: u64,
     /// Seed of the particles and the camera noise.
     pub seed: u64,
+    /// Which parameters the actions accept.
+    pub limits: ActionLimits,
+}
+
+/// Which action parameters a [`Cell`] accepts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ActionLimits {
+    /// The tool's action space for the dough as it is ([`check_params`]): what a planner may propose. The default.
+    #[default]
+    Planner,
+    /// What the arm and the tool can do ([`check_robot_limits`]): e.g. recorded actions of the real robot, which
+    /// closed grippers fully (d = 0) and opened them wider than the planner's bound.
+    Robot,
 }
 
 impl Cell {
@@ -91,12 +104,14 @@ impl Cell {
     /// [`DX_RANGE_M`] (finer runs out of memory and time, coarser has under 3 cells across the tools), a camera side
     /// outside [`CAMERA_SIDE_RANGE`].
     pub fn new(material: Material, dx: f32, seed: u64, camera_size: (u32, u32)) -> Result<Self, SimError> {
-        if !DX_RANGE_M.contains(&dx) {
-            return Err(SimError::BadInput {
-                what: "cell",
-                reason: format!("dx must be between {} and {} m, got {dx}", DX_RANGE_M.start(), DX_RANGE_M.end()),
-            });
-        }
+        check_dx(dx)?;
+        Self::with_dough(scene::dough_block(material, dx, seed)?, seed, camera_size)
+    }
+
+    /// A cell around the given dough (e.g. [`scene::dough_from_cloud`] of a real initial state), otherwise as
+    /// [`Cell::new`], with the same checks of the grid spacing and the camera size.
+    pub fn with_dough(mut dough: Mpm, seed: u64, camera_size: (u32, u32)) -> Result<Self, SimError> {
+        check_dx(dough.grid().dx)?;
         let (w, h) = camera_size;
         if !CAMERA_SIDE_RANGE.contains(&w) || !CAMERA_SIDE_RANGE.contains(&h) {
             return Err(SimError::BadInput {
@@ -108,9 +123,15 @@ impl Cell {
                 ),
             });
         }
-        let mut dough = scene::dough_block(material, dx, seed)?;
         dough.bodies.clear();
-        Ok(Self { rigid: RigidCell::new()?, dough, rig: Rig::corners(camera_size.0, camera_size.1), frames: 0, seed })
+        Ok(Self {
+            rigid: RigidCell::new()?,
+            dough,
+            rig: Rig::corners(w, h),
+            frames: 0,
+            seed,
+            limits: ActionLimits::Planner,
+        })
     }
 
     /// The robot's state as a frame records it.
@@ -275,7 +296,7 @@ impl Cell {
             });
         }
         let (extent, centre, bottom) = self.dough_extent();
-        check_params(tool, params, extent)?;
+        self.check(tool, params, extent)?;
         let (x, y, z) = (params[0], params[1], params[2]);
         let theta = params.get(3).copied().unwrap_or(0.0);
         // the rack holds each tool at a yaw of its own; the press keeps the reference's: the tool's x along world x
@@ -343,12 +364,14 @@ impl Cell {
             return Err(SimError::BadInput { what: "grip", reason: format!("{} is not a gripper", tool.name()) });
         }
         let (extent, centre, bottom) = self.dough_extent();
-        check_params(tool, params, extent)?;
+        self.check(tool, params, extent)?;
         let (r, theta, d) = (params[0], params[1], params[2]);
         let quarter = std::f32::consts::FRAC_PI_4;
         let c = Vector3::new(centre.x - r * (theta - quarter).sin(), centre.y + r * (theta - quarter).cos(), 0.0);
-        // the tool's x axis (its fingers' axis) along the closing direction
+        // the tool's x axis (its fingers' axis) along the closing direction; a symmetric gripper turned by half a
+        // turn is the same gripper, so it takes the turn nearer the arm's comfortable wrist angle
         let yaw = theta + 3.0 * quarter;
+        let yaw = if tool == ToolKind::GripperAsym { yaw } else { half_turn_wrapped(yaw) };
         let at = |tip_z: f32| Self::tool_with_tip_at(tool, Vector3::new(c.x, c.y, tip_z), yaw);
         // open wide enough to clear the dough along the closing direction (the inner gap is about width + 2.1 cm)
         let axis = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
@@ -392,11 +415,11 @@ impl Cell {
             return Err(SimError::BadInput { what: "roll", reason: format!("{} is not a roller", tool.name()) });
         }
         let (extent, centre, bottom) = self.dough_extent();
-        check_params(tool, params, extent)?;
+        self.check(tool, params, extent)?;
         let (x, y, z, theta) = (params[0], params[1], params[2], params[3]);
         let way = Vector3::new(theta.cos(), theta.sin(), 0.0);
-        // the roller's axis is the tool's x: across the way
-        let yaw = theta + std::f32::consts::FRAC_PI_2;
+        // the roller's axis is the tool's x: across the way (either way round: the spin follows the way)
+        let yaw = half_turn_wrapped(theta + std::f32::consts::FRAC_PI_2);
         let (radius, axis_point) = roller_axis(tool);
         let top = self.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
         let start = Vector3::new(centre.x + x, centre.y + y, 0.0);
@@ -437,6 +460,13 @@ impl Cell {
         substeps += self.settle(2000);
         self.travel(&at(end, SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
         Ok(ActionRecord { tool, params: params.to_vec(), keyframes, substeps })
+    }
+
+    fn check(&self, tool: ToolKind, params: &[f32], extent: DoughExtent) -> Result<(), SimError> {
+        match self.limits {
+            ActionLimits::Planner => check_params(tool, params, extent),
+            ActionLimits::Robot => check_robot_limits(tool, params, extent),
+        }
     }
 
     fn keyframe(&self) -> Keyframe {
@@ -486,6 +516,21 @@ pub fn check_params(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Resul
     Ok(())
 }
 
+/// `yaw` plus a whole number of half turns, in [-pi/2, pi/2): for tools that look the same turned by half a turn,
+/// the wrist angle nearest the middle of the Panda's last joint's range.
+fn half_turn_wrapped(yaw: f32) -> f32 {
+    use std::f32::consts::{FRAC_PI_2, PI};
+    (yaw + FRAC_PI_2).rem_euclid(PI) - FRAC_PI_2
+}
+
+fn check_dx(dx: f32) -> Result<(), SimError> {
+    if DX_RANGE_M.contains(&dx) {
+        return Ok(());
+    }
+    let reason = format!("dx must be between {} and {} m, got {dx}", DX_RANGE_M.start(), DX_RANGE_M.end());
+    Err(SimError::BadInput { what: "cell", reason })
+}
+
 /// A roller's radius and a point of its axis in the tool frame: its mesh is a cylinder along the tool's x, its lowest
 /// point (the tip, along the tool's z) one radius from the axis.
 fn roller_axis(tool: ToolKind) -> (f32, nalgebra::Point3<f32>) {
@@ -494,6 +539,42 @@ fn roller_axis(tool: ToolKind) -> (f32, nalgebra::Point3<f32>) {
     let (lo, hi) = ys.fold((f32::MAX, f32::MIN), |(lo, hi), y| (lo.min(y), hi.max(y)));
     let radius = 0.5 * (hi - lo);
     (radius, nalgebra::Point3::new(0.0, 0.5 * (lo + hi), spec.tip_z_m - radius))
+}
+
+/// Checks an action's parameters against what the arm and the tool can do, looser than the planner's bounds: the
+/// count and finiteness as [`check_params`]; offsets from the dough's centre within 5 cm; a gripper's final finger
+/// distance from 0 (closed) to fully open; a press's, punch's or roller's tip from the dough's lowest point up to
+/// its top.
+pub fn check_robot_limits(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Result<(), SimError> {
+    let space = &tool_spec(tool).action_space;
+    let bad = |reason: String| SimError::BadInput { what: "action parameters", reason };
+    if params.len() != space.params.len() {
+        let names: Vec<&str> = space.params.iter().map(|p| p.name).collect();
+        return Err(bad(format!("{} takes {} parameters {names:?}, got {}", tool.name(), names.len(), params.len())));
+    }
+    if let Some(v) = params.iter().find(|v| !v.is_finite()) {
+        return Err(bad(format!("a parameter of {} is {v}", tool.name())));
+    }
+    let within = |name: &str, v: f32, lo: f32, hi: f32| {
+        if v < lo - 1e-6 || v > hi + 1e-6 {
+            Err(bad(format!("{name} = {v} is outside what {} can do: [{lo:.4}, {hi:.4}]", tool.name())))
+        } else {
+            Ok(())
+        }
+    };
+    let reach = 0.05;
+    match tool.category() {
+        ToolCategory::Gripper => {
+            within("r", params[0], -reach, reach)?;
+            within("d", params[2], 0.0, crate::rigid::OPEN_WIDTH_M)
+        }
+        ToolCategory::Press | ToolCategory::Punch | ToolCategory::Roller => {
+            within("x", params[0], -reach, reach)?;
+            within("y", params[1], -reach, reach)?;
+            within("z", params[2], 0.0, dough.height_m)
+        }
+        _ => Ok(()),
+    }
 }
 
 /// The dough's bounding box grown by [`CONTACT_MARGIN_M`].
@@ -537,5 +618,23 @@ mod tests {
         assert!(check_params(ToolKind::PressSquare, &[0.0, f32::NAN, 0.01], ext).is_err());
         assert!(check_params(ToolKind::PressSquare, &[0.0, 0.0, 0.01], ext).is_ok());
         assert_eq!(cell.configuration(), q0);
+    }
+
+    #[test]
+    fn the_robot_limits_take_the_real_robots_recorded_actions_and_still_refuse_the_impossible() {
+        let ext = DoughExtent { half_min_xy_m: 0.0275, height_m: 0.024 };
+        // letter R: the rod gripper closed fully; letter O: the plane gripper's fingers 3.6 cm apart
+        for (tool, p) in
+            [(ToolKind::GripperSymRod, [0.017, -0.15, 0.0]), (ToolKind::GripperSymPlane, [0.0, 0.0, 0.036])]
+        {
+            assert!(check_params(tool, &p, ext).is_err(), "outside the planner's bounds");
+            assert!(check_robot_limits(tool, &p, ext).is_ok());
+        }
+        assert!(check_robot_limits(ToolKind::GripperSymRod, &[0.0, 0.0, 0.2], ext).is_err(), "wider than open");
+        assert!(check_robot_limits(ToolKind::GripperSymRod, &[0.0, 0.0, -0.01], ext).is_err());
+        assert!(check_robot_limits(ToolKind::PunchCircle, &[0.0, 0.0, -0.001], ext).is_err(), "into the table");
+        assert!(check_robot_limits(ToolKind::PunchCircle, &[0.3, 0.0, 0.005], ext).is_err(), "off the dough");
+        assert!(check_robot_limits(ToolKind::PunchCircle, &[0.0, f32::INFINITY, 0.005], ext).is_err());
+        assert!(check_robot_limits(ToolKind::PunchCircle, &[0.0, 0.0], ext).is_err());
     }
 }

@@ -23,6 +23,30 @@ pub fn dough_block(material: Material, dx: f32, seed: u64) -> Result<Mpm, SimErr
     Ok(sim)
 }
 
+/// Dough filling the volume a dense cloud samples (the original's `dense.npy`, world frame; see
+/// [`dough::from_dense`]) at two particles per grid cell along each axis, on a grid of spacing `dx` over the work area
+/// around the cloud's centre (as [`dough_block`]'s), on the table. Refused: an empty cloud, a non-finite point, a
+/// cloud wider than the work area.
+pub fn dough_from_cloud(material: Material, dx: f32, seed: u64, cloud: &[Vector3<f32>]) -> Result<Mpm, SimError> {
+    let bad = |reason: String| SimError::BadInput { what: "dough cloud", reason };
+    let (pts, vol) =
+        dough::from_dense(cloud, dx / 2.0, seed).ok_or_else(|| bad("empty, or a point is not finite".into()))?;
+    let lo = cloud.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
+    let hi = cloud.iter().fold(Vector3::repeat(f32::MIN), |m, p| m.sup(p));
+    let c = (lo + hi) / 2.0;
+    let area = Vector3::new(0.1, 0.09, 0.0);
+    if (hi - lo).x > area.x || (hi - lo).y > area.y || lo.z < -dx || hi.z > 0.06 {
+        return Err(bad(format!("the cloud spans {lo:?} to {hi:?}: not a dough on the table")));
+    }
+    let c = Vector3::new(c.x, c.y, BLOCK_SIZE[2] / 2.0);
+    let grid =
+        Grid::covering(c - area - Vector3::new(0.0, 0.0, 0.012 + dx), c + area + Vector3::new(0.0, 0.0, 0.06), dx)?;
+    let params = MpmParams::for_grid(&material, dx);
+    let mut sim = Mpm::new(grid, params, material, pts, vol)?;
+    sim.table = Some(Table { height: 0.0, friction: None });
+    Ok(sim)
+}
+
 /// A 10 x 10 x 2 cm plate centred over the dough, its bottom `gap` above the block, moving down at `speed` m/s.
 pub fn press_plate(gap: f32, speed: f32) -> RigidBoundary {
     let mut plate = RigidBoundary::cuboid(

@@ -1,0 +1,130 @@
+//! `robocook run letter X`: the closed loop in the simulated cell, replaying the real letter's recorded actions from
+//! the real initial dough, and the final shape's distance to the letter's target.
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand};
+use robocook_executive::driver::{Transition, perceive_with, run};
+use robocook_executive::state::State;
+use robocook_graph::metrics::{chamfer, emd};
+use robocook_perception::{Perception, PerceptionParams};
+use robocook_planner::Replay;
+use robocook_sim::Material;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// `robocook run`.
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    #[command(subcommand)]
+    task: Task,
+}
+
+#[derive(Subcommand, Debug)]
+enum Task {
+    /// Shape a letter: replay the real robot's actions for it (letters R, O, B, C, K as recorded; so far R and O run,
+    /// their tools simulated) from the real initial dough, and report the final Chamfer distance and EMD to the
+    /// letter's target.
+    Letter(LetterArgs),
+}
+
+#[derive(Args, Debug)]
+struct LetterArgs {
+    /// The letter: R, O, B, C or K.
+    letter: String,
+    /// The real RoboCook data (default: $ROBOCOOK_REAL_DATA, else ../shared/data/robocook-real).
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// The dough's material (a built-in name or a TOML file).
+    #[arg(long, default_value = "dough")]
+    material: String,
+    /// MPM grid spacing, m.
+    #[arg(long, default_value_t = 0.004)]
+    dx: f32,
+    /// Seed of the particles and the camera noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[command(flatten)]
+    report: super::sim::Report,
+}
+
+/// Runs the subcommand.
+pub fn run_cmd(a: RunArgs) -> Result<()> {
+    match a.task {
+        Task::Letter(l) => letter(l),
+    }
+}
+
+fn letter(a: LetterArgs) -> Result<()> {
+    let letter = a.letter.to_uppercase();
+    if !["R", "O", "B", "C", "K"].contains(&letter.as_str()) {
+        bail!("robocook run letter: the letters are R, O, B, C and K, got '{}'", a.letter);
+    }
+    let data = a.data.clone().or_else(|| std::env::var_os("ROBOCOOK_REAL_DATA").map(PathBuf::from));
+    let data = data.unwrap_or_else(|| PathBuf::from("../shared/data/robocook-real"));
+    let dir = data.join("letters").join(&letter);
+    let initial = dir.join("initial/dense.npy");
+    let cloud = robocook_core::io::read_npy_points(&initial)
+        .with_context(|| format!("reading the initial dough {} (set --data)", initial.display()))?;
+    let target_file = dir.join("target/target_300.npy");
+    let target = robocook_core::io::read_npy_points(&target_file)
+        .with_context(|| format!("reading the target {}", target_file.display()))?;
+    let mut planner = Replay::from_stages(&dir.join("stages"))
+        .with_context(|| format!("letter {letter}: no recorded action sequence to replay"))?;
+    let n_actions = planner.remaining().count();
+    let material = Material::builtin(&a.material)?;
+    let cloud: Vec<_> = cloud.iter().map(|p| p.coords).collect();
+    let dough = robocook_sim::scene::dough_from_cloud(material, a.dx, a.seed, &cloud)?;
+    let mut cell = robocook_sim::cell::Cell::with_dough(dough, a.seed, a.report.camera_size)?;
+    // the real robot's recorded actions: what the robot can do, not the planner's narrower bounds
+    cell.limits = robocook_sim::cell::ActionLimits::Robot;
+    let mut perception = Perception::new(PerceptionParams::default())?;
+    let t0 = Instant::now();
+    let json = a.report.json;
+    let mut transitions = Vec::new();
+    let mut perceive = perceive_with(&mut perception);
+    let report = run(&mut cell, &mut planner, &mut perceive, |t: &Transition| {
+        if !json {
+            let what = match &t.to {
+                State::FetchingTool { action } | State::Acting { action } => format!(" {}", action.tool.name()),
+                State::Failed { failure, .. } => format!(": {failure}"),
+                _ => String::new(),
+            };
+            eprintln!("[{:7.1} s] {:>17} -> {}{what}", t0.elapsed().as_secs_f64(), t.event.name(), t.to.name());
+        }
+        transitions.push(serde_json::json!({
+            "t_s": t0.elapsed().as_secs_f64(), "from": t.from.name(), "event": t.event.name(), "to": t.to.name(),
+        }));
+    })?;
+    let wall = t0.elapsed().as_secs_f64();
+    if let State::Failed { failure, held } = &report.end {
+        bail!(
+            "letter {letter} failed after {} actions: {failure} (holding {:?})",
+            report.actions,
+            held.map(|t| t.name())
+        );
+    }
+    let score = |p: &[nalgebra::Point3<f32>]| -> Result<(f64, f64)> {
+        Ok((chamfer(p, &target)?, emd(p, &target)?.mean_distance_m))
+    };
+    let (cd0, emd0) = score(&report.first_particles)?;
+    let (cd, emd1) = score(&report.last_particles)?;
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "letter": letter, "actions": report.actions, "end": report.end.name(), "wall_s": wall,
+                "simulated_s": cell.rigid.time(), "tools_on_rack": cell.rigid.held().is_none(),
+                "initial_to_target": {"chamfer_m": cd0, "emd_m": emd0},
+                "final_to_target": {"chamfer_m": cd, "emd_m": emd1},
+                "transitions": transitions,
+            })
+        );
+    } else {
+        println!(
+            "letter {letter}: {} of {n_actions} recorded actions replayed in the simulated cell in {wall:.1} s wall; \
+             every tool back on the rack. To the target: Chamfer {cd0:.4} -> {cd:.4} m, EMD {emd0:.4} -> {emd1:.4} m \
+             (the perceived dough before and after)",
+            report.actions
+        );
+    }
+    Ok(())
+}
