@@ -13,6 +13,13 @@ use robocook_perception::{Perceived, Perception, PerceptionError, PerceptionPara
 mod graph;
 mod sim;
 
+/// The module's own Rust allocations (scratch buffers, the arrays handed to numpy) come from mimalloc, which keeps
+/// freed memory for reuse: under glibc's allocator, each call's ~0.2 MB of buffers went back to the system when freed
+/// and were faulted in again by the next call (16 page faults per radius graph, a third of a 300-particle graph's
+/// time from Python; measured with `perf stat -e page-faults`). Python's and numpy's own allocations are unaffected.
+#[global_allocator]
+static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 pyo3::create_exception!(
     _native,
     RobocookError,
