@@ -5,4 +5,5 @@
 
 pub mod cell;
 pub mod driver;
+pub mod record;
 pub mod state;

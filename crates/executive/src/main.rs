@@ -14,6 +14,8 @@ struct Args {
 enum Command {
     /// Perceive the dough: a camera frame directory or a coloured .ply cloud to 300 surface particles.
     Perceive(cli::perceive::PerceiveArgs),
+    /// Summarise a recording of a run (`robocook run ... --record FILE`).
+    Inspect(cli::inspect::InspectArgs),
     /// Run a task in the simulated cell: `robocook run letter R` (replays the real robot's actions for the letter).
     Run(cli::run::RunArgs),
     /// Simulate the dough in the cell: `robocook sim press` (pictures of before and after with --png).
@@ -26,6 +28,7 @@ fn main() -> std::process::ExitCode {
         Command::Perceive(a) => cli::perceive::run(a),
         Command::Sim(a) => cli::sim::run(a),
         Command::Run(a) => cli::run::run_cmd(a),
+        Command::Inspect(a) => cli::inspect::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

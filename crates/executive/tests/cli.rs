@@ -190,6 +190,8 @@ fn sim_act_fetches_presses_and_returns_the_tool() {
 #[test]
 fn run_letter_r_replays_the_real_actions_and_brings_the_dough_nearer_its_target() {
     // 6 mm cells: the rod fingers need 3 cells across (see the sim's cell tests); 320x180 cameras
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("r.mcap");
     let out = robocook(&[
         "run",
         "letter",
@@ -200,6 +202,8 @@ fn run_letter_r_replays_the_real_actions_and_brings_the_dough_nearer_its_target(
         "0.006",
         "--camera-size",
         "320x180",
+        "--record",
+        mcap.to_str().unwrap(),
         "--json",
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -213,6 +217,16 @@ fn run_letter_r_replays_the_real_actions_and_brings_the_dough_nearer_its_target(
     let names: Vec<&str> = v["transitions"].as_array().unwrap().iter().map(|t| t["to"].as_str().unwrap()).collect();
     assert_eq!(names.iter().filter(|n| **n == "fetching_tool").count(), 2);
     assert_eq!(names.last(), Some(&"done"));
+    // the recording holds the same run
+    let out = robocook(&["inspect", mcap.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(r["end"], "done");
+    assert_eq!(r["cut_short"], serde_json::Value::Null);
+    assert_eq!(r["transitions"].as_array().unwrap().len(), names.len());
+    assert_eq!(r["actions"].as_array().unwrap().len(), 2);
+    assert_eq!(r["last_particles"], 300);
+    assert!(!robocook(&["inspect", "/nonexistent.mcap"]).status.success());
     // a letter without a recording, and a missing data folder: clear errors
     for bad in [&["run", "letter", "Z"][..], &["run", "letter", "R", "--data", "/nonexistent"][..]] {
         let out = robocook(bad);

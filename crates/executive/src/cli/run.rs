@@ -3,6 +3,7 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use robocook_executive::driver::{Transition, perceive_with, run};
+use robocook_executive::record::Recorder;
 use robocook_executive::state::State;
 use robocook_graph::metrics::{chamfer, emd};
 use robocook_perception::{Perception, PerceptionParams};
@@ -42,6 +43,10 @@ struct LetterArgs {
     /// Seed of the particles and the camera noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Record the run into this MCAP file (transitions, plans, perceived particles, robot state;
+    /// `robocook inspect FILE` summarises it).
+    #[arg(long)]
+    record: Option<PathBuf>,
     #[command(flatten)]
     report: super::sim::Report,
 }
@@ -80,8 +85,32 @@ fn letter(a: LetterArgs) -> Result<()> {
     let t0 = Instant::now();
     let json = a.report.json;
     let mut transitions = Vec::new();
-    let mut perceive = perceive_with(&mut perception);
+    let recorder = match &a.record {
+        Some(p) => Some(Recorder::create(p)?),
+        None => None,
+    };
+    let recorder = std::cell::RefCell::new(recorder);
+    let record_error: std::cell::RefCell<Option<anyhow::Error>> = Default::default();
+    let keep = |r: Result<(), robocook_executive::record::RecordError>| {
+        if let Err(e) = r {
+            record_error.borrow_mut().get_or_insert(e.into());
+        }
+    };
+    let mut perceive_frame = perceive_with(&mut perception);
+    let mut perceive = |frame: &robocook_core::frame::CameraFrame| {
+        let p = perceive_frame(frame);
+        if let (Some(r), Ok(points)) = (recorder.borrow_mut().as_mut(), &p) {
+            keep(r.particles(points, t0.elapsed().as_secs_f64()));
+            if let Some(robot) = &frame.robot {
+                keep(r.robot(robot, t0.elapsed().as_secs_f64()));
+            }
+        }
+        p
+    };
     let report = run(&mut cell, &mut planner, &mut perceive, |t: &Transition| {
+        if let Some(r) = recorder.borrow_mut().as_mut() {
+            keep(r.transition(t, t0.elapsed().as_secs_f64()));
+        }
         if !json {
             let what = match &t.to {
                 State::FetchingTool { action } | State::Acting { action } => format!(" {}", action.tool.name()),
@@ -95,6 +124,12 @@ fn letter(a: LetterArgs) -> Result<()> {
         }));
     })?;
     let wall = t0.elapsed().as_secs_f64();
+    if let Some(e) = record_error.into_inner() {
+        bail!("recording failed: {e:#}");
+    }
+    if let Some(r) = recorder.into_inner() {
+        r.finish()?;
+    }
     if let State::Failed { failure, held } = &report.end {
         bail!(
             "letter {letter} failed after {} actions: {failure} (holding {:?})",

@@ -1,0 +1,263 @@
+//! Recording a run as one MCAP file: every state-machine transition, each plan, the perceived particles and the
+//! robot's state, on JSON channels with JSON schemas (the particles as Foxglove's `foxglove.PointCloud`, so Foxglove
+//! draws them). Each transition closes the current chunk and flushes it to disk, so a run killed at any point leaves
+//! a file readable up to its last transition ([`read_run`] reads such a file to its end and says it was cut short).
+//!
+//! Topics: `/executive/transitions` (`robocook.Transition`: time, from, event, to, failure), `/planner/actions`
+//! (`robocook.Action`: tool and parameters), `/perception/particles` (`foxglove.PointCloud`), `/robot/state`
+//! (`robocook.RobotState`: flange pose, gripper width, held tool). Log times are nanoseconds since the run began.
+//! Camera frames are not recorded yet.
+use crate::driver::Transition;
+use crate::state::State;
+use base64::Engine;
+use mcap::records::MessageHeader;
+use nalgebra::Point3;
+use robocook_core::Action;
+use robocook_core::frame::RobotSnapshot;
+use std::collections::BTreeMap;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// Why a recording could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The file could not be created, written or read.
+    #[error("{path}: {reason}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        reason: String,
+    },
+}
+
+const TRANSITIONS: &str = "/executive/transitions";
+const ACTIONS: &str = "/planner/actions";
+const PARTICLES: &str = "/perception/particles";
+const ROBOT: &str = "/robot/state";
+
+const TRANSITION_SCHEMA: &str = r#"{"title": "robocook.Transition", "type": "object", "properties": {
+  "t_s": {"type": "number"}, "from": {"type": "string"}, "event": {"type": "string"}, "to": {"type": "string"},
+  "failure": {"type": ["string", "null"]}}}"#;
+const ACTION_SCHEMA: &str = r#"{"title": "robocook.Action", "type": "object", "properties": {
+  "tool": {"type": "string"}, "params": {"type": "array", "items": {"type": "number"}}}}"#;
+const ROBOT_SCHEMA: &str = r#"{"title": "robocook.RobotState", "type": "object", "properties": {
+  "ee_position": {"type": "array", "items": {"type": "number"}},
+  "ee_orientation_xyzw": {"type": "array", "items": {"type": "number"}},
+  "gripper_width_m": {"type": "number"}, "tool": {"type": ["string", "null"]}}}"#;
+/// Foxglove's PointCloud, JSON-encoded (its `data` as base64).
+const POINT_CLOUD_SCHEMA: &str = r#"{"title": "foxglove.PointCloud", "type": "object", "properties": {
+  "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+  "frame_id": {"type": "string"},
+  "pose": {"type": "object", "properties": {
+    "position": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}},
+    "orientation": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}}}},
+  "point_stride": {"type": "integer"},
+  "fields": {"type": "array", "items": {"type": "object", "properties": {
+    "name": {"type": "string"}, "offset": {"type": "integer"}, "type": {"type": "integer"}}}},
+  "data": {"type": "string", "contentEncoding": "base64"}}}"#;
+
+/// Writes one run's recording.
+pub struct Recorder {
+    writer: mcap::Writer<BufWriter<std::fs::File>>,
+    path: PathBuf,
+    channels: BTreeMap<&'static str, u16>,
+    sequence: u32,
+}
+
+impl Recorder {
+    /// A new recording at `path` (replaced if it exists).
+    pub fn create(path: &Path) -> Result<Self, RecordError> {
+        let io = |e: &dyn std::fmt::Display| RecordError::Io { path: path.to_path_buf(), reason: e.to_string() };
+        let file = std::fs::File::create(path).map_err(|e| io(&e))?;
+        let mut writer = mcap::Writer::new(BufWriter::new(file)).map_err(|e| io(&e))?;
+        let mut channels = BTreeMap::new();
+        for (topic, name, schema) in [
+            (TRANSITIONS, "robocook.Transition", TRANSITION_SCHEMA),
+            (ACTIONS, "robocook.Action", ACTION_SCHEMA),
+            (PARTICLES, "foxglove.PointCloud", POINT_CLOUD_SCHEMA),
+            (ROBOT, "robocook.RobotState", ROBOT_SCHEMA),
+        ] {
+            let schema_id = writer.add_schema(name, "jsonschema", schema.as_bytes()).map_err(|e| io(&e))?;
+            let id = writer.add_channel(schema_id, topic, "json", &BTreeMap::new()).map_err(|e| io(&e))?;
+            channels.insert(topic, id);
+        }
+        Ok(Self { writer, path: path.to_path_buf(), channels, sequence: 0 })
+    }
+
+    fn write(&mut self, topic: &'static str, t_s: f64, value: &serde_json::Value) -> Result<(), RecordError> {
+        let ns = (t_s.max(0.0) * 1e9) as u64;
+        let header =
+            MessageHeader { channel_id: self.channels[topic], sequence: self.sequence, log_time: ns, publish_time: ns };
+        self.sequence += 1;
+        let bytes = serde_json::to_vec(value).expect("JSON values serialise");
+        self.writer.write_to_known_channel(&header, &bytes).map_err(|e| self.err(&e))
+    }
+
+    fn err(&self, e: &dyn std::fmt::Display) -> RecordError {
+        RecordError::Io { path: self.path.clone(), reason: e.to_string() }
+    }
+
+    /// Records a transition (and, for a plan, the action) and flushes the file to disk.
+    pub fn transition(&mut self, t: &Transition, t_s: f64) -> Result<(), RecordError> {
+        let failure = match &t.to {
+            State::Failed { failure, .. } => Some(failure.to_string()),
+            _ => None,
+        };
+        let v = serde_json::json!({
+            "t_s": t_s, "from": t.from.name(), "event": t.event.name(), "to": t.to.name(), "failure": failure,
+        });
+        self.write(TRANSITIONS, t_s, &v)?;
+        if let crate::state::Event::Planned(a) = &t.event {
+            self.action(a, t_s)?;
+        }
+        self.writer.flush().map_err(|e| self.err(&e))
+    }
+
+    fn action(&mut self, a: &Action, t_s: f64) -> Result<(), RecordError> {
+        self.write(ACTIONS, t_s, &serde_json::json!({"tool": a.tool.name(), "params": a.params}))
+    }
+
+    /// Records perceived particles (world frame) as a Foxglove point cloud.
+    pub fn particles(&mut self, points: &[Point3<f32>], t_s: f64) -> Result<(), RecordError> {
+        let bytes: Vec<u8> = points.iter().flat_map(|p| [p.x, p.y, p.z]).flat_map(f32::to_le_bytes).collect();
+        let v = serde_json::json!({
+            "timestamp": {"sec": t_s.floor() as i64, "nsec": ((t_s - t_s.floor()) * 1e9) as i64},
+            "frame_id": "world",
+            "pose": {"position": {"x": 0, "y": 0, "z": 0}, "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
+            "point_stride": 12,
+            // foxglove.NumericType FLOAT32 = 7
+            "fields": [{"name": "x", "offset": 0, "type": 7}, {"name": "y", "offset": 4, "type": 7},
+                       {"name": "z", "offset": 8, "type": 7}],
+            "data": base64::engine::general_purpose::STANDARD.encode(bytes),
+        });
+        self.write(PARTICLES, t_s, &v)
+    }
+
+    /// Records the robot's state.
+    pub fn robot(&mut self, r: &RobotSnapshot, t_s: f64) -> Result<(), RecordError> {
+        let (p, q) = (r.ee_pose.translation.vector, r.ee_pose.rotation.coords);
+        let v = serde_json::json!({
+            "ee_position": [p.x, p.y, p.z], "ee_orientation_xyzw": [q.x, q.y, q.z, q.w],
+            "gripper_width_m": r.gripper_width_m, "tool": r.tool.map(|t| t.name()),
+        });
+        self.write(ROBOT, t_s, &v)
+    }
+
+    /// Writes the file's summary and closes it.
+    pub fn finish(mut self) -> Result<(), RecordError> {
+        self.writer.finish().map(|_| ()).map_err(|e| self.err(&e))
+    }
+}
+
+/// A recording read back.
+#[derive(Clone, Debug, Default)]
+pub struct Run {
+    /// Messages per topic.
+    pub counts: BTreeMap<String, usize>,
+    /// The transitions in order: (time s, from, event, to, failure).
+    pub transitions: Vec<serde_json::Value>,
+    /// The actions planned, in order.
+    pub actions: Vec<serde_json::Value>,
+    /// The last particles recorded.
+    pub last_particles: Vec<Point3<f32>>,
+    /// `Some(why)` when the file ends before its summary (a run that was killed): everything before is here.
+    pub cut_short: Option<String>,
+}
+
+/// Reads a recording, to its end or to where it was cut short.
+pub fn read_run(path: &Path) -> Result<Run, RecordError> {
+    let io = |e: &dyn std::fmt::Display| RecordError::Io { path: path.to_path_buf(), reason: e.to_string() };
+    let bytes = std::fs::read(path).map_err(|e| io(&e))?;
+    let mut run = Run::default();
+    let stream = mcap::MessageStream::new(&bytes).map_err(|e| io(&e))?;
+    for m in stream {
+        let m = match m {
+            Ok(m) => m,
+            Err(e) => {
+                run.cut_short = Some(e.to_string());
+                break;
+            }
+        };
+        *run.counts.entry(m.channel.topic.clone()).or_default() += 1;
+        let value: serde_json::Value = serde_json::from_slice(&m.data).map_err(|e| io(&e))?;
+        match m.channel.topic.as_str() {
+            TRANSITIONS => run.transitions.push(value),
+            ACTIONS => run.actions.push(value),
+            PARTICLES => {
+                let data = value["data"].as_str().unwrap_or_default();
+                let raw = base64::engine::general_purpose::STANDARD.decode(data).map_err(|e| io(&e))?;
+                run.last_particles = raw
+                    .chunks_exact(12)
+                    .map(|c| {
+                        let f = |k: usize| f32::from_le_bytes([c[k], c[k + 1], c[k + 2], c[k + 3]]);
+                        Point3::new(f(0), f(4), f(8))
+                    })
+                    .collect();
+            }
+            _ => {}
+        }
+    }
+    Ok(run)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::state::{Event, next};
+    use robocook_core::ToolKind;
+
+    fn transitions() -> Vec<Transition> {
+        let action = Action { tool: ToolKind::PressSquare, params: vec![0.0, 0.0, 0.01] };
+        let events = [Event::Start, Event::Perceived, Event::Planned(action), Event::ToolFetched, Event::ActionDone];
+        let mut s = State::Idle;
+        events
+            .into_iter()
+            .map(|e| {
+                let to = next(&s, &e).unwrap();
+                Transition { from: std::mem::replace(&mut s, to.clone()), event: e, to }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_recording_reads_back_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.mcap");
+        let mut r = Recorder::create(&path).unwrap();
+        let pts: Vec<Point3<f32>> = (0..300).map(|i| Point3::new(i as f32 * 1e-3, 0.5, -0.25)).collect();
+        for (k, t) in transitions().iter().enumerate() {
+            r.transition(t, k as f64).unwrap();
+        }
+        r.particles(&pts, 5.0).unwrap();
+        r.finish().unwrap();
+        let run = read_run(&path).unwrap();
+        assert_eq!(run.cut_short, None);
+        let to: Vec<&str> = run.transitions.iter().map(|t| t["to"].as_str().unwrap()).collect();
+        assert_eq!(to, ["perceiving", "planning", "fetching_tool", "acting", "lifting"]);
+        assert_eq!(run.actions[0]["tool"], "press_square");
+        assert_eq!(run.last_particles, pts);
+        assert_eq!(run.counts[PARTICLES], 1);
+    }
+
+    #[test]
+    fn a_run_killed_midway_leaves_everything_up_to_its_last_transition() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.mcap");
+        let mut r = Recorder::create(&path).unwrap();
+        let ts = transitions();
+        for (k, t) in ts.iter().take(3).enumerate() {
+            r.transition(t, k as f64).unwrap();
+        }
+        // the process dies here: the file on disk is what the flushes wrote (forget skips the writer's own close)
+        let on_disk = std::fs::read(&path).unwrap();
+        std::mem::forget(r);
+        let cut = dir.path().join("cut.mcap");
+        std::fs::write(&cut, &on_disk).unwrap();
+        let run = read_run(&cut).unwrap();
+        assert!(run.cut_short.is_some(), "the reader says the file was cut short");
+        assert_eq!(run.transitions.len(), 3);
+        assert_eq!(run.actions.len(), 1);
+        assert!(read_run(&dir.path().join("missing.mcap")).is_err());
+    }
+}
