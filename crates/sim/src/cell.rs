@@ -285,18 +285,8 @@ impl Cell {
     /// tool's bounds (for the dough as it is now), of the wrong count or not finite are refused before anything
     /// moves.
     pub fn press(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
-        let tool = self.rigid.held().ok_or_else(|| SimError::BadInput {
-            what: "press",
-            reason: "no tool is held: fetch a press or a punch first".into(),
-        })?;
-        if !matches!(tool.category(), ToolCategory::Press | ToolCategory::Punch) {
-            return Err(SimError::BadInput {
-                what: "press",
-                reason: format!("{} is not a press or a punch", tool.name()),
-            });
-        }
-        let (extent, centre, bottom) = self.dough_extent();
-        self.check(tool, params, extent)?;
+        let (tool, centre, bottom) =
+            self.ready_for("press", &[ToolCategory::Press, ToolCategory::Punch], "a press or a punch", params)?;
         let (x, y, z) = (params[0], params[1], params[2]);
         let theta = params.get(3).copied().unwrap_or(0.0);
         // the rack holds each tool at a yaw of its own; the press keeps the reference's: the tool's x along world x
@@ -356,15 +346,7 @@ impl Cell {
     /// fingers come down open beside the dough until their tips are [`GRIP_TIP_M`] above its lowest point, close,
     /// open to where they started (twice as fast), and lift. 15 keyframes: 8 while closing, 7 while opening.
     pub fn grip(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
-        let tool = self.rigid.held().ok_or_else(|| SimError::BadInput {
-            what: "grip",
-            reason: "no tool is held: fetch a gripper first".into(),
-        })?;
-        if tool.category() != ToolCategory::Gripper {
-            return Err(SimError::BadInput { what: "grip", reason: format!("{} is not a gripper", tool.name()) });
-        }
-        let (extent, centre, bottom) = self.dough_extent();
-        self.check(tool, params, extent)?;
+        let (tool, centre, bottom) = self.ready_for("grip", &[ToolCategory::Gripper], "a gripper", params)?;
         let (r, theta, d) = (params[0], params[1], params[2]);
         let quarter = std::f32::consts::FRAC_PI_4;
         let c = Vector3::new(centre.x - r * (theta - quarter).sin(), centre.y + r * (theta - quarter).cos(), 0.0);
@@ -407,15 +389,7 @@ impl Cell {
     /// under it does not slide: it spins at speed / radius), and lifts. 15 keyframes, shared between the press and
     /// the roll in proportion to their lengths (at least one each).
     pub fn roll(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
-        let tool = self.rigid.held().ok_or_else(|| SimError::BadInput {
-            what: "roll",
-            reason: "no tool is held: fetch a roller first".into(),
-        })?;
-        if tool.category() != ToolCategory::Roller {
-            return Err(SimError::BadInput { what: "roll", reason: format!("{} is not a roller", tool.name()) });
-        }
-        let (extent, centre, bottom) = self.dough_extent();
-        self.check(tool, params, extent)?;
+        let (tool, centre, bottom) = self.ready_for("roll", &[ToolCategory::Roller], "a roller", params)?;
         let (x, y, z, theta) = (params[0], params[1], params[2], params[3]);
         let way = Vector3::new(theta.cos(), theta.sin(), 0.0);
         // the roller's axis is the tool's x: across the way (either way round: the spin follows the way)
@@ -462,6 +436,27 @@ impl Cell {
         Ok(ActionRecord { tool, params: params.to_vec(), keyframes, substeps })
     }
 
+    /// Before an action: the held tool, which must be of one of `categories` (`kind` names them), and `params`
+    /// checked against the dough as it is ([`Cell::limits`]). Returns the tool, the dough's centre and lowest point.
+    fn ready_for(
+        &self,
+        what: &'static str,
+        categories: &[ToolCategory],
+        kind: &str,
+        params: &[f32],
+    ) -> Result<(ToolKind, Vector3<f32>, f32), SimError> {
+        let tool = self
+            .rigid
+            .held()
+            .ok_or_else(|| SimError::BadInput { what, reason: format!("no tool is held: fetch {kind} first") })?;
+        if !categories.contains(&tool.category()) {
+            return Err(SimError::BadInput { what, reason: format!("{} is not {kind}", tool.name()) });
+        }
+        let (extent, centre, bottom) = self.dough_extent();
+        self.check(tool, params, extent)?;
+        Ok((tool, centre, bottom))
+    }
+
     fn check(&self, tool: ToolKind, params: &[f32], extent: DoughExtent) -> Result<(), SimError> {
         match self.limits {
             ActionLimits::Planner => check_params(tool, params, extent),
@@ -499,10 +494,7 @@ pub fn frame_of(rig: &Rig, rigid: &RigidCell, dough: &Mpm, seed: u64, frame_id: 
 pub fn check_params(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Result<(), SimError> {
     let space = &tool_spec(tool).action_space;
     let bad = |reason: String| SimError::BadInput { what: "action parameters", reason };
-    if params.len() != space.params.len() {
-        let names: Vec<&str> = space.params.iter().map(|p| p.name).collect();
-        return Err(bad(format!("{} takes {} parameters {names:?}, got {}", tool.name(), names.len(), params.len())));
-    }
+    check_count(tool, params)?;
     for ((v, spec), [lo, hi]) in params.iter().zip(&space.params).zip(space.bounds(dough)) {
         if !v.is_finite() || *v < lo - 1e-6 || *v > hi + 1e-6 {
             return Err(bad(format!(
@@ -514,6 +506,17 @@ pub fn check_params(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Resul
         }
     }
     Ok(())
+}
+
+/// The parameter count of `tool`'s action.
+fn check_count(tool: ToolKind, params: &[f32]) -> Result<(), SimError> {
+    let space = &tool_spec(tool).action_space;
+    if params.len() == space.params.len() {
+        return Ok(());
+    }
+    let names: Vec<&str> = space.params.iter().map(|p| p.name).collect();
+    let reason = format!("{} takes {} parameters {names:?}, got {}", tool.name(), names.len(), params.len());
+    Err(SimError::BadInput { what: "action parameters", reason })
 }
 
 /// `yaw` plus a whole number of half turns, in [-pi/2, pi/2): for tools that look the same turned by half a turn,
@@ -546,12 +549,8 @@ fn roller_axis(tool: ToolKind) -> (f32, nalgebra::Point3<f32>) {
 /// distance from 0 (closed) to fully open; a press's, punch's or roller's tip from the dough's lowest point up to
 /// its top.
 pub fn check_robot_limits(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Result<(), SimError> {
-    let space = &tool_spec(tool).action_space;
     let bad = |reason: String| SimError::BadInput { what: "action parameters", reason };
-    if params.len() != space.params.len() {
-        let names: Vec<&str> = space.params.iter().map(|p| p.name).collect();
-        return Err(bad(format!("{} takes {} parameters {names:?}, got {}", tool.name(), names.len(), params.len())));
-    }
+    check_count(tool, params)?;
     if let Some(v) = params.iter().find(|v| !v.is_finite()) {
         return Err(bad(format!("a parameter of {} is {v}", tool.name())));
     }
