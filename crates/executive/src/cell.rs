@@ -1,8 +1,8 @@
 //! The `Cell` trait: what the executive asks of a robot cell, simulated or real. Nothing above it knows which one it
 //! talks to. Each command answers done or the [`Failure`] that ended it.
 use crate::state::{Action, Failure};
+use robocook_core::ToolKind;
 use robocook_core::frame::{CameraFrame, RobotSnapshot};
-use robocook_core::{ToolCategory, ToolKind};
 use robocook_sim::SimError;
 
 /// A robot cell: four RGB-D cameras, the arm, the tool rack.
@@ -46,18 +46,13 @@ impl Cell for robocook_sim::cell::Cell {
             SimError::Unreachable { .. } => Failure::Unreachable { reason: e.to_string() },
             e => Failure::ActionFailed { tool: action.tool, reason: e.to_string() },
         };
-        let p = &action.params;
-        match action.tool.category() {
-            ToolCategory::Press | ToolCategory::Punch => self.press(p, |_, _| ()).map_err(fail)?,
-            ToolCategory::Gripper => self.grip(p, |_, _| ()).map_err(fail)?,
-            ToolCategory::Roller => self.roll(p, |_, _| ()).map_err(fail)?,
-            _ => {
-                return Err(Failure::ActionFailed {
-                    tool: action.tool,
-                    reason: "not simulated in the cell yet (so far: grippers, presses, punches, rollers)".into(),
-                });
-            }
-        };
+        if !robocook_sim::cell::is_simulated(action.tool) {
+            return Err(Failure::ActionFailed {
+                tool: action.tool,
+                reason: robocook_sim::cell::not_simulated(action.tool),
+            });
+        }
+        robocook_sim::cell::Cell::act(self, &action.params, |_, _| ()).map_err(fail)?;
         Ok(())
     }
 

@@ -6,7 +6,7 @@ use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use robocook_core::{ToolCategory, ToolKind};
+use robocook_core::ToolKind;
 use robocook_sim::{Material, SimError};
 
 pyo3::create_exception!(_native, SimFailed, crate::RobocookError, "The simulated cell refused or failed an action.");
@@ -66,13 +66,8 @@ impl SimCell {
         let kind = ToolKind::from_name(tool).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let (extent, _, _) = self.cell.dough_extent();
         robocook_sim::cell::check_params(kind, &params, extent).map_err(sim_err)?;
-        if !matches!(
-            kind.category(),
-            ToolCategory::Gripper | ToolCategory::Press | ToolCategory::Punch | ToolCategory::Roller
-        ) {
-            return Err(SimFailed::new_err(format!(
-                "{tool} is not simulated in the cell yet (so far: grippers, presses, punches, rollers)"
-            )));
+        if !robocook_sim::cell::is_simulated(kind) {
+            return Err(SimFailed::new_err(robocook_sim::cell::not_simulated(kind)));
         }
         let cell = &mut self.cell;
         let record = py
@@ -81,11 +76,7 @@ impl SimCell {
                     cell.put_back()?;
                     cell.fetch(kind)?;
                 }
-                match kind.category() {
-                    ToolCategory::Gripper => cell.grip(&params, |_, _| ()),
-                    ToolCategory::Roller => cell.roll(&params, |_, _| ()),
-                    _ => cell.press(&params, |_, _| ()),
-                }
+                cell.act(&params, |_, _| ())
             })
             .map_err(sim_err)?;
         let n = self.cell.dough.positions().len();

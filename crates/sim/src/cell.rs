@@ -436,6 +436,21 @@ impl Cell {
         Ok(ActionRecord { tool, params: params.to_vec(), keyframes, substeps })
     }
 
+    /// The held tool's action with `params`: [`Cell::press`] for presses and punches, [`Cell::grip`] for grippers,
+    /// [`Cell::roll`] for rollers. Other tools are refused ([`is_simulated`]).
+    pub fn act(&mut self, params: &[f32], each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
+        let tool = self
+            .rigid
+            .held()
+            .ok_or_else(|| SimError::BadInput { what: "act", reason: "no tool is held: fetch one first".into() })?;
+        match tool.category() {
+            ToolCategory::Press | ToolCategory::Punch => self.press(params, each),
+            ToolCategory::Gripper => self.grip(params, each),
+            ToolCategory::Roller => self.roll(params, each),
+            _ => Err(SimError::BadInput { what: "act", reason: not_simulated(tool) }),
+        }
+    }
+
     /// Before an action: the held tool, which must be of one of `categories` (`kind` names them), and `params`
     /// checked against the dough as it is ([`Cell::limits`]). Returns the tool, the dough's centre and lowest point.
     fn ready_for(
@@ -508,6 +523,16 @@ pub fn check_params(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Resul
     Ok(())
 }
 
+/// Whether the cell simulates `tool`'s action ([`Cell::act`]): grippers, presses, punches and rollers so far.
+pub fn is_simulated(tool: ToolKind) -> bool {
+    matches!(tool.category(), ToolCategory::Gripper | ToolCategory::Press | ToolCategory::Punch | ToolCategory::Roller)
+}
+
+/// Why `tool`'s action cannot run in the cell.
+pub fn not_simulated(tool: ToolKind) -> String {
+    format!("{} is not simulated in the cell yet (so far: grippers, presses, punches, rollers)", tool.name())
+}
+
 /// The parameter count of `tool`'s action.
 fn check_count(tool: ToolKind, params: &[f32]) -> Result<(), SimError> {
     let space = &tool_spec(tool).action_space;
@@ -526,7 +551,8 @@ fn half_turn_wrapped(yaw: f32) -> f32 {
     (yaw + FRAC_PI_2).rem_euclid(PI) - FRAC_PI_2
 }
 
-fn check_dx(dx: f32) -> Result<(), SimError> {
+/// Refuses a grid spacing outside [`DX_RANGE_M`].
+pub fn check_dx(dx: f32) -> Result<(), SimError> {
     if DX_RANGE_M.contains(&dx) {
         return Ok(());
     }

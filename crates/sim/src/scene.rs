@@ -14,7 +14,23 @@ pub fn dough_block(material: Material, dx: f32, seed: u64) -> Result<Mpm, SimErr
     let c = Vector3::new(DOUGH_CENTRE[0], DOUGH_CENTRE[1], BLOCK_SIZE[2] / 2.0);
     let half = Vector3::from(BLOCK_SIZE) / 2.0;
     let (pts, vol) = dough::block(c - half, c + half, dx / 2.0, seed);
-    let area = Vector3::new(0.1, 0.09, 0.0);
+    on_the_table(material, dx, [c.x, c.y], pts, vol)
+}
+
+/// Half the work area's extent around the dough's centre, x and y, m.
+const WORK_AREA_HALF_M: [f32; 2] = [0.1, 0.09];
+
+/// Dough particles on the table, on a grid of spacing `dx` over the work area around `centre` (x, y), with the
+/// substep [`MpmParams::for_grid`] gives.
+fn on_the_table(
+    material: Material,
+    dx: f32,
+    centre: [f32; 2],
+    pts: Vec<Vector3<f32>>,
+    vol: f32,
+) -> Result<Mpm, SimError> {
+    let c = Vector3::new(centre[0], centre[1], BLOCK_SIZE[2] / 2.0);
+    let area = Vector3::new(WORK_AREA_HALF_M[0], WORK_AREA_HALF_M[1], 0.0);
     let grid =
         Grid::covering(c - area - Vector3::new(0.0, 0.0, 0.012 + dx), c + area + Vector3::new(0.0, 0.0, 0.06), dx)?;
     let params = MpmParams::for_grid(&material, dx);
@@ -33,18 +49,12 @@ pub fn dough_from_cloud(material: Material, dx: f32, seed: u64, cloud: &[Vector3
         dough::from_dense(cloud, dx / 2.0, seed).ok_or_else(|| bad("empty, or a point is not finite".into()))?;
     let lo = cloud.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
     let hi = cloud.iter().fold(Vector3::repeat(f32::MIN), |m, p| m.sup(p));
-    let c = (lo + hi) / 2.0;
-    let area = Vector3::new(0.1, 0.09, 0.0);
-    if (hi - lo).x > area.x || (hi - lo).y > area.y || lo.z < -dx || hi.z > 0.06 {
+    let [ax, ay] = WORK_AREA_HALF_M;
+    if (hi - lo).x > ax || (hi - lo).y > ay || lo.z < -dx || hi.z > 0.06 {
         return Err(bad(format!("the cloud spans {lo:?} to {hi:?}: not a dough on the table")));
     }
-    let c = Vector3::new(c.x, c.y, BLOCK_SIZE[2] / 2.0);
-    let grid =
-        Grid::covering(c - area - Vector3::new(0.0, 0.0, 0.012 + dx), c + area + Vector3::new(0.0, 0.0, 0.06), dx)?;
-    let params = MpmParams::for_grid(&material, dx);
-    let mut sim = Mpm::new(grid, params, material, pts, vol)?;
-    sim.table = Some(Table { height: 0.0, friction: None });
-    Ok(sim)
+    let c = (lo + hi) / 2.0;
+    on_the_table(material, dx, [c.x, c.y], pts, vol)
 }
 
 /// A 10 x 10 x 2 cm plate centred over the dough, its bottom `gap` above the block, moving down at `speed` m/s.

@@ -293,11 +293,8 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     robocook_sim::cell::check_params(tool, &params, extent)?;
     use robocook_core::ToolCategory as C;
     let gripper = tool.category() == C::Gripper;
-    if !matches!(tool.category(), C::Press | C::Punch | C::Gripper | C::Roller) {
-        bail!(
-            "robocook sim act: {} is not simulated in the cell yet (so far: grippers, presses, punches, rollers)",
-            tool.name()
-        );
+    if !robocook_sim::cell::is_simulated(tool) {
+        bail!("robocook sim act: {}", robocook_sim::cell::not_simulated(tool));
     }
     let write = |cell: &mut robocook_sim::cell::Cell, name: &str| -> Result<()> {
         if let Some(dir) = &a.frames {
@@ -365,11 +362,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
             during = Some(robocook_sim::cell::frame_of(&rig, rigid, dough, seed, 1_000));
         }
     };
-    let record = match tool.category() {
-        C::Gripper => cell.grip(&params, each)?,
-        C::Roller => cell.roll(&params, each)?,
-        _ => cell.press(&params, each)?,
-    };
+    let record = cell.act(&params, each)?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }
