@@ -169,6 +169,9 @@ pub struct Run {
 pub fn read_run(path: &Path) -> Result<Run, RecordError> {
     let io = |e: &dyn std::fmt::Display| RecordError::Io { path: path.to_path_buf(), reason: e.to_string() };
     let bytes = std::fs::read(path).map_err(|e| io(&e))?;
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(io(&"not an MCAP file (no MCAP magic at its start)"));
+    }
     let mut run = Run::default();
     let stream = mcap::MessageStream::new(&bytes).map_err(|e| io(&e))?;
     for m in stream {
@@ -259,5 +262,9 @@ mod tests {
         assert_eq!(run.transitions.len(), 3);
         assert_eq!(run.actions.len(), 1);
         assert!(read_run(&dir.path().join("missing.mcap")).is_err());
+        for not_mcap in [&b""[..], b"# a README\n"] {
+            std::fs::write(&cut, not_mcap).unwrap();
+            assert!(read_run(&cut).unwrap_err().to_string().contains("not an MCAP file"));
+        }
     }
 }

@@ -63,6 +63,7 @@ fn letter(a: LetterArgs) -> Result<()> {
     if !["R", "O", "B", "C", "K"].contains(&letter.as_str()) {
         bail!("robocook run letter: the letters are R, O, B, C and K, got '{}'", a.letter);
     }
+    robocook_sim::cell::check_dx(a.dx)?;
     let data = a.data.clone().or_else(|| std::env::var_os("ROBOCOOK_REAL_DATA").map(PathBuf::from));
     let data = data.unwrap_or_else(|| PathBuf::from("../shared/data/robocook-real"));
     let dir = data.join("letters").join(&letter);
