@@ -28,8 +28,12 @@ class Graph(NamedTuple):
     ``onehot(group_r) - onehot(group_s)`` over the groups dough, floor, tool part 0, tool part 1, ..."""
 
 
+_NO_FLOOR = np.zeros((0, 3), np.float32)
+_NO_FLOOR.flags.writeable = False
+
+
 def _floor(floor: np.ndarray | None) -> np.ndarray:
-    return np.zeros((0, 3), np.float32) if floor is None else points3("floor", floor)
+    return _NO_FLOOR if floor is None else points3("floor", floor)
 
 
 def _graph_kwargs(tool_radius: float, dough_radius: float, max_tool_neighbors: int, self_loops: bool) -> dict:
@@ -60,12 +64,14 @@ def radius_graph(
     within ``tool_radius``; floor particles have no edges. With ``features=True`` also the edge features;
     ``tool_groups`` (M,) int gives each tool particle's part (a gripper's finger), ``normals`` (N + F + M, 3) float32
     adds the normal difference."""
-    kw = _graph_kwargs(tool_radius, dough_radius, max_tool_neighbors, self_loops)
+    if max_tool_neighbors < 0:
+        raise ValueError(f"max_tool_neighbors must be >= 0, got {max_tool_neighbors}")
     groups = None if tool_groups is None else np.ascontiguousarray(tool_groups, dtype=np.int64)
     nrm = None if normals is None else points3("normals", normals)
+    # positional: this is called once per graph in training loops, where keyword parsing costs a few percent
     ei, nd, attr = _native.radius_graph(
-        points3("dough", dough), points3("tool", tool), _floor(floor),
-        tool_groups=groups, normals=nrm, features=bool(features), **kw,
+        points3("dough", dough), points3("tool", tool), _floor(floor), float(dough_radius), float(tool_radius),
+        int(max_tool_neighbors), bool(self_loops), groups, nrm, bool(features),
     )
     return Graph(ei, nd, attr)
 

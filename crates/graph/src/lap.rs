@@ -10,7 +10,9 @@
 //!    whatever prices it starts from; good prices only make its searches short.
 //!
 //! scipy's `linear_sum_assignment` runs phase 2 alone from zero prices, where the searches are long; that is the
-//! difference in speed. Costs are f64 in a dense row-major matrix: both phases read each row many times.
+//! difference in speed. Costs are dense and row-major, as both phases read each row many times: f64 for the exact
+//! phase, and an f32 copy for the auction, whose scans it halves (measured on the peer's clouds: 300 points
+//! ~2.35 -> 1.95 ms, 2048 points ~148 -> 110 ms, alternating the two builds).
 // Index loops mirror the published algorithm, where rows, columns and prices are addressed together.
 #![allow(clippy::needless_range_loop)]
 // The scan loops grow `up` (the set at the current minimum) while walking the columns that were beyond it at the start.
@@ -18,16 +20,20 @@
 use nalgebra::Point3;
 use rayon::prelude::*;
 
-/// A dense square cost matrix, row-major.
+/// A dense square cost matrix, row-major, with an f32 copy for the auction (half the memory traffic and twice the
+/// vector lanes of its scans; the exact phase reads the f64 costs alone).
 pub struct CostMatrix {
     n: usize,
     c: Vec<f64>,
+    c32: Vec<f32>,
 }
 
 impl CostMatrix {
-    /// Wraps `n * n` row-major costs. `None` when the length does not match or a cost is not finite.
+    /// Wraps `n * n` row-major costs. `None` when the length does not match or a cost is not finite (or beyond f32's
+    /// range, ~3.4e38, where the auction's copy would be infinite).
     pub fn from_vec(n: usize, c: Vec<f64>) -> Option<Self> {
-        (c.len() == n * n && c.iter().all(|x| x.is_finite())).then_some(Self { n, c })
+        let finite = c.len() == n * n && c.iter().all(|x| x.is_finite() && (*x as f32).is_finite());
+        finite.then(|| Self { n, c32: c.iter().map(|&x| x as f32).collect(), c })
     }
 
     /// Pairwise Euclidean distances `|a[i] - b[j]|` in f64 (rows in parallel for large sets). `None` when the sizes
@@ -50,7 +56,8 @@ impl CostMatrix {
         } else {
             c.chunks_mut(n.max(1)).zip(a.iter()).for_each(fill);
         }
-        Some(Self { n, c })
+        let c32 = c.iter().map(|&x| x as f32).collect();
+        Some(Self { n, c, c32 })
     }
 
     /// Side length.
@@ -65,6 +72,10 @@ impl CostMatrix {
 
     fn row(&self, i: usize) -> &[f64] {
         &self.c[i * self.n..(i + 1) * self.n]
+    }
+
+    fn row32(&self, i: usize) -> &[f32] {
+        &self.c32[i * self.n..(i + 1) * self.n]
     }
 }
 
@@ -128,14 +139,18 @@ fn min_reduced(row: &[f64], v: &[f64]) -> f64 {
 
 /// Auction with epsilon scaling, in the minimisation form: a free row bids for the column minimising `c + p`,
 /// raising its price by the margin over the second best plus epsilon. Returns (rowsol, colsol, v = -p).
+///
+/// In f32 on the f32 costs: only a warm start, whose prices the exact phase repairs in f64 (f32 resolves the
+/// prices to ~1e-7 of the largest cost, a hundredth of the last epsilon). Measured at 300 points: the rescans were
+/// two thirds of the solve in f64.
 fn auction_warm_start(cost: &CostMatrix) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
     let n = cost.n;
-    let max_c = cost.c.iter().fold(0.0f64, |m, &x| m.max(x.abs()));
-    let mut p = vec![0.0f64; n];
+    let max_c = cost.c32.iter().fold(0.0f32, |m, &x| m.max(x.abs()));
+    let mut p = vec![0.0f32; n];
     let mut rowsol = vec![NONE; n];
     let mut colsol = vec![NONE; n];
     if max_c == 0.0 {
-        return ((0..n).collect(), (0..n).collect(), p);
+        return ((0..n).collect(), (0..n).collect(), vec![0.0; n]);
     }
     // Measured on the peer's clouds (300 and 2048 points): a start at max/8, steps of 10 and a stop at 1e-5 of the
     // largest cost were fastest (steps of 6: 15% slower at 300 points, even at 2048).
@@ -158,7 +173,7 @@ fn auction_warm_start(cost: &CostMatrix) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
             if bids > bid_cap {
                 break;
             }
-            let row = cost.row(i);
+            let row = cost.row32(i);
             let (j1, w1, w2) =
                 if n > CACHE { cache[i].best_two(row, &p, &mut scratch) } else { best_two_scan(row, &p) };
             p[j1] += w2 - w1 + eps;
@@ -175,7 +190,7 @@ fn auction_warm_start(cost: &CostMatrix) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
         }
         eps = (eps / theta).max(eps_end);
     }
-    let v = p.into_iter().map(|x| -x).collect();
+    let v = p.into_iter().map(|x| -(x as f64)).collect();
     (rowsol, colsol, v)
 }
 
@@ -183,8 +198,8 @@ fn auction_warm_start(cost: &CostMatrix) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
 /// (value, column) pairs for the selection.
 struct Scratch {
     ids: Vec<u32>,
-    vals: Vec<f64>,
-    cand: Vec<(f64, u32)>,
+    vals: Vec<f32>,
+    cand: Vec<(f32, u32)>,
 }
 
 /// How many of a row's cheapest columns the auction remembers between bids.
@@ -196,17 +211,17 @@ const CACHE: usize = 12;
 #[derive(Clone)]
 struct BidCache {
     cols: [u32; CACHE],
-    floor: f64,
+    floor: f32,
     /// The column that set `floor`: with `cols`, thirteen columns whose current values bound the next rescan.
     floor_col: u32,
 }
 
 impl BidCache {
-    const EMPTY: Self = Self { cols: [0; CACHE], floor: f64::NEG_INFINITY, floor_col: u32::MAX };
+    const EMPTY: Self = Self { cols: [0; CACHE], floor: f32::NEG_INFINITY, floor_col: u32::MAX };
 
     /// The column minimising `row + p`, that minimum and the second smallest value.
-    fn best_two(&mut self, row: &[f64], p: &[f64], scratch: &mut Scratch) -> (usize, f64, f64) {
-        let (mut j1, mut w1, mut w2) = (0usize, f64::INFINITY, f64::INFINITY);
+    fn best_two(&mut self, row: &[f32], p: &[f32], scratch: &mut Scratch) -> (usize, f32, f32) {
+        let (mut j1, mut w1, mut w2) = (0usize, f32::INFINITY, f32::INFINITY);
         for &j in &self.cols {
             let j = j as usize;
             let w = row[j] + p[j];
@@ -225,18 +240,19 @@ impl BidCache {
     }
 
     /// Full scan: the `CACHE` cheapest columns in order, and the next value as the floor.
-    fn rescan(&mut self, row: &[f64], p: &[f64], scratch: &mut Scratch) {
-        let mut top = [(f64::INFINITY, 0u32); CACHE + 1];
+    fn rescan(&mut self, row: &[f32], p: &[f32], scratch: &mut Scratch) {
+        let mut top = [(f32::INFINITY, 0u32); CACHE + 1];
         // The last scan's thirteen columns still exist: their largest current value bounds the 13th smallest, so
-        // most columns are rejected by one comparison and few insertions happen.
-        let mut bound = f64::INFINITY;
-        if self.floor_col != u32::MAX {
-            bound = self
-                .cols
+        // most columns are rejected by one comparison and few insertions happen. A row's first scan has no such
+        // columns: the minima of blocks of the row bound it instead.
+        let bound = if self.floor_col != u32::MAX {
+            self.cols
                 .iter()
                 .chain(std::iter::once(&self.floor_col))
-                .fold(f64::NEG_INFINITY, |m, &j| m.max(row[j as usize] + p[j as usize]));
-        }
+                .fold(f32::NEG_INFINITY, |m, &j| m.max(row[j as usize] + p[j as usize]))
+        } else {
+            block_bound(row, p)
+        };
         // Pass 1, branch-free: the columns at or under the bound and their values (in AVX-512 vectors where the CPU
         // has them). Pass 2: order the few found.
         let cnt = under_bound(row, p, bound, scratch);
@@ -269,12 +285,33 @@ impl BidCache {
     }
 }
 
+/// Blocks of a row for [`block_bound`].
+const BLOCKS: usize = 2 * (CACHE + 1);
+
+/// An upper bound on a row's `CACHE + 1`-th smallest value `row + p` (which a row's first scan needs, to reject most
+/// columns by one comparison): the row cut into `BLOCKS` blocks, the `CACHE + 1`-th smallest of their minima, since
+/// that many blocks each hold a value at or under it. Infinite for rows too short to cut.
+fn block_bound(row: &[f32], p: &[f32]) -> f32 {
+    let n = row.len();
+    if n < 2 * BLOCKS {
+        return f32::INFINITY;
+    }
+    let bs = n / BLOCKS;
+    let mut mins = [f32::INFINITY; BLOCKS];
+    for (k, m) in mins.iter_mut().enumerate() {
+        let end = if k + 1 == BLOCKS { n } else { (k + 1) * bs };
+        *m = row[k * bs..end].iter().zip(&p[k * bs..end]).fold(f32::INFINITY, |m, (c, q)| m.min(c + q));
+    }
+    let (_, b, _) = mins.select_nth_unstable_by(CACHE, f32::total_cmp);
+    *b
+}
+
 /// The columns with `row + p <= bound`, ascending, and their values, into `scratch`; how many.
-fn under_bound(row: &[f64], p: &[f64], bound: f64, scratch: &mut Scratch) -> usize {
+fn under_bound(row: &[f32], p: &[f32], bound: f32, scratch: &mut Scratch) -> usize {
     #[cfg(target_arch = "x86_64")]
     if crate::simd::best() == Some(crate::simd::Isa::Avx512) {
         // SAFETY: the CPU has AVX-512F (and POPCNT), which the function is compiled for.
-        return unsafe { crate::simd::avx512::under_bound_f64(row, p, bound, &mut scratch.ids, &mut scratch.vals) };
+        return unsafe { crate::simd::avx512::under_bound_f32(row, p, bound, &mut scratch.ids, &mut scratch.vals) };
     }
     let mut cnt = 0;
     for (j, (c, pj)) in row.iter().zip(p).enumerate() {
@@ -286,8 +323,8 @@ fn under_bound(row: &[f64], p: &[f64], bound: f64, scratch: &mut Scratch) -> usi
 }
 
 /// The column minimising `row + p`, that minimum and the second smallest value, by a full scan.
-fn best_two_scan(row: &[f64], p: &[f64]) -> (usize, f64, f64) {
-    let (mut j1, mut w1, mut w2) = (0usize, f64::INFINITY, f64::INFINITY);
+fn best_two_scan(row: &[f32], p: &[f32]) -> (usize, f32, f32) {
+    let (mut j1, mut w1, mut w2) = (0usize, f32::INFINITY, f32::INFINITY);
     for (j, (c, pj)) in row.iter().zip(p).enumerate() {
         let w = c + pj;
         if w < w2 {
@@ -523,10 +560,13 @@ mod tests {
         // Large enough for the auction's bid cache, its bid cap and the price repair to take part.
         let mut s = 99u64;
         for n in [13, 20, 50, 120] {
-            for round in 0..6 {
-                let c: Vec<f64> = match round % 3 {
+            for round in 0..8 {
+                let c: Vec<f64> = match round % 4 {
                     0 => (0..n * n).map(|_| lcg(&mut s)).collect(),
                     1 => (0..n * n).map(|_| (lcg(&mut s) * 5.0).floor()).collect(),
+                    // differences below f32's resolution at this offset: the f32 auction sees ties, the f64 exact
+                    // phase must still find the optimum
+                    2 => (0..n * n).map(|_| 1e4 + lcg(&mut s) * 1e-3).collect(),
                     _ => {
                         let p: Vec<[f64; 3]> =
                             (0..2 * n).map(|_| [lcg(&mut s), lcg(&mut s), lcg(&mut s) * 0.2]).collect();
@@ -550,6 +590,7 @@ mod tests {
     fn rejects_bad_matrices() {
         assert!(CostMatrix::from_vec(2, vec![0.0; 3]).is_none());
         assert!(CostMatrix::from_vec(2, vec![0.0, f64::NAN, 1.0, 2.0]).is_none());
+        assert!(CostMatrix::from_vec(2, vec![0.0, 1e300, 1.0, 2.0]).is_none());
         assert!(CostMatrix::euclidean(&[Point3::origin()], &[]).is_none());
     }
 }

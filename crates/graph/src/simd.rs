@@ -166,31 +166,31 @@ isa!(
         }
         /// The columns `j` with `row[j] + p[j] <= bound`, ascending, to the front of `ids`, and those sums to the
         /// front of `vals` (each needs 16 slots beyond `row.len()`: whole vectors are stored); returns how many.
-        /// Eight f64 lanes, the tail by masked loads. (The auction's rescan; AVX-512 only: AVX2 machines keep the
+        /// Sixteen f32 lanes, the tail by masked loads. (The auction's rescan; AVX-512 only: AVX2 machines keep the
         /// scalar loop.)
         #[target_feature(enable = "avx512f,popcnt")]
-        pub(crate) fn under_bound_f64(row: &[f64], p: &[f64], bound: f64, ids: &mut [u32], vals: &mut [f64]) -> usize {
+        pub(crate) fn under_bound_f32(row: &[f32], p: &[f32], bound: f32, ids: &mut [u32], vals: &mut [f32]) -> usize {
             let n = row.len();
             assert!(p.len() == n && ids.len() >= n + 16 && vals.len() >= n + 16);
-            let b = _mm512_set1_pd(bound);
+            let b = _mm512_set1_ps(bound);
             let lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
             let (mut cnt, mut j) = (0usize, 0usize);
             while j < n {
-                let live: u8 = if n - j >= 8 { 0xff } else { (1u8 << (n - j)) - 1 };
+                let live: u16 = if n - j >= 16 { 0xffff } else { (1u16 << (n - j)) - 1 };
                 // SAFETY: masked loads read only the live lanes, all within `row` and `p`; the stores write 16 u32
-                // and 8 f64 at `cnt <= j < n`, within the slack checked above.
+                // and 16 f32 at `cnt <= j < n`, within the slack checked above.
                 unsafe {
-                    let w = _mm512_add_pd(
-                        _mm512_maskz_loadu_pd(live, row.as_ptr().add(j)),
-                        _mm512_maskz_loadu_pd(live, p.as_ptr().add(j)),
+                    let w = _mm512_add_ps(
+                        _mm512_maskz_loadu_ps(live, row.as_ptr().add(j)),
+                        _mm512_maskz_loadu_ps(live, p.as_ptr().add(j)),
                     );
-                    let mask = _mm512_mask_cmp_pd_mask::<_CMP_LE_OQ>(live, w, b);
+                    let mask = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(live, w, b);
                     let at = _mm512_add_epi32(_mm512_set1_epi32(j as i32), lanes);
-                    _mm512_storeu_si512(ids.as_mut_ptr().add(cnt).cast(), _mm512_maskz_compress_epi32(mask as u16, at));
-                    _mm512_storeu_pd(vals.as_mut_ptr().add(cnt), _mm512_maskz_compress_pd(mask, w));
+                    _mm512_storeu_si512(ids.as_mut_ptr().add(cnt).cast(), _mm512_maskz_compress_epi32(mask, at));
+                    _mm512_storeu_ps(vals.as_mut_ptr().add(cnt), _mm512_maskz_compress_ps(mask, w));
                     cnt += mask.count_ones() as usize;
                 }
-                j += 8;
+                j += 16;
             }
             cnt
         }

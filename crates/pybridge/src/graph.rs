@@ -47,8 +47,9 @@ fn edge_index<'py>(py: Python<'py>, graphs: &[RadiusGraph], offsets: &[usize]) -
 
 /// Graph of one scene: (edge_index (2, E) int64, n_dough_edges, edge_attr (E, D) float32 or None).
 /// Edge features need the node groups: dough 0, floor 1, tool particle t in group 2 + tool_groups[t].
+/// All arguments positional: keywords cost ~2 us a call here, 2-3% of a 300 + 200 particle graph.
 #[pyfunction]
-#[pyo3(signature = (dough, tool, floor, *, dough_radius, tool_radius, max_tool_neighbors, self_loops, tool_groups=None, normals=None, features=false))]
+#[pyo3(signature = (dough, tool, floor, dough_radius, tool_radius, max_tool_neighbors, self_loops, tool_groups, normals, features))]
 #[allow(clippy::too_many_arguments)]
 pub fn radius_graph<'py>(
     py: Python<'py>,
