@@ -8,6 +8,12 @@ use robocook_graph::{GraphParams, Scene, radius_graph, radius_graph_batch};
 use std::path::Path;
 use std::time::Instant;
 
+/// The allocator the Python module ships (`robocook-pybridge`), so that the Rust and Python figures compare: with
+/// glibc's, the kept graphs' pages go back to the OS when a batch is dropped and are faulted in again by the next
+/// (measured: keeping the 64 graphs cost ~20% with glibc, nothing with mimalloc or with glibc's trimming off).
+#[global_allocator]
+static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -43,8 +49,9 @@ fn main() {
     let p = GraphParams { dough_radius_m: 0.0155, tool_radius_m: 0.0155, max_tool_neighbors: 4, self_loops: false };
     let scenes: Vec<Scene<'_>> =
         dough.iter().zip(&tool).map(|(d, t)| Scene { dough: d, tool: t, floor: &[] }).collect();
-    let one = time(reps, || scenes.iter().map(|s| radius_graph(s, &p).unwrap().len()).sum::<usize>());
-    let par = time(reps, || radius_graph_batch(&scenes, &p).unwrap().len());
+    // The batch's graphs are kept until it ends, as the peer keeps its outputs.
+    let one = time(reps, || scenes.iter().map(|s| radius_graph(s, &p).unwrap()).collect::<Vec<_>>());
+    let par = time(reps, || radius_graph_batch(&scenes, &p).unwrap());
     let g0 = radius_graph(&scenes[0], &p).unwrap();
     let edges: usize = scenes.iter().map(|s| radius_graph(s, &p).unwrap().n_dough_edges).sum();
     let mut out = format!(
