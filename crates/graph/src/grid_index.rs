@@ -27,6 +27,7 @@ pub struct Scratch {
     ids: Vec<MaybeUninit<u32>>,
     d2: Vec<MaybeUninit<f32>>,
     keys: Vec<u64>,
+    bits: Vec<u32>,
     runs: Vec<(u32, u32)>,
 }
 
@@ -83,6 +84,39 @@ impl GridIndex {
         if k == 0 {
             return Some(Vec::new());
         }
+        let found = self.gather_certified(q, k, None, sc)?;
+        // (squared distance, index) as one integer: a non-negative float's bits order like its value
+        sc.keys.clear();
+        // SAFETY: `gather` wrote the first `found` ids and distances.
+        sc.keys
+            .extend((0..found).map(|i| unsafe {
+                ((sc.d2[i].assume_init().to_bits() as u64) << 32) | sc.ids[i].assume_init() as u64
+            }));
+        if k < found {
+            sc.keys.select_nth_unstable(k - 1);
+        }
+        let top = &mut sc.keys[..k];
+        if sorted {
+            top.sort_unstable();
+        }
+        Some(top.iter().map(|&key| ((key & 0xffff_ffff) as usize, f32::from_bits((key >> 32) as u32))).collect())
+    }
+
+    /// The sum of the distances to the `k` nearest points of `q` and the `k`-th squared distance; `None` as
+    /// [`Self::knn`]. Only the distances are selected (their bits, without indices), and nothing is allocated.
+    fn knn_sum(&self, q: &Point3<f32>, k: usize, gone: Option<&[bool]>, sc: &mut Scratch) -> Option<(f64, f32)> {
+        let found = self.gather_certified(q, k, gone, sc)?;
+        let bits = &mut sc.bits;
+        bits.clear();
+        // SAFETY: `gather` wrote the first `found` distances.
+        bits.extend((0..found).map(|i| unsafe { sc.d2[i].assume_init().to_bits() }));
+        Some(sum_of_smallest(bits, k))
+    }
+
+    /// Gathers into `sc.ids` / `sc.d2` every point within the searched block's margin of `q`, widening the block
+    /// until they are at least `k` (so they include the `k` nearest); how many. `None` after three rings.
+    /// Points flagged in `gone` (by index) are not candidates.
+    fn gather_certified(&self, q: &Point3<f32>, k: usize, gone: Option<&[bool]>, sc: &mut Scratch) -> Option<usize> {
         let c = [0, 1, 2].map(|a| (((q[a] - self.origin[a]) / self.cell).floor() as i64).clamp(0, self.dims[a] - 1));
         for r in 1..=MAX_RING {
             let lo = c.map(|x| x - r);
@@ -131,28 +165,47 @@ impl GridIndex {
                 Some(Isa::Avx2) => unsafe { avx2::gather(&self.cols, &sc.runs, p, m2, &mut sc.ids, &mut sc.d2) },
                 _ => portable::gather(&self.cols, &sc.runs, p, m2, &mut sc.ids, &mut sc.d2),
             };
+            let found = match gone {
+                None => found,
+                Some(gone) => {
+                    // keep the candidates that are not gone, in place
+                    let mut kept = 0;
+                    for i in 0..found {
+                        // SAFETY: `gather` wrote the first `found` ids and distances.
+                        let id = unsafe { sc.ids[i].assume_init() };
+                        if !gone[id as usize] {
+                            sc.ids[kept] = sc.ids[i];
+                            sc.d2[kept] = sc.d2[i];
+                            kept += 1;
+                        }
+                    }
+                    kept
+                }
+            };
             if found < k {
                 continue;
             }
-            // (squared distance, index) as one integer: a non-negative float's bits order like its value
-            sc.keys.clear();
-            // SAFETY: `gather` wrote the first `found` ids and distances.
-            sc.keys.extend((0..found).map(|i| unsafe {
-                ((sc.d2[i].assume_init().to_bits() as u64) << 32) | sc.ids[i].assume_init() as u64
-            }));
-            if k < found {
-                sc.keys.select_nth_unstable(k - 1);
-            }
-            let top = &mut sc.keys[..k];
-            if sorted {
-                top.sort_unstable();
-            }
-            return Some(
-                top.iter().map(|&key| ((key & 0xffff_ffff) as usize, f32::from_bits((key >> 32) as u32))).collect(),
-            );
+            return Some(found);
         }
         None
     }
+}
+
+/// The sum of the square roots of the `k` smallest squared distances given as bits (a non-negative float's bits
+/// order like its value), and the `k`-th of them. Each root in f32, summed in f64: exact whatever the order for
+/// distances from a micrometre to metres, so that the sum does not depend on the order candidates were found in.
+fn sum_of_smallest(bits: &mut [u32], k: usize) -> (f64, f32) {
+    let k = k.min(bits.len());
+    if k == 0 {
+        return (0.0, 0.0);
+    }
+    if k < bits.len() {
+        bits.select_nth_unstable(k - 1);
+    }
+    let top = &bits[..k];
+    let sum = top.iter().map(|&b| f32::from_bits(b).sqrt() as f64).sum();
+    let kth = top.iter().copied().max().map_or(0.0, f32::from_bits);
+    (sum, kth)
 }
 
 /// The candidate gathering, one body per vector width ([`crate::simd`]): each run's points tested `W` at a time,
@@ -217,14 +270,7 @@ fn knn_batch_impl(points: &[Point3<f32>], queries: &[Point3<f32>], k: usize, sor
     if k == 0 {
         return vec![Vec::new(); queries.len()];
     }
-    let tree = PointIndex::new(points);
-    // cell = the typical k-th neighbour distance, from a few queries on the tree
-    let step = (points.len() / 64).max(1);
-    let mut kth: Vec<f32> =
-        points.iter().step_by(step).map(|p| tree.knn(p, k).last().map_or(0.0, |x| x.1.sqrt())).collect();
-    kth.sort_by(f32::total_cmp);
-    let cell = kth.get(kth.len() * 3 / 4).copied().unwrap_or(0.0) * 1.05;
-    let grid = if queries.len() >= 256 { GridIndex::new(points, cell) } else { None };
+    let (tree, grid) = index_for(points, k, queries.len());
     queries
         .par_iter()
         .map_init(Scratch::default, |sc, q| match grid.as_ref().and_then(|g| g.knn_impl(q, k, sc, sorted)) {
@@ -232,6 +278,99 @@ fn knn_batch_impl(points: &[Point3<f32>], queries: &[Point3<f32>], k: usize, sor
             None => tree.knn(q, k),
         })
         .collect()
+}
+
+/// A point's `k` nearest other points, in summary: what statistical outlier removal needs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NeighborStats {
+    /// Mean distance to them, m.
+    pub mean_m: f64,
+    /// Squared distance to the farthest of them, m^2.
+    pub kth_d2: f32,
+}
+
+/// For each point `points[i]` with `i` in `members`: the mean distance to its `k` nearest other points of `points`
+/// (fewer when the cloud is smaller) and the `k`-th squared distance. Exact, as [`knn_batch`], and parallel; no
+/// neighbour list is kept (outlier removal over a 17k-point camera cloud made 17k lists of 74 neighbours before).
+/// A point's own copy, at distance 0, is the one left out; other copies of it count, at distance 0.
+pub fn neighbor_stats(points: &[Point3<f32>], members: &[usize], k: usize) -> Vec<NeighborStats> {
+    StatsIndex::new(points, k, members.len()).stats(members, None)
+}
+
+/// The indices behind [`neighbor_stats`], built once for a cloud and queried many times, also with points taken
+/// out (repeated outlier removal queries the same cloud pass after pass, each time with fewer points).
+pub struct StatsIndex<'a> {
+    points: &'a [Point3<f32>],
+    tree: PointIndex,
+    grid: Option<GridIndex>,
+    /// Neighbours searched: `k` others and the point itself.
+    kk: usize,
+}
+
+impl<'a> StatsIndex<'a> {
+    /// Indices over `points` for the statistics of `k` neighbours, for about `queries` queries at a time (a grid
+    /// is built when there are enough to pay for it).
+    pub fn new(points: &'a [Point3<f32>], k: usize, queries: usize) -> Self {
+        let kk = (k + 1).min(points.len());
+        let (tree, grid) = index_for(points, kk.max(1), queries);
+        Self { points, tree, grid, kk }
+    }
+
+    /// [`neighbor_stats`] of the `members`, counting only the points not flagged in `gone` (by index; the members
+    /// themselves must not be gone). With points gone, fewer than `k` may be left: the mean is then over those.
+    pub fn stats(&self, members: &[usize], gone: Option<&[bool]>) -> Vec<NeighborStats> {
+        let left = gone.map_or(self.points.len(), |g| g.iter().filter(|x| !**x).count());
+        let kk = self.kk.min(left);
+        if kk <= 1 {
+            return vec![NeighborStats { mean_m: 0.0, kth_d2: 0.0 }; members.len()];
+        }
+        let others = (kk - 1) as f64;
+        members
+            .par_iter()
+            .map_init(Scratch::default, |sc, &i| {
+                let q = &self.points[i];
+                let (sum, kth_d2) = self
+                    .grid
+                    .as_ref()
+                    .and_then(|g| g.knn_sum(q, kk, gone, sc))
+                    .unwrap_or_else(|| self.tree_sum(q, kk, gone));
+                NeighborStats { mean_m: sum / others, kth_d2 }
+            })
+            .collect()
+    }
+
+    /// The tree's answer, where the grid cannot give one: more neighbours asked for until `kk` are not gone.
+    fn tree_sum(&self, q: &Point3<f32>, kk: usize, gone: Option<&[bool]>) -> (f64, f32) {
+        let mut want = kk;
+        loop {
+            let l = self.tree.knn(q, want.min(self.points.len()));
+            let left: Vec<f32> = l.iter().filter(|x| gone.is_none_or(|g| !g[x.0])).map(|x| x.1).take(kk).collect();
+            if left.len() == kk || want >= self.points.len() {
+                let sum = left.iter().map(|d2| d2.sqrt() as f64).sum();
+                return (sum, left.last().copied().unwrap_or(0.0));
+            }
+            want *= 2;
+        }
+    }
+
+    /// The k-d tree over all the points.
+    pub fn tree(&self) -> &PointIndex {
+        &self.tree
+    }
+}
+
+/// The k-d tree of `points`, and a grid sized to the typical `k`-th neighbour distance when there are enough
+/// queries to pay for it.
+fn index_for(points: &[Point3<f32>], k: usize, queries: usize) -> (PointIndex, Option<GridIndex>) {
+    let tree = PointIndex::new(points);
+    // cell = the typical k-th neighbour distance, from a few queries on the tree
+    let step = (points.len() / 64).max(1);
+    let mut kth: Vec<f32> =
+        points.iter().step_by(step).map(|p| tree.knn(p, k).last().map_or(0.0, |x| x.1.sqrt())).collect();
+    kth.sort_by(f32::total_cmp);
+    let cell = kth.get(kth.len() * 3 / 4).copied().unwrap_or(0.0) * 1.05;
+    let grid = if queries >= 256 { GridIndex::new(points, cell) } else { None };
+    (tree, grid)
 }
 
 #[cfg(test)]
@@ -258,6 +397,17 @@ mod tests {
             let gd: Vec<f32> = got[i].iter().map(|x| x.1).collect();
             let wd: Vec<f32> = want.iter().map(|x| x.1).collect();
             assert_eq!(gd, wd, "query {i}");
+        }
+        // the summaries: the k nearest others' mean distance and the k-th, for every point and for a subset
+        let members: Vec<usize> = (0..pts.len()).collect();
+        for (k, members) in [(30, &members[..]), (7, &members[100..400])] {
+            let stats = neighbor_stats(&pts, members, k);
+            for (s, &i) in stats.iter().zip(members) {
+                let want = tree.knn(&pts[i], k + 1); // itself first
+                let mean = want[1..].iter().map(|x| x.1.sqrt() as f64).sum::<f64>() / k as f64;
+                assert!((s.mean_m - mean).abs() <= 1e-6 * mean, "point {i}: {} vs {mean}", s.mean_m);
+                assert_eq!(s.kth_d2, want[k].1, "point {i}");
+            }
         }
         let un = knn_batch_unordered(&pts, &pts, 30);
         for (a, b) in un.iter().zip(&got) {

@@ -1,7 +1,6 @@
 //! Statistical outlier removal (as Open3D's `remove_statistical_outlier`).
 use nalgebra::Point3;
-use rayon::prelude::*;
-use robocook_graph::grid_index::knn_batch_unordered;
+use robocook_graph::grid_index::{NeighborStats, StatsIndex, neighbor_stats};
 
 /// Flags the points whose mean distance to their `k` nearest neighbours is at most `mean + std_ratio * std` of that
 /// statistic over the cloud. Returns the keep mask.
@@ -9,8 +8,8 @@ pub fn statistical_inliers(points: &[Point3<f32>], k: usize, std_ratio: f32) -> 
     if points.len() <= k || k == 0 {
         return vec![true; points.len()];
     }
-    let nn = knn_lists(points, k);
-    let mean_d: Vec<f64> = nn.iter().map(|l| mean_distance(l)).collect();
+    let all: Vec<usize> = (0..points.len()).collect();
+    let mean_d: Vec<f64> = neighbor_stats(points, &all, k).iter().map(|s| s.mean_m).collect();
     threshold_mask(&mean_d, std_ratio)
 }
 
@@ -35,20 +34,6 @@ pub fn density_adapted_neighbors(points: &[Point3<f32>], k: usize, voxel_m: f32,
     ((k as f32 * (voxel_m / s).powi(2)).round() as usize).clamp(min_k.min(k), k)
 }
 
-/// The `k` nearest other points of each point: (index, squared distance), in no particular order.
-fn knn_lists(points: &[Point3<f32>], k: usize) -> Vec<Vec<(usize, f32)>> {
-    // k + 1: the query point is its own first neighbour
-    knn_batch_unordered(points, points, k + 1)
-        .into_iter()
-        .enumerate()
-        .map(|(i, l)| l.into_iter().filter(|(j, _)| *j != i).take(k).collect())
-        .collect()
-}
-
-fn mean_distance(l: &[(usize, f32)]) -> f64 {
-    l.iter().map(|(_, d2)| (*d2 as f64).sqrt()).sum::<f64>() / l.len().max(1) as f64
-}
-
 fn threshold_mask(mean_d: &[f64], std_ratio: f32) -> Vec<bool> {
     let n = mean_d.len() as f64;
     let mu = mean_d.iter().sum::<f64>() / n;
@@ -61,7 +46,9 @@ fn threshold_mask(mean_d: &[f64], std_ratio: f32) -> Vec<bool> {
 /// removes nothing (at most `max_passes`). Returns the kept points.
 ///
 /// Each pass gives the same result as a fresh k-nearest-neighbour search over the points left, but only the points
-/// that lost a neighbour are searched again: removing points outside a point's k nearest leaves them unchanged.
+/// that lost one of their `k` nearest are searched again: those with a removed point within their `k`-th distance.
+/// Only each point's mean and `k`-th distance are kept, no neighbour lists (on the Open3D peer's 17k-point cloud:
+/// 90 ms with lists of k + 24 neighbours, see `bench/perception.sh` for the figure now).
 pub fn remove_outliers_repeated(
     points: &[Point3<f32>],
     k: usize,
@@ -72,56 +59,43 @@ pub fn remove_outliers_repeated(
     if points.len() <= k || k == 0 {
         return points.to_vec();
     }
-    // One search for k + SPARE neighbours serves every pass. Each list keeps its k nearest first (in no order) and
-    // the spares after; a point's mean is recomputed only when one of its k nearest is removed, and it is searched
-    // again only when fewer than k of its listed neighbours survive.
-    const SPARE: usize = 24;
-    let by_d2 = |a: &(usize, f32), b: &(usize, f32)| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0));
-    let settle = |l: &mut Vec<(usize, f32)>| -> f64 {
-        if l.len() > k {
-            l.select_nth_unstable_by(k - 1, by_d2);
-        }
-        let n = l.len().min(k);
-        l[..n].iter().map(|(_, d2)| (*d2 as f64).sqrt()).sum::<f64>() / n.max(1) as f64
-    };
     let mut alive: Vec<usize> = (0..points.len()).collect(); // indices into `points`
-    let mut lists = knn_lists(points, k + SPARE); // neighbours as indices into `points`
-    let mut mean_k: Vec<f64> = lists.par_iter_mut().map(settle).collect();
-    let tree = robocook_graph::PointIndex::new(points);
-    let mut removed = vec![false; points.len()];
+    let index = StatsIndex::new(points, k, points.len());
+    let mut stats: Vec<NeighborStats> = index.stats(&alive, None); // by index into `points`
+    let mut gone = vec![false; points.len()];
     let mut ratio = std_ratio;
     for _ in 0..max_passes {
         if alive.len() <= k {
             break;
         }
-        let mean_d: Vec<f64> = alive.iter().map(|&i| mean_k[i]).collect();
+        let mean_d: Vec<f64> = alive.iter().map(|&i| stats[i].mean_m).collect();
         let keep = threshold_mask(&mean_d, ratio);
         if keep.iter().all(|&x| x) {
             break;
         }
-        for (&i, &kept) in alive.iter().zip(&keep) {
-            removed[i] = !kept;
-        }
+        let removed: Vec<usize> = alive.iter().zip(&keep).filter(|(_, k)| !**k).map(|(i, _)| *i).collect();
         alive = alive.iter().zip(&keep).filter(|(_, k)| **k).map(|(i, _)| *i).collect();
-        // (point, its refreshed neighbour list, its new mean distance)
-        type Update = (usize, Vec<(usize, f32)>, f64);
-        let updates: Vec<Update> = alive
-            .par_iter()
-            .filter(|&&i| lists[i][..lists[i].len().min(k)].iter().any(|(j, _)| removed[*j]))
-            .map(|&i| {
-                let mut l: Vec<(usize, f32)> = lists[i].iter().copied().filter(|(j, _)| !removed[*j]).collect();
-                let mut want = k + SPARE + 1;
-                while l.len() < k && want < 2 * points.len() {
-                    l = tree.knn(&points[i], want).into_iter().filter(|(j, _)| *j != i && !removed[*j]).collect();
-                    want *= 2;
+        for &r in &removed {
+            gone[r] = true;
+        }
+        if alive.len() <= k {
+            break;
+        }
+        // The points that lost a neighbour: a removed point within their k-th distance (a little slack for the
+        // tree's own rounding of the distances: searching a point again that kept its neighbours changes nothing).
+        let reach = alive.iter().map(|&i| stats[i].kth_d2).fold(0.0f32, f32::max).sqrt() * (1.0 + 1e-5) + 1e-9;
+        let mut affected = vec![false; points.len()];
+        for &r in &removed {
+            for (i, d2) in index.tree().within(&points[r], reach) {
+                if !gone[i] && d2 <= stats[i].kth_d2 * (1.0 + 1e-5) {
+                    affected[i] = true;
                 }
-                let m = settle(&mut l);
-                (i, l, m)
-            })
-            .collect();
-        for (i, l, m) in updates {
-            lists[i] = l;
-            mean_k[i] = m;
+            }
+        }
+        // searched again among the points left
+        let members: Vec<usize> = alive.iter().copied().filter(|&i| affected[i]).collect();
+        for (s, &i) in index.stats(&members, Some(&gone)).into_iter().zip(&members) {
+            stats[i] = s;
         }
         ratio += step;
     }
