@@ -4,7 +4,8 @@
 //! 0.5 s for Open3D. Depth `d` here means the same resolution as Open3D's: `2^d` cells across the larger extent of
 //! the points' box scaled by 1.1. The normal field is splatted trilinearly on the grid nodes (then smoothed by one
 //! [1, 2, 1] pass), its divergence is the right-hand side, and the Poisson equation with zero Dirichlet boundary is
-//! solved by geometric multigrid (vertex-centred, red-black Gauss-Seidel, full weighting, trilinear prolongation).
+//! solved by geometric multigrid (vertex-centred, red-black Gauss-Seidel, full weighting, trilinear prolongation;
+//! a full-multigrid start, then one V-cycle).
 //! The surface is the iso-level equal to the mean of the solution at the input points, extracted by surface nets:
 //! closed and watertight by construction (the grid boundary is outside), so the original's MeshFix repair step has
 //! nothing to repair.
@@ -21,13 +22,13 @@ pub struct PoissonParams {
     pub depth: u32,
     /// Box scale (Open3D's default 1.1).
     pub scale: f32,
-    /// Multigrid V-cycles.
+    /// Multigrid V-cycles after the full-multigrid start (which is one V-cycle per level).
     pub v_cycles: u32,
 }
 
 impl Default for PoissonParams {
     fn default() -> Self {
-        Self { depth: 6, scale: 1.1, v_cycles: 5 }
+        Self { depth: 6, scale: 1.1, v_cycles: 1 }
     }
 }
 
@@ -117,7 +118,8 @@ pub fn poisson_reconstruct(
     }
     let mut mg = Multigrid::new(dims, h);
     mg.levels[0].f = rhs;
-    for _ in 0..params.v_cycles.max(1) {
+    mg.full_multigrid();
+    for _ in 0..params.v_cycles {
         mg.v_cycle(0);
     }
     grid.values = std::mem::take(&mut mg.levels[0].u);
@@ -130,17 +132,39 @@ pub fn poisson_reconstruct(
     Ok(PoissonSolution { field: grid })
 }
 
+/// One [1, 2, 1] / 4 pass along `axis`, zero beyond the ends, in place: the array seen as `[outer][len][s]` (`s`
+/// the axis' stride), each line updated with the previous row kept aside, so that the inner loop runs over `s`
+/// contiguous values (vectorised for the y and z axes). The copy of the whole field per pass it replaced, with a
+/// division and a modulo per node, made splatting and smoothing a fifth of the reconstruction.
 fn smooth_121(v: &mut [f32], dims: [usize; 3], axis: usize) {
     let s = [1, dims[0], dims[0] * dims[1]][axis];
     let len = dims[axis];
-    let src = v.to_vec();
-    v.par_iter_mut().enumerate().for_each(|(id, out)| {
-        let c = (id / s) % len;
-        let l = if c > 0 { src[id - s] } else { 0.0 };
-        let r = if c + 1 < len { src[id + s] } else { 0.0 };
-        *out = 0.25 * l + 0.5 * src[id] + 0.25 * r;
-    });
+    let mut prev = vec![0f32; s];
+    let mut cur = vec![0f32; s];
+    for block in v.chunks_mut(len * s) {
+        prev.fill(0.0);
+        for c in 0..len {
+            let (head, tail) = block.split_at_mut((c + 1) * s);
+            let row = &mut head[c * s..];
+            cur.copy_from_slice(row);
+            if c + 1 < len {
+                let next = &tail[..s];
+                for (((o, &p), &x), &n) in row.iter_mut().zip(&prev).zip(&cur).zip(next) {
+                    *o = 0.25 * p + 0.5 * x + 0.25 * n;
+                }
+            } else {
+                for ((o, &p), &x) in row.iter_mut().zip(&prev).zip(&cur) {
+                    *o = 0.25 * p + 0.5 * x;
+                }
+            }
+            std::mem::swap(&mut prev, &mut cur);
+        }
+    }
 }
+
+/// Levels with fewer nodes than this are swept on one thread: dispatching their few planes to the pool cost more
+/// than it saved (the coarsest level's 60 sweeps per V-cycle were ~600 dispatches a reconstruction).
+const PARALLEL_NODES: usize = 50_000;
 
 struct Level {
     dims: [usize; 3],
@@ -167,6 +191,27 @@ impl Multigrid {
             }
         }
         Self { levels }
+    }
+
+    /// Full multigrid: the right-hand side restricted to every level, the coarsest solved, and each finer level
+    /// started from the interpolated coarser solution and improved by one V-cycle. It reaches the accuracy of five
+    /// V-cycles from zero (same particles on the seven real clouds) for the cost of about two.
+    fn full_multigrid(&mut self) {
+        let last = self.levels.len() - 1;
+        for l in 0..last {
+            let (fine, coarse) = self.levels.split_at_mut(l + 1);
+            let (fine, coarse) = (&fine[l], &mut coarse[0]);
+            restrict(&fine.f, fine.dims, &mut coarse.f, coarse.dims);
+        }
+        for lv in &mut self.levels {
+            lv.u.fill(0.0);
+        }
+        self.v_cycle(last);
+        for l in (0..last).rev() {
+            let (fine, coarse) = self.levels.split_at_mut(l + 1);
+            prolong_add(&coarse[0].u, coarse[0].dims, &mut fine[l].u, fine[l].dims);
+            self.v_cycle(l);
+        }
     }
 
     fn v_cycle(&mut self, l: usize) {
@@ -198,10 +243,11 @@ fn gauss_seidel(lv: &mut Level) {
     let [nx, ny, nz] = lv.dims;
     let h2 = lv.h * lv.h;
     let sxy = nx * ny;
+    let parallel = lv.u.len() >= PARALLEL_NODES;
     for color in 0..2 {
         let f = &lv.f;
         let u_ptr = SyncPtr(lv.u.as_mut_ptr());
-        (1..nz - 1).into_par_iter().for_each(|k| {
+        let plane = |k: usize| {
             let u = u_ptr;
             for j in 1..ny - 1 {
                 let mut i = 1 + (j + k + color + 1) % 2;
@@ -222,7 +268,12 @@ fn gauss_seidel(lv: &mut Level) {
                     i += 2;
                 }
             }
-        });
+        };
+        if parallel {
+            (1..nz - 1).into_par_iter().for_each(plane);
+        } else {
+            (1..nz - 1).for_each(plane);
+        }
     }
 }
 
