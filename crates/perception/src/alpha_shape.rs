@@ -6,13 +6,13 @@
 //!   hull. We compute the hull with parry.
 //! - smaller `alpha` (the reference's 0.005 m surface of the sampled interior): the alpha hull, i.e. the morphological
 //!   closing of the points by a ball of radius alpha (dilate, then erode), on a grid of `alpha / cells_per_alpha`
-//!   cells with exact Euclidean distance transforms. Its boundary is the iso-surface at distance alpha from the
-//!   dilation's complement, extracted by surface nets: closed by construction. This is the curved (alpha hull) form
-//!   of the alpha shape, which differs from the straight-faced one by at most `alpha - sqrt(alpha^2 - s^2 / 4)` for a
-//!   point spacing `s` (0.07 mm at the reference's sampling), and needs no 3D Delaunay triangulation, for which no
-//!   well-kept pure-Rust crate exists that is fast enough here.
+//!   cells with Euclidean distance transforms (exact up to two cells beyond alpha, all the closing needs). Its
+//!   boundary is the iso-surface at distance alpha from the dilation's complement, extracted by surface nets: closed
+//!   by construction. This is the curved (alpha hull) form of the alpha shape, which differs from the straight-faced
+//!   one by at most `alpha - sqrt(alpha^2 - s^2 / 4)` for a point spacing `s` (0.07 mm at the reference's sampling),
+//!   and needs no 3D Delaunay triangulation, for which no well-kept pure-Rust crate exists that is fast enough here.
 use crate::PerceptionError;
-use crate::grid::{ScalarGrid, squared_edt};
+use crate::grid::{ScalarGrid, squared_edt_bounded};
 use nalgebra::{Point3, Vector3};
 use robocook_core::TriMeshData;
 
@@ -103,10 +103,13 @@ pub fn alpha_shape(
         seed[g.idx(i, j, k)] = true;
     }
     let a_cells = alpha_m / cell;
-    let d1 = squared_edt(g.dims, &seed);
+    // Distances matter only up to a little beyond alpha: the dilation is where the first is within alpha, and the
+    // closing's boundary where the second is alpha, so both transforms stop two cells beyond it.
+    let bound = a_cells.ceil() as usize + 2;
+    let d1 = squared_edt_bounded(g.dims, &seed, bound);
     // complement of the dilation seeds the second transform
-    let outside: Vec<bool> = d1.iter().map(|&d| d.sqrt() > a_cells).collect();
-    let d2 = squared_edt(g.dims, &outside);
+    let outside: Vec<bool> = d1.iter().map(|&d| d > a_cells * a_cells).collect();
+    let d2 = squared_edt_bounded(g.dims, &outside, bound);
     for (v, d) in g.values.iter_mut().zip(&d2) {
         *v = (a_cells - d.sqrt()) * cell; // negative where farther than alpha from outside
     }

@@ -93,6 +93,10 @@ impl ScalarGrid {
 
 /// Exact squared Euclidean distance transform (Felzenszwalb-Huttenlocher), in cells^2: for each node, the squared
 /// distance to the nearest node where `seed` is true. Nodes with no seed anywhere get `f32::INFINITY`.
+///
+/// One pass per axis over independent lines, in parallel, each line read into a thread's buffers, transformed and
+/// written back in place (a vector per line and a copy of the field per axis before: the surface's two transforms
+/// were a third of the pipeline's surface stage).
 pub fn squared_edt(dims: [usize; 3], seed: &[bool]) -> Vec<f32> {
     use rayon::prelude::*;
     let n = dims[0] * dims[1] * dims[2];
@@ -106,31 +110,98 @@ pub fn squared_edt(dims: [usize; 3], seed: &[bool]) -> Vec<f32> {
             1 => (0, 2),
             _ => (0, 1),
         };
-        // lines along `axis` are independent: transform them in parallel, then write them back
-        let lines: Vec<Vec<f32>> = (0..dims[o1] * dims[o2])
-            .into_par_iter()
-            .map_init(
-                || (vec![0f32; len], vec![0usize; len], vec![0f32; len + 1]),
-                |(f, v, z), line| {
-                    let start = (line % dims[o1]) * strides[o1] + (line / dims[o1]) * strides[o2];
+        let ptr = SyncPtr(d.as_mut_ptr());
+        (0..dims[o1] * dims[o2]).into_par_iter().for_each_init(
+            || (vec![0f32; len], vec![0f32; len], vec![0usize; len], vec![0f32; len + 1]),
+            |(f, out, v, z), line| {
+                let p = ptr;
+                let start = (line % dims[o1]) * strides[o1] + (line / dims[o1]) * strides[o2];
+                // SAFETY: each line is a distinct set of nodes (`start + i * stride` for its own (o1, o2)
+                // coordinates), all within the field; no other line reads or writes them during this pass.
+                unsafe {
                     for (i, x) in f.iter_mut().enumerate() {
-                        *x = d[start + i * strides[axis]];
+                        *x = *p.0.add(start + i * strides[axis]);
                     }
-                    let mut out = vec![0f32; len];
-                    edt_1d(f, &mut out, v, z);
-                    out
-                },
-            )
-            .collect();
-        for (line, out) in lines.into_iter().enumerate() {
-            let start = (line % dims[o1]) * strides[o1] + (line / dims[o1]) * strides[o2];
-            for (i, x) in out.into_iter().enumerate() {
-                d[start + i * strides[axis]] = x;
-            }
-        }
+                    edt_1d(f, out, v, z);
+                    for (i, x) in out.iter().enumerate() {
+                        *p.0.add(start + i * strides[axis]) = *x;
+                    }
+                }
+            },
+        );
     }
     d
 }
+
+/// [`squared_edt`] within a distance: exact where the squared distance is at most `max_cells^2`; elsewhere a value
+/// above `max_cells^2`, at least the exact one, and at most `(max_cells + 1)^2` (finite, so that fields built from
+/// it interpolate).
+///
+/// What a morphological closing by a ball of `alpha` cells needs, for `max_cells` a little over `alpha`: the
+/// squared distance is the minimum of `dx^2 + dy^2 + dz^2` over the seeds, and when it is at most `max_cells^2`
+/// each term is too, so one pass per axis over the offsets `-max_cells ..= max_cells` finds it. Each pass is a
+/// minimum over shifted copies of whole rows, which the compiler vectorises: measured on the surface's 257k-node
+/// grid (alpha = 4 cells), ~1 ms a transform against ~8 ms for the exact one's parabola envelopes.
+pub fn squared_edt_bounded(dims: [usize; 3], seed: &[bool], max_cells: usize) -> Vec<f32> {
+    use rayon::prelude::*;
+    let n = dims[0] * dims[1] * dims[2];
+    debug_assert_eq!(seed.len(), n);
+    let far = ((max_cells + 1) * (max_cells + 1)) as f32;
+    let mut src: Vec<f32> = seed.iter().map(|&s| if s { 0.0 } else { far }).collect();
+    let mut dst = vec![0f32; n];
+    let b = max_cells as isize;
+    // x: within each line, the minimum over shifted copies of the line
+    dst.par_chunks_mut(dims[0]).zip(src.par_chunks(dims[0])).for_each(|(out, line)| {
+        out.copy_from_slice(line);
+        let len = line.len() as isize;
+        for d in 1..=b.min(len - 1) {
+            let (d, w) = (d as usize, (d * d) as f32);
+            // out[i] against line[i + d] and line[i - d]
+            for (o, &x) in out[..line.len() - d].iter_mut().zip(&line[d..]) {
+                *o = o.min(x + w);
+            }
+            for (o, &x) in out[d..].iter_mut().zip(&line[..line.len() - d]) {
+                *o = o.min(x + w);
+            }
+        }
+    });
+    std::mem::swap(&mut src, &mut dst);
+    // y and z: each output row the minimum over the rows `d` away along the axis, plus d^2
+    for axis in 1..3 {
+        let s = [1, dims[0], dims[0] * dims[1]][axis];
+        let len = dims[axis];
+        let src_ref = &src;
+        dst.par_chunks_mut(dims[0]).enumerate().for_each(|(r, out)| {
+            // row r starts at node r * nx: its coordinate along the axis, and the rows around it
+            let start = r * dims[0];
+            let c = (start / s) % len;
+            out.copy_from_slice(&src_ref[start..start + dims[0]]);
+            for d in 1..=b {
+                let w = (d * d) as f32;
+                for cc in [c as isize - d, c as isize + d] {
+                    if cc < 0 || cc >= len as isize {
+                        continue;
+                    }
+                    let other = (start as isize + (cc - c as isize) * s as isize) as usize;
+                    for (o, &x) in out.iter_mut().zip(&src_ref[other..other + dims[0]]) {
+                        *o = o.min(x + w);
+                    }
+                }
+            }
+        });
+        std::mem::swap(&mut src, &mut dst);
+    }
+    for v in &mut src {
+        *v = v.min(far);
+    }
+    src
+}
+
+#[derive(Clone, Copy)]
+struct SyncPtr(*mut f32);
+// SAFETY: shared between the threads of one pass, which touch disjoint lines (see `squared_edt`).
+unsafe impl Send for SyncPtr {}
+unsafe impl Sync for SyncPtr {}
 
 fn edt_1d(f: &[f32], out: &mut [f32], v: &mut [usize], z: &mut [f32]) {
     let n = f.len();
@@ -203,6 +274,25 @@ mod tests {
                         }
                     }
                     assert_eq!(d[i + 7 * (j + 5 * k)], best);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bounded_edt_is_exact_within_its_bound() {
+        let dims = [23, 17, 11];
+        let n = dims[0] * dims[1] * dims[2];
+        let seed: Vec<bool> = (0..n).map(|i| (i * 7919) % 211 == 5).collect();
+        let exact = squared_edt(dims, &seed);
+        for b in [1usize, 3, 5] {
+            let got = squared_edt_bounded(dims, &seed, b);
+            let far = ((b + 1) * (b + 1)) as f32;
+            for (i, (&g, &e)) in got.iter().zip(&exact).enumerate() {
+                if e <= (b * b) as f32 {
+                    assert_eq!(g, e, "node {i}, bound {b}");
+                } else {
+                    assert!(g > (b * b) as f32 && g >= e.min(far) && g <= far, "node {i}, bound {b}: {g} vs {e}");
                 }
             }
         }
