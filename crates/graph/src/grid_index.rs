@@ -194,6 +194,7 @@ impl GridIndex {
 /// The sum of the square roots of the `k` smallest squared distances given as bits (a non-negative float's bits
 /// order like its value), and the `k`-th of them. Each root in f32, summed in f64: exact whatever the order for
 /// distances from a micrometre to metres, so that the sum does not depend on the order candidates were found in.
+/// (A bisection on the value with vectorised counting, instead of the selection, was tried: no faster.)
 fn sum_of_smallest(bits: &mut [u32], k: usize) -> (f64, f32) {
     let k = k.min(bits.len());
     if k == 0 {
@@ -377,6 +378,27 @@ fn index_for(points: &[Point3<f32>], k: usize, queries: usize) -> (PointIndex, O
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn sum_of_smallest_equals_sorting_with_ties() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        for round in 0..300 {
+            let n = 1 + round % 60;
+            // few distinct values in half the rounds: ties at the k-th
+            let vals: Vec<f32> = (0..n)
+                .map(|_| if round % 2 == 0 { rng.random::<f32>() } else { (rng.random_range(0..5u32)) as f32 * 0.25 })
+                .collect();
+            for k in [1, n / 2 + 1, n] {
+                let mut bits: Vec<u32> = vals.iter().map(|v| v.to_bits()).collect();
+                let mut sorted = vals.clone();
+                sorted.sort_by(f32::total_cmp);
+                let want: f64 = sorted[..k].iter().map(|v| v.sqrt() as f64).sum();
+                let (sum, kth) = sum_of_smallest(&mut bits, k);
+                assert!((sum - want).abs() <= 1e-12 * want.max(1.0), "round {round} k {k}: {sum} vs {want}");
+                assert_eq!(kth, sorted[k - 1], "round {round} k {k}");
+            }
+        }
+    }
 
     #[test]
     fn equals_the_tree() {
