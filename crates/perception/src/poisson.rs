@@ -96,11 +96,11 @@ pub fn poisson_reconstruct(
             }
         }
     }
-    for comp in vf.iter_mut() {
+    vf.par_iter_mut().for_each(|comp| {
         for axis in 0..3 {
             smooth_121(comp, dims, axis);
         }
-    }
+    });
     // right-hand side: divergence (central differences) on interior nodes
     let mut rhs = vec![0f32; n];
     let s = [1, dims[0], dims[0] * dims[1]];
@@ -134,11 +134,24 @@ pub fn poisson_reconstruct(
 
 /// One [1, 2, 1] / 4 pass along `axis`, zero beyond the ends, in place: the array seen as `[outer][len][s]` (`s`
 /// the axis' stride), each line updated with the previous row kept aside, so that the inner loop runs over `s`
-/// contiguous values (vectorised for the y and z axes). The copy of the whole field per pass it replaced, with a
-/// division and a modulo per node, made splatting and smoothing a fifth of the reconstruction.
+/// contiguous values (vectorised; x, the contiguous axis, line by line). The copy of the whole field per pass it
+/// replaced, with a division and a modulo per node, made splatting and smoothing a fifth of the reconstruction.
 fn smooth_121(v: &mut [f32], dims: [usize; 3], axis: usize) {
     let s = [1, dims[0], dims[0] * dims[1]][axis];
     let len = dims[axis];
+    if axis == 0 {
+        // along the contiguous lines themselves
+        for line in v.chunks_mut(len) {
+            let mut prev = 0.0;
+            for c in 0..len {
+                let x = line[c];
+                let next = if c + 1 < len { line[c + 1] } else { 0.0 };
+                line[c] = 0.25 * prev + 0.5 * x + 0.25 * next;
+                prev = x;
+            }
+        }
+        return;
+    }
     let mut prev = vec![0f32; s];
     let mut cur = vec![0f32; s];
     for block in v.chunks_mut(len * s) {
