@@ -1,5 +1,6 @@
 //! Statistical outlier removal (as Open3D's `remove_statistical_outlier`).
 use nalgebra::Point3;
+use rayon::prelude::*;
 use robocook_graph::grid_index::{NeighborStats, StatsIndex, neighbor_stats};
 
 /// Flags the points whose mean distance to their `k` nearest neighbours is at most `mean + std_ratio * std` of that
@@ -84,13 +85,19 @@ pub fn remove_outliers_repeated(
         // The points that lost a neighbour: a removed point within their k-th distance (a little slack for the
         // tree's own rounding of the distances: searching a point again that kept its neighbours changes nothing).
         let reach = alive.iter().map(|&i| stats[i].kth_d2).fold(0.0f32, f32::max).sqrt() * (1.0 + 1e-5) + 1e-9;
+        let hits: Vec<Vec<usize>> = removed
+            .par_iter()
+            .map(|&r| {
+                let near = index.tree().within(&points[r], reach);
+                near.into_iter()
+                    .filter(|&(i, d2)| !gone[i] && d2 <= stats[i].kth_d2 * (1.0 + 1e-5))
+                    .map(|x| x.0)
+                    .collect()
+            })
+            .collect();
         let mut affected = vec![false; points.len()];
-        for &r in &removed {
-            for (i, d2) in index.tree().within(&points[r], reach) {
-                if !gone[i] && d2 <= stats[i].kth_d2 * (1.0 + 1e-5) {
-                    affected[i] = true;
-                }
-            }
+        for i in hits.into_iter().flatten() {
+            affected[i] = true;
         }
         // searched again among the points left
         let members: Vec<usize> = alive.iter().copied().filter(|&i| affected[i]).collect();
