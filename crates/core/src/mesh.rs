@@ -3,7 +3,6 @@ use crate::CoreError;
 use nalgebra::{Isometry3, Point3, Vector3};
 use rand::Rng;
 use rand::SeedableRng;
-use std::collections::HashMap;
 
 /// An indexed triangle mesh, counter-clockwise triangles seen from outside (outward normals). Metres.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -184,7 +183,8 @@ pub fn tri_normal(t: &[Point3<f32>; 3]) -> Vector3<f32> {
 /// Output order follows the first appearance of each voxel, so it is deterministic.
 pub fn voxel_downsample(points: &[Point3<f32>], voxel_m: f32) -> (Vec<Point3<f32>>, Vec<usize>) {
     assert!(voxel_m > 0.0, "voxel size must be positive");
-    let mut slot: HashMap<[i32; 3], usize> = HashMap::with_capacity(points.len());
+    let mut slot: rustc_hash::FxHashMap<[i32; 3], usize> =
+        rustc_hash::FxHashMap::with_capacity_and_hasher(points.len() / 2, Default::default());
     let mut sums: Vec<(Vector3<f64>, u32, usize)> = Vec::new();
     for (i, p) in points.iter().enumerate() {
         let key = [(p.x / voxel_m).floor() as i32, (p.y / voxel_m).floor() as i32, (p.z / voxel_m).floor() as i32];
