@@ -84,6 +84,17 @@ impl GridIndex {
         if k == 0 {
             return Some(Vec::new());
         }
+        self.knn_keys(q, k, sc)?;
+        let top = &mut sc.keys[..k];
+        if sorted {
+            top.sort_unstable();
+        }
+        Some(top.iter().map(|&key| ((key & 0xffff_ffff) as usize, f32::from_bits((key >> 32) as u32))).collect())
+    }
+
+    /// The `k` nearest of `q` at the front of `sc.keys`, in no order, as `(squared distance bits << 32) | index`;
+    /// `None` as [`Self::knn`].
+    fn knn_keys(&self, q: &Point3<f32>, k: usize, sc: &mut Scratch) -> Option<()> {
         let found = self.gather_certified(q, k, None, sc)?;
         // (squared distance, index) as one integer: a non-negative float's bits order like its value
         sc.keys.clear();
@@ -95,11 +106,7 @@ impl GridIndex {
         if k < found {
             sc.keys.select_nth_unstable(k - 1);
         }
-        let top = &mut sc.keys[..k];
-        if sorted {
-            top.sort_unstable();
-        }
-        Some(top.iter().map(|&key| ((key & 0xffff_ffff) as usize, f32::from_bits((key >> 32) as u32))).collect())
+        Some(())
     }
 
     /// The sum of the distances to the `k` nearest points of `q` and the `k`-th squared distance; `None` as
@@ -278,6 +285,37 @@ fn knn_batch_impl(points: &[Point3<f32>], queries: &[Point3<f32>], k: usize, sor
             Some(v) => v,
             None => tree.knn(q, k),
         })
+        .collect()
+}
+
+/// `f(i, neighbours)` for each query `i`, its `k` nearest points of `points` given as indices in no particular order
+/// (the same order [`knn_batch_unordered`] gives): exact and parallel, as that function, without a list per query
+/// kept (normals over a 15k-point cloud made 15k lists of 30 before).
+pub fn knn_map<T: Send>(
+    points: &[Point3<f32>],
+    queries: &[Point3<f32>],
+    k: usize,
+    f: impl Fn(usize, &[u32]) -> T + Sync,
+) -> Vec<T> {
+    let k = k.min(points.len());
+    if k == 0 {
+        return (0..queries.len()).map(|i| f(i, &[])).collect();
+    }
+    let (tree, grid) = index_for(points, k, queries.len());
+    queries
+        .par_iter()
+        .enumerate()
+        .map_init(
+            || (Scratch::default(), Vec::with_capacity(k)),
+            |(sc, ids), (i, q)| {
+                ids.clear();
+                match grid.as_ref().and_then(|g| g.knn_keys(q, k, sc)) {
+                    Some(()) => ids.extend(sc.keys[..k].iter().map(|&key| key as u32)),
+                    None => ids.extend(tree.knn(q, k).into_iter().map(|x| x.0 as u32)),
+                }
+                f(i, ids)
+            },
+        )
         .collect()
 }
 

@@ -2,20 +2,14 @@
 //! perception's dense clouds ([`pca_normals`], the k nearest) and for the GNN's particles ([`particle_normals`],
 //! the reference's hybrid search: at most k neighbours within a radius), one implementation for both.
 use crate::error::{GraphError, check_points};
-use crate::grid_index::knn_batch_unordered;
+use crate::grid_index::knn_map;
 use crate::knn::PointIndex;
 use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
-use rayon::prelude::*;
 
 /// Unit normal of each point from the covariance of its `k` nearest neighbours (the eigenvector of the smallest
 /// eigenvalue), flipped to point away from `center` (the reference orients outward from the hull centre).
 pub fn pca_normals(points: &[Point3<f32>], k: usize, center: &Point3<f32>) -> Vec<Vector3<f32>> {
-    let lists = knn_batch_unordered(points, points, k.max(3));
-    points
-        .par_iter()
-        .zip(lists.par_iter())
-        .map(|(p, nn)| normal_of(points, nn.iter().map(|x| x.0), p, center))
-        .collect()
+    knn_map(points, points, k.max(3), |i, nn| normal_of(points, nn.iter().map(|&j| j as usize), &points[i], center))
 }
 
 /// Normals of a particle set as the GNN recomputes them each step (the reference: at most `k` = 8 neighbours within
@@ -58,15 +52,7 @@ fn normal_of(
         let d = points[i].coords - mean;
         cov += d * d.transpose();
     }
-    let eig = SymmetricEigen::new(cov.cast::<f64>());
-    let (mut imin, mut vmin) = (0, f64::MAX);
-    for a in 0..3 {
-        if eig.eigenvalues[a] < vmin {
-            vmin = eig.eigenvalues[a];
-            imin = a;
-        }
-    }
-    let mut n: Vector3<f32> = eig.eigenvectors.column(imin).into_owned().cast::<f32>();
+    let mut n: Vector3<f32> = smallest_eigenvector(&cov.cast::<f64>()).cast::<f32>();
     if n.norm() < 1e-6 || !n.iter().all(|c| c.is_finite()) {
         n = (p - center).try_normalize(1e-9).unwrap_or_else(Vector3::z);
     }
@@ -76,9 +62,78 @@ fn normal_of(
     n.normalize()
 }
 
+/// The unit eigenvector of a symmetric 3x3 matrix's smallest eigenvalue. In closed form where that eigenvalue is
+/// well apart from the others (a surface's neighbourhood: one small eigenvalue, two large): the eigenvalues by the
+/// trigonometric method, the vector as the largest cross product of two rows of `A - lambda I`. Iterative
+/// (nalgebra's `SymmetricEigen`) otherwise. Measured: the iterative solve was as costly as the neighbour search of
+/// perception's 30-neighbour normals.
+fn smallest_eigenvector(a: &Matrix3<f64>) -> Vector3<f64> {
+    let iterative = || {
+        let eig = SymmetricEigen::new(*a);
+        let imin = (0..3).min_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j])).unwrap_or(0);
+        eig.eigenvectors.column(imin).into_owned()
+    };
+    let q = a.trace() / 3.0;
+    let b = a - Matrix3::from_diagonal_element(q);
+    let p = ((b * b).trace() / 6.0).sqrt();
+    if !(p > 1e-300) {
+        return iterative(); // a multiple of the identity: every direction is an eigenvector
+    }
+    let r = ((b / p).determinant() / 2.0).clamp(-1.0, 1.0);
+    let phi = r.acos() / 3.0;
+    // eigenvalues q + 2p cos(phi + 2k pi / 3); k = 1 gives the smallest
+    let lambda = q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos();
+    let largest = q + 2.0 * p * phi.cos();
+    let middle = 3.0 * q - lambda - largest;
+    if middle - lambda < 1e-3 * (largest - lambda) {
+        return iterative(); // the two smallest nearly equal: the cross products lose their precision
+    }
+    let m = a - Matrix3::from_diagonal_element(lambda);
+    let (r0, r1, r2) = (m.row(0).transpose(), m.row(1).transpose(), m.row(2).transpose());
+    let c = [r0.cross(&r1), r0.cross(&r2), r1.cross(&r2)];
+    let best = c.iter().max_by(|x, y| x.norm_squared().total_cmp(&y.norm_squared())).expect("three");
+    best.try_normalize(1e-300).unwrap_or_else(iterative)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn closed_form_eigenvector_matches_the_iterative_one() {
+        let mut seed = 1u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for round in 0..500 {
+            // flat neighbourhoods (one small axis), near-isotropic ones, and a repeated smallest eigenvalue
+            let scales = match round % 3 {
+                0 => [1.0, 0.7, 0.01],
+                1 => [1.0, 0.9, 0.8],
+                _ => [1.0, 0.02, 0.02],
+            };
+            let mut cov = Matrix3::zeros();
+            for _ in 0..30 {
+                let d = Vector3::new(rnd() * scales[0], rnd() * scales[1], rnd() * scales[2]);
+                let rot = nalgebra::Rotation3::from_euler_angles(round as f64 * 0.37, round as f64 * 0.11, 0.5);
+                let d = rot * d;
+                cov += d * d.transpose();
+            }
+            let eig = SymmetricEigen::new(cov);
+            let imin = (0..3).min_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j])).unwrap();
+            let want = eig.eigenvectors.column(imin).into_owned();
+            let got = smallest_eigenvector(&cov);
+            assert!((got.norm() - 1.0).abs() < 1e-9);
+            // the same line, unless the smallest eigenvalue is (nearly) repeated, when any vector of its plane is
+            let mut sorted = eig.eigenvalues.as_slice().to_vec();
+            sorted.sort_by(f64::total_cmp);
+            if sorted[1] - sorted[0] > 1e-2 * (sorted[2] - sorted[0]) {
+                assert!(got.dot(&want).abs() > 1.0 - 1e-7, "round {round}: {got} vs {want}");
+            }
+            assert!((cov * got - got * sorted[0]).norm() <= 1e-6 * sorted[2].max(1e-12) + (sorted[1] - sorted[0]));
+        }
+    }
 
     #[test]
     fn sphere_normals_point_out() {
