@@ -234,7 +234,9 @@ mod tests {
             let pts: Vec<Point3<f32>> = sphere(m, 0.03)
                 .into_iter()
                 .enumerate()
-                .map(|(i, p)| p + nalgebra::Vector3::repeat(((i as u32 * 2654435761u32 ^ seed) % 97) as f32 * 1e-5))
+                .map(|(i, p)| {
+                    p + nalgebra::Vector3::repeat((((i as u32).wrapping_mul(2654435761u32) ^ seed) % 97) as f32 * 1e-5)
+                })
                 .collect();
             let area = 4.0 * std::f32::consts::PI * 0.03f32.powi(2);
             assert_eq!(weighted_sample_elimination(&pts, n, area), lazy_elimination(&pts, n, area), "{m} -> {n}");
