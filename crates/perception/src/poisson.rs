@@ -317,58 +317,89 @@ fn residual(lv: &Level) -> Vec<f32> {
     r
 }
 
+/// Full weighting ([1/2, 1, 1/2] per axis, / 8) of the fine residual onto the coarse grid's interior nodes, one axis
+/// at a time (x, then y, then z, each pass halving that axis): a third of the reads of the 27-tap stencil it replaced,
+/// and contiguous inner loops. Boundary nodes stay 0.
 fn restrict(r: &[f32], fd: [usize; 3], fc: &mut [f32], cd: [usize; 3]) {
-    let w = [0.5f32, 1.0, 0.5];
-    fc.fill(0.0);
+    // x: (fd2, fd1, cd0)
+    let mut tx = vec![0f32; fd[2] * fd[1] * cd[0]];
+    tx.par_chunks_mut(cd[0]).zip(r.par_chunks(fd[0])).for_each(|(out, line)| {
+        for (i, o) in out.iter_mut().enumerate().take(cd[0] - 1).skip(1) {
+            *o = 0.5 * line[2 * i - 1] + line[2 * i] + 0.5 * line[2 * i + 1];
+        }
+    });
+    // y: (fd2, cd1, cd0)
+    let row = cd[0];
+    let mut ty = vec![0f32; fd[2] * cd[1] * cd[0]];
+    ty.par_chunks_mut(cd[1] * row).zip(tx.par_chunks(fd[1] * row)).for_each(|(out, plane)| {
+        for j in 1..cd[1] - 1 {
+            let (a, b, c) = (&plane[(2 * j - 1) * row..], &plane[2 * j * row..], &plane[(2 * j + 1) * row..]);
+            for (i, o) in out[j * row..(j + 1) * row].iter_mut().enumerate() {
+                *o = 0.5 * a[i] + b[i] + 0.5 * c[i];
+            }
+        }
+    });
+    // z: (cd2, cd1, cd0), interior planes
     let plane = cd[0] * cd[1];
+    fc.fill(0.0);
     fc.par_chunks_mut(plane).enumerate().for_each(|(k, out)| {
         if k == 0 || k == cd[2] - 1 {
             return;
         }
+        let (a, b, c) = (&ty[(2 * k - 1) * plane..], &ty[2 * k * plane..], &ty[(2 * k + 1) * plane..]);
         for j in 1..cd[1] - 1 {
             for i in 1..cd[0] - 1 {
-                let mut acc = 0.0;
-                for dk in 0..3 {
-                    for dj in 0..3 {
-                        for di in 0..3 {
-                            let (fi, fj, fk) = (2 * i + di - 1, 2 * j + dj - 1, 2 * k + dk - 1);
-                            acc += w[di] * w[dj] * w[dk] * r[fi + fd[0] * (fj + fd[1] * fk)];
-                        }
-                    }
-                }
-                out[i + cd[0] * j] = acc / 8.0;
+                let id = i + cd[0] * j;
+                out[id] = (0.5 * a[id] + b[id] + 0.5 * c[id]) / 8.0;
             }
         }
     });
 }
 
+/// Adds the trilinear interpolation of the coarse correction to the fine grid's interior nodes, one axis at a time
+/// (z, then y, then x, each pass doubling that axis: an even fine index sits on a coarse node, an odd one halfway).
 fn prolong_add(uc: &[f32], cd: [usize; 3], uf: &mut [f32], fd: [usize; 3]) {
-    // trilinear: an even fine index sits on a coarse node, an odd one halfway between two
-    let taps = |i: usize| -> ([usize; 2], [f32; 2]) {
-        if i.is_multiple_of(2) { ([i / 2, i / 2], [1.0, 0.0]) } else { ([i / 2, i / 2 + 1], [0.5, 0.5]) }
-    };
-    let plane = fd[0] * fd[1];
-    uf.par_chunks_mut(plane).enumerate().for_each(|(k, out)| {
+    let up = |src: &[f32], i: usize| if i.is_multiple_of(2) { src[i / 2] } else { 0.5 * (src[i / 2] + src[i / 2 + 1]) };
+    // z: (fd2, cd1, cd0)
+    let cplane = cd[0] * cd[1];
+    let mut tz = vec![0f32; fd[2] * cplane];
+    tz.par_chunks_mut(cplane).enumerate().for_each(|(k, out)| {
+        if k.is_multiple_of(2) {
+            out.copy_from_slice(&uc[k / 2 * cplane..(k / 2 + 1) * cplane]);
+        } else {
+            let (a, b) = (&uc[k / 2 * cplane..], &uc[(k / 2 + 1) * cplane..]);
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = 0.5 * (a[i] + b[i]);
+            }
+        }
+    });
+    // y: (fd2, fd1, cd0)
+    let row = cd[0];
+    let mut ty = vec![0f32; fd[2] * fd[1] * row];
+    ty.par_chunks_mut(fd[1] * row).zip(tz.par_chunks(cplane)).for_each(|(out, plane)| {
+        for j in 0..fd[1] {
+            let o = &mut out[j * row..(j + 1) * row];
+            if j.is_multiple_of(2) {
+                o.copy_from_slice(&plane[j / 2 * row..(j / 2 + 1) * row]);
+            } else {
+                let (a, b) = (&plane[j / 2 * row..], &plane[(j / 2 + 1) * row..]);
+                for (i, x) in o.iter_mut().enumerate() {
+                    *x = 0.5 * (a[i] + b[i]);
+                }
+            }
+        }
+    });
+    // x, added into the interior of the fine grid
+    let fplane = fd[0] * fd[1];
+    uf.par_chunks_mut(fplane).enumerate().for_each(|(k, out)| {
         if k == 0 || k == fd[2] - 1 {
             return;
         }
-        let (kk, wk) = taps(k);
         for j in 1..fd[1] - 1 {
-            let (jj, wj) = taps(j);
-            for i in 1..fd[0] - 1 {
-                let (ii, wi) = taps(i);
-                let mut v = 0.0;
-                for c in 0..2 {
-                    for b in 0..2 {
-                        for a in 0..2 {
-                            let w = wi[a] * wj[b] * wk[c];
-                            if w != 0.0 {
-                                v += w * uc[ii[a] + cd[0] * (jj[b] + cd[1] * kk[c])];
-                            }
-                        }
-                    }
-                }
-                out[i + fd[0] * j] += v;
+            let line = &ty[(k * fd[1] + j) * row..(k * fd[1] + j + 1) * row];
+            let o = &mut out[j * fd[0]..(j + 1) * fd[0]];
+            for (i, x) in o.iter_mut().enumerate().take(fd[0] - 1).skip(1) {
+                *x += up(line, i);
             }
         }
     });
@@ -377,6 +408,76 @@ fn prolong_add(uc: &[f32], cd: [usize; 3], uf: &mut [f32], fd: [usize; 3]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The transfers as stencils over every node (the implementation before the separable passes): the oracles.
+    fn restrict_stencil(r: &[f32], fd: [usize; 3], cd: [usize; 3]) -> Vec<f32> {
+        let w = [0.5f32, 1.0, 0.5];
+        let mut fc = vec![0f32; cd[0] * cd[1] * cd[2]];
+        for k in 1..cd[2] - 1 {
+            for j in 1..cd[1] - 1 {
+                for i in 1..cd[0] - 1 {
+                    let mut acc = 0.0;
+                    for dk in 0..3 {
+                        for dj in 0..3 {
+                            for di in 0..3 {
+                                let (fi, fj, fk) = (2 * i + di - 1, 2 * j + dj - 1, 2 * k + dk - 1);
+                                acc += w[di] * w[dj] * w[dk] * r[fi + fd[0] * (fj + fd[1] * fk)];
+                            }
+                        }
+                    }
+                    fc[i + cd[0] * (j + cd[1] * k)] = acc / 8.0;
+                }
+            }
+        }
+        fc
+    }
+
+    fn prolong_stencil(uc: &[f32], cd: [usize; 3], fd: [usize; 3]) -> Vec<f32> {
+        let at = |i: usize, j: usize, k: usize| uc[i + cd[0] * (j + cd[1] * k)];
+        let taps = |i: usize| {
+            if i.is_multiple_of(2) { ([i / 2, i / 2], [1.0f32, 0.0]) } else { ([i / 2, i / 2 + 1], [0.5, 0.5]) }
+        };
+        let mut uf = vec![0f32; fd[0] * fd[1] * fd[2]];
+        for k in 1..fd[2] - 1 {
+            for j in 1..fd[1] - 1 {
+                for i in 1..fd[0] - 1 {
+                    let ((ii, wi), (jj, wj), (kk, wk)) = (taps(i), taps(j), taps(k));
+                    let mut v = 0.0;
+                    for c in 0..2 {
+                        for b in 0..2 {
+                            for a in 0..2 {
+                                v += wi[a] * wj[b] * wk[c] * at(ii[a], jj[b], kk[c]);
+                            }
+                        }
+                    }
+                    uf[i + fd[0] * (j + fd[1] * k)] = v;
+                }
+            }
+        }
+        uf
+    }
+
+    #[test]
+    fn separable_transfers_equal_the_stencils() {
+        let (cd, fd) = ([6, 5, 4], [11, 9, 7]);
+        let mut x = 0.3f32;
+        let mut next = || {
+            x = (x * 3.7 + 0.13).fract();
+            x - 0.5
+        };
+        let r: Vec<f32> = (0..fd[0] * fd[1] * fd[2]).map(|_| next()).collect();
+        let mut fc = vec![1f32; cd[0] * cd[1] * cd[2]];
+        restrict(&r, fd, &mut fc, cd);
+        for (a, b) in fc.iter().zip(restrict_stencil(&r, fd, cd)) {
+            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+        }
+        let uc: Vec<f32> = (0..cd[0] * cd[1] * cd[2]).map(|_| next()).collect();
+        let mut uf = vec![0f32; fd[0] * fd[1] * fd[2]];
+        prolong_add(&uc, cd, &mut uf, fd);
+        for (a, b) in uf.iter().zip(prolong_stencil(&uc, cd, fd)) {
+            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+        }
+    }
 
     #[test]
     fn sphere_is_recovered() {
