@@ -120,6 +120,31 @@ impl GridIndex {
         Some(sum_of_smallest(bits, k))
     }
 
+    /// Every point within `r` of `q` (inclusive) into `sc.ids` / `sc.d2`; how many.
+    fn within(&self, q: &Point3<f32>, r: f32, sc: &mut Scratch) -> usize {
+        let cell_of = |x: f32, a: usize| (((x - self.origin[a]) / self.cell).floor() as i64).clamp(0, self.dims[a] - 1);
+        let lo = [0, 1, 2].map(|a| cell_of(q[a] - r, a));
+        let hi = [0, 1, 2].map(|a| cell_of(q[a] + r, a));
+        sc.runs.clear();
+        let mut total = 0usize;
+        for z in lo[2]..=hi[2] {
+            for y in lo[1]..=hi[1] {
+                let row = self.dims[0] * (y + self.dims[1] * z);
+                let (s, e) = (self.starts[(row + lo[0]) as usize], self.starts[(row + hi[0]) as usize + 1]);
+                if e > s {
+                    sc.runs.push((s, e));
+                    total += (e - s) as usize;
+                }
+            }
+        }
+        let slots = total + 2 * sc.runs.len() * 16 + 16;
+        if sc.ids.len() < slots {
+            sc.ids.resize(slots, MaybeUninit::uninit());
+            sc.d2.resize(slots, MaybeUninit::uninit());
+        }
+        self.gather_within([q.x, q.y, q.z], r * r, None, sc)
+    }
+
     /// Gathers into `sc.ids` / `sc.d2` every point within the searched block's margin of `q`, widening the block
     /// until they are at least `k` (so they include the `k` nearest); how many. `None` after three rings.
     /// Points flagged in `gone` (by index) are not candidates.
@@ -164,37 +189,42 @@ impl GridIndex {
             }
             let p = [q.x, q.y, q.z];
             let m2 = margin * margin;
-            let found = match self.isa {
-                // SAFETY: `simd::best` checked the CPU for the features these kernels are compiled with.
-                #[cfg(target_arch = "x86_64")]
-                Some(Isa::Avx512) => unsafe { avx512::gather(&self.cols, &sc.runs, p, m2, &mut sc.ids, &mut sc.d2) },
-                #[cfg(target_arch = "x86_64")]
-                Some(Isa::Avx2) => unsafe { avx2::gather(&self.cols, &sc.runs, p, m2, &mut sc.ids, &mut sc.d2) },
-                _ => portable::gather(&self.cols, &sc.runs, p, m2, &mut sc.ids, &mut sc.d2),
-            };
-            let found = match gone {
-                None => found,
-                Some(gone) => {
-                    // keep the candidates that are not gone, in place
-                    let mut kept = 0;
-                    for i in 0..found {
-                        // SAFETY: `gather` wrote the first `found` ids and distances.
-                        let id = unsafe { sc.ids[i].assume_init() };
-                        if !gone[id as usize] {
-                            sc.ids[kept] = sc.ids[i];
-                            sc.d2[kept] = sc.d2[i];
-                            kept += 1;
-                        }
-                    }
-                    kept
-                }
-            };
+            let found = self.gather_within(p, m2, gone, sc);
             if found < k {
                 continue;
             }
             return Some(found);
         }
         None
+    }
+
+    /// The points of `sc.runs` within `sqrt(m2)` of `p` and not `gone`, into `sc.ids` / `sc.d2`; how many.
+    fn gather_within(&self, p: [f32; 3], m2: f32, gone: Option<&[bool]>, sc: &mut Scratch) -> usize {
+        let found = match self.isa {
+            // SAFETY: `simd::best` checked the CPU for the features these kernels are compiled with.
+            #[cfg(target_arch = "x86_64")]
+            Some(Isa::Avx512) => unsafe { avx512::gather(&self.cols, &sc.runs, p, m2, &mut sc.ids, &mut sc.d2) },
+            #[cfg(target_arch = "x86_64")]
+            Some(Isa::Avx2) => unsafe { avx2::gather(&self.cols, &sc.runs, p, m2, &mut sc.ids, &mut sc.d2) },
+            _ => portable::gather(&self.cols, &sc.runs, p, m2, &mut sc.ids, &mut sc.d2),
+        };
+        match gone {
+            None => found,
+            Some(gone) => {
+                // keep the candidates that are not gone, in place
+                let mut kept = 0;
+                for i in 0..found {
+                    // SAFETY: `gather` wrote the first `found` ids and distances.
+                    let id = unsafe { sc.ids[i].assume_init() };
+                    if !gone[id as usize] {
+                        sc.ids[kept] = sc.ids[i];
+                        sc.d2[kept] = sc.d2[i];
+                        kept += 1;
+                    }
+                }
+                kept
+            }
+        }
     }
 }
 
@@ -396,6 +426,20 @@ impl<'a> StatsIndex<'a> {
     pub fn tree(&self) -> &PointIndex {
         &self.tree
     }
+
+    /// The points within `r` of `q` (inclusive), as (index, squared distance), unordered: from the grid where there
+    /// is one (its cells are near the neighbour distance, so a radius of a few of them is a small block), else the
+    /// tree.
+    pub fn within(&self, q: &Point3<f32>, r: f32, sc: &mut Scratch) -> Vec<(usize, f32)> {
+        match &self.grid {
+            Some(g) => {
+                let n = g.within(q, r, sc);
+                // SAFETY: `within` wrote the first n ids and distances.
+                (0..n).map(|i| unsafe { (sc.ids[i].assume_init() as usize, sc.d2[i].assume_init()) }).collect()
+            }
+            None => self.tree.within(q, r),
+        }
+    }
 }
 
 /// The k-d tree of `points`, and a grid sized to the typical `k`-th neighbour distance when there are enough
@@ -467,6 +511,18 @@ mod tests {
                 let mean = want[1..].iter().map(|x| x.1.sqrt() as f64).sum::<f64>() / k as f64;
                 assert!((s.mean_m - mean).abs() <= 1e-6 * mean, "point {i}: {} vs {mean}", s.mean_m);
                 assert_eq!(s.kth_d2, want[k].1, "point {i}");
+            }
+        }
+        // radius queries from the statistics' grid, against the tree's
+        let index = StatsIndex::new(&pts, 30, pts.len());
+        let mut sc = Scratch::default();
+        for (i, q) in pts.iter().enumerate().step_by(37) {
+            for r in [0.0005, 0.002, 0.006] {
+                let mut got: Vec<usize> = index.within(q, r, &mut sc).into_iter().map(|x| x.0).collect();
+                let mut want: Vec<usize> = tree.within(q, r).into_iter().map(|x| x.0).collect();
+                got.sort_unstable();
+                want.sort_unstable();
+                assert_eq!(got, want, "point {i}, radius {r}");
             }
         }
         let un = knn_batch_unordered(&pts, &pts, 30);

@@ -1,7 +1,7 @@
 //! Statistical outlier removal (as Open3D's `remove_statistical_outlier`).
 use nalgebra::Point3;
 use rayon::prelude::*;
-use robocook_graph::grid_index::{NeighborStats, StatsIndex, neighbor_stats};
+use robocook_graph::grid_index::{NeighborStats, Scratch, StatsIndex, neighbor_stats};
 
 /// Flags the points whose mean distance to their `k` nearest neighbours is at most `mean + std_ratio * std` of that
 /// statistic over the cloud. Returns the keep mask.
@@ -87,8 +87,8 @@ pub fn remove_outliers_repeated(
         let reach = alive.iter().map(|&i| stats[i].kth_d2).fold(0.0f32, f32::max).sqrt() * (1.0 + 1e-5) + 1e-9;
         let hits: Vec<Vec<usize>> = removed
             .par_iter()
-            .map(|&r| {
-                let near = index.tree().within(&points[r], reach);
+            .map_init(Scratch::default, |sc, &r| {
+                let near = index.within(&points[r], reach, sc);
                 near.into_iter()
                     .filter(|&(i, d2)| !gone[i] && d2 <= stats[i].kth_d2 * (1.0 + 1e-5))
                     .map(|x| x.0)
