@@ -6,7 +6,7 @@
 //! Topics: `/executive/transitions` (`robocook.Transition`: time, from, event, to, failure), `/planner/actions`
 //! (`robocook.Action`: tool and parameters), `/perception/particles` (`foxglove.PointCloud`), `/robot/state`
 //! (`robocook.RobotState`: flange pose, gripper width, held tool). Log times are nanoseconds since the run began.
-//! Camera frames are not recorded yet.
+//! Camera frames are not recorded yet. Python reads and writes the same files (`robocook.data`).
 use crate::driver::Transition;
 use crate::state::State;
 use base64::Engine;
@@ -114,7 +114,8 @@ impl Recorder {
         self.writer.flush().map_err(|e| self.err(&e))
     }
 
-    fn action(&mut self, a: &Action, t_s: f64) -> Result<(), RecordError> {
+    /// Records a planned action (the executive records one with each plan's transition).
+    pub fn action(&mut self, a: &Action, t_s: f64) -> Result<(), RecordError> {
         self.write(ACTIONS, t_s, &serde_json::json!({"tool": a.tool.name(), "params": a.params}))
     }
 
@@ -144,6 +145,11 @@ impl Recorder {
         self.write(ROBOT, t_s, &v)
     }
 
+    /// Closes the current chunk and writes it to disk: a run killed after this reads back up to here.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.writer.flush().map_err(|e| self.err(&e))
+    }
+
     /// Writes the file's summary and closes it.
     pub fn finish(mut self) -> Result<(), RecordError> {
         self.writer.finish().map(|_| ()).map_err(|e| self.err(&e))
@@ -159,10 +165,19 @@ pub struct Run {
     pub transitions: Vec<serde_json::Value>,
     /// The actions planned, in order.
     pub actions: Vec<serde_json::Value>,
-    /// The last particles recorded.
-    pub last_particles: Vec<Point3<f32>>,
+    /// The robot states recorded, in order.
+    pub robot: Vec<serde_json::Value>,
+    /// Every particle cloud recorded, in order, with its time (s since the run began).
+    pub particles: Vec<(f64, Vec<Point3<f32>>)>,
     /// `Some(why)` when the file ends before its summary (a run that was killed): everything before is here.
     pub cut_short: Option<String>,
+}
+
+impl Run {
+    /// The last particles recorded (empty if none).
+    pub fn last_particles(&self) -> &[Point3<f32>] {
+        self.particles.last().map_or(&[], |(_, p)| p.as_slice())
+    }
 }
 
 /// Reads a recording, to its end or to where it was cut short.
@@ -187,16 +202,18 @@ pub fn read_run(path: &Path) -> Result<Run, RecordError> {
         match m.channel.topic.as_str() {
             TRANSITIONS => run.transitions.push(value),
             ACTIONS => run.actions.push(value),
+            ROBOT => run.robot.push(value),
             PARTICLES => {
                 let data = value["data"].as_str().unwrap_or_default();
                 let raw = base64::engine::general_purpose::STANDARD.decode(data).map_err(|e| io(&e))?;
-                run.last_particles = raw
+                let points = raw
                     .chunks_exact(12)
                     .map(|c| {
                         let f = |k: usize| f32::from_le_bytes([c[k], c[k + 1], c[k + 2], c[k + 3]]);
                         Point3::new(f(0), f(4), f(8))
                     })
                     .collect();
+                run.particles.push((m.log_time as f64 * 1e-9, points));
             }
             _ => {}
         }
@@ -239,7 +256,9 @@ mod tests {
         let to: Vec<&str> = run.transitions.iter().map(|t| t["to"].as_str().unwrap()).collect();
         assert_eq!(to, ["perceiving", "planning", "fetching_tool", "acting", "lifting"]);
         assert_eq!(run.actions[0]["tool"], "press_square");
-        assert_eq!(run.last_particles, pts);
+        assert_eq!(run.last_particles(), pts.as_slice());
+        assert_eq!(run.particles.len(), 1);
+        assert!((run.particles[0].0 - 5.0).abs() < 1e-9);
         assert_eq!(run.counts[PARTICLES], 1);
     }
 

@@ -10,6 +10,7 @@ use pyo3::types::PyDict;
 use robocook_core::{CoreError, PointCloud, ToolKind};
 use robocook_perception::{Perceived, Perception, PerceptionError, PerceptionParams, ToolState};
 
+mod data;
 mod graph;
 mod sim;
 
@@ -246,6 +247,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_perception_params_json, m)?)?;
     graph::register(m)?;
     sim::register(m)?;
+    data::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

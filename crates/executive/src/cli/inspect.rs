@@ -22,7 +22,7 @@ pub fn run(a: InspectArgs) -> Result<()> {
             "{}",
             serde_json::json!({
                 "file": a.file, "messages": run.counts, "transitions": run.transitions, "actions": run.actions,
-                "end": end, "last_particles": run.last_particles.len(), "cut_short": run.cut_short,
+                "end": end, "last_particles": run.last_particles().len(), "particle_clouds": run.particles.len(), "cut_short": run.cut_short,
             })
         );
         return Ok(());
@@ -44,7 +44,11 @@ pub fn run(a: InspectArgs) -> Result<()> {
     for a in &run.actions {
         println!("  action: {} {}", a["tool"].as_str().unwrap_or("?"), a["params"]);
     }
-    println!("  ended: {end}; last perceived particles: {}", run.last_particles.len());
+    println!(
+        "  ended: {end}; {} particle clouds, the last of {} particles",
+        run.particles.len(),
+        run.last_particles().len()
+    );
     if let Some(why) = &run.cut_short {
         println!("  the file was cut short (the run did not close it): {why}; everything before is above");
     }

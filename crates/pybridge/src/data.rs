@@ -1,0 +1,120 @@
+//! Bindings of the executive's recordings (`robocook-executive::record`): read a run's MCAP file, or write one from
+//! Python (particles, robot states and actions on the same topics and schemas, so Foxglove and `robocook inspect`
+//! show it alike).
+use crate::{DataError, points_arg, to_numpy};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use numpy::{PyArray1, PyArray2};
+use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::prelude::*;
+use robocook_core::frame::RobotSnapshot;
+use robocook_core::{Action, ToolKind};
+use robocook_executive::record::{Recorder, read_run as read};
+
+/// What `read_run` hands Python: metadata JSON, cloud times, clouds.
+type ReadRun<'py> = (String, Bound<'py, PyArray1<f64>>, Vec<Bound<'py, PyArray2<f32>>>);
+
+fn record_err(e: robocook_executive::record::RecordError) -> PyErr {
+    DataError::new_err(e.to_string())
+}
+
+/// A recording read back: (JSON of {counts, transitions, actions, robot, cut_short}, particle cloud times (K,)
+/// float64 s, the K clouds (N, 3) float32). A file that ends early (a killed run) reads to where it was cut.
+#[pyfunction]
+pub fn read_run<'py>(py: Python<'py>, path: &str) -> PyResult<ReadRun<'py>> {
+    if !std::path::Path::new(path).is_file() {
+        return Err(PyOSError::new_err(format!("{path}: no such file")));
+    }
+    let run = py.detach(|| read(std::path::Path::new(path))).map_err(record_err)?;
+    let meta = serde_json::json!({
+        "counts": run.counts, "transitions": run.transitions, "actions": run.actions, "robot": run.robot,
+        "cut_short": run.cut_short,
+    });
+    let times = PyArray1::from_vec(py, run.particles.iter().map(|(t, _)| *t).collect());
+    let clouds = run.particles.iter().map(|(_, p)| to_numpy(py, p)).collect::<PyResult<Vec<_>>>()?;
+    Ok((meta.to_string(), times, clouds))
+}
+
+/// Writes a recording (`robocook.data.Recorder`). Each record is flushed to disk as it is written, so a recorder
+/// never closed (the process killed) leaves a file that reads up to its last record.
+#[pyclass(module = "robocook._native", unsendable)]
+pub struct PyRecorder {
+    inner: Option<Recorder>,
+}
+
+impl PyRecorder {
+    fn open(&mut self) -> PyResult<&mut Recorder> {
+        self.inner.as_mut().ok_or_else(|| PyValueError::new_err("the recorder is closed"))
+    }
+}
+
+fn time_arg(t_s: f64) -> PyResult<f64> {
+    if t_s.is_finite() && t_s >= 0.0 {
+        Ok(t_s)
+    } else {
+        Err(PyValueError::new_err(format!("t_s: expected a time >= 0 s since the run began, got {t_s}")))
+    }
+}
+
+#[pymethods]
+impl PyRecorder {
+    #[new]
+    fn new(path: &str) -> PyResult<Self> {
+        Ok(Self { inner: Some(Recorder::create(std::path::Path::new(path)).map_err(record_err)?) })
+    }
+
+    /// Records particles (N, 3) float32, world frame, at `t_s`.
+    fn particles(&mut self, points: &Bound<'_, PyAny>, t_s: f64) -> PyResult<()> {
+        let p = points_arg("points", points)?;
+        let t = time_arg(t_s)?;
+        self.open()?.particles(&p, t).map_err(record_err)?;
+        self.open()?.flush().map_err(record_err)
+    }
+
+    /// Records the robot's state: flange position (3), orientation quaternion (x, y, z, w), gripper width, tool.
+    #[pyo3(signature = (ee_position, ee_orientation_xyzw, gripper_width_m, tool, t_s))]
+    fn robot(
+        &mut self,
+        ee_position: [f32; 3],
+        ee_orientation_xyzw: [f32; 4],
+        gripper_width_m: f32,
+        tool: Option<&str>,
+        t_s: f64,
+    ) -> PyResult<()> {
+        let [x, y, z, w] = ee_orientation_xyzw;
+        let q = Quaternion::new(w, x, y, z);
+        let qn = q.norm();
+        if !qn.is_finite() || qn <= 1e-6 || !ee_position.iter().all(|v| v.is_finite()) || !gripper_width_m.is_finite() {
+            return Err(PyValueError::new_err(
+                "robot: the position, quaternion and width must be finite, the quaternion non-zero",
+            ));
+        }
+        let tool = tool.map(ToolKind::from_name).transpose().map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let pose = Isometry3::from_parts(Translation3::from(ee_position), UnitQuaternion::from_quaternion(q));
+        let r = RobotSnapshot { ee_pose: pose, gripper_width_m, tool };
+        let t = time_arg(t_s)?;
+        self.open()?.robot(&r, t).map_err(record_err)?;
+        self.open()?.flush().map_err(record_err)
+    }
+
+    /// Records a planned action: the tool and its parameters.
+    fn action(&mut self, tool: &str, params: Vec<f32>, t_s: f64) -> PyResult<()> {
+        let tool = ToolKind::from_name(tool).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let t = time_arg(t_s)?;
+        self.open()?.action(&Action { tool, params }, t).map_err(record_err)?;
+        self.open()?.flush().map_err(record_err)
+    }
+
+    /// Writes the file's summary and closes it; later calls raise `ValueError`.
+    fn close(&mut self) -> PyResult<()> {
+        match self.inner.take() {
+            Some(r) => r.finish().map_err(record_err),
+            None => Ok(()),
+        }
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(read_run, m)?)?;
+    m.add("Recorder", m.py().get_type::<PyRecorder>())?;
+    Ok(())
+}

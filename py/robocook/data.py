@@ -1,0 +1,84 @@
+"""Recordings of runs: the MCAP files ``robocook run ... --record FILE`` writes, read back in Python, and written
+from Python (particles, robot states, actions) on the same topics, so that Foxglove and ``robocook inspect`` show
+either alike.
+
+Topics: ``/executive/transitions`` (the state machine's transitions), ``/planner/actions`` (tool and parameters),
+``/perception/particles`` (Foxglove ``PointCloud``), ``/robot/state`` (flange pose, gripper width, tool).
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from robocook import _native
+
+
+@dataclass
+class Run:
+    """A recording read back."""
+
+    transitions: list[dict]
+    """The state machine's transitions in order: ``{"t_s", "from", "event", "to", "failure"}``."""
+    actions: list[dict]
+    """The planned actions in order: ``{"tool", "params"}``."""
+    robot: list[dict]
+    """The robot states in order: ``{"ee_position", "ee_orientation_xyzw", "gripper_width_m", "tool"}``."""
+    particles: list[np.ndarray]
+    """Every perceived particle cloud, (N, 3) float32, world frame, in order."""
+    particle_times_s: np.ndarray
+    """(K,) float64: when each cloud was recorded, s since the run began."""
+    counts: dict[str, int] = field(default_factory=dict)
+    """Messages per topic."""
+    cut_short: str | None = None
+    """Why the file ends before its summary (a run that was killed), or None: everything before is read."""
+
+    @property
+    def end(self) -> str | None:
+        """The state the run ended in (``done``, ``failed``, ...), or None without transitions."""
+        return self.transitions[-1]["to"] if self.transitions else None
+
+
+def read_run(path: str | os.PathLike) -> Run:
+    """Reads a recording, to its end or to where it was cut short. Raises ``OSError`` for a missing file and
+    :class:`robocook.DataError` for one that is not a readable MCAP recording."""
+    meta, times, clouds = _native.read_run(os.fspath(path))
+    m = json.loads(meta)
+    return Run(transitions=m["transitions"], actions=m["actions"], robot=m["robot"], particles=list(clouds),
+               particle_times_s=times, counts=m["counts"], cut_short=m["cut_short"])
+
+
+class Recorder:
+    """Writes a recording at ``path`` (replaced if it exists). Use as a context manager, or call :meth:`close`.
+    Each record is flushed to disk as it is written, so a recorder never closed (the process killed) leaves a file
+    that :func:`read_run` reads up to its last record. Times are seconds since the run began."""
+
+    def __init__(self, path: str | os.PathLike):
+        self._r = _native.Recorder(os.fspath(path))
+
+    def particles(self, points: np.ndarray, t_s: float) -> None:
+        """Records a particle cloud, (N, 3) float32, world frame."""
+        from robocook._checks import points3
+        self._r.particles(points3("points", points), float(t_s))
+
+    def robot(self, ee_position, ee_orientation_xyzw, gripper_width_m: float, tool: str | None, t_s: float) -> None:
+        """Records the robot's state: the flange's position (3,) and orientation quaternion (x, y, z, w), the gripper
+        opening in metres and the tool held (a name of :data:`robocook.TOOLS`, or None)."""
+        self._r.robot([float(v) for v in ee_position], [float(v) for v in ee_orientation_xyzw],
+                      float(gripper_width_m), tool, float(t_s))
+
+    def action(self, tool: str, params, t_s: float) -> None:
+        """Records a planned action: the tool and its parameters."""
+        self._r.action(tool, [float(v) for v in params], float(t_s))
+
+    def close(self) -> None:
+        """Writes the file's summary and closes it (later records raise ``ValueError``)."""
+        self._r.close()
+
+    def __enter__(self) -> "Recorder":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

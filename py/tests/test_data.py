@@ -1,0 +1,69 @@
+"""robocook.data: recordings written from Python read back whole, a cut file reads to its cut, bad files are errors."""
+import numpy as np
+import pytest
+
+import robocook
+from robocook import data
+
+
+def _cloud(n, shift):
+    t = np.linspace(0, 2 * np.pi, n, dtype=np.float32)
+    return np.stack([0.4 + 0.03 * np.cos(t) + shift, 0.03 * np.sin(t), np.full(n, 0.02, np.float32)], 1)
+
+
+def test_a_recording_reads_back_whole(tmp_path):
+    path = tmp_path / "run.mcap"
+    clouds = [_cloud(300, 0.0), _cloud(300, 0.001)]
+    with data.Recorder(path) as rec:
+        rec.robot([0.4, 0.0, 0.3], [1.0, 0.0, 0.0, 0.0], 0.05, "press_square", 0.5)
+        rec.particles(clouds[0], 1.0)
+        rec.action("press_square", [0.0, 0.0, 0.012], 1.5)
+        rec.particles(clouds[1], 2.25)
+    run = data.read_run(path)
+    assert run.cut_short is None
+    assert len(run.particles) == 2
+    for got, want in zip(run.particles, clouds):
+        assert got.shape == (300, 3) and got.dtype == np.float32
+        np.testing.assert_array_equal(got, want)
+    np.testing.assert_allclose(run.particle_times_s, [1.0, 2.25])
+    assert run.actions == [{"tool": "press_square", "params": pytest.approx([0.0, 0.0, 0.012])}]
+    assert run.robot[0]["tool"] == "press_square"
+    np.testing.assert_allclose(run.robot[0]["ee_position"], [0.4, 0.0, 0.3], atol=1e-6)
+    assert run.counts == {"/perception/particles": 2, "/planner/actions": 1, "/robot/state": 1}
+    assert run.end is None  # no state machine ran
+
+
+def test_a_file_cut_midway_reads_up_to_its_cut(tmp_path):
+    path = tmp_path / "run.mcap"
+    with data.Recorder(path) as rec:
+        for k in range(6):
+            rec.particles(_cloud(300, 0.001 * k), float(k))
+    whole = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(whole[: len(whole) * 2 // 3])
+    run = data.read_run(cut)
+    assert run.cut_short is not None
+    assert 1 <= len(run.particles) < 6
+    for k, p in enumerate(run.particles):
+        np.testing.assert_array_equal(p, _cloud(300, 0.001 * k))
+
+
+def test_bad_files_and_arguments_are_clear_errors(tmp_path):
+    with pytest.raises(OSError):
+        data.read_run(tmp_path / "missing.mcap")
+    text = tmp_path / "notes.mcap"
+    text.write_text("not a recording")
+    with pytest.raises(robocook.DataError, match="not an MCAP"):
+        data.read_run(text)
+    rec = data.Recorder(tmp_path / "r.mcap")
+    with pytest.raises(ValueError):
+        rec.particles(np.zeros((10, 2), np.float32), 0.0)
+    with pytest.raises(ValueError):
+        rec.particles(_cloud(10, 0.0), -1.0)
+    with pytest.raises(ValueError):
+        rec.robot([0, 0, float("nan")], [0, 0, 0, 1], 0.0, None, 0.0)
+    with pytest.raises(ValueError):
+        rec.action("spoon", [0.0], 0.0)
+    rec.close()
+    with pytest.raises(ValueError, match="closed"):
+        rec.particles(_cloud(10, 0.0), 0.0)
