@@ -136,26 +136,36 @@ impl WeightHeap {
     }
 }
 
+/// Each point's neighbours within Yuksel's `r_max` (index, squared distance) and the weight of a neighbour at a squared
+/// distance (his parameters: alpha 8, beta 0.65, gamma 1.5, and his 2D `r_max` for a surface).
+fn elimination_weights(
+    pts: &[Point3<f32>],
+    n: usize,
+    area_m2: f32,
+) -> (Vec<Vec<(usize, f32)>>, impl Fn(f32) -> f32 + use<>) {
+    let r_max = 2.0 * (area_m2 / n as f32 / (2.0 * 3f32.sqrt())).sqrt();
+    let ratio = n as f32 / pts.len() as f32;
+    let r_min = r_max * 0.65 * (1.0 - ratio.powf(1.5));
+    let weight = move |d2: f32| {
+        let d = d2.sqrt().max(r_min);
+        (1.0 - d / r_max).max(0.0).powi(8)
+    };
+    let idx = PointIndex::new(pts);
+    let nbrs = pts
+        .iter()
+        .enumerate()
+        .map(|(i, p)| idx.within(p, r_max).into_iter().filter(|(j, _)| *j != i).collect())
+        .collect();
+    (nbrs, weight)
+}
+
 /// Indices of `n` points kept by weighted sample elimination over a surface of `area_m2`.
 pub fn weighted_sample_elimination(pts: &[Point3<f32>], n: usize, area_m2: f32) -> Vec<usize> {
     let m = pts.len();
     if m <= n {
         return (0..m).collect();
     }
-    // Yuksel's parameters (alpha 8, beta 0.65, gamma 1.5) and his 2D r_max for a surface.
-    let r_max = 2.0 * (area_m2 / n as f32 / (2.0 * 3f32.sqrt())).sqrt();
-    let ratio = n as f32 / m as f32;
-    let r_min = r_max * 0.65 * (1.0 - ratio.powf(1.5));
-    let weight = |d2: f32| {
-        let d = d2.sqrt().max(r_min);
-        (1.0 - d / r_max).max(0.0).powi(8)
-    };
-    let idx = PointIndex::new(pts);
-    let nbrs: Vec<Vec<(usize, f32)>> = pts
-        .iter()
-        .enumerate()
-        .map(|(i, p)| idx.within(p, r_max).into_iter().filter(|(j, _)| *j != i).collect())
-        .collect();
+    let (nbrs, weight) = elimination_weights(pts, n, area_m2);
     let w: Vec<f32> = nbrs.iter().map(|l| l.iter().map(|(_, d2)| weight(*d2)).sum()).collect();
     let mut heap = WeightHeap::new(w);
     let mut removed = vec![false; m];
@@ -196,16 +206,7 @@ mod tests {
             }
         }
         let m = pts.len();
-        let r_max = 2.0 * (area_m2 / n as f32 / (2.0 * 3f32.sqrt())).sqrt();
-        let ratio = n as f32 / m as f32;
-        let r_min = r_max * 0.65 * (1.0 - ratio.powf(1.5));
-        let weight = |d2: f32| (1.0 - d2.sqrt().max(r_min) / r_max).max(0.0).powi(8);
-        let idx = PointIndex::new(pts);
-        let nbrs: Vec<Vec<(usize, f32)>> = pts
-            .iter()
-            .enumerate()
-            .map(|(i, p)| idx.within(p, r_max).into_iter().filter(|(j, _)| *j != i).collect())
-            .collect();
+        let (nbrs, weight) = elimination_weights(pts, n, area_m2);
         let mut w: Vec<f32> = nbrs.iter().map(|l| l.iter().map(|(_, d2)| weight(*d2)).sum()).collect();
         let mut heap: std::collections::BinaryHeap<Entry> = w.iter().enumerate().map(|(i, &x)| Entry(x, i)).collect();
         let mut removed = vec![false; m];
