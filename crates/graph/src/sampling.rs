@@ -136,13 +136,12 @@ impl WeightHeap {
     }
 }
 
+/// Per point, its neighbours: (index, squared distance).
+type Neighbors = Vec<Vec<(usize, f32)>>;
+
 /// Each point's neighbours within Yuksel's `r_max` (index, squared distance) and the weight of a neighbour at a squared
 /// distance (his parameters: alpha 8, beta 0.65, gamma 1.5, and his 2D `r_max` for a surface).
-fn elimination_weights(
-    pts: &[Point3<f32>],
-    n: usize,
-    area_m2: f32,
-) -> (Vec<Vec<(usize, f32)>>, impl Fn(f32) -> f32 + use<>) {
+fn elimination_weights(pts: &[Point3<f32>], n: usize, area_m2: f32) -> (Neighbors, impl Fn(f32) -> f32 + use<>) {
     let r_max = 2.0 * (area_m2 / n as f32 / (2.0 * 3f32.sqrt())).sqrt();
     let ratio = n as f32 / pts.len() as f32;
     let r_min = r_max * 0.65 * (1.0 - ratio.powf(1.5));
