@@ -83,7 +83,7 @@ pub fn remove_outliers_repeated(
             break;
         }
         // The points that lost a neighbour: a removed point within their k-th distance (a little slack for the
-        // tree's own rounding of the distances: searching a point again that kept its neighbours changes nothing).
+        // rounding of the distances: searching a point again that kept its neighbours changes nothing).
         let reach = alive.iter().map(|&i| stats[i].kth_d2).fold(0.0f32, f32::max).sqrt() * (1.0 + 1e-5) + 1e-9;
         let hits: Vec<Vec<usize>> = removed
             .par_iter()
