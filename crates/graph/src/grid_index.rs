@@ -422,11 +422,6 @@ impl<'a> StatsIndex<'a> {
         }
     }
 
-    /// The k-d tree over all the points.
-    pub fn tree(&self) -> &PointIndex {
-        &self.tree
-    }
-
     /// The points within `r` of `q` (inclusive), as (index, squared distance), unordered: from the grid where there
     /// is one (its cells are near the neighbour distance, so a radius of a few of them is a small block), else the
     /// tree.
