@@ -125,12 +125,20 @@ impl GridIndex {
         let cell_of = |x: f32, a: usize| (((x - self.origin[a]) / self.cell).floor() as i64).clamp(0, self.dims[a] - 1);
         let lo = [0, 1, 2].map(|a| cell_of(q[a] - r, a));
         let hi = [0, 1, 2].map(|a| cell_of(q[a] + r, a));
+        self.block_runs(lo, hi, sc);
+        self.gather_within([q.x, q.y, q.z], r * r, None, sc)
+    }
+
+    /// The points of the block of cells `lo..=hi` (clipped to the grid) as runs in `sc.runs`: each row of cells
+    /// along x is a contiguous run of the cell-ordered points. Sizes the candidate buffers for them; how many points.
+    fn block_runs(&self, lo: [i64; 3], hi: [i64; 3], sc: &mut Scratch) -> usize {
         sc.runs.clear();
         let mut total = 0usize;
-        for z in lo[2]..=hi[2] {
-            for y in lo[1]..=hi[1] {
+        let (x0, x1) = (lo[0].max(0), hi[0].min(self.dims[0] - 1));
+        for z in lo[2].max(0)..=hi[2].min(self.dims[2] - 1) {
+            for y in lo[1].max(0)..=hi[1].min(self.dims[1] - 1) {
                 let row = self.dims[0] * (y + self.dims[1] * z);
-                let (s, e) = (self.starts[(row + lo[0]) as usize], self.starts[(row + hi[0]) as usize + 1]);
+                let (s, e) = (self.starts[(row + x0) as usize], self.starts[(row + x1) as usize + 1]);
                 if e > s {
                     sc.runs.push((s, e));
                     total += (e - s) as usize;
@@ -142,7 +150,7 @@ impl GridIndex {
             sc.ids.resize(slots, MaybeUninit::uninit());
             sc.d2.resize(slots, MaybeUninit::uninit());
         }
-        self.gather_within([q.x, q.y, q.z], r * r, None, sc)
+        total
     }
 
     /// Gathers into `sc.ids` / `sc.d2` every point within the searched block's margin of `q`, widening the block
@@ -164,28 +172,8 @@ impl GridIndex {
                     margin = margin.min(self.origin[a] + (hi[a] + 1) as f32 * self.cell - q[a]);
                 }
             }
-            // the block's rows of cells along x are contiguous runs of the cell-ordered points
-            let runs = &mut sc.runs;
-            runs.clear();
-            let mut total = 0usize;
-            for z in lo[2].max(0)..=hi[2].min(self.dims[2] - 1) {
-                for y in lo[1].max(0)..=hi[1].min(self.dims[1] - 1) {
-                    let row = self.dims[0] * (y + self.dims[1] * z);
-                    let (x0, x1) = (lo[0].max(0), hi[0].min(self.dims[0] - 1));
-                    let (s, e) = (self.starts[(row + x0) as usize], self.starts[(row + x1) as usize + 1]);
-                    if e > s {
-                        runs.push((s, e));
-                        total += (e - s) as usize;
-                    }
-                }
-            }
-            if total < k {
+            if self.block_runs(lo, hi, sc) < k {
                 continue;
-            }
-            let slots = total + 2 * runs.len() * 16 + 16;
-            if sc.ids.len() < slots {
-                sc.ids.resize(slots, MaybeUninit::uninit());
-                sc.d2.resize(slots, MaybeUninit::uninit());
             }
             let p = [q.x, q.y, q.z];
             let m2 = margin * margin;
