@@ -8,12 +8,12 @@ use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use robocook_core::frame::RobotSnapshot;
 use robocook_core::{Action, ToolKind};
-use robocook_executive::record::{Recorder, read_run as read};
+use robocook_executive::record::{RecordError, Recorder, read_run as read};
 
 /// What `read_run` hands Python: metadata JSON, cloud times, clouds.
 type ReadRun<'py> = (String, Bound<'py, PyArray1<f64>>, Vec<Bound<'py, PyArray2<f32>>>);
 
-fn record_err(e: robocook_executive::record::RecordError) -> PyErr {
+fn record_err(e: RecordError) -> PyErr {
     DataError::new_err(e.to_string())
 }
 
@@ -42,8 +42,10 @@ pub struct PyRecorder {
 }
 
 impl PyRecorder {
-    fn open(&mut self) -> PyResult<&mut Recorder> {
-        self.inner.as_mut().ok_or_else(|| PyValueError::new_err("the recorder is closed"))
+    /// Writes one record with `write`, then flushes it to disk.
+    fn record(&mut self, write: impl FnOnce(&mut Recorder) -> Result<(), RecordError>) -> PyResult<()> {
+        let r = self.inner.as_mut().ok_or_else(|| PyValueError::new_err("the recorder is closed"))?;
+        write(r).and_then(|()| r.flush()).map_err(record_err)
     }
 }
 
@@ -66,8 +68,7 @@ impl PyRecorder {
     fn particles(&mut self, points: &Bound<'_, PyAny>, t_s: f64) -> PyResult<()> {
         let p = points_arg("points", points)?;
         let t = time_arg(t_s)?;
-        self.open()?.particles(&p, t).map_err(record_err)?;
-        self.open()?.flush().map_err(record_err)
+        self.record(|r| r.particles(&p, t))
     }
 
     /// Records the robot's state: flange position (3), orientation quaternion (x, y, z, w), gripper width, tool.
@@ -92,16 +93,14 @@ impl PyRecorder {
         let pose = Isometry3::from_parts(Translation3::from(ee_position), UnitQuaternion::from_quaternion(q));
         let r = RobotSnapshot { ee_pose: pose, gripper_width_m, tool };
         let t = time_arg(t_s)?;
-        self.open()?.robot(&r, t).map_err(record_err)?;
-        self.open()?.flush().map_err(record_err)
+        self.record(|rec| rec.robot(&r, t))
     }
 
     /// Records a planned action: the tool and its parameters.
     fn action(&mut self, tool: &str, params: Vec<f32>, t_s: f64) -> PyResult<()> {
         let tool = ToolKind::from_name(tool).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let t = time_arg(t_s)?;
-        self.open()?.action(&Action { tool, params }, t).map_err(record_err)?;
-        self.open()?.flush().map_err(record_err)
+        self.record(|r| r.action(&Action { tool, params }, t))
     }
 
     /// Writes the file's summary and closes it; later calls raise `ValueError`.
