@@ -68,9 +68,10 @@ def radius_graph(
         raise ValueError(f"max_tool_neighbors must be >= 0, got {max_tool_neighbors}")
     groups = None if tool_groups is None else np.ascontiguousarray(tool_groups, dtype=np.int64)
     nrm = None if normals is None else points3("normals", normals)
-    # positional: this is called once per graph in training loops, where keyword parsing costs a few percent
+    # positional, and the point arrays checked by the native side (which reads any strides): this is called once
+    # per graph in training loops, where keyword parsing and Python-side checks cost a few percent each
     ei, nd, attr = _native.radius_graph(
-        points3("dough", dough), points3("tool", tool), _floor(floor), float(dough_radius), float(tool_radius),
+        dough, tool, _NO_FLOOR if floor is None else floor, float(dough_radius), float(tool_radius),
         int(max_tool_neighbors), bool(self_loops), groups, nrm, bool(features),
     )
     return Graph(ei, nd, attr)

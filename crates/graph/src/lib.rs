@@ -19,4 +19,4 @@ mod simd;
 
 pub use error::GraphError;
 pub use knn::PointIndex;
-pub use radius_graph::{GraphParams, RadiusGraph, Scene, radius_graph, radius_graph_batch};
+pub use radius_graph::{EdgeIndex, GraphParams, RadiusGraph, Scene, edge_index, radius_graph, radius_graph_batch};

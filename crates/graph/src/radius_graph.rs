@@ -19,6 +19,7 @@ use crate::error::{GraphError, check_points};
 use crate::simd::{Columns, Isa};
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 
 /// Radii and caps of the graph (the reference: 1 cm dough radius, per-tool radius, 4 dough neighbours per tool
 /// particle, self-loops).
@@ -144,6 +145,11 @@ impl RadiusGraph {
 
 /// Builds the graph of one scene.
 pub fn radius_graph(scene: &Scene<'_>, params: &GraphParams) -> Result<RadiusGraph, GraphError> {
+    check_scene(scene, params)?;
+    Ok(build(scene, params, crate::simd::best()))
+}
+
+fn check_scene(scene: &Scene<'_>, params: &GraphParams) -> Result<(), GraphError> {
     params.check()?;
     check_points("dough", scene.dough)?;
     for (what, pts) in [("tool", scene.tool), ("floor", scene.floor)] {
@@ -155,20 +161,108 @@ pub fn radius_graph(scene: &Scene<'_>, params: &GraphParams) -> Result<RadiusGra
     if n + f + m > u32::MAX as usize {
         return Err(GraphError::OutOfRange { what: "node count", value: (n + f + m) as f64, range: "< 2^32" });
     }
-    Ok(build(scene, params, crate::simd::best()))
+    Ok(())
 }
 
-/// The graph of a checked scene, searched with the kernels of `isa` (the portable ones for `None`). The two edge sets
-/// are independent; building them on two threads (rayon::join) was tried: from a thread outside the pool (the main
-/// thread, Python) waking a worker cost as much as it saved, so batches run in parallel instead.
+/// Graphs of one or more scenes in PyTorch Geometric's layout, written straight as the `(2, E)` int64 edge index
+/// that training feeds the GNN: the same edges in the same order as [`radius_graph`], without the `u32` graph and its
+/// conversion in between (from Python the output's memory is cold, and one pass over it instead of two counts).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EdgeIndex {
+    /// Row-major `(2, E)`: the senders of all edges, then their receivers. Scene `b`'s node ids are offset by the
+    /// node counts (dough + floor + tool) of the scenes before it, as a PyTorch Geometric batch numbers them.
+    pub data: Vec<i64>,
+    /// Scene `b`'s edges are `ptr[b]..ptr[b + 1]` (`B + 1` entries).
+    pub ptr: Vec<usize>,
+    /// Per scene, how many of its edges (its first ones) are dough->dough.
+    pub n_dough_edges: Vec<usize>,
+}
+
+impl EdgeIndex {
+    /// Number of edges, all scenes together.
+    pub fn len(&self) -> usize {
+        self.ptr.last().copied().unwrap_or(0)
+    }
+
+    /// True when there is no edge.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The sender of each edge.
+    pub fn senders(&self) -> &[i64] {
+        &self.data[..self.len()]
+    }
+
+    /// The receiver of each edge.
+    pub fn receivers(&self) -> &[i64] {
+        &self.data[self.len()..]
+    }
+}
+
+/// Builds the graphs of `scenes` as one [`EdgeIndex`]; more than one scene are searched and written in parallel.
+pub fn edge_index(scenes: &[Scene<'_>], params: &GraphParams) -> Result<EdgeIndex, GraphError> {
+    for s in scenes {
+        check_scene(s, params)?;
+    }
+    let isa = crate::simd::best();
+    let found: Vec<Found> = if scenes.len() > 1 {
+        scenes.par_iter().map(|s| search(s, params, isa)).collect()
+    } else {
+        scenes.iter().map(|s| search(s, params, isa)).collect()
+    };
+    let mut ptr = vec![0];
+    ptr.extend(found.iter().scan(0, |e, f| {
+        *e += f.len();
+        Some(*e)
+    }));
+    let e = *ptr.last().unwrap_or(&0);
+    let mut data = Vec::with_capacity(2 * e);
+    let (senders, receivers) = data.spare_capacity_mut()[..2 * e].split_at_mut(e);
+    // each scene's share of the two rows, and its first node id
+    let mut parts = Vec::with_capacity(found.len());
+    let (mut s_rest, mut r_rest, mut first_node) = (senders, receivers, 0i64);
+    for f in &found {
+        let (s, sr) = s_rest.split_at_mut(f.len());
+        let (r, rr) = r_rest.split_at_mut(f.len());
+        parts.push((f, s, r, first_node));
+        (s_rest, r_rest) = (sr, rr);
+        first_node += (f.n_dough + f.n_floor + f.n_tool()) as i64;
+    }
+    type Part<'a> = (&'a Found, &'a mut [MaybeUninit<i64>], &'a mut [MaybeUninit<i64>], i64);
+    let write = |(f, s, r, o): Part<'_>| f.write(s, r, |id| id as i64 + o);
+    if parts.len() > 1 {
+        parts.into_par_iter().for_each(write);
+    } else {
+        parts.into_iter().for_each(write);
+    }
+    // SAFETY: the scenes' parts cover both rows, and `write` initialised every slot of each.
+    unsafe { data.set_len(2 * e) };
+    let n_dough_edges = found.iter().map(|f| f.n_dough_edges).collect();
+    Ok(EdgeIndex { data, ptr, n_dough_edges })
+}
+
+/// The graph of a checked scene, searched with the kernels of `isa` (the portable ones for `None`).
 fn build(scene: &Scene<'_>, params: &GraphParams, isa: Option<Isa>) -> RadiusGraph {
+    search(scene, params, isa).into_graph()
+}
+
+/// Searches a checked scene with the kernels of `isa`. The two edge sets are independent; searching them on two
+/// threads (rayon::join) was tried: from a thread outside the pool (the main thread, Python) waking a worker cost as
+/// much as it saved, so batches run in parallel instead.
+fn search(scene: &Scene<'_>, params: &GraphParams, isa: Option<Isa>) -> Found {
     let (n, m) = (scene.dough.len(), scene.tool.len());
     let cols = Columns::sorted_by_x(scene.dough);
     let (rd2, rt2, k) = (params.dough_radius_m.powi(2), params.tool_radius_m.powi(2), params.max_tool_neighbors);
-    let first_tool = (n + scene.floor.len()) as u32;
     let dough = DoughQuery { cols: &cols, r2: rd2, self_loops: params.self_loops };
-    let mut found = Found { ids: Vec::with_capacity(32 * n), start: vec![0; n.max(m) + 1] };
-    let mut e = Edges { senders: Vec::with_capacity(32 * n + k * m), receivers: Vec::with_capacity(32 * n + k * m) };
+    let mut found = Found {
+        ids: Vec::with_capacity(32 * n + k * m),
+        start: vec![0; n + m],
+        base: 0,
+        n_dough: n,
+        n_floor: scene.floor.len(),
+        n_dough_edges: 0,
+    };
     match isa {
         // SAFETY: `simd::best` checked the CPU for the features these kernels are compiled with.
         #[cfg(target_arch = "x86_64")]
@@ -177,8 +271,8 @@ fn build(scene: &Scene<'_>, params: &GraphParams, isa: Option<Isa>) -> RadiusGra
         Some(Isa::Avx2) => unsafe { avx2::dough_edges(&dough, &mut found) },
         _ => portable::dough_edges(&dough, &mut found),
     }
-    found.emit(n, None, &mut e);
-    let n_dough_edges = e.senders.len();
+    found.n_dough_edges = found.ids.len();
+    found.base = n;
     if k > 0 && m > 0 {
         let tool_order = crate::simd::x_order(scene.tool);
         let tool = ToolQuery { cols: &cols, tool: scene.tool, order: &tool_order, r2: rt2, k };
@@ -190,48 +284,76 @@ fn build(scene: &Scene<'_>, params: &GraphParams, isa: Option<Isa>) -> RadiusGra
             Some(Isa::Avx2) => unsafe { avx2::tool_edges(&tool, &mut found) },
             _ => portable::tool_edges(&tool, &mut found),
         }
-        found.emit(m, Some(first_tool), &mut e);
     }
-    let (senders, receivers) = (e.senders, e.receivers);
-    RadiusGraph { senders, receivers, n_dough_edges, n_dough: n, n_floor: scene.floor.len(), n_tool: m }
-}
-
-/// Edges under construction.
-struct Edges {
-    senders: Vec<u32>,
-    receivers: Vec<u32>,
+    found
 }
 
 /// What the searches found, by query: the queries run in x order (so that their windows slide instead of being
-/// searched for), and each one's finds go to `ids` at `start[q]..start[q] + len`, where `start` holds, after the
-/// search, `(offset, len)` packed per query index.
+/// searched for), and each one's finds go to `ids` at `offset..offset + len`, where `start[base + query]` holds
+/// `(offset, len)` packed (the dough queries at base 0, the tool queries after them). `ids` holds the edges in
+/// search order; [`Found::write`] puts them in the documented order, in whichever integer type the caller wants.
 struct Found {
     ids: Vec<u32>,
     start: Vec<u64>,
+    base: usize,
+    n_dough: usize,
+    n_floor: usize,
+    n_dough_edges: usize,
 }
 
 impl Found {
     fn record(&mut self, query: u32, offset: usize, len: usize) {
-        self.start[query as usize] = ((offset as u64) << 32) | len as u64;
+        self.start[self.base + query as usize] = ((offset as u64) << 32) | len as u64;
     }
 
-    /// Edges, queries in index order: for the dough (`tool_node` `None`), `(found, query)`, the senders found for
-    /// each receiver; for the tool, `(first tool node + query, found)`.
-    fn emit(&self, queries: usize, tool_node: Option<u32>, e: &mut Edges) {
-        for q in 0..queries {
-            let (off, len) = ((self.start[q] >> 32) as usize, (self.start[q] & 0xffff_ffff) as usize);
-            let ids = &self.ids[off..off + len];
-            match tool_node {
-                None => {
-                    e.senders.extend_from_slice(ids);
-                    e.receivers.extend(std::iter::repeat_n(q as u32, len));
-                }
-                Some(first) => {
-                    e.senders.extend(std::iter::repeat_n(first + q as u32, len));
-                    e.receivers.extend_from_slice(ids);
-                }
+    /// Number of edges.
+    fn len(&self) -> usize {
+        self.ids.len()
+    }
+
+    /// Tool particles.
+    fn n_tool(&self) -> usize {
+        self.start.len() - self.n_dough
+    }
+
+    /// Writes the edges, in the documented order, as `node(id)`: for each dough receiver in index order its senders
+    /// (found, receiver), then for each tool particle in index order (first tool node + query, found). Writes every
+    /// one of the `len()` slots of both (into uninitialised memory: zeroing it first would be a second pass).
+    fn write<T: Copy>(
+        &self,
+        senders: &mut [MaybeUninit<T>],
+        receivers: &mut [MaybeUninit<T>],
+        node: impl Fn(u32) -> T,
+    ) {
+        assert!(senders.len() == self.len() && receivers.len() == self.len());
+        let (n, first_tool) = (self.n_dough, (self.n_dough + self.n_floor) as u32);
+        let mut at = 0;
+        for (q, &packed) in self.start.iter().enumerate() {
+            let (off, len) = ((packed >> 32) as usize, (packed & 0xffff_ffff) as usize);
+            let (ids, s, r) = (&self.ids[off..off + len], &mut senders[at..at + len], &mut receivers[at..at + len]);
+            let (found, query) = if q < n { (s, r) } else { (r, s) };
+            let query_node = node(if q < n { q as u32 } else { first_tool + (q - n) as u32 });
+            for (f, &id) in found.iter_mut().zip(ids) {
+                f.write(node(id));
             }
+            query.fill(MaybeUninit::new(query_node));
+            at += len;
         }
+        // every query's finds are in `ids` once, so the slots written are all of them
+        assert_eq!(at, self.len());
+    }
+
+    fn into_graph(self) -> RadiusGraph {
+        let e = self.len();
+        let (mut senders, mut receivers) = (Vec::with_capacity(e), Vec::with_capacity(e));
+        self.write(&mut senders.spare_capacity_mut()[..e], &mut receivers.spare_capacity_mut()[..e], |id| id);
+        // SAFETY: `write` initialised the first e slots of both.
+        unsafe {
+            senders.set_len(e);
+            receivers.set_len(e);
+        }
+        let (n_dough, n_floor, n_tool) = (self.n_dough, self.n_floor, self.n_tool());
+        RadiusGraph { senders, receivers, n_dough_edges: self.n_dough_edges, n_dough, n_floor, n_tool }
     }
 }
 
@@ -504,6 +626,35 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn edge_index_is_the_graphs_in_a_batch() {
+        let (d, t, fl) =
+            ([blob(300, 1, 0.03), blob(120, 3, 0.02)], [blob(200, 2, 0.035), blob(0, 4, 0.01)], blob(7, 5, 0.04));
+        let scenes: Vec<Scene<'_>> = d.iter().zip(&t).map(|(d, t)| Scene { dough: d, tool: t, floor: &fl }).collect();
+        let p = GraphParams { dough_radius_m: 0.01, tool_radius_m: 0.012, max_tool_neighbors: 4, self_loops: false };
+        for batch in [&scenes[..1], &scenes[1..], &scenes[..]] {
+            let ei = edge_index(batch, &p).unwrap();
+            let graphs = radius_graph_batch(batch, &p).unwrap();
+            let (mut want_s, mut want_r, mut first) = (vec![], vec![], 0i64);
+            for g in &graphs {
+                want_s.extend(g.senders.iter().map(|&x| x as i64 + first));
+                want_r.extend(g.receivers.iter().map(|&x| x as i64 + first));
+                first += g.n_nodes() as i64;
+            }
+            assert!(!want_s.is_empty());
+            assert_eq!((ei.senders(), ei.receivers()), (&want_s[..], &want_r[..]));
+            assert_eq!(ei.n_dough_edges, graphs.iter().map(|g| g.n_dough_edges).collect::<Vec<_>>());
+            let mut ptr = vec![0];
+            for g in &graphs {
+                ptr.push(ptr.last().unwrap() + g.len());
+            }
+            assert_eq!(ei.ptr, ptr);
+        }
+        assert!(edge_index(&[], &p).unwrap().is_empty());
+        let bad = [scenes[0], Scene { dough: &[], tool: &t[0], floor: &[] }];
+        assert!(matches!(edge_index(&bad, &p), Err(GraphError::Empty { .. })));
     }
 
     #[test]

@@ -6,7 +6,7 @@ use nalgebra::{Point3, Vector3};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use robocook_graph::{GraphParams, RadiusGraph, Scene};
+use robocook_graph::{EdgeIndex, GraphParams, Scene};
 
 /// Reads a `(B, N, 3)` float32 array into `B` clouds.
 fn batch_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<Point3<f32>>>> {
@@ -33,16 +33,10 @@ fn indices<'py>(py: Python<'py>, idx: &[usize]) -> Bound<'py, PyArray1<i64>> {
     PyArray1::from_vec(py, idx.iter().map(|&i| i as i64).collect())
 }
 
-fn edge_index<'py>(py: Python<'py>, graphs: &[RadiusGraph], offsets: &[usize]) -> PyResult<Bound<'py, PyArray2<i64>>> {
-    let e: usize = graphs.iter().map(|g| g.len()).sum();
-    let mut flat = Vec::with_capacity(2 * e);
-    for (g, &o) in graphs.iter().zip(offsets) {
-        flat.extend(g.senders.iter().map(|&s| s as i64 + o as i64));
-    }
-    for (g, &o) in graphs.iter().zip(offsets) {
-        flat.extend(g.receivers.iter().map(|&r| r as i64 + o as i64));
-    }
-    PyArray1::from_vec(py, flat).reshape([2, e])
+/// A `(2, E)` int64 array of the edges `ei` holds.
+fn edge_index_array<'py>(py: Python<'py>, ei: EdgeIndex) -> PyResult<Bound<'py, PyArray2<i64>>> {
+    let e = ei.len();
+    PyArray1::from_vec(py, ei.data).reshape([2, e])
 }
 
 /// Graph of one scene: (edge_index (2, E) int64, n_dough_edges, edge_attr (E, D) float32 or None).
@@ -66,36 +60,38 @@ pub fn radius_graph<'py>(
 ) -> PyResult<(Bound<'py, PyArray2<i64>>, usize, Option<Bound<'py, PyArray2<f32>>>)> {
     let (d, t, f) = (points_arg("dough", dough)?, points_arg("tool", tool)?, points_arg("floor", floor)?);
     let params = graph_params(dough_radius, tool_radius, max_tool_neighbors, self_loops);
-    let g = py.detach(|| robocook_graph::radius_graph(&Scene { dough: &d, tool: &t, floor: &f }, &params));
-    let g = g.map_err(metric_err)?;
-    let attr = if features {
-        let tg: Vec<i64> = match &tool_groups {
-            Some(a) => a.as_array().to_vec(),
-            None => vec![0; t.len()],
-        };
-        if tg.len() != t.len() || tg.iter().any(|&x| x < 0) {
-            return Err(PyValueError::new_err(format!(
-                "tool_groups: expected {} non-negative entries, got {}",
-                t.len(),
-                tg.len()
-            )));
-        }
-        let n_groups = 2 + tg.iter().max().map_or(0, |&m| m as usize + 1);
-        let groups: Vec<u32> = std::iter::repeat_n(0u32, d.len())
-            .chain(std::iter::repeat_n(1, f.len()))
-            .chain(tg.iter().map(|&x| 2 + x as u32))
-            .collect();
-        let pos: Vec<Point3<f32>> = d.iter().chain(&f).chain(&t).cloned().collect();
-        let nrm: Option<Vec<Vector3<f32>>> =
-            normals.map(|n| points_arg("normals", n)).transpose()?.map(|v| v.into_iter().map(|p| p.coords).collect());
-        let (flat, dim) = g
-            .edge_features(&pos, nrm.as_deref(), &groups, n_groups)
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        Some(PyArray1::from_vec(py, flat).reshape([g.len(), dim])?)
-    } else {
-        None
+    let scene = Scene { dough: &d, tool: &t, floor: &f };
+    if !features {
+        let ei = py.detach(|| robocook_graph::edge_index(std::slice::from_ref(&scene), &params)).map_err(metric_err)?;
+        let n_dough_edges = ei.n_dough_edges[0];
+        return Ok((edge_index_array(py, ei)?, n_dough_edges, None));
+    }
+    let g = py.detach(|| robocook_graph::radius_graph(&scene, &params)).map_err(metric_err)?;
+    let tg: Vec<i64> = match &tool_groups {
+        Some(a) => a.as_array().to_vec(),
+        None => vec![0; t.len()],
     };
-    Ok((edge_index(py, std::slice::from_ref(&g), &[0])?, g.n_dough_edges, attr))
+    if tg.len() != t.len() || tg.iter().any(|&x| x < 0) {
+        return Err(PyValueError::new_err(format!(
+            "tool_groups: expected {} non-negative entries, got {}",
+            t.len(),
+            tg.len()
+        )));
+    }
+    let n_groups = 2 + tg.iter().max().map_or(0, |&m| m as usize + 1);
+    let groups: Vec<u32> = std::iter::repeat_n(0u32, d.len())
+        .chain(std::iter::repeat_n(1, f.len()))
+        .chain(tg.iter().map(|&x| 2 + x as u32))
+        .collect();
+    let pos: Vec<Point3<f32>> = d.iter().chain(&f).chain(&t).cloned().collect();
+    let nrm: Option<Vec<Vector3<f32>>> =
+        normals.map(|n| points_arg("normals", n)).transpose()?.map(|v| v.into_iter().map(|p| p.coords).collect());
+    let (flat, dim) =
+        g.edge_features(&pos, nrm.as_deref(), &groups, n_groups).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let attr = PyArray1::from_vec(py, flat).reshape([g.len(), dim])?;
+    let ei = g.senders.iter().chain(&g.receivers).map(|&x| x as i64).collect();
+    let ei = EdgeIndex { data: ei, ptr: vec![0, g.len()], n_dough_edges: vec![g.n_dough_edges] };
+    Ok((edge_index_array(py, ei)?, g.n_dough_edges, Some(attr)))
 }
 
 /// Graphs of a batch of scenes (dough (B, N, 3), tool (B, M, 3), floor (F, 3) shared), built in parallel and
@@ -119,18 +115,13 @@ pub fn radius_graph_batch<'py>(
         return Err(PyValueError::new_err(format!("dough has {} scenes, tool {}", d.len(), t.len())));
     }
     let params = graph_params(dough_radius, tool_radius, max_tool_neighbors, self_loops);
-    let graphs = py.detach(|| {
+    let ei = py.detach(|| {
         let scenes: Vec<Scene<'_>> = d.iter().zip(&t).map(|(d, t)| Scene { dough: d, tool: t, floor: &f }).collect();
-        robocook_graph::radius_graph_batch(&scenes, &params)
+        robocook_graph::edge_index(&scenes, &params)
     });
-    let graphs = graphs.map_err(metric_err)?;
-    let nodes = graphs.first().map_or(0, |g| g.n_nodes());
-    let offsets: Vec<usize> = (0..graphs.len()).map(|b| b * nodes).collect();
-    let mut ptr = vec![0i64];
-    for g in &graphs {
-        ptr.push(ptr.last().unwrap() + g.len() as i64);
-    }
-    Ok((edge_index(py, &graphs, &offsets)?, PyArray1::from_vec(py, ptr)))
+    let ei = ei.map_err(metric_err)?;
+    let ptr = ei.ptr.iter().map(|&p| p as i64).collect();
+    Ok((edge_index_array(py, ei)?, PyArray1::from_vec(py, ptr)))
 }
 
 /// Farthest-point sampling: k indices (int64), the start drawn from the seed.
