@@ -90,6 +90,19 @@ fn main() {
         let k = robocook_perception::outlier::density_adapted_neighbors(&vox, 50, params.voxel_m, 12);
         let obs = robocook_perception::outlier::remove_outliers_repeated(&vox, k, 1.5, 0.5, 20);
         let obs1 = robocook_perception::outlier::remove_outliers_repeated(&vox, k, 1.5, 0.5, 1);
+        // the reconstruction itself: how far the true surface is from a dense sampling of the solid (its shrinkage)
+        let c = robocook_core::point_cloud::centroid(&obs).expect("non-empty");
+        let mut nrm = robocook_perception::normals::pca_normals(&obs, 30, &c);
+        let zmin = obs.iter().map(|q| q.z).fold(f32::INFINITY, f32::min);
+        let mut pts = obs.clone();
+        pts.extend(obs.iter().map(|q| Point3::new(q.x, q.y, zmin)));
+        nrm.extend(std::iter::repeat_n(-nalgebra::Vector3::z(), obs.len()));
+        let sol = robocook_perception::poisson::poisson_reconstruct(&pts, &nrm, &params.poisson).expect("poisson");
+        let solid = robocook_perception::alpha_shape::Solid::Field(sol.field);
+        let (lo, hi) = robocook_core::point_cloud::bounds(&obs).expect("non-empty");
+        let dense = robocook_perception::inside::sample_inside(&solid, lo, hi, 400_000, 0);
+        let upper: Vec<Point3<f32>> = truth.iter().filter(|p| p.z > 0.02).cloned().collect();
+        eprintln!("poisson solid      true(z>2cm)->dense inside samples {:.2} mm", 1e3 * owm(&upper, &dense));
         for (name, set) in
             [("voxel", &vox), ("outlier x1", &obs1), ("outlier repeated", &obs), ("particles", &out.particles)]
         {
