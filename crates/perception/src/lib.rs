@@ -1,7 +1,8 @@
 //! RoboCook perception: four RGB-D views (or one merged coloured cloud) to 300 dough surface particles.
 //!
 //! The stages follow the reference pipeline (`shared/reference/robocook-parameters.md`, Perception), each a
-//! function with its own parameters: [`rgbd::depth_to_points`], [`rgbd::fuse`], [`rgbd::crop`],
+//! function with its own parameters: [`rgbd::depth_to_points`], [`rgbd::fuse`], [`rgbd::crop`] (the two in one pass,
+//! [`rgbd::fuse_cropped`], for camera views),
 //! [`rgbd::segment_by_color`], voxel down-sampling ([`robocook_core::mesh::voxel_downsample`]),
 //! [`outlier::remove_outliers_repeated`], the frame-consistency rule ([`consistency`]), the watertight
 //! reconstruction ([`poisson`] or [`alpha_shape`], chosen per tool), inside sampling ([`inside`]), the voxel-column

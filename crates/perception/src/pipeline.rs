@@ -6,7 +6,7 @@ use crate::inside::sample_inside;
 use crate::outlier::{remove_outliers_repeated, statistical_inliers};
 use crate::params::{PerceptionParams, Reconstruction};
 use crate::poisson::poisson_reconstruct;
-use crate::rgbd::{crop, depth_to_points, fuse, segment_by_color};
+use crate::rgbd::{crop, depth_to_points, fuse_cropped, segment_by_color};
 use crate::surface::poisson_disk_on_mesh;
 use crate::tool_removal::{PosedTool, remove_tool_penetration};
 use nalgebra::{Isometry3, Point3, Vector3};
@@ -88,6 +88,9 @@ pub struct Perception {
     tool_hint: Option<ToolKind>,
 }
 
+/// The workspace's points: the input cropped to `crop_min..=crop_max`, non-empty.
+struct Cropped(PointCloud);
+
 struct Timer {
     t: Instant,
     out: Vec<StageTiming>,
@@ -148,9 +151,8 @@ impl Perception {
             per_cam.push((depth_to_points(v, self.params.max_depth_m)?, v.world_from_camera));
         }
         timer.lap("depth_to_points", per_cam.iter().map(|c| c.0.len()).sum());
-        let merged = fuse(&per_cam);
-        timer.lap("fuse", merged.len());
-        self.run(&merged, tool, None, timer)
+        let roi = self.fuse_cropped(&per_cam, &mut timer)?;
+        self.run(&roi, tool, None, timer)
     }
 
     /// Perceives from clouds already in each camera's frame with their `world_from_camera` (as the Open3D peer's
@@ -175,9 +177,34 @@ impl Perception {
         for (c, _) in clouds {
             check_cloud(c)?;
         }
-        let merged = fuse(clouds);
-        timer.lap("fuse", merged.len());
-        self.run(&merged, tool, extra_tool, timer)
+        let roi = self.fuse_cropped(clouds, &mut timer)?;
+        self.run(&roi, tool, extra_tool, timer)
+    }
+
+    /// The cameras' points in the world frame, cropped to the workspace (one pass, timed as the stage
+    /// `fuse_crop`).
+    fn fuse_cropped(
+        &self,
+        clouds: &[(PointCloud, Isometry3<f32>)],
+        timer: &mut Timer,
+    ) -> Result<Cropped, PerceptionError> {
+        if clouds.iter().all(|(c, _)| c.is_empty()) {
+            return Err(PerceptionError::EmptyCloud { stage: "input" });
+        }
+        let mut first = 0; // the index in the merged cloud, as errors name it
+        for (c, _) in clouds {
+            if let Some(i) = c.first_non_finite() {
+                return Err(PerceptionError::NonFinitePoint { index: first + i });
+            }
+            first += c.len();
+        }
+        let p = &self.params;
+        let roi = fuse_cropped(clouds, Point3::from(p.crop_min), Point3::from(p.crop_max));
+        timer.lap("fuse_crop", roi.len());
+        if roi.is_empty() {
+            return Err(PerceptionError::EmptyCloud { stage: "crop" });
+        }
+        Ok(Cropped(roi))
     }
 
     /// Perceives from one coloured cloud in the world frame (e.g. a merged capture).
@@ -187,30 +214,32 @@ impl Perception {
         tool: Option<&ToolState>,
     ) -> Result<Perceived, PerceptionError> {
         check_cloud(cloud)?;
-        let timer = Timer { t: Instant::now(), out: Vec::new() };
-        self.run(cloud, tool, None, timer)
+        let mut timer = Timer { t: Instant::now(), out: Vec::new() };
+        if cloud.is_empty() {
+            return Err(PerceptionError::EmptyCloud { stage: "input" });
+        }
+        if let Some(index) = cloud.first_non_finite() {
+            return Err(PerceptionError::NonFinitePoint { index });
+        }
+        let p = &self.params;
+        let roi = crop(cloud, Point3::from(p.crop_min), Point3::from(p.crop_max));
+        timer.lap("crop", roi.len());
+        if roi.is_empty() {
+            return Err(PerceptionError::EmptyCloud { stage: "crop" });
+        }
+        self.run(&Cropped(roi), tool, None, timer)
     }
 
+    /// The pipeline from the cropped workspace cloud on.
     fn run(
         &mut self,
-        merged: &PointCloud,
+        Cropped(roi): &Cropped,
         tool: Option<&ToolState>,
         extra_tool: Option<&[robocook_core::TriMeshData]>,
         mut timer: Timer,
     ) -> Result<Perceived, PerceptionError> {
         let p = &self.params;
-        if merged.is_empty() {
-            return Err(PerceptionError::EmptyCloud { stage: "input" });
-        }
-        if let Some(index) = merged.first_non_finite() {
-            return Err(PerceptionError::NonFinitePoint { index });
-        }
-        let roi = crop(merged, Point3::from(p.crop_min), Point3::from(p.crop_max));
-        timer.lap("crop", roi.len());
-        if roi.is_empty() {
-            return Err(PerceptionError::EmptyCloud { stage: "crop" });
-        }
-        let dough = segment_by_color(&roi, &p.color)?;
+        let dough = segment_by_color(roi, &p.color)?;
         timer.lap("color_seg", dough.len());
         let need = |stage, n: usize| {
             if n < p.min_dough_points {
@@ -358,5 +387,5 @@ fn check_cloud(c: &PointCloud) -> Result<(), PerceptionError> {
     {
         return Err(PerceptionError::LengthMismatch { what: "colors", got: cols.len(), points: c.len() });
     }
-    Ok(()) // non-finite points are caught once, on the merged cloud, by `run`
+    Ok(()) // non-finite points are caught before the crop, which would drop them silently
 }

@@ -87,6 +87,69 @@ pub fn fuse(clouds_in_camera: &[(PointCloud, nalgebra::Isometry3<f32>)]) -> Poin
     PointCloud { points, colors, normals }
 }
 
+/// [`fuse`] and then [`crop`] to `[lo, hi]` in one pass: each camera's points transformed and tested in parallel
+/// chunks, only those inside the box written (the four views' ~200k points are never stored; about a fifth of them
+/// lie in the workspace). The same points in the same order as `crop(&fuse(..), lo, hi)`.
+pub fn fuse_cropped(
+    clouds_in_camera: &[(PointCloud, nalgebra::Isometry3<f32>)],
+    lo: Point3<f32>,
+    hi: Point3<f32>,
+) -> PointCloud {
+    use rayon::prelude::*;
+    const CHUNK: usize = 8192;
+    let all = |f: fn(&PointCloud) -> bool| !clouds_in_camera.is_empty() && clouds_in_camera.iter().all(|(c, _)| f(c));
+    let (with_colors, with_normals) = (all(|c| c.colors.is_some()), all(|c| c.normals.is_some()));
+    let inside =
+        |p: &Point3<f32>| (p.x >= lo.x) & (p.x <= hi.x) & (p.y >= lo.y) & (p.y <= hi.y) & (p.z >= lo.z) & (p.z <= hi.z);
+    // (camera, first point) of every chunk, so that all chunks of all cameras share the pool
+    let chunks: Vec<(usize, usize)> = clouds_in_camera
+        .iter()
+        .enumerate()
+        .flat_map(|(c, (cloud, _))| (0..cloud.len()).step_by(CHUNK).map(move |s| (c, s)))
+        .collect();
+    let parts: Vec<PointCloud> = chunks
+        .par_iter()
+        .map(|&(c, s)| {
+            let (cloud, world_from_camera) = &clouds_in_camera[c];
+            let e = (s + CHUNK).min(cloud.len());
+            let mut part = PointCloud {
+                points: Vec::new(),
+                colors: with_colors.then(Vec::new),
+                normals: with_normals.then(Vec::new),
+            };
+            for i in s..e {
+                let p = world_from_camera * cloud.points[i];
+                if inside(&p) {
+                    part.points.push(p);
+                    if let (Some(out), Some(src)) = (part.colors.as_mut(), &cloud.colors) {
+                        out.push(src[i]);
+                    }
+                    if let (Some(out), Some(src)) = (part.normals.as_mut(), &cloud.normals) {
+                        out.push(world_from_camera * src[i]);
+                    }
+                }
+            }
+            part
+        })
+        .collect();
+    let total = parts.iter().map(|p| p.len()).sum();
+    let mut out = PointCloud {
+        points: Vec::with_capacity(total),
+        colors: with_colors.then(|| Vec::with_capacity(total)),
+        normals: with_normals.then(|| Vec::with_capacity(total)),
+    };
+    for p in parts {
+        out.points.extend_from_slice(&p.points);
+        if let (Some(o), Some(c)) = (out.colors.as_mut(), &p.colors) {
+            o.extend_from_slice(c);
+        }
+        if let (Some(o), Some(n)) = (out.normals.as_mut(), &p.normals) {
+            o.extend_from_slice(n);
+        }
+    }
+    out
+}
+
 /// Keeps the points inside the axis-aligned box `[lo, hi]` (inclusive).
 pub fn crop(cloud: &PointCloud, lo: Point3<f32>, hi: Point3<f32>) -> PointCloud {
     use rayon::prelude::*;
@@ -172,6 +235,35 @@ mod tests {
         assert!((rgb_to_hsv([0.0, 0.0, 1.0]).0 - 240.0).abs() < 1e-4);
         let (h, s, v) = rgb_to_hsv([0.9, 0.76, 0.48]);
         assert!((h - 40.0).abs() < 0.1 && (s - 0.4667).abs() < 1e-3 && (v - 0.9).abs() < 1e-6);
+    }
+
+    #[test]
+    fn fused_crop_is_crop_of_fuse() {
+        // two cameras of 20k points each (more than one chunk), colours and normals along
+        let cam = |seed: u32, n: usize| {
+            let pts: Vec<Point3<f32>> = (0..n)
+                .map(|i| {
+                    let f = (i as u32 * 7 + seed * 131) as f32;
+                    Point3::new((f * 0.37).sin() * 0.2, (f * 0.71).cos() * 0.2, 0.5 + (f * 1.13).sin() * 0.1)
+                })
+                .collect();
+            let cols = (0..n).map(|i| [i as f32 / n as f32, 0.5, seed as f32]).collect();
+            let mut c = PointCloud::with_colors(pts, cols);
+            c.normals = Some((0..n).map(|i| Vector3::new(0.0, (i as f32).sin(), 1.0).normalize()).collect());
+            let pose = nalgebra::Isometry3::new(Vector3::new(0.1, 0.0, 0.6), Vector3::new(3.0, 0.2, 0.1));
+            (c, pose)
+        };
+        let clouds = [cam(1, 20_000), cam(2, 9_000)];
+        let (lo, hi) = (Point3::new(-0.05, -0.1, 0.0), Point3::new(0.2, 0.15, 0.3));
+        let want = crop(&fuse(&clouds), lo, hi);
+        let got = fuse_cropped(&clouds, lo, hi);
+        assert!(want.len() > 1000 && want.len() < 29_000, "{} points in the box", want.len());
+        assert_eq!(got.points, want.points);
+        assert_eq!(got.colors, want.colors);
+        assert_eq!(got.normals, want.normals);
+        // colours only where every camera has them
+        let bare = [clouds[0].clone(), (PointCloud::from_points(clouds[1].0.points.clone()), clouds[1].1)];
+        assert!(fuse_cropped(&bare, lo, hi).colors.is_none());
     }
 
     #[test]
