@@ -67,16 +67,18 @@ pub fn run(
         event = match &state {
             State::Idle => Event::Start,
             State::Perceiving { .. } => {
-                let perceived = cell.observe().map_err(|f| f.to_string()).and_then(|frame| perceive(&frame));
-                match perceived {
-                    Ok(p) => {
+                // a cell that cannot give a frame has failed (gone, stopped); perception that finds nothing in it
+                // is the dough's failure
+                match cell.observe().map(|frame| perceive(&frame)) {
+                    Ok(Ok(p)) => {
                         if first.is_empty() {
                             first = p.clone();
                         }
                         last = p;
                         Event::Perceived
                     }
-                    Err(reason) => Event::PerceptionFailed { reason },
+                    Ok(Err(reason)) => Event::PerceptionFailed { reason },
+                    Err(f) => Event::CellFailed(f),
                 }
             }
             State::Planning { held } => match planner.plan(&last, *held) {
@@ -101,7 +103,9 @@ pub fn run(
     }
     // a failed run still returns the tool it holds, if the cell answers
     let returned_after_failure = match &state {
-        State::Failed { failure: Failure::CellTimeout { .. }, .. } => None,
+        State::Failed {
+            failure: Failure::CellTimeout { .. } | Failure::CellGone { .. } | Failure::Stopped, ..
+        } => None,
         State::Failed { held: Some(_), .. } => Some(cell.put_back().is_ok()),
         _ => None,
     };

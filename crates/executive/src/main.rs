@@ -3,6 +3,12 @@ use clap::{Parser, Subcommand};
 
 mod cli;
 
+/// mimalloc keeps freed memory for reuse: a camera frame's ~5-18 MB of images, allocated anew for each frame the
+/// IPC cell delivers, otherwise comes from fresh pages each time (glibc maps and unmaps blocks that large), and the
+/// page faults were a third of a frame's transfer.
+#[global_allocator]
+static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Parser)]
 #[command(name = "robocook", version, about = "RoboCook in Rust: perceive, model and shape dough with 15 tools")]
 struct Args {
@@ -16,10 +22,13 @@ enum Command {
     Perceive(cli::perceive::PerceiveArgs),
     /// Summarise a recording of a run (`robocook run ... --record FILE`).
     Inspect(cli::inspect::InspectArgs),
-    /// Run a task in the simulated cell: `robocook run letter R` (replays the real robot's actions for the letter).
+    /// Run a task: `robocook run letter R` (replays the real robot's actions for the letter) in the simulated cell,
+    /// or with `--cell ipc` in a cell served by another process.
     Run(cli::run::RunArgs),
     /// Simulate the dough in the cell: `robocook sim press` (pictures of before and after with --png).
     Sim(cli::sim::SimArgs),
+    /// Serve the simulated cell to other processes over iceoryx2: `robocook cell serve` (see docs/ipc.md).
+    Cell(cli::cell::CellArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -29,6 +38,7 @@ fn main() -> std::process::ExitCode {
         Command::Sim(a) => cli::sim::run(a),
         Command::Run(a) => cli::run::run_cmd(a),
         Command::Inspect(a) => cli::inspect::run(a),
+        Command::Cell(a) => cli::cell::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -57,6 +57,11 @@ pub enum Failure {
         /// How long the executive waited, ms.
         waited_ms: u64,
     },
+    /// The cell's process is gone (it crashed or was killed).
+    CellGone {
+        /// How long into the command the executive noticed, ms.
+        noticed_ms: u64,
+    },
     /// The planner could not plan.
     PlanFailed {
         /// The planner's error.
@@ -75,6 +80,9 @@ impl fmt::Display for Failure {
             Failure::Unreachable { reason } => write!(f, "out of the arm's reach: {reason}"),
             Failure::ActionFailed { tool, reason } => write!(f, "the {} action failed: {reason}", tool.name()),
             Failure::CellTimeout { waited_ms } => write!(f, "the cell stopped answering (waited {waited_ms} ms)"),
+            Failure::CellGone { noticed_ms } => {
+                write!(f, "the cell's process is gone (noticed {noticed_ms} ms into the command)")
+            }
             Failure::PlanFailed { reason } => write!(f, "the planner failed: {reason}"),
             Failure::Stopped => write!(f, "stopped on request"),
         }
@@ -286,9 +294,14 @@ pub fn next(state: &State, event: &Event) -> Result<State, TransitionError> {
             AfterReturn::Finish => S::Done,
         }),
 
-        (S::FetchingTool { .. } | S::Acting { .. } | S::Lifting { .. } | S::ReturningTool { .. }, E::CellFailed(f)) => {
-            Ok(fail(f.clone()))
-        }
+        (
+            S::Perceiving { .. }
+            | S::FetchingTool { .. }
+            | S::Acting { .. }
+            | S::Lifting { .. }
+            | S::ReturningTool { .. },
+            E::CellFailed(f),
+        ) => Ok(fail(f.clone())),
         _ => Err(unexpected()),
     }
 }
@@ -422,9 +435,16 @@ mod tests {
         let acting = run(&[Event::Start, Event::Perceived, Event::Planned(action(ToolKind::PressSquare))]);
         assert!(matches!(next(&acting, &Event::Lifted), Err(TransitionError::Unexpected { .. })));
         let perceiving = run(&[Event::Start]);
+        let planning = run(&[Event::Start, Event::Perceived]);
         assert!(
-            matches!(next(&perceiving, &Event::CellFailed(Failure::Stopped)), Err(TransitionError::Unexpected { .. })),
-            "perception is not a cell op"
+            matches!(next(&planning, &Event::CellFailed(Failure::Stopped)), Err(TransitionError::Unexpected { .. })),
+            "planning is not a cell op"
+        );
+        // observing is: a cell gone while the cameras were asked ends the run there, the tool accounted for
+        let gone = Failure::CellGone { noticed_ms: 80 };
+        assert_eq!(
+            next(&perceiving, &Event::CellFailed(gone.clone())),
+            Ok(State::Failed { failure: gone, held: None })
         );
         assert!(
             matches!(next(&perceiving, &Event::GoalReached), Err(TransitionError::Unexpected { .. })),

@@ -235,3 +235,103 @@ fn run_letter_r_replays_the_real_actions_and_brings_the_dough_nearer_its_target(
         assert!(err.contains("error:") && !err.contains("panicked"), "{err}");
     }
 }
+
+/// The lines a child writes to stderr, as they come.
+fn stderr_lines(child: &mut std::process::Child) -> std::sync::mpsc::Receiver<String> {
+    use std::io::BufRead;
+    let err = child.stderr.take().expect("stderr piped");
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(err).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    rx
+}
+
+/// Waits for a line containing `what`; all lines seen so far go to `seen`.
+fn wait_for(rx: &std::sync::mpsc::Receiver<String>, what: &str, seen: &mut Vec<String>) {
+    let t0 = std::time::Instant::now();
+    while t0.elapsed() < std::time::Duration::from_secs(300) {
+        match rx.recv_timeout(std::time::Duration::from_secs(1)) {
+            Ok(line) => {
+                let hit = line.contains(what);
+                seen.push(line);
+                if hit {
+                    return;
+                }
+            }
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+            Err(_) => break,
+        }
+    }
+    panic!("no line with '{what}'; seen:\n{}", seen.join("\n"));
+}
+
+#[test]
+fn a_killed_cell_is_reported_promptly_and_the_next_run_needs_no_clean_up() {
+    use std::process::Stdio;
+    let prefix = format!("robocook-kill-{}", std::process::id());
+    let data = real("");
+    let data = data.to_str().unwrap();
+    let small = ["--dx", "0.006", "--camera-size", "320x180"];
+    let serve = || {
+        Command::new(env!("CARGO_BIN_EXE_robocook"))
+            .args(["cell", "serve", "--letter", "R", "--data", data, "--ipc-prefix", &prefix])
+            .args(small)
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let execute = |mcap: &std::path::Path| {
+        Command::new(env!("CARGO_BIN_EXE_robocook"))
+            .args(["run", "letter", "R", "--data", data, "--cell", "ipc", "--ipc-prefix", &prefix])
+            .args(["--record", mcap.to_str().unwrap()])
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let mut seen = Vec::new();
+
+    let mut cell = serve();
+    let cell_err = stderr_lines(&mut cell);
+    wait_for(&cell_err, "serving", &mut seen);
+    let mcap = dir.path().join("killed.mcap");
+    let mut exec = execute(&mcap);
+    let exec_err = stderr_lines(&mut exec);
+    // killed in the middle of the first action
+    wait_for(&exec_err, "-> acting", &mut seen);
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    cell.kill().unwrap();
+    let t = std::time::Instant::now();
+    let status = exec.wait().unwrap();
+    let noticed = t.elapsed();
+    cell.wait().unwrap();
+    let rest: Vec<String> = exec_err.try_iter().collect();
+    assert!(!status.success());
+    let text = rest.join("\n");
+    assert!(text.contains("the cell's process is gone") && !text.contains("panicked"), "{text}");
+    // the contract says within 1 s (the client looks every 100 ms); slack for a busy test machine
+    assert!(noticed < std::time::Duration::from_secs(3), "noticed after {noticed:?}");
+    // the recording up to the failure reads
+    let out = robocook(&["inspect", mcap.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(r["end"], "failed");
+    assert!(r["transitions"].as_array().unwrap().len() >= 4);
+
+    // a new cell on the same names and a new run: no manual clean-up of the dead cell's shared memory
+    let mut cell = serve();
+    let cell_err = stderr_lines(&mut cell);
+    wait_for(&cell_err, "serving", &mut seen);
+    let mut exec = execute(&dir.path().join("second.mcap"));
+    let exec_err = stderr_lines(&mut exec);
+    wait_for(&exec_err, "-> acting", &mut seen);
+    exec.kill().unwrap();
+    exec.wait().unwrap();
+    cell.kill().unwrap();
+    cell.wait().unwrap();
+}

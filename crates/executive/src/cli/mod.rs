@@ -1,4 +1,5 @@
 //! One module per subcommand.
+pub mod cell;
 pub mod inspect;
 pub mod perceive;
 pub mod render;

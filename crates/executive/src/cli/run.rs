@@ -2,7 +2,9 @@
 //! the real initial dough, and the final shape's distance to the letter's target.
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
+use robocook_executive::cell::Cell;
 use robocook_executive::driver::{Transition, perceive_with, run};
+use robocook_executive::ipc::{IpcCell, Names};
 use robocook_executive::record::Recorder;
 use robocook_executive::state::State;
 use robocook_graph::metrics::{chamfer, emd};
@@ -10,7 +12,7 @@ use robocook_perception::{Perception, PerceptionParams};
 use robocook_planner::Replay;
 use robocook_sim::Material;
 use std::path::PathBuf;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// `robocook run`.
 #[derive(Args, Debug)]
@@ -27,22 +29,86 @@ enum Task {
     Letter(LetterArgs),
 }
 
-#[derive(Args, Debug)]
-struct LetterArgs {
+/// Which cell a run drives.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CellKind {
+    /// The simulated cell, in this process.
+    Sim,
+    /// A cell in another process over iceoryx2 shared memory (`robocook cell serve`, or a real robot's bridge).
+    Ipc,
+}
+
+/// The letter's real data: where it lies and which letter.
+#[derive(Args, Debug, Clone)]
+pub struct LetterScene {
     /// The letter: R, O, B, C or K.
-    letter: String,
+    pub letter: String,
     /// The real RoboCook data (default: $ROBOCOOK_REAL_DATA, else ../shared/data/robocook-real).
     #[arg(long)]
-    data: Option<PathBuf>,
+    pub data: Option<PathBuf>,
+}
+
+impl LetterScene {
+    /// The letter, upper case, checked.
+    pub fn letter(&self) -> Result<String> {
+        let letter = self.letter.to_uppercase();
+        if !["R", "O", "B", "C", "K"].contains(&letter.as_str()) {
+            bail!("the letters are R, O, B, C and K, got '{}'", self.letter);
+        }
+        Ok(letter)
+    }
+
+    /// The letter's folder of the real data.
+    pub fn dir(&self) -> Result<PathBuf> {
+        let data = self.data.clone().or_else(|| std::env::var_os("ROBOCOOK_REAL_DATA").map(PathBuf::from));
+        let data = data.unwrap_or_else(|| PathBuf::from("../shared/data/robocook-real"));
+        Ok(data.join("letters").join(self.letter()?))
+    }
+}
+
+/// The simulated dough and cell.
+#[derive(Args, Debug, Clone)]
+pub struct SimScene {
     /// The dough's material (a built-in name or a TOML file).
     #[arg(long, default_value = "dough")]
-    material: String,
+    pub material: String,
     /// MPM grid spacing, m.
     #[arg(long, default_value_t = 0.004)]
-    dx: f32,
+    pub dx: f32,
     /// Seed of the particles and the camera noise.
     #[arg(long, default_value_t = 0)]
-    seed: u64,
+    pub seed: u64,
+}
+
+/// The simulated cell with the letter's real initial dough, its actions bounded by what the real robot can do
+/// (the recorded actions replay as recorded).
+pub fn letter_cell(scene: &LetterScene, sim: &SimScene, camera_size: (u32, u32)) -> Result<robocook_sim::cell::Cell> {
+    robocook_sim::cell::check_dx(sim.dx)?;
+    let initial = scene.dir()?.join("initial/dense.npy");
+    let cloud = robocook_core::io::read_npy_points(&initial)
+        .with_context(|| format!("reading the initial dough {} (set --data)", initial.display()))?;
+    let material = Material::builtin(&sim.material)?;
+    let cloud: Vec<_> = cloud.iter().map(|p| p.coords).collect();
+    let dough = robocook_sim::scene::dough_from_cloud(material, sim.dx, sim.seed, &cloud)?;
+    let mut cell = robocook_sim::cell::Cell::with_dough(dough, sim.seed, camera_size)?;
+    // the real robot's recorded actions: what the robot can do, not the planner's narrower bounds
+    cell.limits = robocook_sim::cell::ActionLimits::Robot;
+    Ok(cell)
+}
+
+#[derive(Args, Debug)]
+struct LetterArgs {
+    #[command(flatten)]
+    scene: LetterScene,
+    #[command(flatten)]
+    sim: SimScene,
+    /// The cell to drive: the simulated one in this process, or one served by another process (start it with
+    /// `robocook cell serve --letter X` first: it holds the dough).
+    #[arg(long, value_enum, default_value = "sim")]
+    cell: CellKind,
+    /// Prefix of the IPC services (with `--cell ipc`; the cell's `--ipc-prefix`).
+    #[arg(long, default_value = "robocook")]
+    ipc_prefix: String,
     /// Record the run into this MCAP file (transitions, plans, perceived particles, robot state;
     /// `robocook inspect FILE` summarises it).
     #[arg(long)]
@@ -59,29 +125,27 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
 }
 
 fn letter(a: LetterArgs) -> Result<()> {
-    let letter = a.letter.to_uppercase();
-    if !["R", "O", "B", "C", "K"].contains(&letter.as_str()) {
-        bail!("robocook run letter: the letters are R, O, B, C and K, got '{}'", a.letter);
-    }
-    robocook_sim::cell::check_dx(a.dx)?;
-    let data = a.data.clone().or_else(|| std::env::var_os("ROBOCOOK_REAL_DATA").map(PathBuf::from));
-    let data = data.unwrap_or_else(|| PathBuf::from("../shared/data/robocook-real"));
-    let dir = data.join("letters").join(&letter);
-    let initial = dir.join("initial/dense.npy");
-    let cloud = robocook_core::io::read_npy_points(&initial)
-        .with_context(|| format!("reading the initial dough {} (set --data)", initial.display()))?;
+    let letter = a.scene.letter().context("robocook run letter")?;
+    let dir = a.scene.dir()?;
     let target_file = dir.join("target/target_300.npy");
     let target = robocook_core::io::read_npy_points(&target_file)
         .with_context(|| format!("reading the target {}", target_file.display()))?;
     let mut planner = Replay::from_stages(&dir.join("stages"))
         .with_context(|| format!("letter {letter}: no recorded action sequence to replay"))?;
     let n_actions = planner.remaining().count();
-    let material = Material::builtin(&a.material)?;
-    let cloud: Vec<_> = cloud.iter().map(|p| p.coords).collect();
-    let dough = robocook_sim::scene::dough_from_cloud(material, a.dx, a.seed, &cloud)?;
-    let mut cell = robocook_sim::cell::Cell::with_dough(dough, a.seed, a.report.camera_size)?;
-    // the real robot's recorded actions: what the robot can do, not the planner's narrower bounds
-    cell.limits = robocook_sim::cell::ActionLimits::Robot;
+    let mut sim_cell;
+    let mut ipc_cell;
+    let cell: &mut dyn Cell = match a.cell {
+        CellKind::Sim => {
+            sim_cell = letter_cell(&a.scene, &a.sim, a.report.camera_size)?;
+            &mut sim_cell
+        }
+        CellKind::Ipc => {
+            let names = Names::with_prefix(&a.ipc_prefix)?;
+            ipc_cell = IpcCell::connect(&names, Duration::from_secs(10))?;
+            &mut ipc_cell
+        }
+    };
     let mut perception = Perception::new(PerceptionParams::default())?;
     let t0 = Instant::now();
     let json = a.report.json;
@@ -108,7 +172,7 @@ fn letter(a: LetterArgs) -> Result<()> {
         }
         p
     };
-    let report = run(&mut cell, &mut planner, &mut perceive, |t: &Transition| {
+    let report = run(cell, &mut planner, &mut perceive, |t: &Transition| {
         if let Some(r) = recorder.borrow_mut().as_mut() {
             keep(r.transition(t, t0.elapsed().as_secs_f64()));
         }
@@ -148,7 +212,7 @@ fn letter(a: LetterArgs) -> Result<()> {
             "{}",
             serde_json::json!({
                 "letter": letter, "actions": report.actions, "end": report.end.name(), "wall_s": wall,
-                "simulated_s": cell.rigid.time(), "tools_on_rack": cell.rigid.held().is_none(),
+                "cell": format!("{:?}", a.cell).to_lowercase(), "tools_on_rack": cell.robot().tool.is_none(),
                 "initial_to_target": {"chamfer_m": cd0, "emd_m": emd0},
                 "final_to_target": {"chamfer_m": cd, "emd_m": emd1},
                 "transitions": transitions,
@@ -156,10 +220,11 @@ fn letter(a: LetterArgs) -> Result<()> {
         );
     } else {
         println!(
-            "letter {letter}: {} of {n_actions} recorded actions replayed in the simulated cell in {wall:.1} s wall; \
+            "letter {letter}: {} of {n_actions} recorded actions replayed in the {} cell in {wall:.1} s wall; \
              every tool back on the rack. To the target: Chamfer {cd0:.4} -> {cd:.4} m, EMD {emd0:.4} -> {emd1:.4} m \
              (the perceived dough before and after)",
-            report.actions
+            report.actions,
+            if a.cell == CellKind::Sim { "simulated" } else { "served" },
         );
     }
     Ok(())

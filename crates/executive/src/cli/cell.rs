@@ -1,0 +1,78 @@
+//! `robocook cell serve`: the simulated cell as a process of its own, serving the IPC contract (`docs/ipc.md`) that
+//! `robocook run ... --cell ipc` (or any client of the contract) drives.
+use super::run::{LetterScene, SimScene, letter_cell};
+use anyhow::Result;
+use clap::{Args, Subcommand};
+use robocook_executive::ipc::{Names, ServeOptions, serve};
+
+/// `robocook cell`.
+#[derive(Args, Debug)]
+pub struct CellArgs {
+    #[command(subcommand)]
+    command: CellCommand,
+}
+
+#[derive(Subcommand, Debug)]
+enum CellCommand {
+    /// Serve the simulated cell over iceoryx2 shared memory until Ctrl-C or a stop request.
+    Serve(ServeArgs),
+}
+
+#[derive(Args, Debug)]
+struct ServeArgs {
+    /// Start from this letter's real initial dough (R, O, B, C or K), for `robocook run letter X --cell ipc`;
+    /// without it, the default block of dough.
+    #[arg(long)]
+    letter: Option<String>,
+    /// The real RoboCook data (default: $ROBOCOOK_REAL_DATA, else ../shared/data/robocook-real).
+    #[arg(long)]
+    data: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    sim: SimScene,
+    /// Size of the camera images, WIDTHxHEIGHT.
+    #[arg(long, default_value = "640x360", value_parser = super::sim::parse_size)]
+    camera_size: (u32, u32),
+    /// Prefix of the IPC service names (another prefix runs a second cell beside the first).
+    #[arg(long, default_value = "robocook")]
+    ipc_prefix: String,
+    /// Print each command as it is answered.
+    #[arg(long)]
+    verbose: bool,
+}
+
+/// Runs the subcommand.
+pub fn run(a: CellArgs) -> Result<()> {
+    match a.command {
+        CellCommand::Serve(s) => serve_cmd(s),
+    }
+}
+
+fn serve_cmd(a: ServeArgs) -> Result<()> {
+    let names = Names::with_prefix(&a.ipc_prefix)?;
+    let mut cell = match &a.letter {
+        Some(letter) => {
+            letter_cell(&LetterScene { letter: letter.clone(), data: a.data.clone() }, &a.sim, a.camera_size)?
+        }
+        None => {
+            let material = robocook_sim::Material::builtin(&a.sim.material)?;
+            robocook_sim::cell::Cell::new(material, a.sim.dx, a.sim.seed, a.camera_size)?
+        }
+    };
+    let (w, h) = a.camera_size;
+    let opts = ServeOptions { initial_frame_bytes: 4 * (w * h) as usize * 5, verbose: a.verbose };
+    eprintln!(
+        "cell: serving {} ({}x{} cameras{}); Ctrl-C to stop",
+        names.command(),
+        w,
+        h,
+        a.letter.as_ref().map(|l| format!(", letter {} dough", l.to_uppercase())).unwrap_or_default()
+    );
+    let report = serve(&mut cell, &names, &opts)?;
+    eprintln!(
+        "cell: {} requests answered, {} frames published; {}",
+        report.requests,
+        report.frames,
+        if report.stopped_by_request { "stopped on request" } else { "stopped by a signal" }
+    );
+    Ok(())
+}
