@@ -91,6 +91,86 @@ pub struct CameraFrame {
     pub robot: Option<RobotSnapshot>,
 }
 
+/// One camera's images and calibration, borrowed: what perception reads. A [`CameraView`] lends one
+/// ([`CameraView::as_view_ref`]); the IPC cell lends one straight from the shared memory the cell wrote, so that a
+/// frame reaches perception without a copy.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ViewRef<'a> {
+    /// Camera name.
+    pub name: &'a str,
+    /// Intrinsics.
+    pub intrinsics: CameraIntrinsics,
+    /// `world_from_camera` (optical frame).
+    pub world_from_camera: Isometry3<f32>,
+    /// Depth, mm, row-major `height x width`, 0 = no reading.
+    pub depth_mm: &'a [u16],
+    /// Colour, row-major `height x width` RGB8.
+    pub color: &'a [[u8; 3]],
+}
+
+impl CameraView {
+    /// The view, borrowed.
+    pub fn as_view_ref(&self) -> ViewRef<'_> {
+        ViewRef {
+            name: &self.name,
+            intrinsics: self.intrinsics,
+            world_from_camera: self.world_from_camera,
+            depth_mm: &self.depth_mm,
+            color: &self.color,
+        }
+    }
+}
+
+impl ViewRef<'_> {
+    /// An owned copy.
+    pub fn to_view(&self) -> CameraView {
+        CameraView {
+            name: self.name.to_string(),
+            intrinsics: self.intrinsics,
+            world_from_camera: self.world_from_camera,
+            depth_mm: self.depth_mm.to_vec(),
+            color: self.color.to_vec(),
+        }
+    }
+}
+
+/// A frame whose images are borrowed (see [`ViewRef`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameRef<'a> {
+    /// Time of capture, s.
+    pub timestamp_s: f64,
+    /// Sequence number.
+    pub frame_id: u64,
+    /// One entry per camera.
+    pub views: Vec<ViewRef<'a>>,
+    /// Robot state.
+    pub robot: Option<RobotSnapshot>,
+}
+
+impl CameraFrame {
+    /// The frame, borrowed.
+    pub fn as_frame_ref(&self) -> FrameRef<'_> {
+        FrameRef {
+            timestamp_s: self.timestamp_s,
+            frame_id: self.frame_id,
+            views: self.views.iter().map(CameraView::as_view_ref).collect(),
+            robot: self.robot.clone(),
+        }
+    }
+}
+
+impl FrameRef<'_> {
+    /// An owned copy.
+    pub fn to_frame(&self) -> CameraFrame {
+        CameraFrame {
+            timestamp_s: self.timestamp_s,
+            frame_id: self.frame_id,
+            views: self.views.iter().map(ViewRef::to_view).collect(),
+            robot: self.robot.clone(),
+        }
+    }
+}
+
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct CameraJson {

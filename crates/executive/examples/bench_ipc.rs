@@ -78,7 +78,10 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn main() {
     let n: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(30);
-    println!("{:<12} {:>10} {:>14} {:>14} {:>12}", "cameras", "MB/frame", "observe (ms)", "cell's (ms)", "IPC (ms)");
+    println!(
+        "{:<14} {:>9} {:>13} {:>12} {:>9} {:>11}",
+        "cameras", "MB/frame", "observe (ms)", "cell's (ms)", "IPC (ms)", "lent (ms)"
+    );
     for size in [(640u32, 360u32), (1280, 720)] {
         let names = Names::with_prefix(&format!("robocook-bench-{}-{}", std::process::id(), size.0)).unwrap();
         let served = names.clone();
@@ -88,32 +91,45 @@ fn main() {
             serve(&mut cell, &served, &opts).unwrap()
         });
         let mut client = IpcCell::connect(&names, Duration::from_secs(20)).unwrap();
-        let (mut total, mut cell_part, mut ipc) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut total, mut cell_part, mut ipc, mut lent) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let mut bytes = 0;
-        for i in 0..n + 3 {
+        for i in 0..n + 10 {
             client.fetch(ToolKind::PressSquare).unwrap(); // prepares the next frame, untimed
             let t = Instant::now();
             let f = client.observe().unwrap();
             let dt = t.elapsed().as_secs_f64() * 1e3;
             let busy = client.last_busy().as_secs_f64() * 1e3;
             bytes = frame_bytes(&f);
-            if i >= 3 {
+            // the same, the frame lent in place (as the closed loop's perception takes it)
+            client.fetch(ToolKind::PressSquare).unwrap();
+            let t = Instant::now();
+            let mut pixels = 0;
+            client.observe_with(&mut |f| pixels = f.views.iter().map(|v| v.depth_mm.len()).sum()).unwrap();
+            let dt_lent = t.elapsed().as_secs_f64() * 1e3 - client.last_busy().as_secs_f64() * 1e3;
+            assert_eq!(pixels, 4 * (size.0 * size.1) as usize);
+            if i >= 10 {
                 // the first frames grow the shared memory and warm the pages
                 total.push(dt);
                 cell_part.push(busy);
                 ipc.push(dt - busy);
+                lent.push(dt_lent);
             }
         }
         client.stop_cell().unwrap();
         server.join().unwrap();
         println!(
-            "{:<12} {:>10.1} {:>14.2} {:>14.2} {:>12.2}",
+            "{:<14} {:>9.1} {:>13.2} {:>12.2} {:>9.2} {:>11.2}",
             format!("4 x {}x{}", size.0, size.1),
             bytes as f64 / 1e6,
             median(total),
             median(cell_part),
-            median(ipc)
+            median(ipc),
+            median(lent)
         );
     }
-    println!("\nmedians over {n} frames; IPC = observe - the cell's own part (moving its prepared frame out)");
+    println!(
+        "\nmedians over {n} frames; IPC = observe (a CameraFrame of its own) - the cell's own part (moving its \
+         prepared frame out); lent = the same with the frame lent in place from the shared memory (observe_with, \
+         what the closed loop's perception reads)"
+    );
 }

@@ -2,13 +2,20 @@
 //! talks to. Each command answers done or the [`Failure`] that ended it.
 use crate::state::{Action, Failure};
 use robocook_core::ToolKind;
-use robocook_core::frame::{CameraFrame, RobotSnapshot};
+use robocook_core::frame::{CameraFrame, FrameRef, RobotSnapshot};
 use robocook_sim::SimError;
 
 /// A robot cell: four RGB-D cameras, the arm, the tool rack.
 pub trait Cell {
     /// The four cameras' frame of this instant.
     fn observe(&mut self) -> Result<CameraFrame, Failure>;
+    /// The frame of this instant lent to `use_frame`, without a copy where the cell can (the IPC cell lends the
+    /// shared memory the cell wrote; by default, [`Cell::observe`]'s frame).
+    fn observe_with(&mut self, use_frame: &mut dyn FnMut(&FrameRef<'_>)) -> Result<(), Failure> {
+        let frame = self.observe()?;
+        use_frame(&frame.as_frame_ref());
+        Ok(())
+    }
     /// The arm's state.
     fn robot(&self) -> RobotSnapshot;
     /// Fetches `tool` from its rack slot (the gripper empty).

@@ -2,7 +2,7 @@
 use crate::cell::Cell;
 use crate::state::{Event, Failure, State, next};
 use nalgebra::Point3;
-use robocook_core::frame::CameraFrame;
+use robocook_core::frame::FrameRef;
 use robocook_perception::Perception;
 use robocook_planner::Planner;
 
@@ -39,10 +39,10 @@ pub struct RunReport {
 /// The dough's particles from a frame with the perception pipeline, a fresh estimate each time: the
 /// frame-consistency rule (reuse the last particles while the tool is away from the dough) is for the frames during
 /// an action, and in the loop the tool is always lifted away when the cameras look.
-pub fn perceive_with(perception: &mut Perception) -> impl FnMut(&CameraFrame) -> Perceived + '_ {
+pub fn perceive_with(perception: &mut Perception) -> impl FnMut(&FrameRef<'_>) -> Perceived + '_ {
     move |frame| {
         perception.reset();
-        perception.perceive_frame(frame).map(|p| p.particles).map_err(|e| e.to_string())
+        perception.perceive_frame_ref(frame).map(|p| p.particles).map_err(|e| e.to_string())
     }
 }
 
@@ -52,7 +52,7 @@ pub fn perceive_with(perception: &mut Perception) -> impl FnMut(&CameraFrame) ->
 pub fn run(
     cell: &mut dyn Cell,
     planner: &mut dyn Planner,
-    perceive: &mut dyn FnMut(&CameraFrame) -> Perceived,
+    perceive: &mut dyn FnMut(&FrameRef<'_>) -> Perceived,
     mut on_transition: impl FnMut(&Transition),
 ) -> Result<RunReport, crate::state::TransitionError> {
     let mut state = State::Idle;
@@ -69,7 +69,9 @@ pub fn run(
             State::Perceiving { .. } => {
                 // a cell that cannot give a frame has failed (gone, stopped); perception that finds nothing in it
                 // is the dough's failure
-                match cell.observe().map(|frame| perceive(&frame)) {
+                let mut perceived = None;
+                let observed = cell.observe_with(&mut |frame| perceived = Some(perceive(frame)));
+                match observed.map(|()| perceived.unwrap_or_else(|| Err("the cell lent no frame".into()))) {
                     Ok(Ok(p)) => {
                         if first.is_empty() {
                             first = p.clone();
@@ -115,7 +117,7 @@ pub fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use robocook_core::frame::RobotSnapshot;
+    use robocook_core::frame::{CameraFrame, RobotSnapshot};
     use robocook_core::{Action, ToolKind};
     use robocook_planner::Replay;
 
@@ -170,7 +172,7 @@ mod tests {
         Replay::new(vec![a(ToolKind::PressSquare), a(ToolKind::PressSquare), a(ToolKind::PunchCircle)])
     }
 
-    fn dough(_: &CameraFrame) -> Perceived {
+    fn dough(_: &FrameRef<'_>) -> Perceived {
         Ok(vec![Point3::origin(); 300])
     }
 
@@ -192,7 +194,7 @@ mod tests {
     #[test]
     fn perception_that_finds_nothing_ends_the_run_before_any_tool_moves() {
         let mut cell = FakeCell::default();
-        let mut nothing = |_: &CameraFrame| Err("no dough-coloured points".to_string());
+        let mut nothing = |_: &FrameRef<'_>| Err("no dough-coloured points".to_string());
         let r = run(&mut cell, &mut replay(), &mut nothing, |_| ()).unwrap();
         assert!(matches!(r.end, State::Failed { failure: Failure::NoDough { .. }, held: None }), "{:?}", r.end);
         assert!(cell.fetched.is_empty());

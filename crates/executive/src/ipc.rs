@@ -26,7 +26,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use robocook_core::ToolKind;
-use robocook_core::frame::{CameraFrame, CameraIntrinsics, CameraView, RobotSnapshot};
+use robocook_core::frame::{CameraFrame, CameraIntrinsics, FrameRef, RobotSnapshot, ViewRef};
 use std::time::{Duration, Instant};
 
 /// Frames service.
@@ -384,6 +384,8 @@ fn service_name(s: &str) -> Result<ServiceName, IpcError> {
 }
 
 type FramePublisher = Publisher<ipc::Service, [u8], FrameHeader>;
+/// What reads a frame sample in place: its header and payload.
+type SampleUse<'a> = dyn FnMut(&FrameHeader, &[u8]) -> Result<(), IpcError> + 'a;
 type FrameSubscriber = Subscriber<ipc::Service, [u8], FrameHeader>;
 
 /// Options of [`serve`].
@@ -420,6 +422,7 @@ pub fn serve(cell: &mut dyn Cell, names: &Names, opts: &ServeOptions) -> Result<
         .service_builder(&service_name(&names.frames())?)
         .publish_subscribe::<[u8]>()
         .user_header::<FrameHeader>()
+        .payload_alignment(Alignment::new(IMAGE_ALIGN).expect("a power of two"))
         .open_or_create()
         .map_err(ice("the frames service"))?;
     let frame_pub: FramePublisher = frames
@@ -528,9 +531,17 @@ fn execute(
     }
 }
 
-/// Bytes a frame's images take on the wire.
+/// Each image starts at a multiple of this many bytes of the payload (whose start iceoryx2 aligns the same), so that
+/// the executive can read a depth image in place as `u16`.
+pub const IMAGE_ALIGN: usize = 8;
+
+fn aligned(x: usize) -> usize {
+    x.div_ceil(IMAGE_ALIGN) * IMAGE_ALIGN
+}
+
+/// Bytes a frame's images take on the wire (each image padded to [`IMAGE_ALIGN`]).
 pub fn frame_bytes(frame: &CameraFrame) -> usize {
-    frame.views.iter().map(|v| v.depth_mm.len() * 2 + v.color.len() * 3).sum()
+    frame.views.iter().map(|v| aligned(v.depth_mm.len() * 2) + aligned(v.color.len() * 3)).sum()
 }
 
 /// Writes `frame` into a loaned sample and publishes it.
@@ -566,12 +577,14 @@ pub fn publish_frame(publisher: &FramePublisher, frame: &CameraFrame) -> Result<
         h.intrinsics = [v.intrinsics.fx, v.intrinsics.fy, v.intrinsics.cx, v.intrinsics.cy];
         h.world_from_camera = Pose::from(&v.world_from_camera);
         h.depth_offset = at as u64;
-        at += write_bytes(&mut payload[at..], &depth_le_bytes(&v.depth_mm));
+        let end = at + write_bytes(&mut payload[at..], &depth_le_bytes(&v.depth_mm));
+        at = pad(payload, end);
         h.color_offset = at as u64;
-        at += write_bytes(&mut payload[at..], v.color.as_flattened());
+        let end = at + write_bytes(&mut payload[at..], v.color.as_flattened());
+        at = pad(payload, end);
     }
     *sample.user_header_mut() = header;
-    // SAFETY: the loop above wrote every one of the `total` bytes: each camera's depth and colour back to back.
+    // SAFETY: the images and the padding after each cover all `total` bytes.
     let sample = unsafe { sample.assume_init() };
     sample.send().map_err(ice("sending a frame"))?;
     Ok(())
@@ -583,6 +596,15 @@ fn write_bytes(dst: &mut [std::mem::MaybeUninit<u8>], src: &[u8]) -> usize {
     // SAFETY: `dst` holds `src.len()` bytes that do not overlap `src`; writing initialises them.
     unsafe { std::ptr::copy_nonoverlapping(src.as_ptr(), dst.as_mut_ptr().cast::<u8>(), src.len()) };
     src.len()
+}
+
+/// Zeroes `payload[end..]` up to the next multiple of [`IMAGE_ALIGN`]; that multiple.
+fn pad(payload: &mut [std::mem::MaybeUninit<u8>], end: usize) -> usize {
+    let to = aligned(end);
+    for b in &mut payload[end..to] {
+        b.write(0);
+    }
+    to
 }
 
 /// A depth image as the wire's little-endian bytes: on a little-endian machine the image's own memory.
@@ -613,13 +635,27 @@ fn depth_from_le_bytes(b: &[u8]) -> Vec<u16> {
 
 /// Reads a frame sample back into a [`CameraFrame`], checking every offset against the payload.
 pub fn read_frame(header: &FrameHeader, payload: &[u8]) -> Result<CameraFrame, IpcError> {
+    let mut depth = Vec::new();
+    let views = header_views(header, payload, &mut depth)?;
+    let views = views.iter().map(ViewRef::to_view).collect();
+    let robot = (header.has_robot != 0).then(|| header.robot.snapshot());
+    Ok(CameraFrame { timestamp_s: header.timestamp_s, frame_id: header.frame_id, views, robot })
+}
+
+/// The cameras of a frame sample, their images borrowed from `payload`: in place where the depth image's bytes lie
+/// aligned for `u16` on a little-endian machine (always, from [`publish_frame`]), else copied into `spill`.
+fn header_views<'a>(
+    header: &'a FrameHeader,
+    payload: &'a [u8],
+    spill: &'a mut Vec<Vec<u16>>,
+) -> Result<Vec<ViewRef<'a>>, IpcError> {
     let id = header.frame_id;
     let bad = |reason: String| IpcError::BadFrame { frame_id: id, reason };
     let n = header.n_views as usize;
     if n > MAX_VIEWS {
         return Err(bad(format!("{n} cameras, at most {MAX_VIEWS}")));
     }
-    let mut views = Vec::with_capacity(n);
+    let mut parts = Vec::with_capacity(n);
     for h in &header.views[..n] {
         let [w, hh] = h.size;
         let px = w as usize * hh as usize;
@@ -630,23 +666,44 @@ pub fn read_frame(header: &FrameHeader, payload: &[u8]) -> Result<CameraFrame, I
         let depth = slice(h.depth_offset, 2 * px).map_err(|_| bad("depth image beyond the payload".into()))?;
         let color = slice(h.color_offset, 3 * px).map_err(|_| bad("colour image beyond the payload".into()))?;
         let name_len = h.name.iter().position(|&b| b == 0).unwrap_or(16);
-        views.push(CameraView {
-            name: String::from_utf8_lossy(&h.name[..name_len]).into_owned(),
-            intrinsics: CameraIntrinsics {
-                width: w,
-                height: hh,
-                fx: h.intrinsics[0],
-                fy: h.intrinsics[1],
-                cx: h.intrinsics[2],
-                cy: h.intrinsics[3],
-            },
-            world_from_camera: h.world_from_camera.isometry(),
-            depth_mm: depth_from_le_bytes(depth),
-            color: color.as_chunks::<3>().0.to_vec(),
-        });
+        let name = std::str::from_utf8(&h.name[..name_len]).map_err(|_| bad("a camera name is not UTF-8".into()))?;
+        // SAFETY: u16 has no invalid bit patterns; `align_to` only yields the aligned middle part.
+        let (pre, mid, _) = unsafe { depth.align_to::<u16>() };
+        let in_place = cfg!(target_endian = "little") && pre.is_empty() && mid.len() == px;
+        parts.push((h, name, depth, color, in_place.then_some(mid)));
     }
-    let robot = (header.has_robot != 0).then(|| header.robot.snapshot());
-    Ok(CameraFrame { timestamp_s: header.timestamp_s, frame_id: id, views, robot })
+    // copies first (they borrow `spill` mutably), then every view
+    for (_, _, depth, _, mid) in &parts {
+        if mid.is_none() {
+            spill.push(depth_from_le_bytes(depth));
+        }
+    }
+    let mut spilled = spill.iter();
+    let views = parts
+        .into_iter()
+        .map(|(h, name, _, color, mid)| {
+            let depth_mm: &[u16] = match mid {
+                Some(m) => m,
+                None => spilled.next().expect("one copy per view not in place"),
+            };
+            let [w, hh] = h.size;
+            ViewRef {
+                name,
+                intrinsics: CameraIntrinsics {
+                    width: w,
+                    height: hh,
+                    fx: h.intrinsics[0],
+                    fy: h.intrinsics[1],
+                    cx: h.intrinsics[2],
+                    cy: h.intrinsics[3],
+                },
+                world_from_camera: h.world_from_camera.isometry(),
+                depth_mm,
+                color: color.as_chunks::<3>().0,
+            }
+        })
+        .collect();
+    Ok(views)
 }
 
 /// How long the client waits for each kind of command before it calls the cell unresponsive (while the cell's
@@ -699,6 +756,7 @@ impl IpcCell {
                 .service_builder(&service_name(&names.frames())?)
                 .publish_subscribe::<[u8]>()
                 .user_header::<FrameHeader>()
+                .payload_alignment(Alignment::new(IMAGE_ALIGN).expect("a power of two"))
                 .open()
                 .map_err(ice("the frames service"))?;
             let state = node
@@ -801,6 +859,30 @@ impl IpcCell {
         f
     }
 
+    /// Asks for a frame and hands its sample, in the shared memory, to `f`.
+    fn with_sample(&mut self, f: &mut SampleUse<'_>) -> Result<(), Failure> {
+        let d = self.deadlines.observe;
+        let r = self.call(Request { kind: RequestKind::Observe as u32, ..Request::default() }, d)?;
+        if let Some(f) = r.failure() {
+            return Err(f);
+        }
+        // the frame was published before the response was sent: it is in the subscriber's queue
+        let t0 = Instant::now();
+        loop {
+            match self.frames.receive() {
+                Ok(Some(s)) if s.user_header().frame_id == r.frame_id => {
+                    return f(s.user_header(), s.payload()).map_err(|e| Failure::NoDough { reason: e.to_string() });
+                }
+                Ok(Some(_)) => continue, // an older frame
+                Ok(None) if t0.elapsed() < Duration::from_secs(1) => std::thread::sleep(Duration::from_micros(100)),
+                _ => {
+                    let reason = format!("frame {} was announced but never arrived", r.frame_id);
+                    return Err(Failure::NoDough { reason });
+                }
+            }
+        }
+    }
+
     /// Sends a request whose response carries no data.
     fn command(&mut self, req: Request, deadline: Duration) -> Result<(), Failure> {
         match self.call(req, deadline)?.failure() {
@@ -839,27 +921,27 @@ fn cell_alive(cell_node: &str) -> bool {
 
 impl Cell for IpcCell {
     fn observe(&mut self) -> Result<CameraFrame, Failure> {
-        let d = self.deadlines.observe;
-        let r = self.call(Request { kind: RequestKind::Observe as u32, ..Request::default() }, d)?;
-        if let Some(f) = r.failure() {
-            return Err(f);
-        }
-        // the frame was published before the response was sent: it is in the subscriber's queue
-        let t0 = Instant::now();
-        loop {
-            match self.frames.receive() {
-                Ok(Some(s)) if s.user_header().frame_id == r.frame_id => {
-                    return read_frame(s.user_header(), s.payload())
-                        .map_err(|e| Failure::NoDough { reason: e.to_string() });
-                }
-                Ok(Some(_)) => continue, // an older frame
-                Ok(None) if t0.elapsed() < Duration::from_secs(1) => std::thread::sleep(Duration::from_micros(100)),
-                _ => {
-                    let reason = format!("frame {} was announced but never arrived", r.frame_id);
-                    return Err(Failure::NoDough { reason });
-                }
-            }
-        }
+        let mut frame = None;
+        self.with_sample(&mut |header, payload| {
+            frame = Some(read_frame(header, payload)?);
+            Ok(())
+        })?;
+        frame.ok_or_else(|| Failure::NoDough { reason: "no frame".into() })
+    }
+
+    fn observe_with(&mut self, use_frame: &mut dyn FnMut(&FrameRef<'_>)) -> Result<(), Failure> {
+        self.with_sample(&mut |header, payload| {
+            let mut spill = Vec::new();
+            let views = header_views(header, payload, &mut spill)?;
+            let frame = FrameRef {
+                timestamp_s: header.timestamp_s,
+                frame_id: header.frame_id,
+                views,
+                robot: (header.has_robot != 0).then(|| header.robot.snapshot()),
+            };
+            use_frame(&frame);
+            Ok(())
+        })
     }
 
     fn robot(&self) -> RobotSnapshot {

@@ -100,6 +100,16 @@ fn every_command_crosses_the_process_boundary_intact() {
         assert!((r.ee_pose.translation.vector - Vector3::new(0.3, 0.0, 0.4)).norm() < 1e-6);
     }
 
+    // lent in place from the shared memory: the same images
+    let mut lent = None;
+    client.observe_with(&mut |f| lent = Some(f.to_frame())).unwrap();
+    let (lent, mut want) = (lent.unwrap(), reference.observe().unwrap());
+    want.views[2].name.truncate(16);
+    assert_eq!(lent.frame_id, want.frame_id);
+    for (g, w) in lent.views.iter().zip(&want.views) {
+        assert_eq!((&g.name, &g.depth_mm, &g.color), (&w.name, &w.depth_mm, &w.color));
+    }
+
     // commands and their failures, reasons and tools included
     client.fetch(ToolKind::PressSquare).unwrap();
     assert_eq!(client.robot().tool, Some(ToolKind::PressSquare));
@@ -124,7 +134,7 @@ fn every_command_crosses_the_process_boundary_intact() {
     client.stop_cell().unwrap();
     let report = server.join().unwrap();
     assert!(report.stopped_by_request);
-    assert_eq!(report.frames, 3);
+    assert_eq!(report.frames, 4);
     // the cell is gone: the next command fails as a lost cell, promptly
     let t = std::time::Instant::now();
     assert!(matches!(client.lift(), Err(Failure::CellGone { .. })));

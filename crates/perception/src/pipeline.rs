@@ -10,7 +10,7 @@ use crate::rgbd::{crop, depth_to_points, fuse_cropped, segment_by_color};
 use crate::surface::poisson_disk_on_mesh;
 use crate::tool_removal::{PosedTool, remove_tool_penetration};
 use nalgebra::{Isometry3, Point3, Vector3};
-use robocook_core::frame::{CameraFrame, CameraView};
+use robocook_core::frame::{CameraFrame, CameraView, FrameRef, ViewRef};
 use robocook_core::mesh::voxel_downsample;
 use robocook_core::tool::{ee_from_tool, tool_spec};
 use robocook_core::{PointCloud, ToolCategory, ToolKind};
@@ -130,16 +130,31 @@ impl Perception {
 
     /// Perceives a frame read from disk (robot state from its metadata).
     pub fn perceive_frame(&mut self, frame: &CameraFrame) -> Result<Perceived, PerceptionError> {
+        self.perceive_frame_ref(&frame.as_frame_ref())
+    }
+
+    /// Perceives a frame whose images are borrowed (e.g. from the IPC cell's shared memory, without a copy).
+    pub fn perceive_frame_ref(&mut self, frame: &FrameRef<'_>) -> Result<Perceived, PerceptionError> {
         let tool = frame.robot.as_ref().and_then(|r| {
             r.tool.map(|tool| ToolState { tool, world_from_ee: r.ee_pose, gripper_width_m: r.gripper_width_m })
         });
-        self.perceive_views(&frame.views, tool.as_ref())
+        self.perceive_view_refs(&frame.views, tool.as_ref())
     }
 
     /// Perceives from the cameras' depth and colour images.
     pub fn perceive_views(
         &mut self,
         views: &[CameraView],
+        tool: Option<&ToolState>,
+    ) -> Result<Perceived, PerceptionError> {
+        let refs: Vec<ViewRef<'_>> = views.iter().map(CameraView::as_view_ref).collect();
+        self.perceive_view_refs(&refs, tool)
+    }
+
+    /// [`Self::perceive_views`] over borrowed images.
+    pub fn perceive_view_refs(
+        &mut self,
+        views: &[ViewRef<'_>],
         tool: Option<&ToolState>,
     ) -> Result<Perceived, PerceptionError> {
         if views.is_empty() {

@@ -4,16 +4,16 @@ use crate::PerceptionError;
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 use robocook_core::PointCloud;
-use robocook_core::frame::CameraView;
+use robocook_core::frame::ViewRef;
 
 /// Back-projects one depth image to points in the camera's optical frame, with the registered colours.
 /// Pixels with depth 0 (no reading) or beyond `max_depth_m` are skipped.
-pub fn depth_to_points(view: &CameraView, max_depth_m: f32) -> Result<PointCloud, PerceptionError> {
+pub fn depth_to_points(view: &ViewRef<'_>, max_depth_m: f32) -> Result<PointCloud, PerceptionError> {
     let k = view.intrinsics;
     let n = (k.width * k.height) as usize;
     if view.depth_mm.len() != n || view.color.len() != n {
         return Err(PerceptionError::BadCamera {
-            camera: view.name.clone(),
+            camera: view.name.to_string(),
             reason: format!(
                 "{} depth and {} colour pixels for {}x{}",
                 view.depth_mm.len(),
@@ -226,7 +226,7 @@ pub fn orient_away(points: &[Point3<f32>], normals: &mut [Vector3<f32>], center:
 #[cfg(test)]
 mod tests {
     use super::*;
-    use robocook_core::frame::CameraIntrinsics;
+    use robocook_core::frame::{CameraIntrinsics, CameraView};
 
     #[test]
     fn hsv_matches_known_values() {
@@ -278,7 +278,7 @@ mod tests {
             depth_mm: depth,
             color: vec![[255, 0, 0]; 8],
         };
-        let c = depth_to_points(&view, 5.0).unwrap();
+        let c = depth_to_points(&view.as_view_ref(), 5.0).unwrap();
         assert_eq!(c.len(), 1);
         let p = c.points[0];
         assert!(
@@ -287,6 +287,6 @@ mod tests {
                 && (p.y + 0.5 / 100.0 * 0.5).abs() < 1e-6
         );
         let bad = CameraView { depth_mm: vec![0; 3], ..view };
-        assert!(matches!(depth_to_points(&bad, 5.0), Err(PerceptionError::BadCamera { .. })));
+        assert!(matches!(depth_to_points(&bad.as_view_ref(), 5.0), Err(PerceptionError::BadCamera { .. })));
     }
 }
