@@ -47,13 +47,26 @@ pub fn perceive_with(perception: &mut Perception) -> impl FnMut(&FrameRef<'_>) -
 }
 
 /// Runs the loop from idle until done or failed: perceive the cell's frame (`perceive`: e.g. [`perceive_with`]), ask
-/// the planner, fetch / return tools, act, lift, perceive again. `on_transition` sees every transition as it happens (progress, recording). A
-/// transition the state machine refuses would be a bug of this loop; it is returned as an error.
+/// the planner, fetch / return tools, act, lift, perceive again. `on_transition` sees every transition as it happens
+/// (progress, recording). A transition the state machine refuses would be a bug of this loop; it is returned as an
+/// error.
 pub fn run(
     cell: &mut dyn Cell,
     planner: &mut dyn Planner,
     perceive: &mut dyn FnMut(&FrameRef<'_>) -> Perceived,
+    on_transition: impl FnMut(&Transition),
+) -> Result<RunReport, crate::state::TransitionError> {
+    run_until(cell, planner, perceive, on_transition, &|| false)
+}
+
+/// [`run`], stopped ([`Failure::Stopped`]) at the first state after `stop()` turns true (Ctrl-C): a command the
+/// cell is running is not interrupted, and the tool it holds stays in the gripper.
+pub fn run_until(
+    cell: &mut dyn Cell,
+    planner: &mut dyn Planner,
+    perceive: &mut dyn FnMut(&FrameRef<'_>) -> Perceived,
     mut on_transition: impl FnMut(&Transition),
+    stop: &dyn Fn() -> bool,
 ) -> Result<RunReport, crate::state::TransitionError> {
     let mut state = State::Idle;
     let mut event = Event::Start;
@@ -64,6 +77,10 @@ pub fn run(
         let t = Transition { from: state, event, to };
         on_transition(&t);
         state = t.to;
+        if !state.is_terminal() && stop() {
+            event = Event::Stop;
+            continue;
+        }
         event = match &state {
             State::Idle => Event::Start,
             State::Perceiving { .. } => {
@@ -205,6 +222,31 @@ mod tests {
         let mut cell = FakeCell { fail_fetch: true, ..Default::default() };
         let r = run(&mut cell, &mut replay(), &mut dough, |_| ()).unwrap();
         assert_eq!(r.end, State::Failed { failure: Failure::ToolMissing { tool: ToolKind::PressSquare }, held: None });
+        assert_eq!(r.returned_after_failure, None);
+    }
+
+    #[test]
+    fn a_stop_request_ends_the_run_at_the_next_state() {
+        let mut cell = FakeCell::default();
+        let acted = std::cell::Cell::new(0);
+        let mut names = Vec::new();
+        // stop once the first action is done
+        let r = run_until(
+            &mut cell,
+            &mut replay(),
+            &mut dough,
+            |t| {
+                if t.to.name() == "lifting" {
+                    acted.set(acted.get() + 1);
+                }
+                names.push(t.to.name());
+            },
+            &|| acted.get() > 0,
+        )
+        .unwrap();
+        assert_eq!(r.end, State::Failed { failure: Failure::Stopped, held: Some(ToolKind::PressSquare) });
+        assert_eq!(cell.acted, 1);
+        assert_eq!(names.last(), Some(&"failed"));
         assert_eq!(r.returned_after_failure, None);
     }
 

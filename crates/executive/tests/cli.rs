@@ -204,11 +204,19 @@ fn run_letter_r_replays_the_real_actions_and_brings_the_dough_nearer_its_target(
         "320x180",
         "--record",
         mcap.to_str().unwrap(),
+        "--png",
+        dir.path().join("stages").to_str().unwrap(),
         "--json",
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["end"], "done");
+    // a picture of the dough before and after each of the two actions
+    for k in 0..3 {
+        let png = image::open(dir.path().join(format!("stages/stage_{k:02}.png"))).expect("a stage picture");
+        assert_eq!((png.width(), png.height()), (960, 480));
+    }
+    assert!(!dir.path().join("stages/stage_03.png").exists());
     assert_eq!(v["actions"], 2);
     assert_eq!(v["tools_on_rack"], true);
     let (cd0, cd1) =

@@ -1,9 +1,10 @@
 //! `robocook run letter X`: the closed loop in the simulated cell, replaying the real letter's recorded actions from
 //! the real initial dough, and the final shape's distance to the letter's target.
+use super::render::{Layer, write_views};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use robocook_executive::cell::Cell;
-use robocook_executive::driver::{Transition, perceive_with, run};
+use robocook_executive::driver::{Transition, perceive_with, run_until};
 use robocook_executive::ipc::{IpcCell, Names};
 use robocook_executive::record::Recorder;
 use robocook_executive::state::State;
@@ -113,6 +114,10 @@ struct LetterArgs {
     /// `robocook inspect FILE` summarises it).
     #[arg(long)]
     record: Option<PathBuf>,
+    /// Write a picture of the perceived dough after each stage into this folder (`stage_00.png` is the start): top
+    /// and side views over the letter's target (grey).
+    #[arg(long)]
+    png: Option<PathBuf>,
     #[command(flatten)]
     report: super::sim::Report,
 }
@@ -161,6 +166,11 @@ fn letter(a: LetterArgs) -> Result<()> {
             record_error.borrow_mut().get_or_insert(e.into());
         }
     };
+    if let Some(dir) = &a.png {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let png_error: std::cell::RefCell<Option<anyhow::Error>> = Default::default();
+    let mut stage = 0;
     let mut perceive_frame = perceive_with(&mut perception);
     let mut perceive = |frame: &robocook_core::frame::FrameRef<'_>| {
         let p = perceive_frame(frame);
@@ -170,30 +180,60 @@ fn letter(a: LetterArgs) -> Result<()> {
                 keep(r.robot(robot, t0.elapsed().as_secs_f64()));
             }
         }
+        if let (Some(dir), Ok(points)) = (&a.png, &p) {
+            // the dough after each stage (orange) over the letter's target (grey), top and side views
+            let path = dir.join(format!("stage_{stage:02}.png"));
+            let layers = [Layer { points: &target, color: [170, 170, 170] }, Layer { points, color: [230, 120, 30] }];
+            if let Err(e) = write_views(&path, &layers) {
+                png_error.borrow_mut().get_or_insert(e);
+            }
+            stage += 1;
+        }
         p
     };
-    let report = run(cell, &mut planner, &mut perceive, |t: &Transition| {
-        if let Some(r) = recorder.borrow_mut().as_mut() {
-            keep(r.transition(t, t0.elapsed().as_secs_f64()));
+    // Ctrl-C: the run stops at the next state (the command the cell is running finishes), the recording is
+    // finished; a second Ctrl-C quits at once. (With --cell ipc, iceoryx2 catches the signal while the executive
+    // waits on the cell: the wait ends as "stopped on request".)
+    let interrupted = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = interrupted.clone();
+    let _ = ctrlc::set_handler(move || {
+        if flag.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            std::process::exit(130);
         }
-        if !json {
-            let what = match &t.to {
-                State::FetchingTool { action } | State::Acting { action } => format!(" {}", action.tool.name()),
-                State::Failed { failure, .. } => format!(": {failure}"),
-                _ => String::new(),
-            };
-            eprintln!("[{:7.1} s] {:>17} -> {}{what}", t0.elapsed().as_secs_f64(), t.event.name(), t.to.name());
-        }
-        transitions.push(serde_json::json!({
-            "t_s": t0.elapsed().as_secs_f64(), "from": t.from.name(), "event": t.event.name(), "to": t.to.name(),
-        }));
-    })?;
+        eprintln!("stopping after the current step (Ctrl-C again to quit at once)");
+    });
+    let stop = || interrupted.load(std::sync::atomic::Ordering::SeqCst);
+    let report = run_until(
+        cell,
+        &mut planner,
+        &mut perceive,
+        |t: &Transition| {
+            if let Some(r) = recorder.borrow_mut().as_mut() {
+                keep(r.transition(t, t0.elapsed().as_secs_f64()));
+            }
+            if !json {
+                let what = match &t.to {
+                    State::FetchingTool { action } | State::Acting { action } => format!(" {}", action.tool.name()),
+                    State::Failed { failure, .. } => format!(": {failure}"),
+                    _ => String::new(),
+                };
+                eprintln!("[{:7.1} s] {:>17} -> {}{what}", t0.elapsed().as_secs_f64(), t.event.name(), t.to.name());
+            }
+            transitions.push(serde_json::json!({
+                "t_s": t0.elapsed().as_secs_f64(), "from": t.from.name(), "event": t.event.name(), "to": t.to.name(),
+            }));
+        },
+        &stop,
+    )?;
     let wall = t0.elapsed().as_secs_f64();
     if let Some(e) = record_error.into_inner() {
         bail!("recording failed: {e:#}");
     }
     if let Some(r) = recorder.into_inner() {
         r.finish()?;
+    }
+    if let Some(e) = png_error.into_inner() {
+        bail!("writing the pictures failed: {e:#}");
     }
     if let State::Failed { failure, held } = &report.end {
         bail!(
