@@ -268,6 +268,27 @@ pub fn read_frame(dir: &Path) -> Result<CameraFrame, CoreError> {
     Ok(CameraFrame { timestamp_s: meta.timestamp_s, frame_id: meta.frame_id, views, robot })
 }
 
+/// One camera's images as PNG files in memory: (16-bit grey depth in millimetres, RGB8 colour), as a frame directory
+/// holds them, fast-compressed (a recording writes them for every frame it keeps).
+pub fn view_pngs(v: &ViewRef<'_>) -> Result<(Vec<u8>, Vec<u8>), CoreError> {
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    let (w, h) = (v.intrinsics.width, v.intrinsics.height);
+    let n = (w * h) as usize;
+    let bad = |reason: String| CoreError::Frame { path: PathBuf::from(v.name), reason };
+    if v.depth_mm.len() != n || v.color.len() != n {
+        return Err(bad(format!("images do not match {w}x{h}")));
+    }
+    let encode = |img: image::DynamicImage| -> Result<Vec<u8>, CoreError> {
+        let mut out = Vec::new();
+        let enc = PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Sub);
+        img.write_with_encoder(enc).map_err(|e| bad(e.to_string()))?;
+        Ok(out)
+    };
+    let depth = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(w, h, v.depth_mm.to_vec()).expect("size checked");
+    let color = image::RgbImage::from_raw(w, h, v.color.as_flattened().to_vec()).expect("size checked");
+    Ok((encode(depth.into())?, encode(color.into())?))
+}
+
 /// Writes a frame directory (created if missing). Returns the path of `frame.json`.
 pub fn write_frame(dir: &Path, frame: &CameraFrame) -> Result<PathBuf, CoreError> {
     std::fs::create_dir_all(dir).map_err(|e| CoreError::io(dir, e))?;

@@ -5,15 +5,18 @@
 //!
 //! Topics: `/executive/transitions` (`robocook.Transition`: time, from, event, to, failure), `/planner/actions`
 //! (`robocook.Action`: tool and parameters), `/perception/particles` (`foxglove.PointCloud`), `/robot/state`
-//! (`robocook.RobotState`: flange pose, gripper width, held tool). Log times are nanoseconds since the run began.
-//! Camera frames are not recorded yet. Python reads and writes the same files (`robocook.data`).
+//! (`robocook.RobotState`: flange pose, gripper width, held tool), and for each camera of each frame perception read
+//! `/camera/NAME/color` and `/camera/NAME/depth` (`foxglove.CompressedImage`, PNG: RGB8, and 16-bit millimetres as in
+//! a frame directory) with `/camera/NAME/calibration` (`foxglove.CameraCalibration`: the intrinsics) and the
+//! camera's pose on `/tf` (`foxglove.FrameTransform`, world to the camera's optical frame). Log times are nanoseconds
+//! since the run began. Python reads and writes the same files (`robocook.data`).
 use crate::driver::Transition;
 use crate::state::State;
 use base64::Engine;
 use mcap::records::MessageHeader;
 use nalgebra::Point3;
 use robocook_core::Action;
-use robocook_core::frame::RobotSnapshot;
+use robocook_core::frame::{FrameRef, RobotSnapshot};
 use std::collections::BTreeMap;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -35,6 +38,7 @@ const TRANSITIONS: &str = "/executive/transitions";
 const ACTIONS: &str = "/planner/actions";
 const PARTICLES: &str = "/perception/particles";
 const ROBOT: &str = "/robot/state";
+const TF: &str = "/tf";
 
 const TRANSITION_SCHEMA: &str = r#"{"title": "robocook.Transition", "type": "object", "properties": {
   "t_s": {"type": "number"}, "from": {"type": "string"}, "event": {"type": "string"}, "to": {"type": "string"},
@@ -57,11 +61,46 @@ const POINT_CLOUD_SCHEMA: &str = r#"{"title": "foxglove.PointCloud", "type": "ob
     "name": {"type": "string"}, "offset": {"type": "integer"}, "type": {"type": "integer"}}}},
   "data": {"type": "string", "contentEncoding": "base64"}}}"#;
 
+const TIME: &str = r#"{"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}"#;
+/// Foxglove's CompressedImage, JSON-encoded.
+fn compressed_image_schema() -> String {
+    format!(
+        r#"{{"title": "foxglove.CompressedImage", "type": "object", "properties": {{"timestamp": {TIME},
+  "frame_id": {{"type": "string"}}, "data": {{"type": "string", "contentEncoding": "base64"}},
+  "format": {{"type": "string"}}}}}}"#
+    )
+}
+/// Foxglove's CameraCalibration (pinhole, no distortion), JSON-encoded.
+fn calibration_schema() -> String {
+    let nums = r#"{"type": "array", "items": {"type": "number"}}"#;
+    format!(
+        r#"{{"title": "foxglove.CameraCalibration", "type": "object", "properties": {{"timestamp": {TIME},
+  "frame_id": {{"type": "string"}}, "width": {{"type": "integer"}}, "height": {{"type": "integer"}},
+  "distortion_model": {{"type": "string"}}, "D": {nums}, "K": {nums}, "R": {nums}, "P": {nums}}}}}"#
+    )
+}
+/// Foxglove's FrameTransform, JSON-encoded.
+fn frame_transform_schema() -> String {
+    let xyz = r#"{"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}}"#;
+    let q = r#"{"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}}"#;
+    format!(
+        r#"{{"title": "foxglove.FrameTransform", "type": "object", "properties": {{"timestamp": {TIME},
+  "parent_frame_id": {{"type": "string"}}, "child_frame_id": {{"type": "string"}}, "translation": {xyz},
+  "rotation": {q}}}}}"#
+    )
+}
+
+fn stamp(t_s: f64) -> serde_json::Value {
+    serde_json::json!({"sec": t_s.floor() as i64, "nsec": ((t_s - t_s.floor()) * 1e9) as i64})
+}
+
 /// Writes one run's recording.
 pub struct Recorder {
     writer: mcap::Writer<BufWriter<std::fs::File>>,
     path: PathBuf,
-    channels: BTreeMap<&'static str, u16>,
+    channels: BTreeMap<String, u16>,
+    /// Schema ids by name, for the channels made as cameras appear.
+    schemas: BTreeMap<&'static str, u16>,
     sequence: u32,
 }
 
@@ -80,12 +119,31 @@ impl Recorder {
         ] {
             let schema_id = writer.add_schema(name, "jsonschema", schema.as_bytes()).map_err(|e| io(&e))?;
             let id = writer.add_channel(schema_id, topic, "json", &BTreeMap::new()).map_err(|e| io(&e))?;
-            channels.insert(topic, id);
+            channels.insert(topic.to_string(), id);
         }
-        Ok(Self { writer, path: path.to_path_buf(), channels, sequence: 0 })
+        let mut schemas = BTreeMap::new();
+        for (name, schema) in [
+            ("foxglove.CompressedImage", compressed_image_schema()),
+            ("foxglove.CameraCalibration", calibration_schema()),
+            ("foxglove.FrameTransform", frame_transform_schema()),
+        ] {
+            schemas.insert(name, writer.add_schema(name, "jsonschema", schema.as_bytes()).map_err(|e| io(&e))?);
+        }
+        Ok(Self { writer, path: path.to_path_buf(), channels, schemas, sequence: 0 })
     }
 
-    fn write(&mut self, topic: &'static str, t_s: f64, value: &serde_json::Value) -> Result<(), RecordError> {
+    /// The channel of `topic`, made with the schema `schema` the first time.
+    fn channel(&mut self, topic: &str, schema: &'static str) -> Result<u16, RecordError> {
+        if let Some(&id) = self.channels.get(topic) {
+            return Ok(id);
+        }
+        let id =
+            self.writer.add_channel(self.schemas[schema], topic, "json", &BTreeMap::new()).map_err(|e| self.err(&e))?;
+        self.channels.insert(topic.to_string(), id);
+        Ok(id)
+    }
+
+    fn write(&mut self, topic: &str, t_s: f64, value: &serde_json::Value) -> Result<(), RecordError> {
         let ns = (t_s.max(0.0) * 1e9) as u64;
         let header =
             MessageHeader { channel_id: self.channels[topic], sequence: self.sequence, log_time: ns, publish_time: ns };
@@ -123,7 +181,7 @@ impl Recorder {
     pub fn particles(&mut self, points: &[Point3<f32>], t_s: f64) -> Result<(), RecordError> {
         let bytes: Vec<u8> = points.iter().flat_map(|p| [p.x, p.y, p.z]).flat_map(f32::to_le_bytes).collect();
         let v = serde_json::json!({
-            "timestamp": {"sec": t_s.floor() as i64, "nsec": ((t_s - t_s.floor()) * 1e9) as i64},
+            "timestamp": stamp(t_s),
             "frame_id": "world",
             "pose": {"position": {"x": 0, "y": 0, "z": 0}, "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
             "point_stride": 12,
@@ -143,6 +201,41 @@ impl Recorder {
             "gripper_width_m": r.gripper_width_m, "tool": r.tool.map(|t| t.name()),
         });
         self.write(ROBOT, t_s, &v)
+    }
+
+    /// Records a camera frame: per camera its colour and depth images (PNG), its intrinsics and its pose.
+    pub fn frame(&mut self, frame: &FrameRef<'_>, t_s: f64) -> Result<(), RecordError> {
+        let b64 = |b: &[u8]| base64::engine::general_purpose::STANDARD.encode(b);
+        for v in &frame.views {
+            let (depth, color) = robocook_core::frame::view_pngs(v).map_err(|e| self.err(&e))?;
+            let cam = v.name;
+            for (kind, png) in [("color", color), ("depth", depth)] {
+                let topic = format!("/camera/{cam}/{kind}");
+                self.channel(&topic, "foxglove.CompressedImage")?;
+                let msg =
+                    serde_json::json!({"timestamp": stamp(t_s), "frame_id": cam, "data": b64(&png), "format": "png"});
+                self.write(&topic, t_s, &msg)?;
+            }
+            let k = v.intrinsics;
+            let topic = format!("/camera/{cam}/calibration");
+            self.channel(&topic, "foxglove.CameraCalibration")?;
+            let msg = serde_json::json!({
+                "timestamp": stamp(t_s), "frame_id": cam, "width": k.width, "height": k.height,
+                "distortion_model": "plumb_bob", "D": [0.0, 0.0, 0.0, 0.0, 0.0],
+                "K": [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
+                "R": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+                "P": [k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+            });
+            self.write(&topic, t_s, &msg)?;
+            self.channel(TF, "foxglove.FrameTransform")?;
+            let (p, q) = (v.world_from_camera.translation.vector, v.world_from_camera.rotation.coords);
+            let msg = serde_json::json!({
+                "timestamp": stamp(t_s), "parent_frame_id": "world", "child_frame_id": cam,
+                "translation": {"x": p.x, "y": p.y, "z": p.z}, "rotation": {"x": q.x, "y": q.y, "z": q.z, "w": q.w},
+            });
+            self.write(TF, t_s, &msg)?;
+        }
+        Ok(())
     }
 
     /// Closes the current chunk and writes it to disk: a run killed after this reads back up to here.
@@ -169,6 +262,8 @@ pub struct Run {
     pub robot: Vec<serde_json::Value>,
     /// Every particle cloud recorded, in order, with its time (s since the run began).
     pub particles: Vec<(f64, Vec<Point3<f32>>)>,
+    /// Every camera image recorded, in order: (time s, camera, `color` or `depth`, the PNG file's bytes).
+    pub images: Vec<(f64, String, String, Vec<u8>)>,
     /// `Some(why)` when the file ends before its summary (a run that was killed): everything before is here.
     pub cut_short: Option<String>,
 }
@@ -215,6 +310,13 @@ pub fn read_run(path: &Path) -> Result<Run, RecordError> {
                     .collect();
                 run.particles.push((m.log_time as f64 * 1e-9, points));
             }
+            topic if topic.starts_with("/camera/") && (topic.ends_with("/color") || topic.ends_with("/depth")) => {
+                let data = value["data"].as_str().unwrap_or_default();
+                let png = base64::engine::general_purpose::STANDARD.decode(data).map_err(|e| io(&e))?;
+                let (rest, kind) = topic.rsplit_once('/').expect("topic has a kind");
+                let cam = rest.trim_start_matches("/camera/").to_string();
+                run.images.push((m.log_time as f64 * 1e-9, cam, kind.to_string(), png));
+            }
             _ => {}
         }
     }
@@ -250,8 +352,27 @@ mod tests {
             r.transition(t, k as f64).unwrap();
         }
         r.particles(&pts, 5.0).unwrap();
+        let view = robocook_core::frame::CameraView {
+            name: "cam1".into(),
+            intrinsics: robocook_core::frame::CameraIntrinsics::d415(8, 4),
+            world_from_camera: nalgebra::Isometry3::translation(0.1, 0.2, 0.3),
+            depth_mm: (0..32).map(|i| 400 + i * 9).collect(),
+            color: (0..32).map(|i| [i as u8, 2 * i as u8, 7]).collect(),
+        };
+        let frame =
+            robocook_core::frame::CameraFrame { timestamp_s: 5.5, frame_id: 2, views: vec![view.clone()], robot: None };
+        r.frame(&frame.as_frame_ref(), 5.5).unwrap();
         r.finish().unwrap();
         let run = read_run(&path).unwrap();
+        // the camera's images read back exact, as a frame directory's PNGs would
+        assert_eq!(run.images.len(), 2);
+        let (t, cam, kind, png) = &run.images[1];
+        assert_eq!((*t, cam.as_str(), kind.as_str()), (5.5, "cam1", "depth"));
+        let depth = image::load_from_memory(png).unwrap().into_luma16();
+        assert_eq!(depth.into_raw(), view.depth_mm);
+        let color = image::load_from_memory(&run.images[0].3).unwrap().into_rgb8();
+        assert_eq!(color.into_raw(), view.color.as_flattened());
+        assert_eq!((run.counts["/camera/cam1/calibration"], run.counts["/tf"]), (1, 1));
         assert_eq!(run.cut_short, None);
         let to: Vec<&str> = run.transitions.iter().map(|t| t["to"].as_str().unwrap()).collect();
         assert_eq!(to, ["perceiving", "planning", "fetching_tool", "acting", "lifting"]);

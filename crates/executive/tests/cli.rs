@@ -234,6 +234,12 @@ fn run_letter_r_replays_the_real_actions_and_brings_the_dough_nearer_its_target(
     assert_eq!(r["transitions"].as_array().unwrap().len(), names.len());
     assert_eq!(r["actions"].as_array().unwrap().len(), 2);
     assert_eq!(r["last_particles"], 300);
+    // the cameras' frames perception read: colour and depth per camera, three frames
+    for cam in 0..4 {
+        for kind in ["color", "depth", "calibration"] {
+            assert_eq!(r["messages"][format!("/camera/cam{cam}/{kind}")], 3, "cam{cam} {kind}");
+        }
+    }
     assert!(!robocook(&["inspect", "/nonexistent.mcap"]).status.success());
     // a letter without a recording, and a missing data folder: clear errors
     for bad in [&["run", "letter", "Z"][..], &["run", "letter", "R", "--data", "/nonexistent"][..]] {

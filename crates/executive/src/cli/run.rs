@@ -174,6 +174,9 @@ fn letter(a: LetterArgs) -> Result<()> {
     let mut perceive_frame = perceive_with(&mut perception);
     let mut perceive = |frame: &robocook_core::frame::FrameRef<'_>| {
         let p = perceive_frame(frame);
+        if let Some(r) = recorder.borrow_mut().as_mut() {
+            keep(r.frame(frame, t0.elapsed().as_secs_f64()));
+        }
         if let (Some(r), Ok(points)) = (recorder.borrow_mut().as_mut(), &p) {
             keep(r.particles(points, t0.elapsed().as_secs_f64()));
             if let Some(robot) = &frame.robot {
