@@ -56,10 +56,7 @@ impl Names {
     pub fn with_prefix(prefix: &str) -> Result<Self, IpcError> {
         let ok = !prefix.is_empty() && prefix.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
         if !ok {
-            return Err(IpcError::Iceoryx {
-                what: "the IPC prefix",
-                detail: format!("'{prefix}': use letters, digits, - and _"),
-            });
+            return Err(IpcError::BadPrefix { prefix: prefix.into() });
         }
         Ok(Self { prefix: prefix.into() })
     }
@@ -343,6 +340,12 @@ pub enum IpcError {
         /// How long the client waited, ms.
         waited_ms: u64,
     },
+    /// The service names' prefix is not usable.
+    #[error("IPC prefix '{prefix}': use letters, digits, - and _")]
+    BadPrefix {
+        /// The prefix given.
+        prefix: String,
+    },
     /// A frame does not fit the contract.
     #[error("frame {frame_id}: {reason}")]
     BadFrame {
@@ -393,7 +396,7 @@ type FrameSubscriber = Subscriber<ipc::Service, [u8], FrameHeader>;
 pub struct ServeOptions {
     /// Bytes of the first frames' shared memory (it grows by powers of two when a frame is bigger).
     pub initial_frame_bytes: usize,
-    /// Called after each command with its kind and how it ended (progress output).
+    /// Print each command and how it ended, as it is answered.
     pub verbose: bool,
 }
 
