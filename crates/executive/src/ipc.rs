@@ -386,6 +386,19 @@ fn service_name(s: &str) -> Result<ServiceName, IpcError> {
     ServiceName::new(s).map_err(ice("service name"))
 }
 
+/// The frames service as both sides must see it: byte slices with a [`FrameHeader`], [`IMAGE_ALIGN`]-aligned.
+fn frames_service(
+    node: &Node<ipc::Service>,
+    names: &Names,
+) -> Result<iceoryx2::service::builder::publish_subscribe::Builder<[u8], FrameHeader, ipc::Service>, IpcError> {
+    let align = Alignment::new(IMAGE_ALIGN).expect("a power of two");
+    Ok(node
+        .service_builder(&service_name(&names.frames())?)
+        .publish_subscribe::<[u8]>()
+        .user_header::<FrameHeader>()
+        .payload_alignment(align))
+}
+
 type FramePublisher = Publisher<ipc::Service, [u8], FrameHeader>;
 /// What reads a frame sample in place: its header and payload.
 type SampleUse<'a> = dyn FnMut(&FrameHeader, &[u8]) -> Result<(), IpcError> + 'a;
@@ -421,13 +434,7 @@ pub struct ServeReport {
 pub fn serve(cell: &mut dyn Cell, names: &Names, opts: &ServeOptions) -> Result<ServeReport, IpcError> {
     prepare();
     let node = node(&names.cell_node())?;
-    let frames = node
-        .service_builder(&service_name(&names.frames())?)
-        .publish_subscribe::<[u8]>()
-        .user_header::<FrameHeader>()
-        .payload_alignment(Alignment::new(IMAGE_ALIGN).expect("a power of two"))
-        .open_or_create()
-        .map_err(ice("the frames service"))?;
+    let frames = frames_service(&node, names)?.open_or_create().map_err(ice("the frames service"))?;
     let frame_pub: FramePublisher = frames
         .publisher_builder()
         .initial_max_slice_len(opts.initial_frame_bytes)
@@ -755,13 +762,7 @@ impl IpcCell {
                 .request_response::<Request, Response>()
                 .open()
                 .map_err(ice("the command service"))?;
-            let frames = node
-                .service_builder(&service_name(&names.frames())?)
-                .publish_subscribe::<[u8]>()
-                .user_header::<FrameHeader>()
-                .payload_alignment(Alignment::new(IMAGE_ALIGN).expect("a power of two"))
-                .open()
-                .map_err(ice("the frames service"))?;
+            let frames = frames_service(&node, names)?.open().map_err(ice("the frames service"))?;
             let state = node
                 .service_builder(&service_name(&names.state())?)
                 .publish_subscribe::<RobotState>()
