@@ -105,6 +105,9 @@ impl Grid {
 /// Cells next to each face of the grid where the walls act (inflow removed), as PlasticineLab's `bound`.
 pub const WALL: usize = 3;
 
+/// Particles per task of the first pass (a multiple of every SVD lane count).
+const CHUNK: usize = 256;
+
 /// Planes of the grid per slab of the particle-to-grid pass (at least 3: a particle writes three planes).
 const SLAB: usize = 4;
 
@@ -324,26 +327,49 @@ impl Mpm {
         let yield_strain = self.material.yield_stress / (2.0 * mu);
         let (p_mass, origin) = (self.p_mass, self.grid.origin);
         let stress_scale = -dt * self.p_vol * 4.0 * inv_dx * inv_dx;
-        let per_particle = (&self.x, &self.v, &self.c, &mut self.f);
-        let out = (&mut s.base, &mut s.momentum, &mut s.affine);
-        let (bl, bh) = (per_particle.0.par_iter(), per_particle.1.par_iter());
-        bl.zip(bh)
-            .zip(per_particle.2.par_iter())
-            .zip(per_particle.3.par_iter_mut())
-            .zip(out.0.par_iter_mut())
-            .zip(out.1.par_iter_mut())
-            .zip(out.2.par_iter_mut())
+        // in chunks: the chunk's deformations first, their SVDs in vectors ([`svd3::svd_many`]), then the rest
+        let chunks = (
+            self.x.par_chunks(CHUNK),
+            self.v.par_chunks(CHUNK),
+            self.c.par_chunks(CHUNK),
+            self.f.par_chunks_mut(CHUNK),
+            s.base.par_chunks_mut(CHUNK),
+            s.momentum.par_chunks_mut(CHUNK),
+            s.affine.par_chunks_mut(CHUNK),
+        );
+        let box_of = |b: &[[u32; 3]]| {
+            b.iter().fold(([u32::MAX; 3], [0; 3]), |(lo, hi), b| {
+                ([0, 1, 2].map(|k| lo[k].min(b[k])), [0, 1, 2].map(|k| hi[k].max(b[k])))
+            })
+        };
+        chunks
+            .0
+            .zip(chunks.1)
+            .zip(chunks.2)
+            .zip(chunks.3)
+            .zip(chunks.4)
+            .zip(chunks.5)
+            .zip(chunks.6)
             .map(|((((((x, v), c), f), base), mom), aff)| {
-                let g = (x - origin) * inv_dx;
-                *base = [0, 1, 2].map(|a| (g[a] - 0.5).floor() as u32);
-                let new_f = (Matrix3::identity() + c * dt) * *f;
-                let (new_f, r) = plastic_return(new_f, yield_strain);
-                *f = new_f;
-                let j = new_f.determinant();
-                let tau = (new_f - r) * new_f.transpose() * (2.0 * mu) + Matrix3::identity() * (lam * j * (j - 1.0));
-                *aff = tau * stress_scale + c * p_mass;
-                *mom = v * p_mass;
-                (*base, *base)
+                let n = x.len();
+                let mut trial = [Matrix3::zeros(); CHUNK];
+                for ((t, c), f) in trial.iter_mut().zip(c).zip(f.iter()) {
+                    *t = (Matrix3::identity() + c * dt) * *f;
+                }
+                let mut svds = [(Matrix3::zeros(), Vector3::zeros(), Matrix3::zeros()); CHUNK];
+                crate::svd3::svd_many(&trial[..n], &mut svds[..n]);
+                for i in 0..n {
+                    let g = (x[i] - origin) * inv_dx;
+                    base[i] = [0, 1, 2].map(|a| (g[a] - 0.5).floor() as u32);
+                    let (new_f, r) = plastic_return(trial[i], &svds[i], yield_strain);
+                    f[i] = new_f;
+                    let j = new_f.determinant();
+                    let tau =
+                        (new_f - r) * new_f.transpose() * (2.0 * mu) + Matrix3::identity() * (lam * j * (j - 1.0));
+                    aff[i] = tau * stress_scale + c[i] * p_mass;
+                    mom[i] = v[i] * p_mass;
+                }
+                box_of(base)
             })
             .reduce(
                 || ([u32::MAX; 3], [0; 3]),
@@ -395,22 +421,29 @@ impl Mpm {
                 let fx = (x[p] - origin) * inv_dx - Vector3::new(b[0] as f32, b[1] as f32, b[2] as f32);
                 let w = weights(&fx);
                 let (mv, aff) = (momentum[p], affine[p]);
+                // mv + aff (node - x): the part at the base node, then steps of aff's columns per node along each axis
+                let at_base = mv - aff * fx * dx;
+                let step = [aff.column(0) * dx, aff.column(1) * dx, aff.column(2) * dx];
+                let mut mi = at_base;
                 for i in 0..3 {
                     let row = (b[0] as usize + i - first_plane) * plane;
+                    let mut mj = mi;
                     for j in 0..3 {
                         let col = row + (b[1] as usize + j) * nz + b[2] as usize;
                         let wij = w[i][0] * w[j][1];
+                        let mut m = mj;
                         for k in 0..3 {
                             let weight = wij * w[k][2];
-                            let dpos = Vector3::new(i as f32 - fx.x, j as f32 - fx.y, k as f32 - fx.z) * dx;
-                            let m = (mv + aff * dpos) * weight;
                             let node = &mut chunk[col + k];
-                            node[0] += m.x;
-                            node[1] += m.y;
-                            node[2] += m.z;
+                            node[0] += m.x * weight;
+                            node[1] += m.y * weight;
+                            node[2] += m.z * weight;
                             node[3] += weight * p_mass;
+                            m += step[2];
                         }
+                        mj += step[1];
                     }
+                    mi += step[0];
                 }
             }
         };
@@ -484,22 +517,29 @@ impl Mpm {
             |(((x, v), c), b)| {
                 let fx = (*x - g.origin) * inv_dx - Vector3::new(b[0] as f32, b[1] as f32, b[2] as f32);
                 let w = weights(&fx);
+                // nv = sum w v_node; the affine sum w v_node (node - x)^T as sum w v_node (i, j, k)^T - nv fx^T,
+                // the first part summed per plane, row and node
                 let mut nv = Vector3::zeros();
-                let mut nc = Matrix3::zeros();
+                let mut by_node = Matrix3::zeros();
                 for i in 0..3 {
+                    let mut plane_sum = Vector3::zeros();
                     for j in 0..3 {
                         let col = (b[0] as usize + i) * plane + (b[1] as usize + j) * nz + b[2] as usize;
                         let wij = w[i][0] * w[j][1];
+                        let mut row_sum = Vector3::zeros();
                         for k in 0..3 {
-                            let weight = wij * w[k][2];
                             let n = &nodes[col + k];
-                            let gv = Vector3::new(n[0], n[1], n[2]);
-                            let dpos = Vector3::new(i as f32 - fx.x, j as f32 - fx.y, k as f32 - fx.z);
-                            nv += gv * weight;
-                            nc += gv * dpos.transpose() * (4.0 * inv_dx * weight);
+                            let wv = Vector3::new(n[0], n[1], n[2]) * (wij * w[k][2]);
+                            row_sum += wv;
+                            by_node.column_mut(2).axpy(k as f32, &wv, 1.0);
                         }
+                        plane_sum += row_sum;
+                        by_node.column_mut(1).axpy(j as f32, &row_sum, 1.0);
                     }
+                    nv += plane_sum;
+                    by_node.column_mut(0).axpy(i as f32, &plane_sum, 1.0);
                 }
+                let nc = (by_node - nv * fx.transpose()) * (4.0 * inv_dx);
                 *v = nv;
                 *c = nc;
                 *x = (*x + nv * dt).zip_zip_map(&lo, &hi, |p, l, h| p.clamp(l, h));
@@ -520,11 +560,13 @@ fn weights(fx: &Vector3<f32>) -> [[f32; 3]; 3] {
 }
 
 /// Von Mises return mapping on the Hencky strain (PlasticineLab's `von_mises`): the deviatoric part of
-/// `log(sigma)` is brought back to `yield_strain`. Returns the new deformation gradient and the rotation `U V^T` of
-/// the trial one (for the fixed-corotated stress).
+/// `log(sigma)` is brought back to `yield_strain`. `svd` is the trial gradient `f`'s, with proper rotations
+/// ([`crate::svd3`]: the smallest singular value takes the sign of `det f`, an inverted element shows as a negative
+/// value, as Taichi's `svd`). Returns the new deformation gradient and the rotation `U V^T` of the trial one (for
+/// the fixed-corotated stress).
 #[inline]
-fn plastic_return(f: Matrix3<f32>, yield_strain: f32) -> (Matrix3<f32>, Matrix3<f32>) {
-    let (u, sig, vt) = svd_rotations(f);
+fn plastic_return(f: Matrix3<f32>, svd: &crate::svd3::Svd, yield_strain: f32) -> (Matrix3<f32>, Matrix3<f32>) {
+    let (u, sig, vt) = svd;
     let r = u * vt;
     let eps = sig.map(|s| s.max(0.05).ln());
     let mean = eps.sum() / 3.0;
@@ -538,13 +580,6 @@ fn plastic_return(f: Matrix3<f32>, yield_strain: f32) -> (Matrix3<f32>, Matrix3<
     } else {
         (f, r)
     }
-}
-
-/// SVD with proper rotations ([`crate::svd3`]): `f = U diag(sig) V^T` with `det U = det V = 1`; the smallest
-/// singular value takes the sign of `det f` (an inverted element shows as a negative value, as Taichi's `svd`).
-#[inline]
-fn svd_rotations(f: Matrix3<f32>) -> (Matrix3<f32>, Vector3<f32>, Matrix3<f32>) {
-    crate::svd3::svd(&f)
 }
 
 /// The contact of a grid node with a rigid body, after PlasticineLab's: in the thin band outside the body, and with
