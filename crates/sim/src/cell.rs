@@ -216,14 +216,8 @@ impl Cell {
         let dough = &mut self.dough;
         for q in qs {
             self.rigid.move_to_paced(q, dt, min_steps, |rigid| {
-                if in_dough {
-                    let (lo, hi) = contact_box(dough);
-                    let bodies = rigid.boundaries(lo, hi);
-                    if !bodies.is_empty() {
-                        dough.bodies = bodies;
-                        dough.substep();
-                        substeps += 1;
-                    }
+                if in_dough && ContactWatch::step(rigid, dough) {
+                    substeps += 1;
                 }
                 each(rigid, dough);
             })?;
@@ -235,7 +229,7 @@ impl Cell {
     /// Substeps with no body until the dough is at rest (no particle faster than 2 mm/s) or `max` substeps.
     fn settle(&mut self, max: usize) -> usize {
         for k in 0..max {
-            if self.dough.velocities().iter().all(|v| v.norm() < 0.002) {
+            if self.dough.velocities().iter().all(|v| v.norm() < REST_SPEED) {
                 return k;
             }
             self.dough.substep();
@@ -327,11 +321,7 @@ impl Cell {
         for k in 1..=n {
             let w = w0 + (width - w0) * k as f32 / n as f32;
             self.rigid.move_arm(q, w, dt)?;
-            let (lo, hi) = contact_box(&self.dough);
-            let bodies = self.rigid.boundaries(lo, hi);
-            if !bodies.is_empty() {
-                self.dough.bodies = bodies;
-                self.dough.substep();
+            if ContactWatch::step(&self.rigid, &mut self.dough) {
                 substeps += 1;
             }
             each(&self.rigid, &self.dough);
@@ -602,6 +592,49 @@ pub fn check_robot_limits(tool: ToolKind, params: &[f32], dough: DoughExtent) ->
     }
 }
 
+/// Whether the dough needs simulating, step by step of the arm: when a collider comes within [`CONTACT_MARGIN_M`]
+/// of it. The colliders in the dough's box grown by the margin are the candidates; while the dough is at rest (no
+/// particle faster than [`REST_SPEED`]) only those within the margin of the box itself count (a finer test than the
+/// colliders' own boxes, which for a turned finger reach far beyond it), so a gripper coming down open beside the
+/// dough costs no substeps. (The dough does not change while it is not simulated.) A convex hull of the particles
+/// would be finer still, but parry's distances of the finger meshes to the hull of 10k particles on a lattice came
+/// out wrong both ways (0 for a finger 6 mm away; 6.3 mm for one 6.2 mm away); to a box they are right (tested).
+struct ContactWatch;
+
+/// Below this speed of every particle the dough is at rest, m/s.
+const REST_SPEED: f32 = 0.002;
+
+impl ContactWatch {
+    /// One MPM substep with the colliders near the dough as its boundaries, if any is near; whether it ran.
+    fn step(rigid: &RigidCell, dough: &mut Mpm) -> bool {
+        let (lo, hi) = contact_box(dough);
+        let bodies = rigid.boundaries(lo, hi);
+        if bodies.is_empty() {
+            return false;
+        }
+        if dough.velocities().iter().all(|v| v.norm_squared() < REST_SPEED * REST_SPEED) {
+            let (lo, hi) = contact_box(dough);
+            let (lo, hi) = (lo.add_scalar(CONTACT_MARGIN_M), hi.add_scalar(-CONTACT_MARGIN_M));
+            if bodies.iter().all(|b| farther_than(b, (lo, hi), CONTACT_MARGIN_M)) {
+                return false;
+            }
+        }
+        dough.bodies = bodies;
+        dough.substep();
+        dough.bodies.clear();
+        true
+    }
+}
+
+/// Whether body `b` is more than `margin` from the box `lo..hi` (world frame).
+fn farther_than(b: &crate::RigidBoundary, (lo, hi): (Vector3<f32>, Vector3<f32>), margin: f32) -> bool {
+    use parry3d::math::{Pose, Vector};
+    let (half, centre) = ((hi - lo) / 2.0, (lo + hi) / 2.0);
+    let cuboid = parry3d::shape::Cuboid::new(Vector::new(half.x, half.y, half.z));
+    let world_box = Pose::from_translation(Vector::new(centre.x, centre.y, centre.z));
+    parry3d::query::distance(&b.pose, b.shape.as_ref(), &world_box, &cuboid).is_ok_and(|d| d.distance > margin)
+}
+
 /// The dough's bounding box grown by [`CONTACT_MARGIN_M`].
 fn contact_box(dough: &Mpm) -> (Vector3<f32>, Vector3<f32>) {
     let x = dough.positions();
@@ -643,6 +676,45 @@ mod tests {
         assert!(check_params(ToolKind::PressSquare, &[0.0, f32::NAN, 0.01], ext).is_err());
         assert!(check_params(ToolKind::PressSquare, &[0.0, 0.0, 0.01], ext).is_ok());
         assert_eq!(cell.configuration(), q0);
+    }
+
+    #[test]
+    fn the_distance_of_each_rod_finger_to_the_doughs_box_is_right() {
+        use parry3d::math::{Pose, Vector};
+        use parry3d::shape::{SharedShape, TriMeshFlags};
+        use std::f32::consts::PI;
+        // the real initial block's particles and their box
+        let dough = scene::dough_block(Material::builtin("dough").unwrap(), 0.004, 0).unwrap();
+        let pts: Vec<Vector> = dough.positions().iter().map(|p| Vector::new(p.x, p.y, p.z)).collect();
+        let (lo, hi) = contact_box(&dough);
+        let (lo, hi) = (lo.add_scalar(CONTACT_MARGIN_M), hi.add_scalar(-CONTACT_MARGIN_M));
+        let spacing = dough.particle_volume().cbrt();
+        for part in &tool_spec(ToolKind::GripperSymRod).parts {
+            let vertices: Vec<Vector> = part.mesh.vertices.iter().map(|p| Vector::new(p.x, p.y, p.z)).collect();
+            let flags = TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES;
+            let shape = SharedShape::trimesh_with_flags(vertices.clone(), part.mesh.indices.clone(), flags).unwrap();
+            // turned about z, upright and upside down (as the arm holds it), beside the dough's +x and -x sides, the
+            // lowest point 2 mm over the table, 6 mm out
+            for (yaw, flip) in [0.0f32, 0.7, 2.356, 3.0, -1.2].into_iter().flat_map(|y| [(y, 0.0), (y, PI)]) {
+                let turn = Pose::rotation(Vector::new(0.0, 0.0, yaw)) * Pose::rotation(Vector::new(flip, 0.0, 0.0));
+                let turned: Vec<Vector> = vertices.iter().map(|v| turn * *v).collect();
+                let (min_x, max_x) = turned.iter().fold((f32::MAX, f32::MIN), |(a, b), v| (a.min(v.x), b.max(v.x)));
+                let min_z = turned.iter().map(|v| v.z).fold(f32::MAX, f32::min);
+                for x in [hi.x + 0.006 - min_x, lo.x - 0.006 - max_x] {
+                    let pose = Pose::from_translation(Vector::new(x, 0.5 * (lo.y + hi.y), 0.002 - min_z)) * turn;
+                    // the nearest particle is at least as far as the box, and the box's surface is within a particle
+                    // spacing of a particle
+                    let gap = pts
+                        .iter()
+                        .map(|p| (*p - shape.project_point(&pose, *p, false).point).length())
+                        .fold(f32::MAX, f32::min);
+                    let b = crate::RigidBoundary::new(shape.clone(), pose);
+                    let at = format!("{} turned {yaw}, {flip} at x {x}", part.name);
+                    assert!(farther_than(&b, (lo, hi), gap - spacing), "{at}: within {gap} - {spacing}");
+                    assert!(!farther_than(&b, (lo, hi), gap + 1e-4), "{at}: beyond {gap}");
+                }
+            }
+        }
     }
 
     #[test]

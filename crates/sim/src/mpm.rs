@@ -111,6 +111,15 @@ const CHUNK: usize = 256;
 /// Planes of the grid per slab of the particle-to-grid pass (at least 3: a particle writes three planes).
 const SLAB: usize = 4;
 
+/// The cell's mass scaling ([`MpmParams::mass_scale`]). The tools move the dough at a few cm/s, where its inertia is
+/// negligible beside its yield stress (the inertial stress rho v^2 is ~3 Pa against 1500), so the standard
+/// quasi-static device of explicit solvers applies: more inertia, the same weight, a 4x longer stable substep.
+/// Measured on a rod pinch at 4 mm cells (`examples/bench_actions.rs`, `DUMP`): the final particles lie 0.29 mm
+/// (mean; 1.1 mm at most) from the same pinch without scaling, a Chamfer distance of 0.57 mm between the two, well
+/// under a cell and the ~5 mm between two perceptions of one surface; 32 and 64 gave 0.76 and 1.12 mm and saved
+/// little more (the settling after an action takes the same substeps whatever the scale).
+pub const QUASI_STATIC_MASS_SCALE: f32 = 16.0;
+
 /// Solver settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MpmParams {
@@ -121,23 +130,30 @@ pub struct MpmParams {
     /// PlasticineLab's contact softness, per metre: a node at distance `d` outside a body feels it with weight
     /// `min(exp(-d softness), 1)`, and only where that exceeds 0.1.
     pub contact_softness: f32,
+    /// Mass scaling for quasi-static work: the dough's inertia is this many times its mass, and gravity acts on it
+    /// as on the true mass (its weight, and so the stress it bears at rest, do not change). The stable substep grows
+    /// with its square root. 1 is plain dynamics. See [`MpmParams::for_grid`].
+    pub mass_scale: f32,
 }
 
 impl MpmParams {
-    /// Gravity down and PlasticineLab's contact band (its softness 666 on a grid of 64 cells per unit, scaled to
-    /// `dx`); `dt` from [`MpmParams::stable_dt`].
+    /// Gravity down, PlasticineLab's contact band (its softness 666 on a grid of 64 cells per unit, scaled to
+    /// `dx`), [`QUASI_STATIC_MASS_SCALE`], and `dt` from [`MpmParams::stable_dt`].
     pub fn for_grid(material: &Material, dx: f32) -> Self {
+        let mass_scale = QUASI_STATIC_MASS_SCALE;
         Self {
-            dt: Self::stable_dt(material, dx),
+            dt: Self::stable_dt(material, dx, mass_scale),
             gravity: Vector3::new(0.0, 0.0, -9.81),
             contact_softness: 666.0 / (64.0 * dx),
+            mass_scale,
         }
     }
 
-    /// A substep the elastic waves cannot outrun: 0.3 dx over the P-wave speed.
-    pub fn stable_dt(material: &Material, dx: f32) -> f32 {
+    /// A substep the elastic waves cannot outrun: 0.3 dx over the P-wave speed (in the dough of `mass_scale`
+    /// times its density).
+    pub fn stable_dt(material: &Material, dx: f32, mass_scale: f32) -> f32 {
         let (mu, lam) = material.lame();
-        0.3 * dx / ((lam + 2.0 * mu) / material.density).sqrt()
+        0.3 * dx / ((lam + 2.0 * mu) / (material.density * mass_scale)).sqrt()
     }
 }
 
@@ -194,8 +210,13 @@ impl Mpm {
         if !(particle_volume > 0.0) || !particle_volume.is_finite() {
             return Err(bad("particle volume", format!("must be > 0, got {particle_volume}")));
         }
-        if !(params.dt > 0.0) || !params.dt.is_finite() || !params.gravity.iter().all(|g| g.is_finite()) {
-            return Err(bad("parameters", format!("need a finite dt > 0 and finite gravity, got {params:?}")));
+        let finite_dt = params.dt > 0.0 && params.dt.is_finite();
+        let scale_ok = params.mass_scale >= 1.0 && params.mass_scale.is_finite();
+        if !finite_dt || !params.gravity.iter().all(|g| g.is_finite()) || !scale_ok {
+            return Err(bad(
+                "parameters",
+                format!("need a finite dt > 0, finite gravity and a finite mass scale >= 1, got {params:?}"),
+            ));
         }
         if grid.size.iter().any(|&s| s < 2 * WALL + 2) || grid.nodes() > u32::MAX as usize {
             return Err(bad("grid", format!("each axis needs at least {} nodes, got {:?}", 2 * WALL + 2, grid.size)));
@@ -276,8 +297,8 @@ impl Mpm {
         self.time
     }
 
-    /// The grid's mass after the last substep's particle-to-grid pass, kg, over the nodes that pass wrote (for checks:
-    /// it equals the particles' mass up to rounding).
+    /// The grid's mass after the last substep's particle-to-grid pass, kg, over the nodes that pass wrote, without the
+    /// mass scaling (for checks: it equals the particles' mass up to rounding).
     pub fn grid_mass(&self) -> f64 {
         let s = &self.scratch;
         if s.nodes.is_empty() {
@@ -292,7 +313,7 @@ impl Mpm {
                 m += s.nodes[row + lo[2] as usize..row + hi[2] as usize + 3].iter().map(|n| n[3] as f64).sum::<f64>();
             }
         }
-        m
+        m / self.params.mass_scale as f64
     }
 
     /// Advances `n` substeps.
@@ -325,7 +346,7 @@ impl Mpm {
         let (dt, inv_dx) = (self.params.dt, 1.0 / self.grid.dx);
         let (mu, lam) = self.material.lame();
         let yield_strain = self.material.yield_stress / (2.0 * mu);
-        let (p_mass, origin) = (self.p_mass, self.grid.origin);
+        let (p_mass, origin) = (self.p_mass * self.params.mass_scale, self.grid.origin);
         let stress_scale = -dt * self.p_vol * 4.0 * inv_dx * inv_dx;
         // in chunks: the chunk's deformations first, their SVDs in vectors ([`svd3::svd_many`]), then the rest
         let chunks = (
@@ -360,7 +381,8 @@ impl Mpm {
                 crate::svd3::svd_many(&trial[..n], &mut svds[..n]);
                 for i in 0..n {
                     let g = (x[i] - origin) * inv_dx;
-                    base[i] = [0, 1, 2].map(|a| (g[a] - 0.5).floor() as u32);
+                    // g - 0.5 > 0 inside the usable box ([`Grid::particle_bounds`]): truncation is the floor
+                    base[i] = [0, 1, 2].map(|a| (g[a] - 0.5) as u32);
                     let (new_f, r) = plastic_return(trial[i], &svds[i], yield_strain);
                     f[i] = new_f;
                     let j = new_f.determinant();
@@ -408,7 +430,8 @@ impl Mpm {
             s.order[fill[slab] as usize] = p as u32;
             fill[slab] += 1;
         }
-        let (inv_dx, dx, p_mass, origin) = (1.0 / self.grid.dx, self.grid.dx, self.p_mass, self.grid.origin);
+        let (inv_dx, dx, origin) = (1.0 / self.grid.dx, self.grid.dx, self.grid.origin);
+        let p_mass = self.p_mass * self.params.mass_scale;
         let (x, order, start) = (&self.x, &s.order, &s.slab_start);
         let (base, momentum, affine) = (&s.base, &s.momentum, &s.affine);
         let scatter = |first_plane: usize, slab: usize, chunk: &mut [[f32; 4]]| {
@@ -434,11 +457,11 @@ impl Mpm {
                         let mut m = mj;
                         for k in 0..3 {
                             let weight = wij * w[k][2];
-                            let node = &mut chunk[col + k];
-                            node[0] += m.x * weight;
-                            node[1] += m.y * weight;
-                            node[2] += m.z * weight;
-                            node[3] += weight * p_mass;
+                            // momentum and mass as one 4-vector
+                            let m4 = [m.x, m.y, m.z, p_mass];
+                            for (n, m) in chunk[col + k].iter_mut().zip(m4) {
+                                *n += m * weight;
+                            }
                             m += step[2];
                         }
                         mj += step[1];
@@ -460,7 +483,9 @@ impl Mpm {
         let g = self.grid;
         let [nx, ny, nz] = g.size;
         let plane = ny * nz;
-        let (dt, gravity, softness) = (self.params.dt, self.params.gravity, self.params.contact_softness);
+        let (dt, softness) = (self.params.dt, self.params.contact_softness);
+        // the weight of the true mass on the scaled inertia
+        let gravity = self.params.gravity / self.params.mass_scale;
         // a body acts on nodes closer than the distance where its contact weight falls to 0.1
         let band = std::f32::consts::LN_10 / softness;
         let shallow = 0.5 * self.grid.dx;
@@ -520,25 +545,30 @@ impl Mpm {
                 // nv = sum w v_node; the affine sum w v_node (node - x)^T as sum w v_node (i, j, k)^T - nv fx^T,
                 // the first part summed per plane, row and node
                 let mut nv = Vector3::zeros();
-                let mut by_node = Matrix3::zeros();
+                // the columns of sum w v_node (i, j, k)^T
+                let mut by_node = [Vector3::zeros(); 3];
                 for i in 0..3 {
-                    let mut plane_sum = Vector3::zeros();
+                    let (mut plane_sum, mut plane_j, mut plane_k) =
+                        (Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
                     for j in 0..3 {
                         let col = (b[0] as usize + i) * plane + (b[1] as usize + j) * nz + b[2] as usize;
                         let wij = w[i][0] * w[j][1];
-                        let mut row_sum = Vector3::zeros();
-                        for k in 0..3 {
+                        let wv = |k: usize| {
                             let n = &nodes[col + k];
-                            let wv = Vector3::new(n[0], n[1], n[2]) * (wij * w[k][2]);
-                            row_sum += wv;
-                            by_node.column_mut(2).axpy(k as f32, &wv, 1.0);
-                        }
-                        plane_sum += row_sum;
-                        by_node.column_mut(1).axpy(j as f32, &row_sum, 1.0);
+                            Vector3::new(n[0], n[1], n[2]) * (wij * w[k][2])
+                        };
+                        let (w0, w1, w2) = (wv(0), wv(1), wv(2));
+                        let row = w0 + w1 + w2;
+                        plane_sum += row;
+                        plane_j += row * j as f32;
+                        plane_k += w1 + w2 * 2.0;
                     }
                     nv += plane_sum;
-                    by_node.column_mut(0).axpy(i as f32, &plane_sum, 1.0);
+                    by_node[0] += plane_sum * i as f32;
+                    by_node[1] += plane_j;
+                    by_node[2] += plane_k;
                 }
+                let by_node = Matrix3::from_columns(&by_node);
                 let nc = (by_node - nv * fx.transpose()) * (4.0 * inv_dx);
                 *v = nv;
                 *c = nc;

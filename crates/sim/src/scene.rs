@@ -89,7 +89,8 @@ pub fn taichi_peer(positions: Vec<Vector3<f32>>) -> Result<Mpm, SimError> {
     };
     let dx = 1.0 / 64.0;
     let grid = Grid { origin: Vector3::zeros(), dx, size: [64; 3] };
-    let params = MpmParams { dt: 1e-4, gravity: Vector3::new(0.0, 0.0, -30.0), contact_softness: 666.0 };
+    let params =
+        MpmParams { dt: 1e-4, gravity: Vector3::new(0.0, 0.0, -30.0), contact_softness: 666.0, mass_scale: 1.0 };
     let n = positions.len().max(1);
     let mut sim = Mpm::new(grid, params, material, positions, 0.2 * 0.2 * 0.12 / n as f32)?;
     sim.table = Some(Table { height: 3.0 * dx, friction: None });
