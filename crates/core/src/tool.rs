@@ -345,15 +345,45 @@ fn connector(z1: f32) -> TriMeshData {
 /// Knife (`cutter_planar`): a 10 cm x 2 mm blade, 6 cm tall below the connector, edge at z = 0.09.
 fn design_knife() -> TriMeshData {
     let mut m = connector(0.03);
-    m.append(&TriMeshData::cuboid(Point3::new(0.0, 0.0, 0.06), Vector3::new(0.05, 0.001, 0.03)));
+    let [hx, hy, hz] = KNIFE_BLADE.half_extents;
+    m.append(&TriMeshData::cuboid(Point3::new(0.0, 0.0, KNIFE_BLADE.centre_z), Vector3::new(hx, hy, hz)));
     m
 }
+
+/// The knife's blade in the tool frame: a cuboid centred on the tool's z axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BladeBox {
+    /// Half its length (tool x), thickness (tool y) and height (tool z), m.
+    pub half_extents: [f32; 3],
+    /// Its centre's z, m (the edge is at `centre_z + half_extents[2]`, the tool's tip).
+    pub centre_z: f32,
+}
+
+/// The circle cutter's wall in the tool frame: a tube about the tool's z axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TubeWall {
+    /// Inner and outer radius, m.
+    pub inner_radius: f32,
+    /// Outer radius, m.
+    pub outer_radius: f32,
+    /// Its top and its cutting edge's z, m (the edge is the tool's tip).
+    pub z0: f32,
+    /// The cutting edge's z, m.
+    pub z1: f32,
+}
+
+/// The circle cutter's wall: 8 cm across, 1.5 mm thick, 4 cm tall.
+pub const CIRCLE_CUTTER_WALL: TubeWall = TubeWall { inner_radius: 0.0385, outer_radius: 0.04, z0: 0.05, z1: 0.09 };
+
+/// The knife's blade: 10 cm long, 2 mm thick, 6 cm tall under the connector.
+pub const KNIFE_BLADE: BladeBox = BladeBox { half_extents: [0.05, 0.001, 0.03], centre_z: 0.06 };
 
 /// Circle cutter: an 8 cm ring (1.5 mm wall, 4 cm tall) on a stem; the skin it cuts is about 8 cm across.
 fn design_circle_cutter() -> TriMeshData {
     let mut m = connector(0.03);
     m.append(&TriMeshData::cylinder_z([0.0, 0.0], 0.006, 0.03, 0.05, 24));
-    m.append(&TriMeshData::tube_z([0.0, 0.0], 0.0385, 0.04, 0.05, 0.09, 64));
+    let w = CIRCLE_CUTTER_WALL;
+    m.append(&TriMeshData::tube_z([0.0, 0.0], w.inner_radius, w.outer_radius, w.z0, w.z1, 64));
     m
 }
 

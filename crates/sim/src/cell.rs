@@ -13,7 +13,7 @@ use crate::arm::DOF;
 use crate::camera::{DepthSensor, Painted, Rig, View, colors};
 use crate::rigid::RigidCell;
 use crate::surface::dough_surface;
-use crate::{Material, Mpm, SimError, scene};
+use crate::{Blade, BladeShape, Material, Mpm, SimError, scene};
 use nalgebra::{Isometry3, Translation3, Vector3};
 use robocook_core::ToolKind;
 use robocook_core::frame::{CameraFrame, RobotSnapshot};
@@ -43,6 +43,11 @@ pub const DX_RANGE_M: std::ops::RangeInclusive<f32> = 0.002..=0.01;
 pub const CAMERA_SIDE_RANGE: std::ops::RangeInclusive<u32> = 16..=4096;
 /// How far a roller rolls after pressing (the reference's 0.12 m), m.
 pub const ROLL_DISTANCE_M: f32 = 0.12;
+/// How high over the table the edge of the knife or the circle cutter stops, m: through the dough, not into the table.
+pub const KNIFE_EDGE_CLEARANCE_M: f32 = 0.0005;
+/// The gap the knife and the circle cutter leave in the dough, m: its 2 mm blade and a little more, so that the two pieces stand apart by
+/// more than the particles' spacing at 4 mm cells (2 mm) plus its jitter.
+pub const KNIFE_KERF_M: f32 = 0.004;
 /// Keyframes recorded per action (the reference's 15).
 pub const KEYFRAMES: usize = 15;
 
@@ -278,22 +283,54 @@ impl Cell {
     /// offset by (x, y), down until the tip is `z` above the dough's lowest point, back up. Parameters out of the
     /// tool's bounds (for the dough as it is now), of the wrong count or not finite are refused before anything
     /// moves.
-    pub fn press(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
+    pub fn press(&mut self, params: &[f32], each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
         let (tool, centre, bottom) =
             self.ready_for("press", &[ToolCategory::Press, ToolCategory::Punch], "a press or a punch", params)?;
         let (x, y, z) = (params[0], params[1], params[2]);
         let theta = params.get(3).copied().unwrap_or(0.0);
         // the rack holds each tool at a yaw of its own; the press keeps the reference's: the tool's x along world x
-        let top = self.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
         let (cx, cy) = (centre.x + x, centre.y + y);
-        let at = |tip_z: f32| Self::tool_with_tip_at(tool, Vector3::new(cx, cy, tip_z), theta);
+        self.plunge(tool, params, [cx, cy], bottom + z, theta, each)
+    }
+
+    /// The held knife's or circle cutter's action `{x, y}` (fetch it first). The knife: its blade across world x at
+    /// the dough's centre + x, its middle at the centre's y + y. The circle cutter: centred on the dough's centre +
+    /// (x, y). Either comes straight down through the dough until its edge is [`KNIFE_EDGE_CLEARANCE_M`] over the
+    /// table, and lifts. The dough feels the tool's mesh as every tool's, and the blade itself as a [`Blade`]: the
+    /// dough on its two sides no longer moves as one (a 2 mm blade would slip between the nodes of a 4 mm grid), and
+    /// it leaves a kerf of [`KNIFE_KERF_M`]. 15 keyframes: 8 down, 7 up.
+    pub fn cut(&mut self, params: &[f32], each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
+        let (tool, centre, _) =
+            self.ready_for("cut", &[ToolCategory::Planar], "the knife or the circle cutter", params)?;
+        // the knife's blade (tool x) along world y, its thin side (tool y) along world x; the ring looks the same
+        // turned
+        let yaw = match tool {
+            ToolKind::CutterPlanar => std::f32::consts::FRAC_PI_2,
+            ToolKind::CutterCircular => 0.0,
+            _ => return Err(SimError::BadInput { what: "cut", reason: not_simulated(tool) }),
+        };
+        self.plunge(tool, params, [centre.x + params[0], centre.y + params[1]], KNIFE_EDGE_CLEARANCE_M, yaw, each)
+    }
+
+    /// Straight down over (x, y) until the tool's tip is at `tip_z`, and back up, the tool turned by `yaw`: presses,
+    /// punches and the knife.
+    fn plunge(
+        &mut self,
+        tool: ToolKind,
+        params: &[f32],
+        [cx, cy]: [f32; 2],
+        tip_z: f32,
+        yaw: f32,
+        mut each: impl FnMut(&RigidCell, &Mpm),
+    ) -> Result<ActionRecord, SimError> {
+        let top = self.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
+        let at = |tip_z: f32| Self::tool_with_tip_at(tool, Vector3::new(cx, cy, tip_z), yaw);
         self.travel(&at(SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
         self.travel(&at(top + APPROACH_M), TRAVEL_SPEED, false, |_, _| ())?;
         // down and up in the dough: keyframes evenly over the way
-        let target = bottom + z;
         let mut keyframes = Vec::with_capacity(KEYFRAMES);
         let mut substeps = 0;
-        let legs = [at(target), at(top + APPROACH_M)];
+        let legs = [at(tip_z), at(top + APPROACH_M)];
         let per_leg = [KEYFRAMES.div_ceil(2), KEYFRAMES / 2];
         for (goal, &frames) in legs.iter().zip(&per_leg) {
             let from = self.rigid.fingertip();
@@ -427,7 +464,8 @@ impl Cell {
     }
 
     /// The held tool's action with `params`: [`Cell::press`] for presses and punches, [`Cell::grip`] for grippers,
-    /// [`Cell::roll`] for rollers. Other tools are refused ([`is_simulated`]).
+    /// [`Cell::roll`] for rollers, [`Cell::cut`] for the knife and the circle cutter. Other tools are refused
+    /// ([`is_simulated`]).
     pub fn act(&mut self, params: &[f32], each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
         let tool = self
             .rigid
@@ -437,6 +475,7 @@ impl Cell {
             ToolCategory::Press | ToolCategory::Punch => self.press(params, each),
             ToolCategory::Gripper => self.grip(params, each),
             ToolCategory::Roller => self.roll(params, each),
+            _ if matches!(tool, ToolKind::CutterPlanar | ToolKind::CutterCircular) => self.cut(params, each),
             _ => Err(SimError::BadInput { what: "act", reason: not_simulated(tool) }),
         }
     }
@@ -515,12 +554,19 @@ pub fn check_params(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Resul
 
 /// Whether the cell simulates `tool`'s action ([`Cell::act`]): grippers, presses, punches and rollers so far.
 pub fn is_simulated(tool: ToolKind) -> bool {
-    matches!(tool.category(), ToolCategory::Gripper | ToolCategory::Press | ToolCategory::Punch | ToolCategory::Roller)
+    matches!(tool, ToolKind::CutterPlanar | ToolKind::CutterCircular)
+        || matches!(
+            tool.category(),
+            ToolCategory::Gripper | ToolCategory::Press | ToolCategory::Punch | ToolCategory::Roller
+        )
 }
 
 /// Why `tool`'s action cannot run in the cell.
 pub fn not_simulated(tool: ToolKind) -> String {
-    format!("{} is not simulated in the cell yet (so far: grippers, presses, punches, rollers)", tool.name())
+    format!(
+        "{} is not simulated in the cell yet (so far: grippers, presses, punches, rollers, the knife, the circle cutter)",
+        tool.name()
+    )
 }
 
 /// The parameter count of `tool`'s action.
@@ -620,10 +666,41 @@ impl ContactWatch {
             }
         }
         dough.bodies = bodies;
+        dough.blade = rigid.held().and_then(|t| blade_of(t, &rigid.tool_pose(t), dough.grid().dx));
         dough.substep();
         dough.bodies.clear();
+        dough.blade = None;
         true
     }
+}
+
+/// The blade of a cutting tool (the knife, the circle cutter; `None` for others) as the dough sees it, the tool at
+/// `world_from_tool` ([`robocook_core::tool::KNIFE_BLADE`], [`robocook_core::tool::CIRCLE_CUTTER_WALL`]), on a grid
+/// of spacing `dx`: it parts the dough half a cell under its edge.
+fn blade_of(tool: ToolKind, world_from_tool: &Isometry3<f32>, dx: f32) -> Option<Blade> {
+    let axis = |v: Vector3<f32>| world_from_tool.rotation * v;
+    let at = |z: f32| (world_from_tool * nalgebra::Point3::new(0.0, 0.0, z)).coords;
+    let (edge_z, height, shape) = match tool {
+        ToolKind::CutterPlanar => {
+            let b = robocook_core::tool::KNIFE_BLADE;
+            let [half_length, _, half_height] = b.half_extents;
+            let flat = BladeShape::Flat { normal: axis(Vector3::y()), along: axis(Vector3::x()), half_length };
+            (b.centre_z + half_height, 2.0 * half_height, flat)
+        }
+        ToolKind::CutterCircular => {
+            let w = robocook_core::tool::CIRCLE_CUTTER_WALL;
+            (w.z1, w.z1 - w.z0, BladeShape::Ring { radius: 0.5 * (w.inner_radius + w.outer_radius) })
+        }
+        _ => return None,
+    };
+    Some(Blade {
+        edge: at(edge_z),
+        up: axis(-Vector3::z()),
+        height,
+        shape,
+        half_kerf: 0.5 * KNIFE_KERF_M,
+        below: 0.5 * dx,
+    })
 }
 
 /// Whether body `b` is more than `margin` from the box `lo..hi` (world frame).

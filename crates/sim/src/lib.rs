@@ -27,4 +27,4 @@ pub mod svd3;
 
 pub use boundary::{RigidBoundary, Table};
 pub use material::Material;
-pub use mpm::{Grid, Mpm, MpmParams, SimError};
+pub use mpm::{Blade, BladeShape, Grid, Mpm, MpmParams, SimError};

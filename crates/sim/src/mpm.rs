@@ -157,6 +157,85 @@ impl MpmParams {
     }
 }
 
+/// A thin blade cutting the dough (the knife): where it is, the dough on its two sides exchanges no momentum through
+/// the grid (a particle scatters to and gathers from only the nodes on its own side, its weights renormalised: the
+/// compatible particle-in-cell transfer of Hu et al. 2018, the MLS-MPM paper, for cutting), and no particle comes
+/// nearer its plane than `half_kerf`. A particle takes the side it is on when the blade first reaches it and keeps
+/// it while the blade is there, so none crosses over. The blade's own mesh acts as a body besides
+/// ([`Mpm::bodies`]); this is what a blade thinner than a cell cannot do through the nodes alone.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Blade {
+    /// The middle of the cutting edge (of a ring: the centre of its circle), m.
+    pub edge: Vector3<f32>,
+    /// Unit direction from the edge up the blade.
+    pub up: Vector3<f32>,
+    /// The blade's height over its edge, m.
+    pub height: f32,
+    /// Its shape across.
+    pub shape: BladeShape,
+    /// Half the gap it leaves, m.
+    pub half_kerf: f32,
+    /// How far under its edge it already parts the dough, m (so that the last layer of particles over the table,
+    /// which the edge stops short of, is cut too).
+    pub below: f32,
+}
+
+/// The shape of a [`Blade`] across its height.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BladeShape {
+    /// A flat blade (the knife): its plane's unit normal, the unit direction along its edge, half the edge's length.
+    Flat {
+        /// Unit normal of the plane.
+        normal: Vector3<f32>,
+        /// Unit direction along the edge.
+        along: Vector3<f32>,
+        /// Half the edge's length, m.
+        half_length: f32,
+    },
+    /// A ring about the `up` axis through `edge` (the circle cutter's wall), of this radius, m.
+    Ring {
+        /// Radius of the wall's middle, m.
+        radius: f32,
+    },
+}
+
+impl Blade {
+    /// The side of the blade `p` is on (+1 along its normal: a flat blade's normal, a ring's outside; -1 the other
+    /// side) where the blade is: over its edge (less `below`), under its top, within a flat blade's length, within
+    /// `reach` of it; 0 elsewhere. Also the signed distance to its middle surface and the normal there.
+    #[inline]
+    fn side(&self, p: &Vector3<f32>, reach: f32) -> (i8, f32, Vector3<f32>) {
+        let r = p - self.edge;
+        let h = r.dot(&self.up);
+        let (d, n, within) = match self.shape {
+            BladeShape::Flat { normal, along, half_length } => {
+                (r.dot(&normal), normal, r.dot(&along).abs() <= half_length)
+            }
+            BladeShape::Ring { radius } => {
+                let radial = r - self.up * h;
+                let rho = radial.norm();
+                let n = if rho > 1e-9 { radial / rho } else { Vector3::x() };
+                (rho - radius, n, true)
+            }
+        };
+        let here = within && d.abs() <= reach && h >= -self.below && h <= self.height;
+        (
+            if !here {
+                0
+            } else if d >= 0.0 {
+                1
+            } else {
+                -1
+            },
+            d,
+            n,
+        )
+    }
+}
+
+/// How far from a blade the particles and nodes take sides, in cells (a particle reaches 1.5 cells).
+const BLADE_REACH_CELLS: f32 = 2.0;
+
 /// The dough: particles, the grid they move on, and what they touch.
 pub struct Mpm {
     grid: Grid,
@@ -173,6 +252,10 @@ pub struct Mpm {
     pub table: Option<Table>,
     /// The rigid bodies the dough touches (tools, fingers, mold), moved by their velocities each substep.
     pub bodies: Vec<RigidBoundary>,
+    /// A blade cutting the dough, if any (set before a substep, like the bodies).
+    pub blade: Option<Blade>,
+    /// Each particle's side of the blade (0: none), kept from substep to substep while the blade is there.
+    side: Vec<i8>,
     scratch: Scratch,
     time: f64,
 }
@@ -242,6 +325,8 @@ impl Mpm {
             p_mass,
             table: None,
             bodies: Vec::new(),
+            blade: None,
+            side: Vec::new(),
             scratch: Scratch::default(),
             time: 0.0,
         })
@@ -325,6 +410,7 @@ impl Mpm {
 
     /// One substep of `params.dt`.
     pub fn substep(&mut self) {
+        self.take_sides();
         let (lo, hi) = self.particles_to_momentum();
         self.particles_to_grid(lo, hi);
         self.grid_update(lo, hi);
@@ -333,6 +419,29 @@ impl Mpm {
             b.advance(self.params.dt);
         }
         self.time += self.params.dt as f64;
+    }
+
+    /// Each particle's side of the blade: the side it is on where the blade has just reached it, the side it had
+    /// while the blade stays, none elsewhere or without a blade.
+    fn take_sides(&mut self) {
+        let Some(blade) = self.blade else {
+            if !self.side.is_empty() {
+                self.side.clear();
+            }
+            return;
+        };
+        let reach = BLADE_REACH_CELLS * self.grid.dx;
+        self.side.resize(self.x.len(), 0);
+        self.side.par_iter_mut().zip(self.x.par_iter()).for_each(|(s, x)| {
+            let (now, _, _) = blade.side(x, reach);
+            *s = if now == 0 {
+                0
+            } else if *s == 0 {
+                now
+            } else {
+                *s
+            };
+        });
     }
 
     /// Pass 1: each particle's deformation, plasticity and stress; its momentum and affine matrix for the grid.
@@ -434,6 +543,7 @@ impl Mpm {
         let p_mass = self.p_mass * self.params.mass_scale;
         let (x, order, start) = (&self.x, &s.order, &s.slab_start);
         let (base, momentum, affine) = (&s.base, &s.momentum, &s.affine);
+        let (side, blade, grid) = (&self.side, self.blade, self.grid);
         let scatter = |first_plane: usize, slab: usize, chunk: &mut [[f32; 4]]| {
             if slab >= slabs {
                 return;
@@ -443,6 +553,11 @@ impl Mpm {
                 let b = base[p];
                 let fx = (x[p] - origin) * inv_dx - Vector3::new(b[0] as f32, b[1] as f32, b[2] as f32);
                 let w = weights(&fx);
+                // a particle on one side of a blade: the other side's nodes get nothing
+                let sided = match (side.get(p).copied().unwrap_or(0), blade) {
+                    (s, Some(blade)) if s != 0 => Some(compatible(&grid, &blade, s, b, &w)),
+                    _ => None,
+                };
                 let (mv, aff) = (momentum[p], affine[p]);
                 // mv + aff (node - x): the part at the base node, then steps of aff's columns per node along each axis
                 let at_base = mv - aff * fx * dx;
@@ -456,7 +571,10 @@ impl Mpm {
                         let wij = w[i][0] * w[j][1];
                         let mut m = mj;
                         for k in 0..3 {
-                            let weight = wij * w[k][2];
+                            let weight = match &sided {
+                                Some(c) => c[i][j][k],
+                                None => wij * w[k][2],
+                            };
                             // momentum and mass as one 4-vector
                             let m4 = [m.x, m.y, m.z, p_mass];
                             for (n, m) in chunk[col + k].iter_mut().zip(m4) {
@@ -538,10 +656,18 @@ impl Mpm {
         let (dt, inv_dx) = (self.params.dt, 1.0 / g.dx);
         let (lo, hi) = g.particle_bounds();
         let (nodes, base) = (&self.scratch.nodes, &self.scratch.base);
-        self.x.par_iter_mut().zip(self.v.par_iter_mut()).zip(self.c.par_iter_mut()).zip(base.par_iter()).for_each(
-            |(((x, v), c), b)| {
+        let (blade, side) = (self.blade, &self.side);
+        let sides = side.par_iter().copied().chain(rayon::iter::repeat_n(0i8, self.x.len() - side.len()));
+        self.x
+            .par_iter_mut()
+            .zip(self.v.par_iter_mut())
+            .zip(self.c.par_iter_mut())
+            .zip(base.par_iter())
+            .zip(sides)
+            .for_each(|((((x, v), c), b), s)| {
                 let fx = (*x - g.origin) * inv_dx - Vector3::new(b[0] as f32, b[1] as f32, b[2] as f32);
                 let w = weights(&fx);
+                let sided = blade.filter(|_| s != 0).map(|blade| (blade, compatible(&g, &blade, s, *b, &w)));
                 // nv = sum w v_node; the affine sum w v_node (node - x)^T as sum w v_node (i, j, k)^T - nv fx^T,
                 // the first part summed per plane, row and node
                 let mut nv = Vector3::zeros();
@@ -555,7 +681,11 @@ impl Mpm {
                         let wij = w[i][0] * w[j][1];
                         let wv = |k: usize| {
                             let n = &nodes[col + k];
-                            Vector3::new(n[0], n[1], n[2]) * (wij * w[k][2])
+                            let weight = match &sided {
+                                Some((_, c)) => c[i][j][k],
+                                None => wij * w[k][2],
+                            };
+                            Vector3::new(n[0], n[1], n[2]) * weight
                         };
                         let (w0, w1, w2) = (wv(0), wv(1), wv(2));
                         let row = w0 + w1 + w2;
@@ -572,10 +702,51 @@ impl Mpm {
                 let nc = (by_node - nv * fx.transpose()) * (4.0 * inv_dx);
                 *v = nv;
                 *c = nc;
-                *x = (*x + nv * dt).zip_zip_map(&lo, &hi, |p, l, h| p.clamp(l, h));
-            },
-        );
+                let mut nx = *x + nv * dt;
+                if let Some((blade, _)) = &sided {
+                    // never nearer the plane than half the kerf, on its own side
+                    let (_, d, n) = blade.side(&nx, f32::INFINITY);
+                    let (d, n) = (d * s as f32, n * s as f32);
+                    if d < blade.half_kerf {
+                        nx += n * (blade.half_kerf - d);
+                        let vn = v.dot(&n);
+                        if vn < 0.0 {
+                            *v -= n * vn;
+                        }
+                    }
+                }
+                *x = nx.zip_zip_map(&lo, &hi, |p, l, h| p.clamp(l, h));
+            });
     }
+}
+
+/// The weights of a particle on side `s` of `blade` with base cell `b` and per-axis weights `w`, each node's weight
+/// kept only where the node is not on the blade's other side, renormalised to sum to one (all as they were when the
+/// particle's own side has no node at all).
+#[inline]
+fn compatible(grid: &Grid, blade: &Blade, s: i8, b: [u32; 3], w: &[[f32; 3]; 3]) -> [[[f32; 3]; 3]; 3] {
+    let reach = BLADE_REACH_CELLS * grid.dx;
+    let mut out = [[[0.0f32; 3]; 3]; 3];
+    let mut total = 0.0;
+    for i in 0..3 {
+        for j in 0..3 {
+            for k in 0..3 {
+                let node = [b[0] as usize + i, b[1] as usize + j, b[2] as usize + k];
+                let pos = grid.origin + Vector3::new(node[0] as f32, node[1] as f32, node[2] as f32) * grid.dx;
+                let (ns, _, _) = blade.side(&pos, reach);
+                let weight = w[i][0] * w[j][1] * w[k][2];
+                if ns == 0 || ns == s {
+                    out[i][j][k] = weight;
+                    total += weight;
+                }
+            }
+        }
+    }
+    if total <= 1e-6 {
+        return std::array::from_fn(|i| std::array::from_fn(|j| std::array::from_fn(|k| w[i][0] * w[j][1] * w[k][2])));
+    }
+    out.iter_mut().flatten().flatten().for_each(|x| *x /= total);
+    out
 }
 
 /// Quadratic B-spline weights per axis for the offsets 0, 1, 2 from the base cell; `fx` in [0.5, 1.5).

@@ -4,7 +4,7 @@ use robocook_core::ToolKind;
 use robocook_core::tool::tool_spec;
 use robocook_sim::Material;
 use robocook_sim::camera::colors;
-use robocook_sim::cell::{Cell, KEYFRAMES};
+use robocook_sim::cell::{Cell, KEYFRAMES, KNIFE_KERF_M};
 
 #[test]
 fn the_arm_fetches_a_press_presses_the_dough_and_puts_the_press_back() {
@@ -140,4 +140,134 @@ fn the_arm_fetches_a_roller_presses_and_rolls_the_dough_flatter_and_longer() {
     assert_eq!(cell.dough.total_mass(), m0);
     cell.put_back().unwrap();
     assert_eq!(cell.rigid.held(), None);
+}
+
+/// The connected components of the particles, two particles joined when closer than `r`: each component's size,
+/// largest first.
+fn components(points: &[nalgebra::Vector3<f32>], r: f32) -> Vec<usize> {
+    let labels = component_labels(points, r);
+    let mut sizes = std::collections::HashMap::new();
+    for l in labels {
+        *sizes.entry(l).or_insert(0usize) += 1;
+    }
+    let mut sizes: Vec<usize> = sizes.into_values().collect();
+    sizes.sort_unstable_by(|a, b| b.cmp(a));
+    sizes
+}
+
+/// Each particle's component (as [`components`]), as the index of one particle of it.
+fn component_labels(points: &[nalgebra::Vector3<f32>], r: f32) -> Vec<usize> {
+    let mut parent: Vec<usize> = (0..points.len()).collect();
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    let cell = |p: &nalgebra::Vector3<f32>| [0, 1, 2].map(|a| (p[a] / r).floor() as i64);
+    let mut grid: std::collections::HashMap<[i64; 3], Vec<usize>> = std::collections::HashMap::new();
+    for (i, p) in points.iter().enumerate() {
+        grid.entry(cell(p)).or_default().push(i);
+    }
+    for (i, p) in points.iter().enumerate() {
+        let c = cell(p);
+        for d in 0..27i64 {
+            let n = [c[0] + d % 3 - 1, c[1] + d / 3 % 3 - 1, c[2] + d / 9 - 1];
+            for &j in grid.get(&n).map_or(&[][..], |v| &v[..]) {
+                if j > i && (points[j] - p).norm() < r {
+                    let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+                    parent[a] = b;
+                }
+            }
+        }
+    }
+    (0..points.len()).map(|i| root(&mut parent, i)).collect()
+}
+
+#[test]
+fn the_knife_cuts_the_dough_in_two_where_it_went_down() {
+    let mut cell = Cell::new(Material::builtin("dough").unwrap(), 0.004, 3, (64, 36)).unwrap();
+    let m0 = cell.dough.total_mass();
+    let spacing = cell.dough.particle_volume().cbrt();
+    let xs = || cell.dough.positions().iter().map(|p| p.x).fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x), b.max(x)));
+    let (x0, x1) = xs();
+    assert_eq!(components(cell.dough.positions(), 1.5 * spacing).len(), 1, "one piece to begin with");
+    cell.fetch(ToolKind::CutterPlanar).unwrap();
+    let (_, centre, _) = cell.dough_extent();
+    // a third of the way from the +x end
+    let cut_x = x1 - (x1 - x0) / 3.0;
+    let record = cell.cut(&[cut_x - centre.x, 0.0], |_, _| ()).unwrap();
+    assert_eq!(record.keyframes.len(), KEYFRAMES);
+    assert_eq!(cell.dough.total_mass(), m0);
+    // the gap between the last particle left of the cut and the first right of it
+    let gap = |ps: &[nalgebra::Vector3<f32>]| {
+        let left = ps.iter().filter(|p| p.x < cut_x).map(|p| p.x).fold(f32::MIN, f32::max);
+        let right = ps.iter().filter(|p| p.x >= cut_x).map(|p| p.x).fold(f32::MAX, f32::min);
+        right - left
+    };
+    let at_the_table = &record.keyframes[KEYFRAMES.div_ceil(2) - 1].particles;
+    assert!(gap(at_the_table) > 0.9 * KNIFE_KERF_M, "the blade at the table leaves a gap of {}", gap(at_the_table));
+    let parts = components(cell.dough.positions(), 1.5 * spacing);
+    let n = cell.dough.positions().len();
+    eprintln!(
+        "knife at x {cut_x:.4} ({x0:.4} .. {x1:.4}): pieces {:?} of {n}, the gap {:.4} m after it lifted",
+        &parts[..parts.len().min(5)],
+        gap(cell.dough.positions())
+    );
+    assert!(parts.len() >= 2, "still one piece");
+    // the two largest pieces hold nearly all the dough, in the proportion of the cut
+    assert!(parts[0] + parts[1] > n * 98 / 100, "pieces {parts:?}");
+    let small = parts[1] as f32 / (parts[0] + parts[1]) as f32;
+    assert!((small / (1.0 / 3.0) - 1.0).abs() < 0.1, "the smaller piece holds {small} of the dough, the cut a third");
+    assert!(cell.cut(&[0.2, 0.0], |_, _| ()).is_err(), "off the dough");
+    cell.put_back().unwrap();
+}
+
+#[test]
+fn the_circle_cutter_cuts_a_disc_out_of_a_rolled_sheet() {
+    // a rolled-out sheet, 9.6 x 8.8 x 0.6 cm, as a dense cloud on a 1 mm lattice
+    let (cx, cy) = (robocook_sim::scene::DOUGH_CENTRE[0], robocook_sim::scene::DOUGH_CENTRE[1]);
+    let cloud: Vec<nalgebra::Vector3<f32>> = (0..96)
+        .flat_map(|i| (0..88).flat_map(move |j| (0..6).map(move |k| (i, j, k))))
+        .map(|(i, j, k)| {
+            nalgebra::Vector3::new(
+                cx - 0.048 + 0.001 * (i as f32 + 0.5),
+                cy - 0.044 + 0.001 * (j as f32 + 0.5),
+                0.001 * (k as f32 + 0.5),
+            )
+        })
+        .collect();
+    let material = Material::builtin("dough").unwrap();
+    let dough = robocook_sim::scene::dough_from_cloud(material, 0.004, 4, &cloud).unwrap();
+    let mut cell = Cell::with_dough(dough, 4, (64, 36)).unwrap();
+    let spacing = cell.dough.particle_volume().cbrt();
+    assert_eq!(components(cell.dough.positions(), 1.5 * spacing).len(), 1, "one sheet to begin with");
+    cell.fetch(ToolKind::CutterCircular).unwrap();
+    let (_, centre, _) = cell.dough_extent();
+    cell.cut(&[0.0, 0.0], |_, _| ()).unwrap();
+    let ps = cell.dough.positions();
+    let labels = component_labels(ps, 1.5 * spacing);
+    let middle = (0..ps.len())
+        .min_by(|&a, &b| {
+            let d = |i: usize| (ps[i].xy() - centre.xy()).norm();
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap();
+    let disc: Vec<usize> = (0..ps.len()).filter(|&i| labels[i] == labels[middle]).collect();
+    let wall = robocook_core::tool::CIRCLE_CUTTER_WALL;
+    let radius = 0.5 * (wall.inner_radius + wall.outer_radius);
+    let farthest = disc.iter().map(|&i| (ps[i].xy() - centre.xy()).norm()).fold(0.0f32, f32::max);
+    let share = disc.len() as f32 / ps.len() as f32;
+    let expected = std::f32::consts::PI * radius * radius / (0.096 * 0.088);
+    eprintln!(
+        "circle cutter: the disc holds {} of {} particles ({share:.3}; the ring's share of the sheet {expected:.3}), reaching {farthest:.4} m out (the ring {radius:.4} m)",
+        disc.len(),
+        ps.len()
+    );
+    // the disc's rim stood half the kerf inside the ring's middle while the wall was there; it may relax outward by no
+    // more than that once the wall is gone
+    assert!(farthest < radius + 0.5 * KNIFE_KERF_M, "the disc reaches {farthest} m out, past the ring at {radius}");
+    assert!((share / expected - 1.0).abs() < 0.1, "the disc holds {share} of the sheet, the ring encloses {expected}");
+    cell.put_back().unwrap();
 }

@@ -25,21 +25,23 @@ pub enum SimAction {
     /// Roll the real initial block: a rolling pin (radius 1.5 cm) presses down at its -x end, then rolls 5 cm along x.
     Roll(ActionArgs),
     /// The whole cell: the Panda fetches TOOL from the rack, acts on the real initial block with it through the
-    /// inverse kinematics (so far the grippers {r, theta, d}, presses and punches {x, y, z(, theta)}), and puts it
-    /// back.
+    /// inverse kinematics (so far the grippers {r, theta, d}, presses and punches {x, y, z(, theta)}, rollers
+    /// {x, y, z, theta}, the knife and the circle cutter {x, y}), and puts it back.
     Act(ActArgs),
 }
 
 /// Arguments of `robocook sim act`.
 #[derive(Args, Debug)]
 pub struct ActArgs {
-    /// The tool (a gripper, press or punch: gripper_asym, gripper_sym_rod, gripper_sym_plane, press_square,
-    /// press_circle, punch_square, punch_circle).
+    /// The tool (a gripper, press, punch, roller, the knife or the circle cutter: gripper_asym, gripper_sym_rod,
+    /// gripper_sym_plane, press_square, press_circle, punch_square, punch_circle, roller_large, roller_small,
+    /// cutter_planar, cutter_circular).
     pub tool: String,
     /// The action's parameters, comma-separated: r,theta,d for grippers (m, rad, m: the reference's placement of the
     /// gripper's centre and closing direction, d the final distance of the finger frames); x,y,z for presses and the
     /// circle punch, x,y,z,theta for the square punch (m, m, m, rad; x, y from the dough's centre, z the tip's final
-    /// height over the dough's lowest point).
+    /// height over the dough's lowest point); x,y,z,theta for rollers; x,y for the knife (the cut across world x at
+    /// the dough's centre + x) and the circle cutter (centred on the dough's centre + (x, y)).
     #[arg(long, allow_hyphen_values = true)]
     pub params: String,
     /// A shipped material (dough, play_doh, air_dry_clay, model_foam).
