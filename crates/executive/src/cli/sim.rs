@@ -2,6 +2,7 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use nalgebra::Point3;
+use robocook_core::ToolKind;
 use robocook_core::tool::tool_spec;
 use robocook_sim::camera::{DepthSensor, Rig, View};
 use robocook_sim::{Material, scene};
@@ -57,6 +58,9 @@ pub struct ActArgs {
     /// with cameras.png, and keyframes.npy: the 15 keyframes' particles, (15, N, 3) float32.
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
+    /// Picture of the dough before (grey) and after (orange), top and side views, as PNG.
+    #[arg(long)]
+    pub png: Option<PathBuf>,
     #[command(flatten)]
     pub report: Report,
 }
@@ -295,6 +299,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     robocook_sim::cell::check_params(tool, &params, extent)?;
     use robocook_core::ToolCategory as C;
     let gripper = tool.category() == C::Gripper;
+    let cutter = matches!(tool, ToolKind::CutterPlanar | ToolKind::CutterCircular);
     if !robocook_sim::cell::is_simulated(tool) {
         bail!("robocook sim act: {}", robocook_sim::cell::not_simulated(tool));
     }
@@ -309,6 +314,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     };
     let t = Instant::now();
     write(&mut cell, "before")?;
+    let before: Vec<Point3<f32>> = cell.dough.positions().iter().map(|p| Point3::from(*p)).collect();
     cell.fetch(tool)?;
     let fetched = t.elapsed().as_secs_f64();
     // what the action changes: the dough's top under a press's centre (within 1 cm of it); for a gripper its width
@@ -332,6 +338,11 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
                 .map(|p| (p.xy() - centre).dot(&axis))
                 .collect();
             along.iter().cloned().fold(f32::MIN, f32::max) - along.iter().cloned().fold(f32::MAX, f32::min)
+        } else if tool == ToolKind::CutterPlanar {
+            // the gap across the cut: from the last particle left of the blade's plane to the first right of it
+            let left = x.iter().filter(|p| p.x < centre.x).map(|p| p.x).fold(f32::MIN, f32::max);
+            let right = x.iter().filter(|p| p.x >= centre.x).map(|p| p.x).fold(f32::MAX, f32::min);
+            right - left
         } else {
             let under = x.iter().filter(|p| (p.x - centre.x).abs() < 0.01 && (p.y - centre.y).abs() < 0.01);
             under.map(|p| p.z).fold(f32::MIN, f32::max)
@@ -346,7 +357,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     // the frame 'during': the cameras' view when the tip first reaches its lowest point, or the gripper its width
     let (_, _, bottom) = cell.dough_extent();
     let tip_z = tool_spec(tool).tip_z_m;
-    let target = bottom + params[2];
+    let target = if cutter { robocook_sim::cell::KNIFE_EDGE_CLEARANCE_M } else { bottom + params[2] };
     let rig = cell.rig.clone();
     let seed = cell.seed;
     let mut during = None;
@@ -383,6 +394,14 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     }
     cell.put_back()?;
     write(&mut cell, "after")?;
+    if let Some(png) = &a.png {
+        let after: Vec<Point3<f32>> = cell.dough.positions().iter().map(|p| Point3::from(*p)).collect();
+        let layers = [
+            super::render::Layer { points: &before, color: [170, 170, 170] },
+            super::render::Layer { points: &after, color: [214, 140, 40] },
+        ];
+        super::render::write_views(png, &layers)?;
+    }
     let wall = t.elapsed().as_secs_f64();
     let h1 = measure(&cell);
     if a.report.json {
@@ -392,7 +411,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
                 "tool": tool.name(), "params": params, "keyframes": record.keyframes.len(),
                 "substeps": record.substeps, "simulated_s": cell.rigid.time(), "wall_s": wall,
                 "fetch_wall_s": fetched, "act_wall_s": pressed,
-                (if gripper { "width_between_fingers_m" } else { "top_under_tool_m" }): [h0, h1],
+                (if gripper { "width_between_fingers_m" } else if cutter { "gap_across_cut_m" } else { "top_under_tool_m" }): [h0, h1],
                 "tool_back_on_rack": cell.rigid.held().is_none(),
             })
         );
@@ -404,7 +423,13 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
             record.substeps,
             record.keyframes.len(),
             cell.rigid.time(),
-            if gripper { "the dough's width between the fingers" } else { "the dough's top under the tool" }
+            if gripper {
+                "the dough's width between the fingers"
+            } else if cutter {
+                "the gap across the cut"
+            } else {
+                "the dough's top under the tool"
+            }
         );
     }
     Ok(())
