@@ -52,7 +52,7 @@ def test_bad_input_is_a_clear_error():
     with pytest.raises(ValueError):
         cell.apply("press_square", [0.0, float("nan"), 0.01])
     with pytest.raises(robocook.RobocookError):
-        cell.apply("cutter_circular", [0.0, 0.0])
+        cell.apply("pusher", [0.0, 0.0])
     with pytest.raises(ValueError):
         sim.Cell(material="cheese")
     with pytest.raises(ValueError):
@@ -73,3 +73,16 @@ def test_a_roller_rolls_the_dough_longer_along_its_way():
     span = lambda x: float(x[:, 1].max() - x[:, 1].min())  # noqa: E731
     assert span(after) > span(before) + 0.005
     assert cell.held == "roller_small"
+
+
+def test_the_knife_leaves_a_gap_through_the_dough():
+    cell = sim.Cell(seed=3, dx=0.008, camera_size=(32, 18))
+    before = cell.particles()
+    cut = float(before[:, 0].mean()) + 0.01
+    keyframes = cell.apply("cutter_planar", [0.01, 0.0])
+    assert keyframes.shape[0] == 15
+    after = cell.particles()
+    left, right = after[after[:, 0] < cut, 0], after[after[:, 0] >= cut, 0]
+    assert len(left) > len(right) > 0
+    # nothing in the kerf: the last particle left of the cut and the first right of it stand apart
+    assert right.min() - left.max() > 0.003
