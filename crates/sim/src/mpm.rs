@@ -699,7 +699,10 @@ impl Mpm {
                     by_node[2] += plane_k;
                 }
                 let by_node = Matrix3::from_columns(&by_node);
-                let nc = (by_node - nv * fx.transpose()) * (4.0 * inv_dx);
+                // by a blade the particle sees part of its stencil only, where the affine estimate (which assumes the
+                // whole stencil) is unstable (the dough cut at 8 mm cells flew apart): plain PIC there
+                let nc =
+                    if sided.is_some() { Matrix3::zeros() } else { (by_node - nv * fx.transpose()) * (4.0 * inv_dx) };
                 *v = nv;
                 *c = nc;
                 let mut nx = *x + nv * dt;

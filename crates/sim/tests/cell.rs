@@ -187,7 +187,17 @@ fn component_labels(points: &[nalgebra::Vector3<f32>], r: f32) -> Vec<usize> {
 
 #[test]
 fn the_knife_cuts_the_dough_in_two_where_it_went_down() {
-    let mut cell = Cell::new(Material::builtin("dough").unwrap(), 0.004, 3, (64, 36)).unwrap();
+    knife_cut(0.004);
+}
+
+#[test]
+fn the_knife_cuts_on_a_coarse_grid_too() {
+    knife_cut(0.008);
+}
+
+/// Cuts the real block a third of the way from its +x end on a grid of `dx`, and checks the two pieces.
+fn knife_cut(dx: f32) {
+    let mut cell = Cell::new(Material::builtin("dough").unwrap(), dx, 3, (64, 36)).unwrap();
     let m0 = cell.dough.total_mass();
     let spacing = cell.dough.particle_volume().cbrt();
     let xs = || cell.dough.positions().iter().map(|p| p.x).fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x), b.max(x)));
@@ -215,11 +225,20 @@ fn the_knife_cuts_the_dough_in_two_where_it_went_down() {
         &parts[..parts.len().min(5)],
         gap(cell.dough.positions())
     );
-    assert!(parts.len() >= 2, "still one piece");
-    // the two largest pieces hold nearly all the dough, in the proportion of the cut
-    assert!(parts[0] + parts[1] > n * 98 / 100, "pieces {parts:?}");
-    let small = parts[1] as f32 / (parts[0] + parts[1]) as f32;
-    assert!((small / (1.0 / 3.0) - 1.0).abs() < 0.1, "the smaller piece holds {small} of the dough, the cut a third");
+    let after = gap(cell.dough.positions());
+    assert!(after > 0.75 * KNIFE_KERF_M, "the gap closed to {after} once the blade lifted");
+    // the share right of the cut, a third
+    let right = cell.dough.positions().iter().filter(|p| p.x >= cut_x).count() as f32 / n as f32;
+    assert!((right / (1.0 / 3.0) - 1.0).abs() < 0.1, "{right} of the dough lies right of the cut, a third of the way");
+    // two pieces, where the kerf is wider than the particles' spacing and jitter (not on a coarse grid, whose
+    // particles stand as far apart as the kerf is wide)
+    if 1.5 * spacing < 0.9 * KNIFE_KERF_M {
+        assert!(parts.len() >= 2, "still one piece");
+        // the two largest pieces hold nearly all the dough, in the proportion of the cut
+        assert!(parts[0] + parts[1] > n * 98 / 100, "pieces {parts:?}");
+        let small = parts[1] as f32 / (parts[0] + parts[1]) as f32;
+        assert!((small / (1.0 / 3.0) - 1.0).abs() < 0.1, "the smaller piece holds {small}, the cut a third");
+    }
     assert!(cell.cut(&[0.2, 0.0], |_, _| ()).is_err(), "off the dough");
     cell.put_back().unwrap();
 }
