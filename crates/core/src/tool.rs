@@ -362,13 +362,13 @@ pub struct BladeBox {
 /// The circle cutter's wall in the tool frame: a tube about the tool's z axis.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TubeWall {
-    /// Inner and outer radius, m.
+    /// Inner radius, m.
     pub inner_radius: f32,
     /// Outer radius, m.
     pub outer_radius: f32,
-    /// Its top and its cutting edge's z, m (the edge is the tool's tip).
+    /// Its top's z, m.
     pub z0: f32,
-    /// The cutting edge's z, m.
+    /// Its cutting edge's z, m (the tool's tip).
     pub z1: f32,
 }
 

@@ -45,8 +45,8 @@ pub const CAMERA_SIDE_RANGE: std::ops::RangeInclusive<u32> = 16..=4096;
 pub const ROLL_DISTANCE_M: f32 = 0.12;
 /// How high over the table the edge of the knife or the circle cutter stops, m: through the dough, not into the table.
 pub const KNIFE_EDGE_CLEARANCE_M: f32 = 0.0005;
-/// The gap the knife and the circle cutter leave in the dough, m: its 2 mm blade and a little more, so that the two pieces stand apart by
-/// more than the particles' spacing at 4 mm cells (2 mm) plus its jitter.
+/// The gap the knife and the circle cutter leave in the dough, m: the 2 mm blade and a little more, so that the two
+/// pieces stand apart by more than the particles' spacing at 4 mm cells (2 mm) plus its jitter.
 pub const KNIFE_KERF_M: f32 = 0.004;
 /// Keyframes recorded per action (the reference's 15).
 pub const KEYFRAMES: usize = 15;
@@ -313,7 +313,7 @@ impl Cell {
     }
 
     /// Straight down over (x, y) until the tool's tip is at `tip_z`, and back up, the tool turned by `yaw`: presses,
-    /// punches and the knife.
+    /// punches, the knife and the circle cutter.
     fn plunge(
         &mut self,
         tool: ToolKind,
@@ -475,7 +475,7 @@ impl Cell {
             ToolCategory::Press | ToolCategory::Punch => self.press(params, each),
             ToolCategory::Gripper => self.grip(params, each),
             ToolCategory::Roller => self.roll(params, each),
-            _ if matches!(tool, ToolKind::CutterPlanar | ToolKind::CutterCircular) => self.cut(params, each),
+            _ if cuts(tool) => self.cut(params, each),
             _ => Err(SimError::BadInput { what: "act", reason: not_simulated(tool) }),
         }
     }
@@ -552,9 +552,15 @@ pub fn check_params(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Resul
     Ok(())
 }
 
-/// Whether the cell simulates `tool`'s action ([`Cell::act`]): grippers, presses, punches and rollers so far.
-pub fn is_simulated(tool: ToolKind) -> bool {
+/// Whether `tool` cuts the dough with a blade ([`Cell::cut`]): the knife and the circle cutter.
+pub fn cuts(tool: ToolKind) -> bool {
     matches!(tool, ToolKind::CutterPlanar | ToolKind::CutterCircular)
+}
+
+/// Whether the cell simulates `tool`'s action ([`Cell::act`]): grippers, presses, punches, rollers and the cutters so
+/// far.
+pub fn is_simulated(tool: ToolKind) -> bool {
+    cuts(tool)
         || matches!(
             tool.category(),
             ToolCategory::Gripper | ToolCategory::Press | ToolCategory::Punch | ToolCategory::Roller
@@ -659,9 +665,9 @@ impl ContactWatch {
             return false;
         }
         if dough.velocities().iter().all(|v| v.norm_squared() < REST_SPEED * REST_SPEED) {
-            let (lo, hi) = contact_box(dough);
-            let (lo, hi) = (lo.add_scalar(CONTACT_MARGIN_M), hi.add_scalar(-CONTACT_MARGIN_M));
-            if bodies.iter().all(|b| farther_than(b, (lo, hi), CONTACT_MARGIN_M)) {
+            // the dough's own box: the contact box less its margin
+            let own = (lo.add_scalar(CONTACT_MARGIN_M), hi.add_scalar(-CONTACT_MARGIN_M));
+            if bodies.iter().all(|b| farther_than(b, own, CONTACT_MARGIN_M)) {
                 return false;
             }
         }

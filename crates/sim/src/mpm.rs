@@ -352,6 +352,11 @@ impl Mpm {
         self.p_mass
     }
 
+    /// Each particle's inertia, kg: its mass times [`MpmParams::mass_scale`] (what the grid carries).
+    fn inertial_mass(&self) -> f32 {
+        self.p_mass * self.params.mass_scale
+    }
+
     /// Total mass, kg: particles are never created or destroyed, so this never changes.
     pub fn total_mass(&self) -> f64 {
         self.p_mass as f64 * self.x.len() as f64
@@ -425,9 +430,7 @@ impl Mpm {
     /// while the blade stays, none elsewhere or without a blade.
     fn take_sides(&mut self) {
         let Some(blade) = self.blade else {
-            if !self.side.is_empty() {
-                self.side.clear();
-            }
+            self.side.clear();
             return;
         };
         let reach = BLADE_REACH_CELLS * self.grid.dx;
@@ -448,6 +451,7 @@ impl Mpm {
     /// Returns the box of base cells the particles occupy (inclusive).
     fn particles_to_momentum(&mut self) -> ([u32; 3], [u32; 3]) {
         let n = self.x.len();
+        let (p_mass, origin) = (self.inertial_mass(), self.grid.origin);
         let s = &mut self.scratch;
         s.base.resize(n, [0; 3]);
         s.momentum.resize(n, Vector3::zeros());
@@ -455,7 +459,6 @@ impl Mpm {
         let (dt, inv_dx) = (self.params.dt, 1.0 / self.grid.dx);
         let (mu, lam) = self.material.lame();
         let yield_strain = self.material.yield_stress / (2.0 * mu);
-        let (p_mass, origin) = (self.p_mass * self.params.mass_scale, self.grid.origin);
         let stress_scale = -dt * self.p_vol * 4.0 * inv_dx * inv_dx;
         // in chunks: the chunk's deformations first, their SVDs in vectors ([`svd3::svd_many`]), then the rest
         let chunks = (
@@ -467,10 +470,10 @@ impl Mpm {
             s.momentum.par_chunks_mut(CHUNK),
             s.affine.par_chunks_mut(CHUNK),
         );
-        let box_of = |b: &[[u32; 3]]| {
-            b.iter().fold(([u32::MAX; 3], [0; 3]), |(lo, hi), b| {
-                ([0, 1, 2].map(|k| lo[k].min(b[k])), [0, 1, 2].map(|k| hi[k].max(b[k])))
-            })
+        // boxes of base cells, (lo, hi) inclusive, and their union
+        let empty = ([u32::MAX; 3], [0; 3]);
+        let union = |a: ([u32; 3], [u32; 3]), b: ([u32; 3], [u32; 3])| {
+            ([0, 1, 2].map(|k| a.0[k].min(b.0[k])), [0, 1, 2].map(|k| a.1[k].max(b.1[k])))
         };
         chunks
             .0
@@ -500,18 +503,16 @@ impl Mpm {
                     aff[i] = tau * stress_scale + c[i] * p_mass;
                     mom[i] = v[i] * p_mass;
                 }
-                box_of(base)
+                base.iter().fold(empty, |acc, &b| union(acc, (b, b)))
             })
-            .reduce(
-                || ([u32::MAX; 3], [0; 3]),
-                |a, b| ([0, 1, 2].map(|k| a.0[k].min(b.0[k])), [0, 1, 2].map(|k| a.1[k].max(b.1[k]))),
-            )
+            .reduce(|| empty, union)
     }
 
     /// Pass 2: scatter to the grid, even slabs then odd slabs, each slab a disjoint chunk of the node array.
     fn particles_to_grid(&mut self, lo: [u32; 3], hi: [u32; 3]) {
         let [_, ny, nz] = self.grid.size;
         let plane = ny * nz;
+        let p_mass = self.inertial_mass();
         let s = &mut self.scratch;
         s.nodes.resize(self.grid.nodes(), [0.0; 4]);
         s.last_box = (lo, hi);
@@ -540,7 +541,6 @@ impl Mpm {
             fill[slab] += 1;
         }
         let (inv_dx, dx, origin) = (1.0 / self.grid.dx, self.grid.dx, self.grid.origin);
-        let p_mass = self.p_mass * self.params.mass_scale;
         let (x, order, start) = (&self.x, &s.order, &s.slab_start);
         let (base, momentum, affine) = (&s.base, &s.momentum, &s.affine);
         let (side, blade, grid) = (&self.side, self.blade, self.grid);

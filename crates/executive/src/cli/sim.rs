@@ -299,7 +299,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     robocook_sim::cell::check_params(tool, &params, extent)?;
     use robocook_core::ToolCategory as C;
     let gripper = tool.category() == C::Gripper;
-    let cutter = matches!(tool, ToolKind::CutterPlanar | ToolKind::CutterCircular);
+    let cutter = robocook_sim::cell::cuts(tool);
     if !robocook_sim::cell::is_simulated(tool) {
         bail!("robocook sim act: {}", robocook_sim::cell::not_simulated(tool));
     }
