@@ -27,14 +27,32 @@ class Cell:
         self._camera_size = (int(camera_size[0]), int(camera_size[1]))
         self.reset(seed, material)
 
-    def reset(self, seed: int = 0, material: str = "dough", dough: str = "block") -> None:
-        """A fresh cell: the real initial block of ``material`` (dough, play_doh, air_dry_clay, model_foam), the arm
-        ready, every tool on its rack. Only ``dough="block"`` so far."""
-        if dough != "block":
-            raise ValueError(f"dough: only 'block' (the real initial block) so far, got {dough!r}")
+    def reset(self, seed: int = 0, material: str = "dough", dough="block") -> None:
+        """A fresh cell, the arm ready, every tool on its rack, and the dough of ``material`` (a shipped name:
+        dough, play_doh, air_dry_clay, model_foam; or a TOML file's path) as ``dough`` says: ``"block"``, the real
+        initial block (6 x 5.5 x 2.4 cm); ``"blob"``, a random lumpy blob of its volume drawn from ``seed``; or an
+        (N, 3) array of points inside the dough (a dense cloud such as the real ``dense.npy``), filled and resting
+        on the table."""
         if seed < 0:
             raise ValueError(f"seed must be >= 0, got {seed}")
-        self._cell = _native.SimCell(material, self._dx, int(seed), self._camera_size)
+        if isinstance(dough, str):
+            if dough not in ("block", "blob"):
+                raise ValueError(f"dough: 'block', 'blob' or an (N, 3) array of points, got {dough!r}")
+            self._cell = _native.SimCell(material, self._dx, int(seed), self._camera_size)
+            if dough == "blob":
+                self._cell.perturb("blob", int(seed))
+        else:
+            dense = np.ascontiguousarray(dough, dtype=np.float32)
+            self._cell = _native.SimCell.from_cloud(material, self._dx, int(seed), self._camera_size, dense)
+
+    def perturb(self, kind: str, seed: int = 0) -> int:
+        """Changes the dough behind the planner's back and lets it come to rest: ``"fold"`` (the half beyond a
+        seeded line through its centre folded over onto the other), ``"add_piece"`` (a 2.4 x 2.4 x 1.2 cm piece
+        dropped on a seeded spot of the top) or ``"blob"`` (replaced by a random blob of about its volume).
+        Returns the MPM substeps the settling took. Unknown kinds raise ValueError."""
+        if seed < 0:
+            raise ValueError(f"seed must be >= 0, got {seed}")
+        return self._cell.perturb(str(kind), int(seed))
 
     def apply(self, tool: str, params) -> np.ndarray:
         """Fetches ``tool`` (returning the held one first) and acts with ``params`` as the reference parameterises

@@ -58,7 +58,9 @@ def test_bad_input_is_a_clear_error():
     with pytest.raises(ValueError):
         sim.Cell(dx=0.5)
     with pytest.raises(ValueError):
-        cell.reset(dough="blob")
+        cell.reset(dough="brick")
+    with pytest.raises(ValueError):
+        cell.perturb("squash")
     assert cell.held is None
 
 
@@ -86,3 +88,22 @@ def test_the_knife_leaves_a_gap_through_the_dough():
     assert len(left) > len(right) > 0
     # nothing in the kerf: the last particle left of the cut and the first right of it stand apart
     assert right.min() - left.max() > 0.003
+
+
+def test_perturbations_and_the_other_starting_doughs():
+    cell = sim.Cell(seed=4, dx=0.008, camera_size=(32, 18))
+    before = cell.particles()
+    assert cell.perturb("fold", seed=1) > 0
+    folded = cell.particles()
+    assert folded.shape == before.shape
+    assert folded[:, 2].max() > 1.6 * before[:, 2].max()
+    cell.perturb("add_piece", seed=1)
+    assert cell.particles().shape[0] > before.shape[0]
+    cell.reset(seed=5, dough="blob")
+    assert cell.particles().shape[0] != before.shape[0]
+    # points inside a dough seen from above down to 5 mm: the dough fills down to the table, its top where it was
+    dense = np.mgrid[0.37:0.41:0.002, -0.08:-0.04:0.002, 0.005:0.02:0.002].reshape(3, -1).T
+    cell.reset(seed=0, dough=dense)
+    p = cell.particles()
+    assert p[:, 2].min() < 0.005
+    assert abs(float(p[:, 2].max()) - 0.02) < 0.005

@@ -27,6 +27,9 @@ enum Command {
     Run(cli::run::RunArgs),
     /// Simulate the dough in the cell: `robocook sim press` (pictures of before and after with --png).
     Sim(cli::sim::SimArgs),
+    /// Hold the simulated cell against real dough: the real robot's actions on the real letters R and O from the
+    /// real start, against the real captures after them (shared/reference/real-data-check.md).
+    RealCheck(cli::real_check::RealCheckArgs),
     /// Serve the simulated cell to other processes over iceoryx2: `robocook cell serve` (see docs/ipc.md).
     Cell(cli::cell::CellArgs),
 }
@@ -39,6 +42,7 @@ fn main() -> std::process::ExitCode {
         Command::Run(a) => cli::run::run_cmd(a),
         Command::Inspect(a) => cli::inspect::run(a),
         Command::Cell(a) => cli::cell::run(a),
+        Command::RealCheck(a) => cli::real_check::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -58,6 +58,10 @@ pub struct Perceived {
     pub particles: Vec<Point3<f32>>,
     /// Their outward unit normals.
     pub normals: Vec<Vector3<f32>>,
+    /// The points sampled inside the reconstructed dough that the surface was made from (after the concavity
+    /// filter, the tool's removal and the second outlier pass): what the original writes as `dense.npy`, and what
+    /// fills a simulated dough's volume.
+    pub dense: Vec<Point3<f32>>,
     /// The held tool's particles in the world (empty without a tool).
     pub tool_particles: Vec<Point3<f32>>,
     /// Per-stage wall times, in order.
@@ -78,6 +82,7 @@ impl Perceived {
 struct Previous {
     particles: Vec<Point3<f32>>,
     normals: Vec<Vector3<f32>>,
+    dense: Vec<Point3<f32>>,
     gripper_width_m: Option<f32>,
 }
 
@@ -286,6 +291,7 @@ impl Perception {
                 let out = Perceived {
                     particles: prev.particles.clone(),
                     normals: prev.normals.clone(),
+                    dense: prev.dense.clone(),
                     tool_particles,
                     timings: timer.out,
                     reused_previous: true,
@@ -383,11 +389,13 @@ impl Perception {
         self.previous = Some(Previous {
             particles: particles.clone(),
             normals: normals.clone(),
+            dense: samples.clone(),
             gripper_width_m: tool.map(|t| t.gripper_width_m),
         });
         Ok(Perceived {
             particles,
             normals,
+            dense: samples,
             tool_particles,
             timings: timer.out,
             reused_previous: false,

@@ -57,20 +57,8 @@ impl Replay {
             return Err(err(dir, "no stage folders (NNN_tool) with actions".into()));
         }
         let mut actions = Vec::new();
-        for (name, path) in stages {
-            let tool_name = name.split_once('_').map(|(_, t)| t).unwrap_or_default();
-            let tool = ToolKind::from_name(tool_name).map_err(|e| err(&path, e.to_string()))?;
-            let file = path.join("actions.npy");
-            let bytes = std::fs::read(&file).map_err(|e| err(&file, e.to_string()))?;
-            let (shape, values) = robocook_core::io::npy_f32_from_bytes(&bytes).map_err(|e| err(&file, e))?;
-            let n = robocook_core::tool::tool_spec(tool).action_space.params.len();
-            if shape.len() != 2 || shape[1] != n {
-                return Err(err(&file, format!("expected (k, {n}) parameters of {}, got {shape:?}", tool.name())));
-            }
-            if let Some(v) = values.iter().find(|v| !v.is_finite()) {
-                return Err(err(&file, format!("a parameter is {v}")));
-            }
-            actions.extend(values.chunks(n).map(|p| Action { tool, params: p.to_vec() }));
+        for (_, path) in stages {
+            actions.extend(stage_actions(&path)?);
         }
         Ok(Self::new(actions))
     }
@@ -79,6 +67,26 @@ impl Replay {
     pub fn remaining(&self) -> impl Iterator<Item = &Action> {
         self.actions.iter()
     }
+}
+
+/// The actions of one recorded stage: the folder `NNN_tool` names the tool, its `actions.npy` holds one row of the
+/// tool's parameters per action, in order.
+pub fn stage_actions(path: &Path) -> Result<Vec<Action>, PlanError> {
+    let err = |path: &Path, reason: String| PlanError::Recording { path: path.to_path_buf(), reason };
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tool_name = name.split_once('_').map(|(_, t)| t).unwrap_or_default();
+    let tool = ToolKind::from_name(tool_name).map_err(|e| err(path, e.to_string()))?;
+    let file = path.join("actions.npy");
+    let bytes = std::fs::read(&file).map_err(|e| err(&file, e.to_string()))?;
+    let (shape, values) = robocook_core::io::npy_f32_from_bytes(&bytes).map_err(|e| err(&file, e))?;
+    let n = robocook_core::tool::tool_spec(tool).action_space.params.len();
+    if shape.len() != 2 || shape[1] != n {
+        return Err(err(&file, format!("expected (k, {n}) parameters of {}, got {shape:?}", tool.name())));
+    }
+    if let Some(v) = values.iter().find(|v| !v.is_finite()) {
+        return Err(err(&file, format!("a parameter is {v}")));
+    }
+    Ok(values.chunks(n).map(|p| Action { tool, params: p.to_vec() }).collect())
 }
 
 impl Planner for Replay {

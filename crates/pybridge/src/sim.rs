@@ -33,9 +33,41 @@ impl SimCell {
     #[new]
     #[pyo3(signature = (material, dx, seed, camera_size))]
     fn new(py: Python<'_>, material: &str, dx: f32, seed: u64, camera_size: (u32, u32)) -> PyResult<Self> {
-        let m = Material::builtin(material).map_err(sim_err)?;
+        let m = Material::named_or_file(material).map_err(sim_err)?;
         let cell = py.detach(|| robocook_sim::cell::Cell::new(m, dx, seed, camera_size)).map_err(sim_err)?;
         Ok(Self { cell })
+    }
+
+    /// A cell whose dough fills the volume that the (N, 3) cloud `dense` samples (e.g. the real `dense.npy`),
+    /// resting on the table, otherwise as `SimCell(...)`.
+    #[staticmethod]
+    #[pyo3(signature = (material, dx, seed, camera_size, dense))]
+    fn from_cloud(
+        py: Python<'_>,
+        material: &str,
+        dx: f32,
+        seed: u64,
+        camera_size: (u32, u32),
+        dense: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
+        let m = Material::named_or_file(material).map_err(sim_err)?;
+        let cloud: Vec<nalgebra::Vector3<f32>> = crate::points_arg("dense", dense)?.iter().map(|p| p.coords).collect();
+        let cell = py
+            .detach(|| -> Result<_, SimError> {
+                robocook_sim::cell::check_dx(dx)?;
+                let dough = robocook_sim::scene::dough_from_cloud(m, dx, seed, &cloud)?;
+                robocook_sim::cell::Cell::with_dough(dough, seed, camera_size)
+            })
+            .map_err(sim_err)?;
+        Ok(Self { cell })
+    }
+
+    /// Perturbs the dough (`fold`, `add_piece`, `blob`) with `seed` and lets it come to rest; returns the substeps.
+    /// The GIL is released while the cell steps.
+    fn perturb(&mut self, py: Python<'_>, kind: &str, seed: u64) -> PyResult<usize> {
+        let kind = robocook_sim::cell::Perturbation::from_name(kind).map_err(sim_err)?;
+        let cell = &mut self.cell;
+        py.detach(|| cell.perturb(kind, seed)).map_err(sim_err)
     }
 
     /// The held tool's name, or None.

@@ -27,16 +27,40 @@ pub fn block(lo: Vector3<f32>, hi: Vector3<f32>, spacing: f32, seed: u64) -> (Ve
 /// Particles filling the volume that a dense cloud samples (the original's `dense.npy`: points inside the
 /// reconstructed dough): the cells of a lattice of spacing `spacing` that hold at least one cloud point, one jittered
 /// particle per cell. Returns the positions and the volume each stands for (one cell), so the dough's volume is the
-/// occupied cells' volume. `None` for an empty cloud or one with a non-finite point.
-pub fn from_dense(cloud: &[Vector3<f32>], spacing: f32, seed: u64) -> Option<(Vec<Vector3<f32>>, f32)> {
+/// occupied cells' volume. With `table: Some(z)`, the lattice's layers start at the table's height `z` and each
+/// column of occupied cells is filled down to it: the cameras never see the dough's bottom, so a perceived dense cloud
+/// (the real `dense.npy` among them) stops a few millimetres above the table the dough rests on, and dropping it
+/// there instead would lower its top by as much. `None` for an empty cloud or one with a non-finite point.
+pub fn from_dense(
+    cloud: &[Vector3<f32>],
+    spacing: f32,
+    seed: u64,
+    table: Option<f32>,
+) -> Option<(Vec<Vector3<f32>>, f32)> {
     if cloud.is_empty() || !(spacing > 0.0) || cloud.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
         return None;
     }
-    let lo = cloud.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
+    let mut lo = cloud.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
+    if let Some(z) = table {
+        // the lattice's layers start at the table, so the lowest particles rest on it rather than up to a cell above
+        lo.z = z + ((lo.z - z) / spacing).floor() * spacing;
+    }
     let cell = |p: &Vector3<f32>| [0, 1, 2].map(|a| ((p[a] - lo[a]) / spacing).floor() as i64);
     let mut cells: Vec<[i64; 3]> = cloud.iter().map(cell).collect();
     cells.sort_unstable();
     cells.dedup();
+    if let Some(z) = table {
+        // sorted by (i, j, k): the first cell of each column is its lowest
+        let floor = ((z - lo.z) / spacing).round() as i64;
+        let mut below = Vec::new();
+        for (n, c) in cells.iter().enumerate() {
+            if n == 0 || cells[n - 1][..2] != c[..2] {
+                below.extend((floor..c[2]).map(|k| [c[0], c[1], k]));
+            }
+        }
+        cells.extend(below);
+        cells.sort_unstable();
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let pts = cells
         .iter()
@@ -89,14 +113,21 @@ mod tests {
                 }
             }
         }
-        let (pts, vol) = from_dense(&cloud, 0.002, 1).unwrap();
+        let (pts, vol) = from_dense(&cloud, 0.002, 1, None).unwrap();
         let total = pts.len() as f32 * vol;
         assert!((total / 2.4e-5 - 1.0).abs() < 0.01, "volume {total}");
+        // the same box seen from above only down to 4.5 mm, on a table at 0.5 mm: filled down to the table
+        let seen: Vec<_> = cloud.iter().copied().filter(|p| p.z > 0.0045).collect();
+        let (on_table, vol) = from_dense(&seen, 0.002, 1, Some(0.0005)).unwrap();
+        let total = on_table.len() as f32 * vol;
+        assert!((total / 2.4e-5 - 1.0).abs() < 0.01, "volume on the table {total}");
+        let bottom = on_table.iter().map(|p| p.z).fold(f32::MAX, f32::min);
+        assert!((0.0005..0.001).contains(&bottom), "lowest particle {bottom}");
         // the lattice starts at the cloud's lowest corner (0.5 mm): particles stay within its cells
         let hi = [0.0405, 0.0305, 0.0205];
         assert!(pts.iter().all(|p| (0..3).all(|a| p[a] >= 0.0005 - 1e-6 && p[a] <= hi[a] + 1e-6)));
-        assert!(from_dense(&[], 0.002, 1).is_none());
-        assert!(from_dense(&[Vector3::new(f32::NAN, 0.0, 0.0)], 0.002, 1).is_none());
+        assert!(from_dense(&[], 0.002, 1, None).is_none());
+        assert!(from_dense(&[Vector3::new(f32::NAN, 0.0, 0.0)], 0.002, 1, None).is_none());
     }
 
     #[test]

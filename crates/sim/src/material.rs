@@ -93,6 +93,16 @@ impl Material {
         Self::from_toml(text, name)
     }
 
+    /// A shipped material by name ([`Material::builtin`]), or else a TOML file at that path ([`Material::load`]).
+    pub fn named_or_file(name_or_path: &str) -> Result<Self, crate::SimError> {
+        match Self::builtin(name_or_path) {
+            Err(crate::SimError::UnknownMaterial(_)) if Path::new(name_or_path).is_file() => {
+                Self::load(Path::new(name_or_path))
+            }
+            r => r,
+        }
+    }
+
     /// The names [`Material::builtin`] knows.
     pub const BUILTIN: [&'static str; 4] = ["dough", "play_doh", "air_dry_clay", "model_foam"];
 }
@@ -122,5 +132,15 @@ mod tests {
         assert!(matches!(Material::from_toml(&bad, "x"), Err(crate::SimError::BadMaterial { .. })));
         assert!(matches!(Material::builtin("cheese"), Err(crate::SimError::UnknownMaterial(_))));
         assert!(Material::load(Path::new("/nonexistent.toml")).is_err());
+        // a name or a file: an unknown name that is no file either stays an unknown material
+        assert!(matches!(Material::named_or_file("cheese"), Err(crate::SimError::UnknownMaterial(_))));
+        let dir = std::env::temp_dir().join(format!("robocook-material-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("stiff.toml");
+        std::fs::write(&file, good.replace("youngs_modulus = 20000.0", "youngs_modulus = 40000.0")).unwrap();
+        let stiff = Material::named_or_file(file.to_str().unwrap()).unwrap();
+        assert_eq!(stiff.youngs_modulus, 40000.0);
+        assert_eq!(Material::named_or_file("dough").unwrap(), Material::builtin("dough").unwrap());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

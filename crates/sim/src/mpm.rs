@@ -40,7 +40,7 @@ pub enum SimError {
         range: &'static str,
     },
     /// A material name that is not shipped.
-    #[error("unknown material {0:?} (known: dough, play_doh, air_dry_clay, model_foam)")]
+    #[error("unknown material {0:?} (shipped: dough, play_doh, air_dry_clay, model_foam; or the path of a TOML file)")]
     UnknownMaterial(String),
     /// A pose the arm cannot reach within its joint limits.
     #[error(
@@ -357,7 +357,31 @@ impl Mpm {
         self.p_mass * self.params.mass_scale
     }
 
-    /// Total mass, kg: particles are never created or destroyed, so this never changes.
+    /// Replaces the dough by particles at `positions`, at rest and undeformed, each standing for the same volume as
+    /// before ([`Mpm::particle_volume`]): a perturbation of the dough between actions (folded, a piece added, a
+    /// fresh blob). The bodies and the blade stay as they were. Refused (and nothing changes): no particles, or one
+    /// outside the grid's usable box or not finite.
+    pub fn reshape(&mut self, positions: Vec<Vector3<f32>>) -> Result<(), SimError> {
+        if positions.is_empty() {
+            return Err(bad("particles", "no particles"));
+        }
+        let (lo, hi) = self.grid.particle_bounds();
+        if let Some(i) = positions.iter().position(|p| !(0..3).all(|a| p[a] >= lo[a] && p[a] <= hi[a])) {
+            return Err(bad(
+                "particles",
+                format!("particle {i} at {:?} is outside the grid's usable box {lo:?} .. {hi:?}", positions[i]),
+            ));
+        }
+        let n = positions.len();
+        self.x = positions;
+        self.v = vec![Vector3::zeros(); n];
+        self.c = vec![Matrix3::zeros(); n];
+        self.f = vec![Matrix3::identity(); n];
+        self.side.clear();
+        Ok(())
+    }
+
+    /// Total mass, kg: no substep creates or destroys a particle, so this changes only by [`Mpm::reshape`].
     pub fn total_mass(&self) -> f64 {
         self.p_mass as f64 * self.x.len() as f64
     }

@@ -41,12 +41,12 @@ fn on_the_table(
 
 /// Dough filling the volume a dense cloud samples (the original's `dense.npy`, world frame; see
 /// [`dough::from_dense`]) at two particles per grid cell along each axis, on a grid of spacing `dx` over the work area
-/// around the cloud's centre (as [`dough_block`]'s), on the table. Refused: an empty cloud, a non-finite point, a
-/// cloud wider than the work area.
+/// around the cloud's centre (as [`dough_block`]'s), resting on the table: the unseen bottom is filled down to it, the
+/// top stays where the cloud has it. Refused: an empty cloud, a non-finite point, a cloud wider than the work area.
 pub fn dough_from_cloud(material: Material, dx: f32, seed: u64, cloud: &[Vector3<f32>]) -> Result<Mpm, SimError> {
     let bad = |reason: String| SimError::BadInput { what: "dough cloud", reason };
-    let (pts, vol) =
-        dough::from_dense(cloud, dx / 2.0, seed).ok_or_else(|| bad("empty, or a point is not finite".into()))?;
+    let (pts, vol) = dough::from_dense(cloud, dx / 2.0, seed, Some(0.0))
+        .ok_or_else(|| bad("empty, or a point is not finite".into()))?;
     let lo = cloud.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
     let hi = cloud.iter().fold(Vector3::repeat(f32::MIN), |m, p| m.sup(p));
     let [ax, ay] = WORK_AREA_HALF_M;

@@ -290,3 +290,58 @@ fn the_circle_cutter_cuts_a_disc_out_of_a_rolled_sheet() {
     assert!((share / expected - 1.0).abs() < 0.1, "the disc holds {share} of the sheet, the ring encloses {expected}");
     cell.put_back().unwrap();
 }
+
+#[test]
+fn perturbations_fold_the_dough_add_a_piece_or_replace_it_by_a_blob() {
+    use robocook_sim::cell::{PIECE_SIZE_M, Perturbation};
+    let fresh = || Cell::new(Material::builtin("dough").unwrap(), 0.006, 2, (64, 36)).unwrap();
+    let top = |c: &Cell| c.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
+    let at_rest = |c: &Cell| c.dough.velocities().iter().all(|v| v.norm() < 0.002);
+    let on_table = |c: &Cell| c.dough.positions().iter().all(|p| p.z > -0.003);
+    assert!(Perturbation::from_name("squash").is_err());
+    for (name, kind) in Perturbation::ALL {
+        assert_eq!(Perturbation::from_name(name).unwrap(), kind);
+        assert_eq!(kind.name(), name);
+    }
+
+    // folded: as many particles, about half of them over the old top, on a smaller footprint (its 6 mm columns)
+    let footprint = |c: &Cell| {
+        let mut cols: Vec<(i32, i32)> =
+            c.dough.positions().iter().map(|p| ((p.x / 0.006).floor() as i32, (p.y / 0.006).floor() as i32)).collect();
+        cols.sort_unstable();
+        cols.dedup();
+        cols.len()
+    };
+    let mut cell = fresh();
+    let (n0, top0, area0) = (cell.dough.positions().len(), top(&cell), footprint(&cell));
+    cell.perturb(Perturbation::Fold, 7).unwrap();
+    assert_eq!(cell.dough.positions().len(), n0);
+    assert!(top(&cell) > 1.7 * top0, "folded top {} from {top0}", top(&cell));
+    let area1 = footprint(&cell);
+    // a fold along a line that is no axis of the block's symmetry leaves the flap overhanging: not quite half
+    assert!(area1 < 85 * area0 / 100, "footprint {area0} -> {area1} columns");
+    let over = cell.dough.positions().iter().filter(|p| p.z > top0).count();
+    assert!((0.35..0.6).contains(&(over as f32 / n0 as f32)), "{over} of {n0} particles over the old top");
+    assert!(at_rest(&cell) && on_table(&cell));
+
+    // a piece dropped on top: its particles more, lying on the dough (not floating, not sunk through)
+    let mut cell = fresh();
+    cell.perturb(Perturbation::AddPiece, 7).unwrap();
+    let spacing = cell.dough.particle_volume().cbrt();
+    let added = cell.dough.positions().len() - n0;
+    let expected = PIECE_SIZE_M.iter().map(|s| (s / spacing).round()).product::<f32>() as usize;
+    assert_eq!(added, expected);
+    let piece_top = top(&cell);
+    assert!((piece_top - (top0 + PIECE_SIZE_M[2])).abs() < 0.005, "piece top {piece_top}, dough top {top0}");
+    assert!(at_rest(&cell) && on_table(&cell));
+
+    // a blob: another shape of about the same volume, different for another seed
+    let mut a = fresh();
+    let v0 = a.dough.volume();
+    a.perturb(Perturbation::Blob, 1).unwrap();
+    let mut b = fresh();
+    b.perturb(Perturbation::Blob, 2).unwrap();
+    assert!((a.dough.volume() / v0 - 1.0).abs() < 0.25, "blob volume {} from {v0}", a.dough.volume());
+    assert_ne!(a.dough.positions().len(), b.dough.positions().len());
+    assert!(at_rest(&a) && on_table(&a));
+}

@@ -2,6 +2,7 @@
 pub mod cell;
 pub mod inspect;
 pub mod perceive;
+pub mod real_check;
 pub mod render;
 pub mod run;
 pub mod sim;

@@ -88,7 +88,7 @@ pub fn letter_cell(scene: &LetterScene, sim: &SimScene, camera_size: (u32, u32))
     let initial = scene.dir()?.join("initial/dense.npy");
     let cloud = robocook_core::io::read_npy_points(&initial)
         .with_context(|| format!("reading the initial dough {} (set --data)", initial.display()))?;
-    let material = Material::builtin(&sim.material)?;
+    let material = Material::named_or_file(&sim.material)?;
     let cloud: Vec<_> = cloud.iter().map(|p| p.coords).collect();
     let dough = robocook_sim::scene::dough_from_cloud(material, sim.dx, sim.seed, &cloud)?;
     let mut cell = robocook_sim::cell::Cell::with_dough(dough, sim.seed, camera_size)?;

@@ -29,6 +29,34 @@ pub enum SimAction {
     /// inverse kinematics (so far the grippers {r, theta, d}, presses and punches {x, y, z(, theta)}, rollers
     /// {x, y, z, theta}, the knife and the circle cutter {x, y}), and puts it back.
     Act(ActArgs),
+    /// Perturb the real initial block as RoboCook's robustness experiments do (fold it in two, drop a piece on it,
+    /// replace it by a random blob) and let it come to rest.
+    Perturb(PerturbArgs),
+}
+
+/// Arguments of `robocook sim perturb`.
+#[derive(Args, Debug)]
+pub struct PerturbArgs {
+    /// fold, add_piece or blob.
+    pub kind: String,
+    /// The dough's material: a shipped name (dough, play_doh, air_dry_clay, model_foam) or a TOML file.
+    #[arg(long, default_value = "dough")]
+    pub material: String,
+    /// Grid spacing, m.
+    #[arg(long, default_value_t = 0.004)]
+    pub dx: f32,
+    /// Seed of the particles and of the perturbation (the fold's line, the piece's spot, the blob's shape).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Picture of the dough before (grey) and after (orange), top and side views, as PNG.
+    #[arg(long)]
+    pub png: Option<PathBuf>,
+    /// The particles after, (N, 3) float32 .npy.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Arguments of `robocook sim act`.
@@ -45,7 +73,7 @@ pub struct ActArgs {
     /// the dough's centre + x) and the circle cutter (centred on the dough's centre + (x, y)).
     #[arg(long, allow_hyphen_values = true)]
     pub params: String,
-    /// A shipped material (dough, play_doh, air_dry_clay, model_foam).
+    /// The dough's material: a shipped name (dough, play_doh, air_dry_clay, model_foam) or a TOML file.
     #[arg(long, default_value = "dough")]
     pub material: String,
     /// Grid spacing, m.
@@ -149,7 +177,54 @@ pub fn run(a: SimArgs) -> Result<()> {
         SimAction::Pinch(p) => act(p, Kind::Pinch),
         SimAction::Roll(p) => act(p, Kind::Roll),
         SimAction::Act(a) => act_in_cell(a),
+        SimAction::Perturb(a) => perturb(a),
     }
+}
+
+fn perturb(a: PerturbArgs) -> Result<()> {
+    let kind = robocook_sim::cell::Perturbation::from_name(&a.kind)?;
+    let material = Material::named_or_file(&a.material)?;
+    let mut cell = robocook_sim::cell::Cell::new(material, a.dx, a.seed, (64, 36))?;
+    let points = |c: &robocook_sim::cell::Cell| -> Vec<Point3<f32>> {
+        c.dough.positions().iter().map(|p| Point3::from(*p)).collect()
+    };
+    let before = points(&cell);
+    let t = Instant::now();
+    let substeps = cell.perturb(kind, a.seed)?;
+    let wall = t.elapsed().as_secs_f64();
+    let after = points(&cell);
+    if let Some(png) = &a.png {
+        let layers = [
+            super::render::Layer { points: &before, color: [170, 170, 170] },
+            super::render::Layer { points: &after, color: [214, 140, 40] },
+        ];
+        super::render::write_views(png, &layers)?;
+    }
+    if let Some(out) = &a.out {
+        robocook_core::io::write_npy_points(out, &after).with_context(|| format!("writing {}", out.display()))?;
+    }
+    let (v0, v1) = (before.len() as f64, after.len() as f64);
+    let volume = cell.dough.volume();
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "kind": kind.name(), "seed": a.seed, "particles": [before.len(), after.len()],
+                "top_m": [top(&before), top(&after)], "volume_m3": volume, "substeps": substeps, "wall_s": wall,
+            })
+        );
+    } else {
+        println!(
+            "{}: {} -> {} particles ({:+.0}%), top {:.4} -> {:.4} m, at rest after {substeps} MPM substeps, {wall:.1} s",
+            kind.name(),
+            before.len(),
+            after.len(),
+            100.0 * (v1 / v0 - 1.0),
+            top(&before),
+            top(&after)
+        );
+    }
+    Ok(())
 }
 
 #[derive(Clone, Copy, PartialEq)]
@@ -292,7 +367,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
         .split(',')
         .map(|v| v.trim().parse::<f32>().with_context(|| format!("--params: '{v}' is not a number")))
         .collect::<Result<_>>()?;
-    let material = Material::builtin(&a.material)?;
+    let material = Material::named_or_file(&a.material)?;
     let mut cell = robocook_sim::cell::Cell::new(material, a.dx, a.seed, a.report.camera_size)?;
     // refuse bad parameters before the arm moves
     let (extent, _, _) = cell.dough_extent();

@@ -1,0 +1,138 @@
+//! `robocook real-check`: the real-data check of `shared/reference/real-data-check.md` with the simulated cell as the
+//! predictor (see `robocook_executive::real_check`).
+use super::render::{Layer, write_views};
+use anyhow::{Context, Result};
+use clap::Args;
+use robocook_executive::real_check::{Row, SimPredictor, load};
+use robocook_perception::PerceptionParams;
+use robocook_sim::Material;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Arguments of `robocook real-check`.
+#[derive(Args, Debug)]
+pub struct RealCheckArgs {
+    /// The real RoboCook data (default: $ROBOCOOK_REAL_DATA, else ../shared/data/robocook-real).
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// The dough's material: a shipped name (dough, play_doh, air_dry_clay, model_foam) or a TOML file.
+    #[arg(long, default_value = "dough")]
+    material: String,
+    /// MPM grid spacing, m.
+    #[arg(long, default_value_t = 0.004)]
+    dx: f32,
+    /// Seed of the particles and the surface sampling.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Only these transitions (comma-separated, of R1, R2, O1, O2).
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<String>,
+    /// Write a picture per transition into this folder (`R1.png`, ...): the real dough points after the actions
+    /// (grey), the simulated cell's prediction (orange), top and side views.
+    #[arg(long)]
+    png: Option<PathBuf>,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs the subcommand.
+pub fn run(a: RealCheckArgs) -> Result<()> {
+    robocook_sim::cell::check_dx(a.dx)?;
+    let material = Material::named_or_file(&a.material)?;
+    let root = a.data.clone().or_else(|| std::env::var_os("ROBOCOOK_REAL_DATA").map(PathBuf::from));
+    let root = root.unwrap_or_else(|| PathBuf::from("../shared/data/robocook-real"));
+    let known = robocook_executive::real_check::TRANSITIONS.map(|t| t.0);
+    if let Some(bad) = a.only.iter().find(|n| !known.contains(&n.as_str())) {
+        anyhow::bail!("--only: no transition '{bad}' (the transitions are {})", known.join(", "));
+    }
+    let t0 = Instant::now();
+    let mut transitions = load(&root, &PerceptionParams::default()).context("the real-data check")?;
+    if !a.only.is_empty() {
+        transitions.retain(|t| a.only.iter().any(|n| n == t.name));
+    }
+    if let Some(dir) = &a.png {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let sim = SimPredictor { material: material.clone(), dx: a.dx, seed: a.seed };
+    let mut png_error = None;
+    let rows = robocook_executive::real_check::evaluate(&transitions, |t| {
+        let t1 = Instant::now();
+        let predicted = sim.predict(t)?;
+        if !a.json {
+            eprintln!(
+                "{}: {} x {} simulated in {:.1} s",
+                t.name,
+                t.actions.len(),
+                t.tool.name(),
+                t1.elapsed().as_secs_f64()
+            );
+        }
+        if let Some(dir) = &a.png {
+            let layers = [
+                Layer { points: &t.real, color: [150, 150, 150] },
+                Layer { points: &predicted, color: [230, 120, 30] },
+            ];
+            if let Err(e) = write_views(&dir.join(format!("{}.png", t.name)), &layers) {
+                png_error.get_or_insert(e);
+            }
+        }
+        Ok(predicted)
+    })?;
+    if let Some(e) = png_error {
+        return Err(e.context("writing the pictures"));
+    }
+    let mean = |f: fn(&Row) -> f64| rows.iter().map(f).sum::<f64>() / rows.len().max(1) as f64;
+    if a.json {
+        let out = serde_json::json!({
+            "material": material.name,
+            "dx_m": a.dx,
+            "seed": a.seed,
+            "rows": rows,
+            "mean": {
+                "predictor_m": mean(|r| r.predictor_m),
+                "no_change_m": mean(|r| r.no_change_m),
+                "original_gnn_m": mean(|r| r.original_gnn_m),
+                "floor_m": mean(|r| r.floor_m),
+            },
+            "seconds": t0.elapsed().as_secs_f64(),
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!(
+        "real-data check, material {} at {} mm cells (mean distance from the real dough points to the nearest \
+         predicted particle, mm; lower is better)",
+        material.name,
+        a.dx * 1e3
+    );
+    println!("| transition | simulated cell | no-change guess | original GNN | floor | change between captures (CD) |");
+    println!("|---|---|---|---|---|---|");
+    let mm = |v: f64| format!("{:.2}", v * 1e3);
+    for r in &rows {
+        // the original GNN of a second transition started from its own predicted stage, not the capture
+        let gnn =
+            if r.transition.ends_with('1') { mm(r.original_gnn_m) } else { format!("({})", mm(r.original_gnn_m)) };
+        println!(
+            "| {} | {} | {} | {} | {} | {} |",
+            r.transition,
+            mm(r.predictor_m),
+            mm(r.no_change_m),
+            gnn,
+            mm(r.floor_m),
+            mm(r.capture_change_chamfer_m)
+        );
+    }
+    println!(
+        "| mean | {} | {} | {} | {} | |",
+        mm(mean(|r| r.predictor_m)),
+        mm(mean(|r| r.no_change_m)),
+        mm(mean(|r| r.original_gnn_m)),
+        mm(mean(|r| r.floor_m))
+    );
+    println!(
+        "(in brackets: the original GNN started a second transition from its own prediction; {:.0} s)",
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

@@ -1,0 +1,271 @@
+//! The real-data check of `shared/reference/real-data-check.md`: how well a predictor (the simulated cell here, a
+//! learned model later) foresees real dough. Four transitions of the real letters, R1 = R 000 -> 001 (rod gripper),
+//! R2 = R 001 -> 002 (circle punch), O1 = O 000 -> 001 (plane gripper, two actions), O2 = O 001 -> 002 (circle
+//! punch): the predictor starts from the real dough, applies the actions the real robot executed, and its 300 surface
+//! particles are held against the real camera capture taken after them (the mean distance from each real dough point
+//! to its nearest predicted particle; the cameras never see the bottom, so one direction only).
+//!
+//! Each transition is scored next to the no-change guess (the start's particles), the original GNN's prediction
+//! shipped beside the capture, and the floor (our perception's own particles of the capture: what an exact predictor
+//! scores at best, since 300 particles sample a surface only so finely).
+use nalgebra::{Point3, Vector3};
+use robocook_core::io::{read_npy_points, read_ply};
+use robocook_core::mesh::voxel_downsample;
+use robocook_core::{Action, ToolKind};
+use robocook_graph::metrics::{chamfer, one_way_mean_nearest};
+use robocook_perception::outlier::remove_outliers_repeated;
+use robocook_perception::rgbd::{crop, segment_by_color};
+use robocook_perception::{Perception, PerceptionParams};
+use robocook_sim::{Material, SimError};
+use std::path::{Path, PathBuf};
+
+/// The transitions: name, letter, the stage before, the stage after (whose actions lead there).
+pub const TRANSITIONS: [(&str, &str, &str, &str); 4] = [
+    ("R1", "R", "000", "001_gripper_sym_rod"),
+    ("R2", "R", "001_gripper_sym_rod", "002_punch_circle"),
+    ("O1", "O", "000", "001_gripper_sym_plane"),
+    ("O2", "O", "001_gripper_sym_plane", "002_punch_circle"),
+];
+
+/// The real preprocessing of a capture (protocol step 4): 1 mm voxels, then statistical outlier removal with 50
+/// neighbours and a std ratio of 1.5, repeated until a pass removes nothing.
+pub const REAL_VOXEL_M: f32 = 0.001;
+/// Neighbours of the real points' outlier removal.
+pub const REAL_OUTLIER_NEIGHBORS: usize = 50;
+/// Std ratio of the real points' first outlier pass.
+pub const REAL_OUTLIER_STD_RATIO: f32 = 1.5;
+/// How much the ratio grows with each further pass, as in the original's loop. With the ratio fixed at 1.5 the
+/// passes never stop removing on these sparse captures: they eat the dough down to nothing in ~40 passes (measured:
+/// 1,592 points of R/000 to 0); growing, they stop after 4-6 passes with 1,350-1,650 points, the protocol's "about
+/// 1,500-1,700".
+pub const REAL_OUTLIER_STD_STEP: f32 = 0.5;
+
+/// What went wrong in the check.
+#[derive(Debug, thiserror::Error)]
+pub enum RealCheckError {
+    /// A file of the real data could not be read.
+    #[error("reading {path}: {reason} (is the real data there? set --data or ROBOCOOK_REAL_DATA)")]
+    Data {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+    /// Perception failed on a real capture.
+    #[error("perceiving {path}: {source}")]
+    Perception {
+        /// The capture.
+        path: PathBuf,
+        /// Why.
+        source: robocook_perception::PerceptionError,
+    },
+    /// The predictor failed.
+    #[error("{transition}: the prediction failed: {reason}")]
+    Predictor {
+        /// Which transition.
+        transition: &'static str,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// One transition, loaded and preprocessed: everything a predictor needs and everything its score is set beside.
+#[derive(Clone, Debug)]
+pub struct Transition {
+    /// R1, R2, O1 or O2.
+    pub name: &'static str,
+    /// The tool of the actions.
+    pub tool: ToolKind,
+    /// The actions the real robot executed, in order.
+    pub actions: Vec<Action>,
+    /// The start's 300 surface particles: the original perception's for a first transition, ours of the previous
+    /// capture for a second.
+    pub start_surface: Vec<Point3<f32>>,
+    /// Points inside the start's dough (the original's `dense.npy`, or our perception's inside samples).
+    pub start_dense: Vec<Point3<f32>>,
+    /// The real dough points of the capture after the actions (protocol step 4).
+    pub real: Vec<Point3<f32>>,
+    /// The original GNN's prediction shipped beside the capture. For a second transition it started from its own
+    /// predicted stage, not the capture, so it has no clean reference there.
+    pub gnn: Vec<Point3<f32>>,
+    /// Our perception's 300 particles of the capture after the actions.
+    pub floor: Vec<Point3<f32>>,
+    /// The real dough points of the capture before the actions (for the change between the two captures).
+    pub real_before: Vec<Point3<f32>>,
+}
+
+impl Transition {
+    /// True for the first transition of a letter (a clean start from the original perception).
+    pub fn is_first(&self) -> bool {
+        self.name.ends_with('1')
+    }
+}
+
+/// One transition's figures, m.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Row {
+    /// R1, R2, O1 or O2.
+    pub transition: &'static str,
+    /// The predictor.
+    pub predictor_m: f64,
+    /// The no-change guess.
+    pub no_change_m: f64,
+    /// The original GNN's shipped prediction.
+    pub original_gnn_m: f64,
+    /// Our perception's particles of the capture itself.
+    pub floor_m: f64,
+    /// Chamfer distance between the real points of the two captures: how much the dough changed.
+    pub capture_change_chamfer_m: f64,
+    /// Real dough points held against the predictions.
+    pub real_points: usize,
+}
+
+/// The real dough points of a capture: hue <= 80 degrees, inside the crop box, 1 mm voxels, repeated statistical
+/// outlier removal (50 neighbours, ratio 1.5, then 2.0, ...) until none is removed (protocol step 4).
+pub fn real_dough_points(path: &Path, params: &PerceptionParams) -> Result<Vec<Point3<f32>>, RealCheckError> {
+    let cloud = read_ply(path).map_err(|e| RealCheckError::Data { path: path.to_path_buf(), reason: e.to_string() })?;
+    let roi = crop(&cloud, Point3::from(params.crop_min), Point3::from(params.crop_max));
+    let dough = segment_by_color(&roi, &params.color)
+        .map_err(|source| RealCheckError::Perception { path: path.to_path_buf(), source })?;
+    let (vox, _) = voxel_downsample(&dough.points, REAL_VOXEL_M);
+    Ok(remove_outliers_repeated(&vox, REAL_OUTLIER_NEIGHBORS, REAL_OUTLIER_STD_RATIO, REAL_OUTLIER_STD_STEP, 100))
+}
+
+/// Loads the four transitions from the real data's root (`shared/data/robocook-real`), perceiving the captures
+/// with `params` (the default perception: see the floor).
+pub fn load(root: &Path, params: &PerceptionParams) -> Result<Vec<Transition>, RealCheckError> {
+    let points = |path: PathBuf| {
+        read_npy_points(&path).map_err(|e| RealCheckError::Data { path: path.clone(), reason: e.to_string() })
+    };
+    let perceive = |path: PathBuf, tool: Option<ToolKind>| {
+        let cloud = read_ply(&path).map_err(|e| RealCheckError::Data { path: path.clone(), reason: e.to_string() })?;
+        let mut perception = Perception::new(params.clone())
+            .map_err(|source| RealCheckError::Perception { path: path.clone(), source })?;
+        perception.set_tool_hint(tool);
+        perception.perceive_cloud(&cloud, None).map_err(|source| RealCheckError::Perception { path, source })
+    };
+    let mut out = Vec::with_capacity(TRANSITIONS.len());
+    for (name, letter, before, after) in TRANSITIONS {
+        let stages = root.join("letters").join(letter).join("stages");
+        let (from, to) = (stages.join(before), stages.join(after));
+        let actions = robocook_planner::stage_actions(&to)
+            .map_err(|e| RealCheckError::Data { path: to.clone(), reason: e.to_string() })?;
+        let tool = actions
+            .first()
+            .map(|a| a.tool)
+            .ok_or_else(|| RealCheckError::Data { path: to.join("actions.npy"), reason: "no action".into() })?;
+        let (start_surface, start_dense) = if before == "000" {
+            (points(from.join("surface_300.npy"))?, points(from.join("dense.npy"))?)
+        } else {
+            // the real state after the first action is known only through its capture: our perception of it, with
+            // the variant for the tool that acted before it
+            let prev_tool = robocook_planner::stage_actions(&from).ok().and_then(|a| a.first().map(|a| a.tool));
+            let p = perceive(from.join("raw_4096_rgb.ply"), prev_tool)?;
+            (p.particles, p.dense)
+        };
+        let floor = perceive(to.join("raw_4096_rgb.ply"), Some(tool))?.particles;
+        out.push(Transition {
+            name,
+            tool,
+            actions,
+            start_surface,
+            start_dense,
+            real: real_dough_points(&to.join("raw_4096_rgb.ply"), params)?,
+            gnn: points(to.join("gnn_predicted_300.npy"))?,
+            floor,
+            real_before: real_dough_points(&from.join("raw_4096_rgb.ply"), params)?,
+        });
+    }
+    Ok(out)
+}
+
+/// The figure: the mean distance from each real dough point to its nearest predicted particle, m.
+pub fn score(real: &[Point3<f32>], predicted: &[Point3<f32>]) -> f64 {
+    one_way_mean_nearest(real, predicted)
+}
+
+/// Scores `predict` on every transition beside the no-change guess, the original GNN and the floor.
+pub fn evaluate(
+    transitions: &[Transition],
+    mut predict: impl FnMut(&Transition) -> Result<Vec<Point3<f32>>, RealCheckError>,
+) -> Result<Vec<Row>, RealCheckError> {
+    transitions
+        .iter()
+        .map(|t| {
+            let predicted = predict(t)?;
+            Ok(Row {
+                transition: t.name,
+                predictor_m: score(&t.real, &predicted),
+                no_change_m: score(&t.real, &t.start_surface),
+                original_gnn_m: score(&t.real, &t.gnn),
+                floor_m: score(&t.real, &t.floor),
+                capture_change_chamfer_m: chamfer(&t.real_before, &t.real).unwrap_or(f64::NAN),
+                real_points: t.real.len(),
+            })
+        })
+        .collect()
+}
+
+/// The simulated cell as the predictor: the dough filled from the start's dense points (resting on the table), the
+/// real robot's action bounds, the tool fetched from the rack, every action run, and 300 particles on the surface of
+/// the MPM particles as perception makes them ([`surface_particles`]).
+pub struct SimPredictor {
+    /// The dough's material.
+    pub material: Material,
+    /// MPM grid spacing, m.
+    pub dx: f32,
+    /// Seed of the particles and the surface sampling.
+    pub seed: u64,
+}
+
+impl SimPredictor {
+    /// The final MPM particles of `t` in the simulated cell, and the volume each stands for.
+    pub fn simulate(&self, t: &Transition) -> Result<(Vec<Vector3<f32>>, f32), SimError> {
+        let cloud: Vec<Vector3<f32>> = t.start_dense.iter().map(|p| p.coords).collect();
+        let dough = robocook_sim::scene::dough_from_cloud(self.material.clone(), self.dx, self.seed, &cloud)?;
+        let mut cell = robocook_sim::cell::Cell::with_dough(dough, self.seed, (64, 36))?;
+        cell.limits = robocook_sim::cell::ActionLimits::Robot;
+        cell.fetch(t.tool)?;
+        for a in &t.actions {
+            cell.act(&a.params, |_, _| ())?;
+        }
+        Ok((cell.dough.positions().to_vec(), cell.dough.particle_volume()))
+    }
+
+    /// The prediction of `t`: 300 particles on the simulated dough's true surface.
+    pub fn predict(&self, t: &Transition) -> Result<Vec<Point3<f32>>, RealCheckError> {
+        let fail = |reason: String| RealCheckError::Predictor { transition: t.name, reason };
+        let (particles, _) = self.simulate(t).map_err(|e| fail(e.to_string()))?;
+        surface_particles(&particles, 300, self.seed).map_err(fail)
+    }
+}
+
+/// `n` surface particles of MPM particles, made as perception makes its own from the points it samples inside the
+/// dough (the original's surface step): the alpha shape at [`PerceptionParams::surface_alpha_m`] (5 mm) of the
+/// particles, Poisson-disk sampled. Measured on the four starts before any action (`examples/real_check_diag.rs`):
+/// this costs nothing against the start's own particles (3.22 against 3.23 mm on R1), where sampling the dough's
+/// rendering surface (`robocook_sim::surface`, a smoothed level set) cost 0.7-0.9 mm.
+pub fn surface_particles(particles: &[Vector3<f32>], n: usize, seed: u64) -> Result<Vec<Point3<f32>>, String> {
+    let p = PerceptionParams::default();
+    let pts: Vec<Point3<f32>> = particles.iter().map(|q| Point3::from(*q)).collect();
+    let (mesh, _) = robocook_perception::alpha_shape::alpha_shape(&pts, p.surface_alpha_m, p.surface_cells_per_alpha)
+        .map_err(|e| e.to_string())?;
+    let s = robocook_perception::surface::poisson_disk_on_mesh(&mesh, n, p.poisson_disk_init_factor, seed);
+    if s.len() < n {
+        return Err(format!("the dough's surface gave {} of {n} particles", s.len()));
+    }
+    Ok(s.into_iter().map(|(q, _)| q).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_score_is_the_mean_nearest_distance_from_the_real_points() {
+        let real = [Point3::new(0.0, 0.0, 0.0), Point3::new(1.0, 0.0, 0.0)];
+        let pred = [Point3::new(0.0, 0.0, 0.5), Point3::new(5.0, 0.0, 0.0)];
+        // 0.5 from the first, sqrt(1 + 0.25) from the second; the far predicted point does not count
+        assert!((score(&real, &pred) - (0.5 + 1.25f64.sqrt()) / 2.0).abs() < 1e-6);
+    }
+}
