@@ -57,7 +57,8 @@ class Cell:
     def apply(self, tool: str, params) -> np.ndarray:
         """Fetches ``tool`` (returning the held one first) and acts with ``params`` as the reference parameterises
         it: grippers ``[r, theta, d]``, presses and punches ``[x, y, z(, theta)]``, rollers ``[x, y, z, theta]``
-        (press down, then roll 0.12 m along theta). Returns the 15 keyframes'
+        (press down, then roll 0.12 m along theta), the knife and the circle cutter ``[x, y]``, the pusher ``[x, y]``
+        (the dough pushed along the table by (x, y)). Returns the 15 keyframes'
         particles, (15, N, 3) float32. Out-of-bounds or NaN parameters and unknown tools raise ValueError before
         anything moves; tools not simulated yet raise SimFailed."""
         return self._cell.apply(str(tool), [float(p) for p in params])

@@ -387,10 +387,14 @@ fn design_circle_cutter() -> TriMeshData {
     m
 }
 
-/// Pusher: a 6 cm wide, 4 mm thick plate, 5 cm tall, that pushes the dough along its normal (tool y).
+/// The pusher's plate, tool frame: 6 cm wide (x), 4 mm thick (y), 5 cm tall; it pushes along its normal (tool y).
+pub const PUSHER_PLATE: BladeBox = BladeBox { centre_z: 0.055, half_extents: [0.03, 0.002, 0.025] };
+
+/// Pusher: [`PUSHER_PLATE`] on the connector.
 fn design_pusher() -> TriMeshData {
     let mut m = connector(0.03);
-    m.append(&TriMeshData::cuboid(Point3::new(0.0, 0.0, 0.055), Vector3::new(0.03, 0.002, 0.025)));
+    let b = PUSHER_PLATE;
+    m.append(&TriMeshData::cuboid(Point3::new(0.0, 0.0, b.centre_z), Vector3::from(b.half_extents)));
     m
 }
 

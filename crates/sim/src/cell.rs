@@ -7,8 +7,10 @@
 //! `{x, y, z(, theta)}` (an offset from the dough's centre; the tip ends `z` above the dough's lowest point; a punch
 //! turned by `theta`), and grippers `{r, theta, d}` (the fingers come down open beside the dough, close until the
 //! finger frames are `d` apart, open), and rollers `{x, y, z, theta}` (press down over the centre offset by (x, y),
-//! roll 0.12 m along `theta`, turning freely). The tool is fetched from the rack first and put back after ([`Cell::fetch`],
-//! [`Cell::put_back`]).
+//! roll 0.12 m along `theta`, turning freely), the knife and the circle cutter `{x, y}` (straight down through the
+//! dough and up), the pusher `{x, y}` (the dough pushed along the table by (x, y)). The tool is fetched from the rack
+//! first and put back after ([`Cell::fetch`], [`Cell::put_back`]). Between actions the dough can be perturbed
+//! ([`Cell::perturb`]).
 use crate::arm::DOF;
 use crate::camera::{DepthSensor, Painted, Rig, View, colors};
 use crate::rigid::RigidCell;
@@ -121,6 +123,12 @@ impl Perturbation {
         Self::ALL.iter().find(|(_, k)| *k == self).map(|(n, _)| *n).unwrap_or("?")
     }
 }
+
+/// How far behind the dough the pusher's plate comes down, m (more than [`CONTACT_MARGIN_M`]: it comes down
+/// beside the dough, not on it).
+pub const PUSH_START_GAP_M: f32 = 0.008;
+/// Half the pusher plate's thickness, m.
+const PUSHER_HALF_THICKNESS_M: f32 = robocook_core::tool::PUSHER_PLATE.half_extents[1];
 
 /// The piece [`Perturbation::AddPiece`] drops, m.
 pub const PIECE_SIZE_M: [f32; 3] = [0.024, 0.024, 0.012];
@@ -382,6 +390,46 @@ impl Cell {
         Ok(ActionRecord { tool, params: params.to_vec(), keyframes, substeps })
     }
 
+    /// The held pusher's action `{x, y}` (fetch it first): the dough pushed along the table by (x, y). The pusher's
+    /// plate (6 cm wide, its face across the way) comes down behind the dough, [`PUSH_START_GAP_M`] short of its
+    /// rearmost particle, until its edge is [`GRIP_TIP_M`] above the dough's lowest point, moves (x, y) plus that gap
+    /// at the press speed, backs off, and lifts. (The reference's planar tools take {x, y} at the dough's centre; a
+    /// push by (x, y) is our reading of the pusher's.) 15 keyframes evenly over the push.
+    pub fn push(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
+        let (tool, centre, bottom) = self.ready_for("push", &[ToolCategory::Planar], "the pusher", params)?;
+        if tool != ToolKind::Pusher {
+            return Err(SimError::BadInput { what: "push", reason: format!("{} is not the pusher", tool.name()) });
+        }
+        let way = Vector3::new(params[0], params[1], 0.0);
+        let Some(dir) = way.try_normalize(0.5 * MIN_PUSH_M) else {
+            return Err(SimError::BadInput { what: "push", reason: format!("a push shorter than {MIN_PUSH_M} m") });
+        };
+        // the plate's normal (tool y, world (sin yaw, -cos yaw) once the tool points down) along the way; the plate
+        // is the same either side, so the turn nearer the arm's comfortable wrist angle
+        let yaw = half_turn_wrapped(dir.x.atan2(-dir.y));
+        let back = self.dough.positions().iter().map(|p| (p - centre).dot(&dir)).fold(f32::MAX, f32::min);
+        let start = centre + dir * (back - PUSH_START_GAP_M - PUSHER_HALF_THICKNESS_M);
+        let top = self.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
+        let at = |p: Vector3<f32>, tip_z: f32| Self::tool_with_tip_at(tool, Vector3::new(p.x, p.y, tip_z), yaw);
+        let low = bottom + GRIP_TIP_M;
+        self.travel(&at(start, SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
+        self.travel(&at(start, top + APPROACH_M), TRAVEL_SPEED, false, |_, _| ())?;
+        let mut substeps = self.travel(&at(start, low), PRESS_SPEED, true, &mut each)?;
+        let end = start + dir * (PUSH_START_GAP_M + way.norm());
+        let mut keyframes = Vec::with_capacity(KEYFRAMES);
+        for k in 1..=KEYFRAMES {
+            let p = start.lerp(&end, k as f32 / KEYFRAMES as f32);
+            substeps += self.travel(&at(p, low), PRESS_SPEED, true, &mut each)?;
+            keyframes.push(self.keyframe());
+        }
+        let off = end - dir * PUSH_START_GAP_M;
+        substeps += self.travel(&at(off, low), PRESS_SPEED, true, &mut each)?;
+        substeps += self.travel(&at(off, top + APPROACH_M), PRESS_SPEED, true, &mut each)?;
+        substeps += self.settle(2000);
+        self.travel(&at(off, SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
+        Ok(ActionRecord { tool, params: params.to_vec(), keyframes, substeps })
+    }
+
     /// Opens or closes the held gripper to `width` at `speed` (m/s of width), the arm still, the dough simulated
     /// along whenever a collider is within [`CONTACT_MARGIN_M`] of it. Returns the MPM substeps run.
     fn squeeze(&mut self, width: f32, speed: f32, mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<usize, SimError> {
@@ -499,7 +547,8 @@ impl Cell {
     }
 
     /// The held tool's action with `params`: [`Cell::press`] for presses and punches, [`Cell::grip`] for grippers,
-    /// [`Cell::roll`] for rollers, [`Cell::cut`] for the knife and the circle cutter. Other tools are refused
+    /// [`Cell::roll`] for rollers, [`Cell::cut`] for the knife and the circle cutter, [`Cell::push`] for the pusher.
+    /// Other tools are refused
     /// ([`is_simulated`]).
     pub fn act(&mut self, params: &[f32], each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
         let tool = self
@@ -511,6 +560,7 @@ impl Cell {
             ToolCategory::Gripper => self.grip(params, each),
             ToolCategory::Roller => self.roll(params, each),
             _ if cuts(tool) => self.cut(params, each),
+            _ if tool == ToolKind::Pusher => self.push(params, each),
             _ => Err(SimError::BadInput { what: "act", reason: not_simulated(tool) }),
         }
     }
@@ -646,18 +696,25 @@ pub fn check_params(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Resul
             )));
         }
     }
+    if tool == ToolKind::Pusher && params[0].hypot(params[1]) < MIN_PUSH_M {
+        return Err(bad(format!("a push of ({}, {}) m moves nothing: at least {MIN_PUSH_M} m", params[0], params[1])));
+    }
     Ok(())
 }
+
+/// The shortest push the pusher makes, m.
+pub const MIN_PUSH_M: f32 = 0.001;
 
 /// Whether `tool` cuts the dough with a blade ([`Cell::cut`]): the knife and the circle cutter.
 pub fn cuts(tool: ToolKind) -> bool {
     matches!(tool, ToolKind::CutterPlanar | ToolKind::CutterCircular)
 }
 
-/// Whether the cell simulates `tool`'s action ([`Cell::act`]): grippers, presses, punches, rollers and the cutters so
-/// far.
+/// Whether the cell simulates `tool`'s action ([`Cell::act`]): grippers, presses, punches, rollers, the cutters and
+/// the pusher so far.
 pub fn is_simulated(tool: ToolKind) -> bool {
     cuts(tool)
+        || tool == ToolKind::Pusher
         || matches!(
             tool.category(),
             ToolCategory::Gripper | ToolCategory::Press | ToolCategory::Punch | ToolCategory::Roller
@@ -667,7 +724,8 @@ pub fn is_simulated(tool: ToolKind) -> bool {
 /// Why `tool`'s action cannot run in the cell.
 pub fn not_simulated(tool: ToolKind) -> String {
     format!(
-        "{} is not simulated in the cell yet (so far: grippers, presses, punches, rollers, the knife, the circle cutter)",
+        "{} is not simulated in the cell yet (so far: grippers, presses, punches, rollers, the knife, the circle cutter, \
+         the pusher)",
         tool.name()
     )
 }
@@ -777,7 +835,8 @@ impl ContactWatch {
     }
 }
 
-/// The blade of a cutting tool (the knife, the circle cutter; `None` for others) as the dough sees it, the tool at
+/// The blade of a cutting tool (the knife, the circle cutter) or of the pusher's plate (`None` for others) as the
+/// dough sees it, the tool at
 /// `world_from_tool` ([`robocook_core::tool::KNIFE_BLADE`], [`robocook_core::tool::CIRCLE_CUTTER_WALL`]), on a grid
 /// of spacing `dx`: it parts the dough half a cell under its edge.
 fn blade_of(tool: ToolKind, world_from_tool: &Isometry3<f32>, dx: f32) -> Option<Blade> {
@@ -793,6 +852,22 @@ fn blade_of(tool: ToolKind, world_from_tool: &Isometry3<f32>, dx: f32) -> Option
         ToolKind::CutterCircular => {
             let w = robocook_core::tool::CIRCLE_CUTTER_WALL;
             (w.z1, w.z1 - w.z0, BladeShape::Ring { radius: 0.5 * (w.inner_radius + w.outer_radius) })
+        }
+        ToolKind::Pusher => {
+            // not to cut: its plate is thinner than a cell, and a plate the grid alone holds lets the dough it
+            // pushes through (measured: at 4 mm cells the dough ended behind it); as a blade, no particle crosses
+            let b = robocook_core::tool::PUSHER_PLATE;
+            let [half_length, half_thickness, half_height] = b.half_extents;
+            let flat = BladeShape::Flat { normal: axis(Vector3::y()), along: axis(Vector3::x()), half_length };
+            let edge = at(b.centre_z + half_height);
+            return Some(Blade {
+                edge,
+                up: axis(-Vector3::z()),
+                height: 2.0 * half_height,
+                shape: flat,
+                half_kerf: half_thickness,
+                below: 0.5 * dx,
+            });
         }
         _ => return None,
     };

@@ -345,3 +345,26 @@ fn perturbations_fold_the_dough_add_a_piece_or_replace_it_by_a_blob() {
     assert_ne!(a.dough.positions().len(), b.dough.positions().len());
     assert!(at_rest(&a) && on_table(&a));
 }
+
+#[test]
+fn the_pusher_pushes_the_dough_along_the_table_and_none_passes_through_it() {
+    let dx = 0.006;
+    let mut cell = Cell::new(Material::builtin("dough").unwrap(), dx, 5, (64, 36)).unwrap();
+    let m0 = cell.dough.total_mass();
+    let (_, c0, _) = cell.dough_extent();
+    let rear0 = cell.dough.positions().iter().map(|p| p.x).fold(f32::MAX, f32::min);
+    assert!(cell.push(&[0.03, 0.0], |_, _| ()).is_err(), "no pusher held yet");
+    cell.fetch(ToolKind::Pusher).unwrap();
+    assert!(cell.act(&[0.0, 0.0], |_, _| ()).is_err(), "a push of nothing is refused");
+    let record = cell.act(&[0.03, 0.0], |_, _| ()).unwrap();
+    assert_eq!(record.keyframes.len(), KEYFRAMES);
+    let (_, c1, _) = cell.dough_extent();
+    assert!(c1.x - c0.x > 0.015, "the centre moved {:.4} m along the push", c1.x - c0.x);
+    assert!((c1.y - c0.y).abs() < 0.003, "and {:.4} m across it", c1.y - c0.y);
+    assert_eq!(cell.dough.total_mass(), m0);
+    // the plate's face went 3 cm past the dough's rear: nothing is left behind it by more than a cell
+    let rear1 = cell.dough.positions().iter().map(|p| p.x).fold(f32::MAX, f32::min);
+    assert!(rear1 > rear0 + 0.03 - dx, "rear {rear0:.4} -> {rear1:.4} m");
+    cell.put_back().unwrap();
+    assert_eq!(cell.rigid.held(), None);
+}

@@ -27,7 +27,7 @@ pub enum SimAction {
     Roll(ActionArgs),
     /// The whole cell: the Panda fetches TOOL from the rack, acts on the real initial block with it through the
     /// inverse kinematics (so far the grippers {r, theta, d}, presses and punches {x, y, z(, theta)}, rollers
-    /// {x, y, z, theta}, the knife and the circle cutter {x, y}), and puts it back.
+    /// {x, y, z, theta}, the knife, the circle cutter and the pusher {x, y}), and puts it back.
     Act(ActArgs),
     /// Perturb the real initial block as RoboCook's robustness experiments do (fold it in two, drop a piece on it,
     /// replace it by a random blob) and let it come to rest.
@@ -62,15 +62,16 @@ pub struct PerturbArgs {
 /// Arguments of `robocook sim act`.
 #[derive(Args, Debug)]
 pub struct ActArgs {
-    /// The tool (a gripper, press, punch, roller, the knife or the circle cutter: gripper_asym, gripper_sym_rod,
-    /// gripper_sym_plane, press_square, press_circle, punch_square, punch_circle, roller_large, roller_small,
-    /// cutter_planar, cutter_circular).
+    /// The tool (a gripper, press, punch, roller, the knife, the circle cutter or the pusher: gripper_asym,
+    /// gripper_sym_rod, gripper_sym_plane, press_square, press_circle, punch_square, punch_circle, roller_large,
+    /// roller_small, cutter_planar, cutter_circular, pusher).
     pub tool: String,
     /// The action's parameters, comma-separated: r,theta,d for grippers (m, rad, m: the reference's placement of the
     /// gripper's centre and closing direction, d the final distance of the finger frames); x,y,z for presses and the
     /// circle punch, x,y,z,theta for the square punch (m, m, m, rad; x, y from the dough's centre, z the tip's final
     /// height over the dough's lowest point); x,y,z,theta for rollers; x,y for the knife (the cut across world x at
-    /// the dough's centre + x) and the circle cutter (centred on the dough's centre + (x, y)).
+    /// the dough's centre + x) and the circle cutter (centred on the dough's centre + (x, y)); x,y for the pusher (the
+    /// dough pushed along the table by (x, y)).
     #[arg(long, allow_hyphen_values = true)]
     pub params: String,
     /// The dough's material: a shipped name (dough, play_doh, air_dry_clay, model_foam) or a TOML file.
@@ -375,6 +376,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     use robocook_core::ToolCategory as C;
     let gripper = tool.category() == C::Gripper;
     let cutter = robocook_sim::cell::cuts(tool);
+    let pusher = tool == ToolKind::Pusher;
     if !robocook_sim::cell::is_simulated(tool) {
         bail!("robocook sim act: {}", robocook_sim::cell::not_simulated(tool));
     }
@@ -413,6 +415,12 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
                 .map(|p| (p.xy() - centre).dot(&axis))
                 .collect();
             along.iter().cloned().fold(f32::MIN, f32::max) - along.iter().cloned().fold(f32::MAX, f32::min)
+        } else if pusher {
+            // how far the dough's centre moved along the push
+            let way = nalgebra::Vector2::new(params[0], params[1]).normalize();
+            let n = x.len().max(1) as f32;
+            let c = x.iter().map(|p| p.xy()).sum::<nalgebra::Vector2<f32>>() / n;
+            (c - c0.xy()).dot(&way)
         } else if tool == ToolKind::CutterPlanar {
             // the gap across the cut: from the last particle left of the blade's plane to the first right of it
             let left = x.iter().filter(|p| p.x < centre.x).map(|p| p.x).fold(f32::MIN, f32::max);
@@ -432,7 +440,13 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     // the frame 'during': the cameras' view when the tip first reaches its lowest point, or the gripper its width
     let (_, _, bottom) = cell.dough_extent();
     let tip_z = tool_spec(tool).tip_z_m;
-    let target = if cutter { robocook_sim::cell::KNIFE_EDGE_CLEARANCE_M } else { bottom + params[2] };
+    let target = if cutter {
+        robocook_sim::cell::KNIFE_EDGE_CLEARANCE_M
+    } else if pusher {
+        bottom + robocook_sim::cell::GRIP_TIP_M
+    } else {
+        bottom + params[2]
+    };
     let rig = cell.rig.clone();
     let seed = cell.seed;
     let mut during = None;
@@ -486,7 +500,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
                 "tool": tool.name(), "params": params, "keyframes": record.keyframes.len(),
                 "substeps": record.substeps, "simulated_s": cell.rigid.time(), "wall_s": wall,
                 "fetch_wall_s": fetched, "act_wall_s": pressed,
-                (if gripper { "width_between_fingers_m" } else if cutter { "gap_across_cut_m" } else { "top_under_tool_m" }): [h0, h1],
+                (if gripper { "width_between_fingers_m" } else if cutter { "gap_across_cut_m" } else if pusher { "centre_moved_along_push_m" } else { "top_under_tool_m" }): [h0, h1],
                 "tool_back_on_rack": cell.rigid.held().is_none(),
             })
         );
@@ -502,6 +516,8 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
                 "the dough's width between the fingers"
             } else if cutter {
                 "the gap across the cut"
+            } else if pusher {
+                "how far the dough's centre moved along the push"
             } else {
                 "the dough's top under the tool"
             }
