@@ -350,3 +350,28 @@ fn a_killed_cell_is_reported_promptly_and_the_next_run_needs_no_clean_up() {
     cell.kill().unwrap();
     cell.wait().unwrap();
 }
+
+#[test]
+fn sim_perturb_folds_the_dough_and_bad_kinds_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("fold.png");
+    let out =
+        robocook(&["sim", "perturb", "fold", "--dx", "0.008", "--seed", "3", "--json", "--png", png.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["particles"][0], v["particles"][1], "a fold keeps every particle");
+    let (top0, top1) = (v["top_m"][0].as_f64().unwrap(), v["top_m"][1].as_f64().unwrap());
+    assert!(top1 > 1.6 * top0, "top {top0} -> {top1}");
+    assert!(png.is_file());
+    for bad in [
+        &["sim", "perturb", "squash"][..],
+        &["sim", "perturb", "fold", "--material", "cheese"][..],
+        &["real-check", "--only", "R9"][..],
+        &["real-check", "--dx", "0.5"][..],
+    ] {
+        let out = robocook(bad);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("error:") && !err.contains("panicked"), "{err}");
+    }
+}

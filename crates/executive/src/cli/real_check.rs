@@ -15,15 +15,8 @@ pub struct RealCheckArgs {
     /// The real RoboCook data (default: $ROBOCOOK_REAL_DATA, else ../shared/data/robocook-real).
     #[arg(long)]
     data: Option<PathBuf>,
-    /// The dough's material: a shipped name (dough, play_doh, air_dry_clay, model_foam) or a TOML file.
-    #[arg(long, default_value = "dough")]
-    material: String,
-    /// MPM grid spacing, m.
-    #[arg(long, default_value_t = 0.004)]
-    dx: f32,
-    /// Seed of the particles and the surface sampling.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    #[command(flatten)]
+    sim: super::run::SimScene,
     /// Only these transitions (comma-separated, of R1, R2, O1, O2).
     #[arg(long, value_delimiter = ',')]
     only: Vec<String>,
@@ -38,8 +31,8 @@ pub struct RealCheckArgs {
 
 /// Runs the subcommand.
 pub fn run(a: RealCheckArgs) -> Result<()> {
-    robocook_sim::cell::check_dx(a.dx)?;
-    let material = Material::named_or_file(&a.material)?;
+    robocook_sim::cell::check_dx(a.sim.dx)?;
+    let material = Material::named_or_file(&a.sim.material)?;
     let root = a.data.clone().or_else(|| std::env::var_os("ROBOCOOK_REAL_DATA").map(PathBuf::from));
     let root = root.unwrap_or_else(|| PathBuf::from("../shared/data/robocook-real"));
     let known = robocook_executive::real_check::TRANSITIONS.map(|t| t.0);
@@ -54,7 +47,7 @@ pub fn run(a: RealCheckArgs) -> Result<()> {
     if let Some(dir) = &a.png {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let sim = SimPredictor { material: material.clone(), dx: a.dx, seed: a.seed };
+    let sim = SimPredictor { material: material.clone(), dx: a.sim.dx, seed: a.sim.seed };
     let mut png_error = None;
     let rows = robocook_executive::real_check::evaluate(&transitions, |t| {
         let t1 = Instant::now();
@@ -86,8 +79,8 @@ pub fn run(a: RealCheckArgs) -> Result<()> {
     if a.json {
         let out = serde_json::json!({
             "material": material.name,
-            "dx_m": a.dx,
-            "seed": a.seed,
+            "dx_m": a.sim.dx,
+            "seed": a.sim.seed,
             "rows": rows,
             "mean": {
                 "predictor_m": mean(|r| r.predictor_m),
@@ -104,7 +97,7 @@ pub fn run(a: RealCheckArgs) -> Result<()> {
         "real-data check, material {} at {} mm cells (mean distance from the real dough points to the nearest \
          predicted particle, mm; lower is better)",
         material.name,
-        a.dx * 1e3
+        a.sim.dx * 1e3
     );
     println!("| transition | simulated cell | no-change guess | original GNN | floor | change between captures (CD) |");
     println!("|---|---|---|---|---|---|");

@@ -67,16 +67,16 @@ impl LetterScene {
     }
 }
 
-/// The simulated dough and cell.
+/// The simulated dough and cell (shared by `run`, `sim perturb` and `real-check`).
 #[derive(Args, Debug, Clone)]
 pub struct SimScene {
-    /// The dough's material (a built-in name or a TOML file).
+    /// The dough's material: a shipped name (dough, play_doh, air_dry_clay, model_foam) or a TOML file.
     #[arg(long, default_value = "dough")]
     pub material: String,
     /// MPM grid spacing, m.
     #[arg(long, default_value_t = 0.004)]
     pub dx: f32,
-    /// Seed of the particles and the camera noise.
+    /// Seed of everything drawn at random: the particles, the camera noise, a perturbation, the surface sampling.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
 }

@@ -39,15 +39,8 @@ pub enum SimAction {
 pub struct PerturbArgs {
     /// fold, add_piece or blob.
     pub kind: String,
-    /// The dough's material: a shipped name (dough, play_doh, air_dry_clay, model_foam) or a TOML file.
-    #[arg(long, default_value = "dough")]
-    pub material: String,
-    /// Grid spacing, m.
-    #[arg(long, default_value_t = 0.004)]
-    pub dx: f32,
-    /// Seed of the particles and of the perturbation (the fold's line, the piece's spot, the blob's shape).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    #[command(flatten)]
+    pub sim: super::run::SimScene,
     /// Picture of the dough before (grey) and after (orange), top and side views, as PNG.
     #[arg(long)]
     pub png: Option<PathBuf>,
@@ -184,14 +177,14 @@ pub fn run(a: SimArgs) -> Result<()> {
 
 fn perturb(a: PerturbArgs) -> Result<()> {
     let kind = robocook_sim::cell::Perturbation::from_name(&a.kind)?;
-    let material = Material::named_or_file(&a.material)?;
-    let mut cell = robocook_sim::cell::Cell::new(material, a.dx, a.seed, (64, 36))?;
+    let material = Material::named_or_file(&a.sim.material)?;
+    let mut cell = robocook_sim::cell::Cell::new(material, a.sim.dx, a.sim.seed, (64, 36))?;
     let points = |c: &robocook_sim::cell::Cell| -> Vec<Point3<f32>> {
         c.dough.positions().iter().map(|p| Point3::from(*p)).collect()
     };
     let before = points(&cell);
     let t = Instant::now();
-    let substeps = cell.perturb(kind, a.seed)?;
+    let substeps = cell.perturb(kind, a.sim.seed)?;
     let wall = t.elapsed().as_secs_f64();
     let after = points(&cell);
     if let Some(png) = &a.png {
@@ -210,7 +203,7 @@ fn perturb(a: PerturbArgs) -> Result<()> {
         println!(
             "{}",
             serde_json::json!({
-                "kind": kind.name(), "seed": a.seed, "particles": [before.len(), after.len()],
+                "kind": kind.name(), "seed": a.sim.seed, "particles": [before.len(), after.len()],
                 "top_m": [top(&before), top(&after)], "volume_m3": volume, "substeps": substeps, "wall_s": wall,
             })
         );
