@@ -367,6 +367,9 @@ fn sim_perturb_folds_the_dough_and_bad_kinds_are_clear_errors() {
         &["sim", "perturb", "squash"][..],
         &["sim", "perturb", "fold", "--material", "cheese"][..],
         &["real-check", "--only", "R9"][..],
+        &["run", "letter", "R", "--perturb", "0:fold"][..],
+        &["run", "letter", "R", "--perturb", "1:squash"][..],
+        &["run", "letter", "R", "--cell", "ipc", "--perturb", "1:fold"][..],
         &["real-check", "--dx", "0.5"][..],
     ] {
         let out = robocook(bad);

@@ -3,7 +3,7 @@
 use super::render::{Layer, write_views};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
-use robocook_executive::cell::Cell;
+use robocook_executive::cell::{Cell, Perturbed};
 use robocook_executive::driver::{Transition, perceive_with, run_until};
 use robocook_executive::ipc::{IpcCell, Names};
 use robocook_executive::record::Recorder;
@@ -118,8 +118,23 @@ struct LetterArgs {
     /// and side views over the letter's target (grey).
     #[arg(long)]
     png: Option<PathBuf>,
+    /// Perturb the dough after the Nth action, before the cameras look again (N:KIND, KIND one of fold, add_piece,
+    /// blob; repeatable; the simulated cell only): RoboCook's robustness test. The replay does not adapt to it.
+    #[arg(long, value_name = "N:KIND", value_parser = parse_perturbation)]
+    perturb: Vec<(usize, robocook_sim::cell::Perturbation)>,
     #[command(flatten)]
     report: super::sim::Report,
+}
+
+fn parse_perturbation(s: &str) -> Result<(usize, robocook_sim::cell::Perturbation), String> {
+    let bad = || format!("expected N:KIND (after the Nth action, KIND fold, add_piece or blob), got '{s}'");
+    let (n, kind) = s.split_once(':').ok_or_else(bad)?;
+    let n: usize = n.trim().parse().map_err(|_| bad())?;
+    if n == 0 {
+        return Err(format!("--perturb {s}: N counts actions from 1 (the dough before any action is the start)"));
+    }
+    let kind = robocook_sim::cell::Perturbation::from_name(kind.trim()).map_err(|e| e.to_string())?;
+    Ok((n, kind))
 }
 
 /// Runs the subcommand.
@@ -139,11 +154,15 @@ fn letter(a: LetterArgs) -> Result<()> {
         .with_context(|| format!("letter {letter}: no recorded action sequence to replay"))?;
     let n_actions = planner.remaining().count();
     let mut sim_cell;
+    let mut perturbed: Option<Perturbed> = None;
     let mut ipc_cell;
     let cell: &mut dyn Cell = match a.cell {
         CellKind::Sim => {
             sim_cell = letter_cell(&a.scene, &a.sim, a.report.camera_size)?;
-            &mut sim_cell
+            perturbed.insert(Perturbed::new(&mut sim_cell, a.perturb.clone(), a.sim.seed))
+        }
+        CellKind::Ipc if !a.perturb.is_empty() => {
+            bail!("--perturb: only the simulated cell in this process (--cell sim) can perturb its dough so far")
         }
         CellKind::Ipc => {
             let names = Names::with_prefix(&a.ipc_prefix)?;
@@ -229,6 +248,13 @@ fn letter(a: LetterArgs) -> Result<()> {
         &stop,
     )?;
     let wall = t0.elapsed().as_secs_f64();
+    let on_rack = cell.robot().tool.is_none();
+    let applied: Vec<_> = perturbed.map(|p| p.applied).unwrap_or_default();
+    if !json {
+        for (n, kind, substeps) in &applied {
+            eprintln!("perturbed the dough after action {n}: {} (at rest after {substeps} MPM substeps)", kind.name());
+        }
+    }
     if let Some(e) = record_error.into_inner() {
         bail!("recording failed: {e:#}");
     }
@@ -255,7 +281,8 @@ fn letter(a: LetterArgs) -> Result<()> {
             "{}",
             serde_json::json!({
                 "letter": letter, "actions": report.actions, "end": report.end.name(), "wall_s": wall,
-                "cell": format!("{:?}", a.cell).to_lowercase(), "tools_on_rack": cell.robot().tool.is_none(),
+                "cell": format!("{:?}", a.cell).to_lowercase(), "tools_on_rack": on_rack,
+                "perturbations": applied.iter().map(|(n, k, _)| serde_json::json!({"after_action": n, "kind": k.name()})).collect::<Vec<_>>(),
                 "initial_to_target": {"chamfer_m": cd0, "emd_m": emd0},
                 "final_to_target": {"chamfer_m": cd, "emd_m": emd1},
                 "transitions": transitions,
