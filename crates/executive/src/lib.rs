@@ -1,5 +1,6 @@
 //! `robocook-executive`: what drives a cell through a task: the tool-switching state machine ([`state`]), the
-//! [`cell::Cell`] trait (implemented by the simulated cell and by [`ipc::IpcCell`], a cell in another process), the
+//! [`cell::Cell`] trait (implemented by the simulated cell, by [`cell::Perturbed`], the simulated cell with its dough
+//! perturbed between actions, and by [`ipc::IpcCell`], a cell in another process), the
 //! IPC contract over iceoryx2 and its server ([`ipc`]), the closed loop that drives a cell with perception and a
 //! planner ([`driver`]), the MCAP recording of a run ([`record`]), and the real-data check of a predictor against
 //! the real captures ([`real_check`]).
