@@ -132,8 +132,9 @@ const PUSHER_HALF_THICKNESS_M: f32 = robocook_core::tool::PUSHER_PLATE.half_exte
 
 /// The piece [`Perturbation::AddPiece`] drops, m.
 pub const PIECE_SIZE_M: [f32; 3] = [0.024, 0.024, 0.012];
-/// Substeps at most for the dough to come to rest after a perturbation.
-const SETTLE_AFTER_PERTURBATION: usize = 4000;
+/// Substeps at most for the dough to come to rest after a perturbation (measured at 4 mm cells: a fold 3,984, a blob
+/// 6,469: an undeformed blob rings long, the solver having no damping but the grid's).
+const SETTLE_AFTER_PERTURBATION: usize = 8000;
 
 /// Which action parameters a [`Cell`] accepts.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
