@@ -27,12 +27,13 @@ class Cell:
         self._camera_size = (int(camera_size[0]), int(camera_size[1]))
         self.reset(seed, material)
 
-    def reset(self, seed: int = 0, material: str = "dough", dough="block") -> None:
+    def reset(self, seed: int = 0, material: str = "dough", dough="block", *, surface: bool = False) -> None:
         """A fresh cell, the arm ready, every tool on its rack, and the dough of ``material`` (a shipped name:
         dough, play_doh, air_dry_clay, model_foam; or a TOML file's path) as ``dough`` says: ``"block"``, the real
         initial block (6 x 5.5 x 2.4 cm); ``"blob"``, a random lumpy blob of its volume drawn from ``seed``; or an
-        (N, 3) array of points inside the dough (a dense cloud such as the real ``dense.npy``), filled and resting
-        on the table."""
+        (N, 3) array of points inside the dough (a dense cloud such as the real ``dense.npy``) or, with
+        ``surface=True``, on its surface (such as 300 perceived particles), its volume filled and resting on the
+        table."""
         if seed < 0:
             raise ValueError(f"seed must be >= 0, got {seed}")
         if isinstance(dough, str):
@@ -43,7 +44,8 @@ class Cell:
                 self._cell.perturb("blob", int(seed))
         else:
             dense = np.ascontiguousarray(dough, dtype=np.float32)
-            self._cell = _native.SimCell.from_cloud(material, self._dx, int(seed), self._camera_size, dense)
+            self._cell = _native.SimCell.from_cloud(material, self._dx, int(seed), self._camera_size, dense,
+                                                    bool(surface))
 
     def perturb(self, kind: str, seed: int = 0) -> int:
         """Changes the dough behind the planner's back and lets it come to rest: ``"fold"`` (the half beyond a

@@ -107,3 +107,19 @@ def test_perturbations_and_the_other_starting_doughs():
     p = cell.particles()
     assert p[:, 2].min() < 0.005
     assert abs(float(p[:, 2].max()) - 0.02) < 0.005
+
+
+def test_a_dough_filled_from_the_real_surface_particles(real_data):
+    stage = real_data / "letters" / "R" / "stages" / "000"
+    surface = np.load(stage / "surface_300.npy").astype(np.float32)
+    cell = sim.Cell(seed=0, dx=0.008, camera_size=(32, 18))
+    cell.reset(seed=0, dough=surface, surface=True)
+    p = cell.particles()
+    # it rests on the table and reaches the surface's top
+    assert p[:, 2].min() < 0.004
+    assert abs(float(p[:, 2].max()) - float(surface[:, 2].max())) < 0.006
+    # its footprint is the surface's, within a cell
+    for a in (0, 1):
+        assert abs(float(p[:, a].mean()) - float(surface[:, a].mean())) < 0.004
+    with pytest.raises(ValueError):
+        cell.reset(dough=surface[:3], surface=True)

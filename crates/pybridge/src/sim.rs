@@ -38,24 +38,30 @@ impl SimCell {
         Ok(Self { cell })
     }
 
-    /// A cell whose dough fills the volume that the (N, 3) cloud `dense` samples (e.g. the real `dense.npy`),
+    /// A cell whose dough fills the volume that the (N, 3) cloud `points` samples (`surface` false: points inside,
+    /// e.g. the real `dense.npy`) or encloses (`surface` true: points on its surface, e.g. 300 perceived particles),
     /// resting on the table, otherwise as `SimCell(...)`.
     #[staticmethod]
-    #[pyo3(signature = (material, dx, seed, camera_size, dense))]
+    #[pyo3(signature = (material, dx, seed, camera_size, points, surface))]
     fn from_cloud(
         py: Python<'_>,
         material: &str,
         dx: f32,
         seed: u64,
         camera_size: (u32, u32),
-        dense: &Bound<'_, PyAny>,
+        points: &Bound<'_, PyAny>,
+        surface: bool,
     ) -> PyResult<Self> {
         let m = Material::named_or_file(material).map_err(sim_err)?;
-        let cloud: Vec<nalgebra::Vector3<f32>> = crate::points_arg("dense", dense)?.iter().map(|p| p.coords).collect();
+        let cloud: Vec<nalgebra::Vector3<f32>> = crate::points_arg("dough", points)?.iter().map(|p| p.coords).collect();
         let cell = py
             .detach(|| -> Result<_, SimError> {
                 robocook_sim::cell::check_dx(dx)?;
-                let dough = robocook_sim::scene::dough_from_cloud(m, dx, seed, &cloud)?;
+                let dough = if surface {
+                    robocook_sim::scene::dough_from_surface(m, dx, seed, &cloud)?
+                } else {
+                    robocook_sim::scene::dough_from_cloud(m, dx, seed, &cloud)?
+                };
                 robocook_sim::cell::Cell::with_dough(dough, seed, camera_size)
             })
             .map_err(sim_err)?;

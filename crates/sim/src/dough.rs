@@ -46,7 +46,19 @@ pub fn from_dense(
         lo.z = z + ((lo.z - z) / spacing).floor() * spacing;
     }
     let cell = |p: &Vector3<f32>| [0, 1, 2].map(|a| ((p[a] - lo[a]) / spacing).floor() as i64);
-    let mut cells: Vec<[i64; 3]> = cloud.iter().map(cell).collect();
+    let cells: Vec<[i64; 3]> = cloud.iter().map(cell).collect();
+    Some((jittered(cells, lo, spacing, seed, table), spacing.powi(3)))
+}
+
+/// One particle jittered within each of `cells` (indices of a lattice of `spacing` from `lo`, repeats allowed), each
+/// column filled down to the table first (`lo` must then put a layer boundary on it).
+fn jittered(
+    mut cells: Vec<[i64; 3]>,
+    lo: Vector3<f32>,
+    spacing: f32,
+    seed: u64,
+    table: Option<f32>,
+) -> Vec<Vector3<f32>> {
     cells.sort_unstable();
     cells.dedup();
     if let Some(z) = table {
@@ -62,14 +74,126 @@ pub fn from_dense(
         cells.sort_unstable();
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let pts = cells
+    cells
         .iter()
         .map(|c| {
             let u = Vector3::new(rng.random::<f32>(), rng.random::<f32>(), rng.random::<f32>());
             lo + (Vector3::new(c[0] as f32, c[1] as f32, c[2] as f32) + u) * spacing
         })
-        .collect();
-    Some((pts, spacing.powi(3)))
+        .collect()
+}
+
+/// Particles filling the volume that a surface cloud encloses (e.g. 300 perceived surface particles, points some
+/// millimetres apart): on a lattice of `spacing`, the cells within `radius` of a point form a shell (without holes
+/// when neighbouring points are less than `2 radius` apart), the cells the lattice's border reaches around the shell
+/// are outside, and the rest less the shell's outer part (the cells nearer than `radius` and half a cell to an outside
+/// one) is the
+/// dough, so its surface stays where the points are. One jittered particle per cell, columns filled down to the table
+/// as in [`from_dense`]. `None` for an empty cloud, a point that is not finite, or a cloud that encloses nothing.
+pub fn from_surface(
+    cloud: &[Vector3<f32>],
+    spacing: f32,
+    radius: f32,
+    seed: u64,
+    table: Option<f32>,
+) -> Option<(Vec<Vector3<f32>>, f32)> {
+    if cloud.is_empty() || !(spacing > 0.0 && radius > 0.0) || cloud.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
+        return None;
+    }
+    let pad = radius + 2.0 * spacing;
+    let mut lo = cloud.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p)).add_scalar(-pad);
+    let hi = cloud.iter().fold(Vector3::repeat(f32::MIN), |m, p| m.sup(p)).add_scalar(pad);
+    if let Some(z) = table {
+        lo.z = z + ((lo.z - z) / spacing).floor() * spacing;
+    }
+    let n: [usize; 3] = std::array::from_fn(|a| ((hi[a] - lo[a]) / spacing).ceil() as usize + 1);
+    let idx = |i: usize, j: usize, k: usize| (i * n[1] + j) * n[2] + k;
+    let centre =
+        |i: usize, j: usize, k: usize| lo + Vector3::new(i as f32 + 0.5, j as f32 + 0.5, k as f32 + 0.5) * spacing;
+    let reach = (radius / spacing).ceil() as i64 + 1;
+    // the shell
+    let mut shell = vec![false; n[0] * n[1] * n[2]];
+    for p in cloud {
+        let c = [0, 1, 2].map(|a| ((p[a] - lo[a]) / spacing).floor() as i64);
+        for di in -reach..=reach {
+            for dj in -reach..=reach {
+                for dk in -reach..=reach {
+                    let (i, j, k) = (c[0] + di, c[1] + dj, c[2] + dk);
+                    if i < 0 || j < 0 || k < 0 || i >= n[0] as i64 || j >= n[1] as i64 || k >= n[2] as i64 {
+                        continue;
+                    }
+                    let (i, j, k) = (i as usize, j as usize, k as usize);
+                    if (centre(i, j, k) - p).norm() <= radius {
+                        shell[idx(i, j, k)] = true;
+                    }
+                }
+            }
+        }
+    }
+    // outside: flood from the border through the cells off the shell (6-connected)
+    let mut outside = vec![false; shell.len()];
+    let mut stack = Vec::new();
+    for i in 0..n[0] {
+        for j in 0..n[1] {
+            for k in 0..n[2] {
+                let border = i == 0 || j == 0 || k == 0 || i == n[0] - 1 || j == n[1] - 1 || k == n[2] - 1;
+                if border && !shell[idx(i, j, k)] && !outside[idx(i, j, k)] {
+                    outside[idx(i, j, k)] = true;
+                    stack.push((i, j, k));
+                }
+            }
+        }
+    }
+    while let Some((i, j, k)) = stack.pop() {
+        let steps = [(1i64, 0i64, 0i64), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)];
+        for (di, dj, dk) in steps {
+            let (a, b, c) = (i as i64 + di, j as i64 + dj, k as i64 + dk);
+            if a < 0 || b < 0 || c < 0 || a >= n[0] as i64 || b >= n[1] as i64 || c >= n[2] as i64 {
+                continue;
+            }
+            let m = idx(a as usize, b as usize, c as usize);
+            if !shell[m] && !outside[m] {
+                outside[m] = true;
+                stack.push((a as usize, b as usize, c as usize));
+            }
+        }
+    }
+    // the dough: not outside, and no outside cell nearer than the radius (the shell's outer part peeled off; the first
+    // outside cells' centres lie half a cell beyond the radius on average)
+    let peel = radius + 0.5 * spacing;
+    let near_outside = |i: usize, j: usize, k: usize| {
+        let c = centre(i, j, k);
+        (-reach..=reach).any(|di| {
+            (-reach..=reach).any(|dj| {
+                (-reach..=reach).any(|dk| {
+                    let (a, b, d) = (i as i64 + di, j as i64 + dj, k as i64 + dk);
+                    a >= 0
+                        && b >= 0
+                        && d >= 0
+                        && a < n[0] as i64
+                        && b < n[1] as i64
+                        && d < n[2] as i64
+                        && outside[idx(a as usize, b as usize, d as usize)]
+                        && (centre(a as usize, b as usize, d as usize) - c).norm() < peel
+                })
+            })
+        })
+    };
+    let mut cells = Vec::new();
+    for i in 0..n[0] {
+        for j in 0..n[1] {
+            for k in 0..n[2] {
+                let m = idx(i, j, k);
+                if !(outside[m] || (shell[m] && near_outside(i, j, k))) {
+                    cells.push([i as i64, j as i64, k as i64]);
+                }
+            }
+        }
+    }
+    if cells.is_empty() {
+        return None;
+    }
+    Some((jittered(cells, lo, spacing, seed, table), spacing.powi(3)))
 }
 
 /// A random blob: a lumpy ellipsoid of roughly the given half extents on the table around `centre` (x, y; its bottom
@@ -128,6 +252,33 @@ mod tests {
         assert!(pts.iter().all(|p| (0..3).all(|a| p[a] >= 0.0005 - 1e-6 && p[a] <= hi[a] + 1e-6)));
         assert!(from_dense(&[], 0.002, 1, None).is_none());
         assert!(from_dense(&[Vector3::new(f32::NAN, 0.0, 0.0)], 0.002, 1, None).is_none());
+    }
+
+    #[test]
+    fn a_surface_cloud_is_filled_to_the_volume_it_encloses() {
+        // points 4 mm apart on the faces of a 4 x 3 x 2 cm box from (0, 0, 0)
+        let size = [0.04f32, 0.03, 0.02];
+        let mut cloud = Vec::new();
+        let steps = size.map(|s| (s / 0.004).round() as usize);
+        for i in 0..=steps[0] {
+            for j in 0..=steps[1] {
+                for k in 0..=steps[2] {
+                    let on_face = i == 0 || j == 0 || k == 0 || i == steps[0] || j == steps[1] || k == steps[2];
+                    if on_face {
+                        cloud.push(Vector3::new(i as f32, j as f32, k as f32) * 0.004);
+                    }
+                }
+            }
+        }
+        let (pts, vol) = from_surface(&cloud, 0.002, 0.004, 1, None).unwrap();
+        let total = pts.len() as f32 * vol;
+        assert!((total / 2.4e-5 - 1.0).abs() < 0.1, "volume {total} against 2.4e-5");
+        let inside = |p: &Vector3<f32>| (0..3).all(|a| p[a] > -0.003 && p[a] < size[a] + 0.003);
+        assert!(pts.iter().all(inside), "every particle within 3 mm of the box");
+        // the middle is filled, not only the shell
+        assert!(pts.iter().any(|p| (p - Vector3::new(0.02, 0.015, 0.01)).norm() < 0.003));
+        assert!(from_surface(&[], 0.002, 0.004, 1, None).is_none());
+        assert!(from_surface(&[Vector3::new(f32::NAN, 0.0, 0.0)], 0.002, 0.004, 1, None).is_none());
     }
 
     #[test]

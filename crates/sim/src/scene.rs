@@ -57,6 +57,38 @@ pub fn dough_from_cloud(material: Material, dx: f32, seed: u64, cloud: &[Vector3
     on_the_table(material, dx, [c.x, c.y], pts, vol)
 }
 
+/// Dough filling the volume a surface cloud encloses (e.g. 300 perceived surface particles; see
+/// [`dough::from_surface`]), resting on the table, as [`dough_from_cloud`] otherwise. The shell's radius is 1.5 times
+/// the points' median distance to their nearest neighbour (within 2 to 10 mm), so that neighbours' spheres overlap.
+pub fn dough_from_surface(material: Material, dx: f32, seed: u64, cloud: &[Vector3<f32>]) -> Result<Mpm, SimError> {
+    let bad = |reason: String| SimError::BadInput { what: "dough surface cloud", reason };
+    if cloud.len() < 4 {
+        return Err(bad(format!("{} points enclose nothing", cloud.len())));
+    }
+    // the median nearest-neighbour distance of up to 500 of the points, against all
+    let step = cloud.len().div_ceil(500);
+    let mut nn: Vec<f32> = (0..cloud.len())
+        .step_by(step)
+        .map(|i| {
+            let p = cloud[i];
+            let d = cloud.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, q)| (q - p).norm_squared());
+            d.fold(f32::MAX, f32::min).sqrt()
+        })
+        .collect();
+    nn.sort_by(f32::total_cmp);
+    let radius = (1.5 * nn[nn.len() / 2]).clamp(0.002, 0.01);
+    let (pts, vol) = dough::from_surface(cloud, dx / 2.0, radius, seed, Some(0.0))
+        .ok_or_else(|| bad("a point is not finite, or the points enclose nothing".into()))?;
+    let lo = pts.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
+    let hi = pts.iter().fold(Vector3::repeat(f32::MIN), |m, p| m.sup(p));
+    let [ax, ay] = WORK_AREA_HALF_M;
+    if (hi - lo).x > ax || (hi - lo).y > ay || lo.z < -dx || hi.z > 0.06 {
+        return Err(bad(format!("the dough spans {lo:?} to {hi:?}: not a dough on the table")));
+    }
+    let c = (lo + hi) / 2.0;
+    on_the_table(material, dx, [c.x, c.y], pts, vol)
+}
+
 /// A 10 x 10 x 2 cm plate centred over the dough, its bottom `gap` above the block, moving down at `speed` m/s.
 pub fn press_plate(gap: f32, speed: f32) -> RigidBoundary {
     let mut plate = RigidBoundary::cuboid(

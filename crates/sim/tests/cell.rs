@@ -368,3 +368,34 @@ fn the_pusher_pushes_the_dough_along_the_table_and_none_passes_through_it() {
     cell.put_back().unwrap();
     assert_eq!(cell.rigid.held(), None);
 }
+
+#[test]
+fn the_real_doughs_300_surface_particles_fill_about_the_volume_of_its_dense_cloud() {
+    let dir = std::env::var_os("ROBOCOOK_REAL_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/robocook-real")
+        })
+        .join("letters/R/stages/000");
+    let read = |name: &str| -> Vec<nalgebra::Vector3<f32>> {
+        let path = dir.join(name);
+        let pts = robocook_core::io::read_npy_points(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        pts.iter().map(|p| p.coords).collect()
+    };
+    let material = Material::builtin("dough").unwrap();
+    let from_dense = robocook_sim::scene::dough_from_cloud(material.clone(), 0.004, 0, &read("dense.npy")).unwrap();
+    let surface = read("surface_300.npy");
+    let from_surface = robocook_sim::scene::dough_from_surface(material, 0.004, 0, &surface).unwrap();
+    let (v_dense, v_surface) = (from_dense.volume(), from_surface.volume());
+    println!("real R/000: volume {v_surface:.3e} m^3 from the 300 surface particles, {v_dense:.3e} from dense.npy");
+    assert!(
+        (v_surface / v_dense - 1.0).abs() < 0.15,
+        "volume from the surface {v_surface:.3e}, from the dense {v_dense:.3e}"
+    );
+    // and it lies where the surface is: its top within a few mm of the surface particles' top
+    let top = |p: &[nalgebra::Vector3<f32>]| p.iter().map(|p| p.z).fold(f32::MIN, f32::max);
+    assert!((top(from_surface.positions()) - top(&surface)).abs() < 0.004);
+    assert!(
+        robocook_sim::scene::dough_from_surface(Material::builtin("dough").unwrap(), 0.004, 0, &surface[..3]).is_err()
+    );
+}
