@@ -638,7 +638,7 @@ impl Cell {
                 x.iter().copied().chain(piece).collect()
             }
             Perturbation::Blob => {
-                let volume = self.dough.total_mass() / self.dough.particle_mass() as f64 * spacing.powi(3) as f64;
+                let volume = x.len() as f64 * self.dough.particle_volume() as f64;
                 let half = Vector3::from(scene::BLOCK_SIZE) / 2.0;
                 let ellipsoid = 4.0 / 3.0 * std::f64::consts::PI * half.product() as f64;
                 let half = half * (volume / ellipsoid).cbrt() as f32;
@@ -843,43 +843,26 @@ impl ContactWatch {
 fn blade_of(tool: ToolKind, world_from_tool: &Isometry3<f32>, dx: f32) -> Option<Blade> {
     let axis = |v: Vector3<f32>| world_from_tool.rotation * v;
     let at = |z: f32| (world_from_tool * nalgebra::Point3::new(0.0, 0.0, z)).coords;
-    let (edge_z, height, shape) = match tool {
-        ToolKind::CutterPlanar => {
-            let b = robocook_core::tool::KNIFE_BLADE;
-            let [half_length, _, half_height] = b.half_extents;
-            let flat = BladeShape::Flat { normal: axis(Vector3::y()), along: axis(Vector3::x()), half_length };
-            (b.centre_z + half_height, 2.0 * half_height, flat)
-        }
+    // a flat blade of the box `b`: its plane across tool y, its edge the box's bottom (the tip)
+    let flat = |b: robocook_core::tool::BladeBox| {
+        let [half_length, _, half_height] = b.half_extents;
+        let shape = BladeShape::Flat { normal: axis(Vector3::y()), along: axis(Vector3::x()), half_length };
+        (b.centre_z + half_height, 2.0 * half_height, shape)
+    };
+    let ((edge_z, height, shape), half_kerf) = match tool {
+        ToolKind::CutterPlanar => (flat(robocook_core::tool::KNIFE_BLADE), 0.5 * KNIFE_KERF_M),
         ToolKind::CutterCircular => {
             let w = robocook_core::tool::CIRCLE_CUTTER_WALL;
-            (w.z1, w.z1 - w.z0, BladeShape::Ring { radius: 0.5 * (w.inner_radius + w.outer_radius) })
+            let ring = BladeShape::Ring { radius: 0.5 * (w.inner_radius + w.outer_radius) };
+            ((w.z1, w.z1 - w.z0, ring), 0.5 * KNIFE_KERF_M)
         }
-        ToolKind::Pusher => {
-            // not to cut: its plate is thinner than a cell, and a plate the grid alone holds lets the dough it
-            // pushes through (measured: at 4 mm cells the dough ended behind it); as a blade, no particle crosses
-            let b = robocook_core::tool::PUSHER_PLATE;
-            let [half_length, half_thickness, half_height] = b.half_extents;
-            let flat = BladeShape::Flat { normal: axis(Vector3::y()), along: axis(Vector3::x()), half_length };
-            let edge = at(b.centre_z + half_height);
-            return Some(Blade {
-                edge,
-                up: axis(-Vector3::z()),
-                height: 2.0 * half_height,
-                shape: flat,
-                half_kerf: half_thickness,
-                below: 0.5 * dx,
-            });
-        }
+        // not to cut: its plate is thinner than a cell, and a plate the grid alone holds lets the dough it pushes
+        // through (measured: at 4 mm cells the dough ended behind it); as a blade, no particle crosses, and none
+        // comes nearer its plane than the plate's own half thickness
+        ToolKind::Pusher => (flat(robocook_core::tool::PUSHER_PLATE), PUSHER_HALF_THICKNESS_M),
         _ => return None,
     };
-    Some(Blade {
-        edge: at(edge_z),
-        up: axis(-Vector3::z()),
-        height,
-        shape,
-        half_kerf: 0.5 * KNIFE_KERF_M,
-        below: 0.5 * dx,
-    })
+    Some(Blade { edge: at(edge_z), up: axis(-Vector3::z()), height, shape, half_kerf, below: 0.5 * dx })
 }
 
 /// Whether body `b` is more than `margin` from the box `lo..hi` (world frame).

@@ -40,11 +40,8 @@ pub fn from_dense(
     if cloud.is_empty() || !(spacing > 0.0) || cloud.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
         return None;
     }
-    let mut lo = cloud.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
-    if let Some(z) = table {
-        // the lattice's layers start at the table, so the lowest particles rest on it rather than up to a cell above
-        lo.z = z + ((lo.z - z) / spacing).floor() * spacing;
-    }
+    // the lattice's layers start at the table, so the lowest particles rest on it rather than up to a cell above
+    let lo = on_table_layers(cloud.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p)), spacing, table);
     let cell = |p: &Vector3<f32>| [0, 1, 2].map(|a| ((p[a] - lo[a]) / spacing).floor() as i64);
     let cells: Vec<[i64; 3]> = cloud.iter().map(cell).collect();
     Some((jittered(cells, lo, spacing, seed, table), spacing.powi(3)))
@@ -101,99 +98,79 @@ pub fn from_surface(
         return None;
     }
     let pad = radius + 2.0 * spacing;
-    let mut lo = cloud.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p)).add_scalar(-pad);
+    let lo = cloud.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p)).add_scalar(-pad);
     let hi = cloud.iter().fold(Vector3::repeat(f32::MIN), |m, p| m.sup(p)).add_scalar(pad);
-    if let Some(z) = table {
-        lo.z = z + ((lo.z - z) / spacing).floor() * spacing;
-    }
-    let n: [usize; 3] = std::array::from_fn(|a| ((hi[a] - lo[a]) / spacing).ceil() as usize + 1);
-    let idx = |i: usize, j: usize, k: usize| (i * n[1] + j) * n[2] + k;
-    let centre =
-        |i: usize, j: usize, k: usize| lo + Vector3::new(i as f32 + 0.5, j as f32 + 0.5, k as f32 + 0.5) * spacing;
+    let lo = on_table_layers(lo, spacing, table);
+    let n: [i64; 3] = std::array::from_fn(|a| ((hi[a] - lo[a]) / spacing).ceil() as i64 + 1);
+    let cells = (n[0] * n[1] * n[2]) as usize;
+    // the cell (i, j, k) as an index into the masks, if it is on the lattice
+    let at = |[i, j, k]: [i64; 3]| {
+        ((0..n[0]).contains(&i) && (0..n[1]).contains(&j) && (0..n[2]).contains(&k))
+            .then(|| ((i * n[1] + j) * n[2] + k) as usize)
+    };
+    let centre = |c: [i64; 3]| lo + Vector3::new(c[0] as f32 + 0.5, c[1] as f32 + 0.5, c[2] as f32 + 0.5) * spacing;
     let reach = (radius / spacing).ceil() as i64 + 1;
+    let around = move |c: [i64; 3]| {
+        (-reach..=reach).flat_map(move |di| {
+            (-reach..=reach).flat_map(move |dj| (-reach..=reach).map(move |dk| [c[0] + di, c[1] + dj, c[2] + dk]))
+        })
+    };
+    let all = || (0..n[0]).flat_map(move |i| (0..n[1]).flat_map(move |j| (0..n[2]).map(move |k| [i, j, k])));
     // the shell
-    let mut shell = vec![false; n[0] * n[1] * n[2]];
+    let mut shell = vec![false; cells];
     for p in cloud {
         let c = [0, 1, 2].map(|a| ((p[a] - lo[a]) / spacing).floor() as i64);
-        for di in -reach..=reach {
-            for dj in -reach..=reach {
-                for dk in -reach..=reach {
-                    let (i, j, k) = (c[0] + di, c[1] + dj, c[2] + dk);
-                    if i < 0 || j < 0 || k < 0 || i >= n[0] as i64 || j >= n[1] as i64 || k >= n[2] as i64 {
-                        continue;
-                    }
-                    let (i, j, k) = (i as usize, j as usize, k as usize);
-                    if (centre(i, j, k) - p).norm() <= radius {
-                        shell[idx(i, j, k)] = true;
-                    }
-                }
+        for q in around(c) {
+            if let Some(m) = at(q)
+                && (centre(q) - p).norm() <= radius
+            {
+                shell[m] = true;
             }
         }
     }
     // outside: flood from the border through the cells off the shell (6-connected)
-    let mut outside = vec![false; shell.len()];
-    let mut stack = Vec::new();
-    for i in 0..n[0] {
-        for j in 0..n[1] {
-            for k in 0..n[2] {
-                let border = i == 0 || j == 0 || k == 0 || i == n[0] - 1 || j == n[1] - 1 || k == n[2] - 1;
-                if border && !shell[idx(i, j, k)] && !outside[idx(i, j, k)] {
-                    outside[idx(i, j, k)] = true;
-                    stack.push((i, j, k));
-                }
-            }
-        }
+    let mut outside = vec![false; cells];
+    let border = |c: [i64; 3]| (0..3).any(|a| c[a] == 0 || c[a] == n[a] - 1);
+    let mut stack: Vec<[i64; 3]> = all().filter(|&c| border(c) && !shell[at(c).expect("on the lattice")]).collect();
+    for &c in &stack {
+        outside[at(c).expect("on the lattice")] = true;
     }
-    while let Some((i, j, k)) = stack.pop() {
-        let steps = [(1i64, 0i64, 0i64), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)];
-        for (di, dj, dk) in steps {
-            let (a, b, c) = (i as i64 + di, j as i64 + dj, k as i64 + dk);
-            if a < 0 || b < 0 || c < 0 || a >= n[0] as i64 || b >= n[1] as i64 || c >= n[2] as i64 {
-                continue;
-            }
-            let m = idx(a as usize, b as usize, c as usize);
-            if !shell[m] && !outside[m] {
+    while let Some(c) = stack.pop() {
+        for (a, d) in [(0, 1), (0, -1), (1, 1), (1, -1), (2, 1), (2, -1)] {
+            let mut q = c;
+            q[a] += d;
+            if let Some(m) = at(q)
+                && !shell[m]
+                && !outside[m]
+            {
                 outside[m] = true;
-                stack.push((a as usize, b as usize, c as usize));
+                stack.push(q);
             }
         }
     }
     // the dough: not outside, and no outside cell nearer than the radius (the shell's outer part peeled off; the first
     // outside cells' centres lie half a cell beyond the radius on average)
     let peel = radius + 0.5 * spacing;
-    let near_outside = |i: usize, j: usize, k: usize| {
-        let c = centre(i, j, k);
-        (-reach..=reach).any(|di| {
-            (-reach..=reach).any(|dj| {
-                (-reach..=reach).any(|dk| {
-                    let (a, b, d) = (i as i64 + di, j as i64 + dj, k as i64 + dk);
-                    a >= 0
-                        && b >= 0
-                        && d >= 0
-                        && a < n[0] as i64
-                        && b < n[1] as i64
-                        && d < n[2] as i64
-                        && outside[idx(a as usize, b as usize, d as usize)]
-                        && (centre(a as usize, b as usize, d as usize) - c).norm() < peel
-                })
-            })
+    let near_outside =
+        |c: [i64; 3]| around(c).any(|q| at(q).is_some_and(|m| outside[m]) && (centre(q) - centre(c)).norm() < peel);
+    let dough: Vec<[i64; 3]> = all()
+        .filter(|&c| {
+            let m = at(c).expect("on the lattice");
+            !(outside[m] || (shell[m] && near_outside(c)))
         })
-    };
-    let mut cells = Vec::new();
-    for i in 0..n[0] {
-        for j in 0..n[1] {
-            for k in 0..n[2] {
-                let m = idx(i, j, k);
-                if !(outside[m] || (shell[m] && near_outside(i, j, k))) {
-                    cells.push([i as i64, j as i64, k as i64]);
-                }
-            }
-        }
-    }
-    if cells.is_empty() {
+        .collect();
+    if dough.is_empty() {
         return None;
     }
-    Some((jittered(cells, lo, spacing, seed, table), spacing.powi(3)))
+    Some((jittered(dough, lo, spacing, seed, table), spacing.powi(3)))
+}
+
+/// `lo` moved down (z) so that a layer of a lattice of `spacing` starts at the table's height, if there is a table.
+fn on_table_layers(mut lo: Vector3<f32>, spacing: f32, table: Option<f32>) -> Vector3<f32> {
+    if let Some(z) = table {
+        lo.z = z + ((lo.z - z) / spacing).floor() * spacing;
+    }
+    lo
 }
 
 /// A random blob: a lumpy ellipsoid of roughly the given half extents on the table around `centre` (x, y; its bottom

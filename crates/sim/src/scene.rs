@@ -44,27 +44,22 @@ fn on_the_table(
 /// around the cloud's centre (as [`dough_block`]'s), resting on the table: the unseen bottom is filled down to it, the
 /// top stays where the cloud has it. Refused: an empty cloud, a non-finite point, a cloud wider than the work area.
 pub fn dough_from_cloud(material: Material, dx: f32, seed: u64, cloud: &[Vector3<f32>]) -> Result<Mpm, SimError> {
-    let bad = |reason: String| SimError::BadInput { what: "dough cloud", reason };
+    let centre = cloud_on_table(cloud, dx, "dough cloud")?;
     let (pts, vol) = dough::from_dense(cloud, dx / 2.0, seed, Some(0.0))
-        .ok_or_else(|| bad("empty, or a point is not finite".into()))?;
-    let lo = cloud.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
-    let hi = cloud.iter().fold(Vector3::repeat(f32::MIN), |m, p| m.sup(p));
-    let [ax, ay] = WORK_AREA_HALF_M;
-    if (hi - lo).x > ax || (hi - lo).y > ay || lo.z < -dx || hi.z > 0.06 {
-        return Err(bad(format!("the cloud spans {lo:?} to {hi:?}: not a dough on the table")));
-    }
-    let c = (lo + hi) / 2.0;
-    on_the_table(material, dx, [c.x, c.y], pts, vol)
+        .ok_or_else(|| SimError::BadInput { what: "dough cloud", reason: "empty, or a point is not finite".into() })?;
+    on_the_table(material, dx, centre, pts, vol)
 }
 
 /// Dough filling the volume a surface cloud encloses (e.g. 300 perceived surface particles; see
 /// [`dough::from_surface`]), resting on the table, as [`dough_from_cloud`] otherwise. The shell's radius is 1.5 times
 /// the points' median distance to their nearest neighbour (within 2 to 10 mm), so that neighbours' spheres overlap.
 pub fn dough_from_surface(material: Material, dx: f32, seed: u64, cloud: &[Vector3<f32>]) -> Result<Mpm, SimError> {
-    let bad = |reason: String| SimError::BadInput { what: "dough surface cloud", reason };
+    let what = "dough surface cloud";
     if cloud.len() < 4 {
-        return Err(bad(format!("{} points enclose nothing", cloud.len())));
+        return Err(SimError::BadInput { what, reason: format!("{} points enclose nothing", cloud.len()) });
     }
+    // before the lattice over the cloud is allocated: a cloud metres wide would ask for billions of cells
+    let centre = cloud_on_table(cloud, dx, what)?;
     // the median nearest-neighbour distance of up to 500 of the points, against all
     let step = cloud.len().div_ceil(500);
     let mut nn: Vec<f32> = (0..cloud.len())
@@ -78,15 +73,25 @@ pub fn dough_from_surface(material: Material, dx: f32, seed: u64, cloud: &[Vecto
     nn.sort_by(f32::total_cmp);
     let radius = (1.5 * nn[nn.len() / 2]).clamp(0.002, 0.01);
     let (pts, vol) = dough::from_surface(cloud, dx / 2.0, radius, seed, Some(0.0))
-        .ok_or_else(|| bad("a point is not finite, or the points enclose nothing".into()))?;
-    let lo = pts.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
-    let hi = pts.iter().fold(Vector3::repeat(f32::MIN), |m, p| m.sup(p));
+        .ok_or_else(|| SimError::BadInput { what, reason: "the points enclose nothing".into() })?;
+    on_the_table(material, dx, centre, pts, vol)
+}
+
+/// The centre (x, y) of a cloud that can be a dough on the table: not empty, every point finite, no wider than the
+/// work area, not below the table by more than a cell nor higher than 6 cm. Else why not (`what` names the cloud).
+fn cloud_on_table(cloud: &[Vector3<f32>], dx: f32, what: &'static str) -> Result<[f32; 2], SimError> {
+    let bad = |reason: String| SimError::BadInput { what, reason };
+    if cloud.is_empty() || cloud.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
+        return Err(bad("empty, or a point is not finite".into()));
+    }
+    let lo = cloud.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
+    let hi = cloud.iter().fold(Vector3::repeat(f32::MIN), |m, p| m.sup(p));
     let [ax, ay] = WORK_AREA_HALF_M;
     if (hi - lo).x > ax || (hi - lo).y > ay || lo.z < -dx || hi.z > 0.06 {
-        return Err(bad(format!("the dough spans {lo:?} to {hi:?}: not a dough on the table")));
+        return Err(bad(format!("the cloud spans {lo:?} to {hi:?}: not a dough on the table")));
     }
     let c = (lo + hi) / 2.0;
-    on_the_table(material, dx, [c.x, c.y], pts, vol)
+    Ok([c.x, c.y])
 }
 
 /// A 10 x 10 x 2 cm plate centred over the dough, its bottom `gap` above the block, moving down at `speed` m/s.
