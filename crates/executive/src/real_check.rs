@@ -122,11 +122,12 @@ pub struct Row {
 
 /// The real dough points of a capture: hue <= 80 degrees, inside the crop box, 1 mm voxels, repeated statistical
 /// outlier removal (50 neighbours, ratio 1.5, then 2.0, ...) until none is removed (protocol step 4).
-pub fn real_dough_points(path: &Path, params: &PerceptionParams) -> Result<Vec<Point3<f32>>, RealCheckError> {
-    let cloud = read_ply(path).map_err(|e| RealCheckError::Data { path: path.to_path_buf(), reason: e.to_string() })?;
-    let roi = crop(&cloud, Point3::from(params.crop_min), Point3::from(params.crop_max));
-    let dough = segment_by_color(&roi, &params.color)
-        .map_err(|source| RealCheckError::Perception { path: path.to_path_buf(), source })?;
+pub fn real_dough_points(
+    cloud: &robocook_core::PointCloud,
+    params: &PerceptionParams,
+) -> Result<Vec<Point3<f32>>, robocook_perception::PerceptionError> {
+    let roi = crop(cloud, Point3::from(params.crop_min), Point3::from(params.crop_max));
+    let dough = segment_by_color(&roi, &params.color)?;
     let (vox, _) = voxel_downsample(&dough.points, REAL_VOXEL_M);
     Ok(remove_outliers_repeated(&vox, REAL_OUTLIER_NEIGHBORS, REAL_OUTLIER_STD_RATIO, REAL_OUTLIER_STD_STEP, 100))
 }
@@ -137,13 +138,31 @@ pub fn load(root: &Path, params: &PerceptionParams) -> Result<Vec<Transition>, R
     let points = |path: PathBuf| {
         read_npy_points(&path).map_err(|e| RealCheckError::Data { path: path.clone(), reason: e.to_string() })
     };
-    let perceive = |path: PathBuf, tool: Option<ToolKind>| {
+    // each capture read and preprocessed once: a letter's middle capture ends its first transition and starts its
+    // second (with the same tool acting before it), so its real points and its perception serve both
+    let mut captures: Vec<Capture> = Vec::new();
+    let capture = |captures: &mut Vec<Capture>, stage: &Path| -> Result<usize, RealCheckError> {
+        let path = stage.join("raw_4096_rgb.ply");
+        if let Some(i) = captures.iter().position(|c| c.path == path) {
+            return Ok(i);
+        }
         let cloud = read_ply(&path).map_err(|e| RealCheckError::Data { path: path.clone(), reason: e.to_string() })?;
-        let mut perception = Perception::new(params.clone())
+        let real = real_dough_points(&cloud, params)
             .map_err(|source| RealCheckError::Perception { path: path.clone(), source })?;
-        perception.set_tool_hint(tool);
-        perception.perceive_cloud(&cloud, None).map_err(|source| RealCheckError::Perception { path, source })
+        captures.push(Capture { path, cloud, real, perceived: None });
+        Ok(captures.len() - 1)
     };
+    // our perception of a capture, with the variants for the tool that acted before it (once)
+    let perceive =
+        |c: &mut Capture, tool: Option<ToolKind>| -> Result<robocook_perception::Perceived, RealCheckError> {
+            if c.perceived.is_none() {
+                let fail = |source| RealCheckError::Perception { path: c.path.clone(), source };
+                let mut perception = Perception::new(params.clone()).map_err(fail)?;
+                perception.set_tool_hint(tool);
+                c.perceived = Some(perception.perceive_cloud(&c.cloud, None).map_err(fail)?);
+            }
+            Ok(c.perceived.clone().expect("perceived above"))
+        };
     let mut out = Vec::with_capacity(TRANSITIONS.len());
     for (name, letter, before, after) in TRANSITIONS {
         let stages = root.join("letters").join(letter).join("stages");
@@ -154,29 +173,38 @@ pub fn load(root: &Path, params: &PerceptionParams) -> Result<Vec<Transition>, R
             .first()
             .map(|a| a.tool)
             .ok_or_else(|| RealCheckError::Data { path: to.join("actions.npy"), reason: "no action".into() })?;
+        let (start, next) = (capture(&mut captures, &from)?, capture(&mut captures, &to)?);
         let (start_surface, start_dense) = if before == "000" {
             (points(from.join("surface_300.npy"))?, points(from.join("dense.npy"))?)
         } else {
             // the real state after the first action is known only through its capture: our perception of it, with
-            // the variant for the tool that acted before it
+            // the variants for the tool that acted before it
             let prev_tool = robocook_planner::stage_actions(&from).ok().and_then(|a| a.first().map(|a| a.tool));
-            let p = perceive(from.join("raw_4096_rgb.ply"), prev_tool)?;
+            let p = perceive(&mut captures[start], prev_tool)?;
             (p.particles, p.dense)
         };
-        let floor = perceive(to.join("raw_4096_rgb.ply"), Some(tool))?.particles;
+        let floor = perceive(&mut captures[next], Some(tool))?.particles;
         out.push(Transition {
             name,
             tool,
             actions,
             start_surface,
             start_dense,
-            real: real_dough_points(&to.join("raw_4096_rgb.ply"), params)?,
+            real: captures[next].real.clone(),
             gnn: points(to.join("gnn_predicted_300.npy"))?,
             floor,
-            real_before: real_dough_points(&from.join("raw_4096_rgb.ply"), params)?,
+            real_before: captures[start].real.clone(),
         });
     }
     Ok(out)
+}
+
+/// A real capture, read once for [`load`]: its cloud, its real dough points, and our perception of it when needed.
+struct Capture {
+    path: PathBuf,
+    cloud: robocook_core::PointCloud,
+    real: Vec<Point3<f32>>,
+    perceived: Option<robocook_perception::Perceived>,
 }
 
 /// The figure: the mean distance from each real dough point to its nearest predicted particle, m.
