@@ -398,4 +398,7 @@ fn the_real_doughs_300_surface_particles_fill_about_the_volume_of_its_dense_clou
     assert!(
         robocook_sim::scene::dough_from_surface(Material::builtin("dough").unwrap(), 0.004, 0, &surface[..3]).is_err()
     );
+    // a cloud ten times as large is refused before a lattice over it is made (it would take gigabytes)
+    let wide: Vec<_> = surface.iter().map(|p| p * 10.0).collect();
+    assert!(robocook_sim::scene::dough_from_surface(Material::builtin("dough").unwrap(), 0.004, 0, &wide).is_err());
 }
