@@ -400,6 +400,9 @@ fn design_pusher() -> TriMeshData {
     m
 }
 
+/// How far a spatula carries, each of x and y, m: across the work area (the mold's hinge is 13 cm from the dough).
+pub const SPATULA_CARRY_M: f32 = 0.2;
+
 /// A spatula's blade in the tool frame: a square plate, 2 mm thick, its underside the tool's tip, reaching forward
 /// (tool +x) from just behind the stem, so that what it scoops rests in front of the stem.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -564,9 +567,17 @@ fn build(kind: ToolKind) -> ToolSpec {
             ],
             5,
         ),
-        CutterPlanar | CutterCircular | Pusher | SpatulaSmall | SpatulaLarge => {
+        CutterPlanar | CutterCircular | Pusher => {
             space(vec![p("x", "m", Fixed(-0.05, 0.05)), p("y", "m", Fixed(-0.05, 0.05))], 1)
         }
+        // a spatula's carry reaches across the work area: from the dough to the mold, 13 cm away
+        SpatulaSmall | SpatulaLarge => space(
+            vec![
+                p("x", "m", Fixed(-SPATULA_CARRY_M, SPATULA_CARRY_M)),
+                p("y", "m", Fixed(-SPATULA_CARRY_M, SPATULA_CARRY_M)),
+            ],
+            1,
+        ),
         Hook => space(vec![], 1),
     };
     let tip_z_m = parts.iter().flat_map(|p| p.mesh.vertices.iter().map(|v| v.z)).fold(f32::MIN, f32::max);

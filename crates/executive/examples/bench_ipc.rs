@@ -69,6 +69,9 @@ impl Cell for PreparedCell {
     fn lift(&mut self) -> Result<(), Failure> {
         Ok(())
     }
+    fn clear_scraps(&mut self) -> Result<(), Failure> {
+        Ok(())
+    }
 }
 
 fn median(mut v: Vec<f64>) -> f64 {

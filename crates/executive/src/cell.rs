@@ -26,10 +26,14 @@ pub trait Cell {
     fn act(&mut self, action: &Action) -> Result<(), Failure>;
     /// Lifts the held tool clear of the cameras.
     fn lift(&mut self) -> Result<(), Failure>;
+    /// Clears the scraps of the last cut off the table: the knife's excess, the ring around the circle cutter's
+    /// skin (a person does it in the real cell; the robot waits, the tool lifted). A cell that cannot (none was
+    /// cut) fails it as the action it follows.
+    fn clear_scraps(&mut self) -> Result<(), Failure>;
 }
 
-/// The simulated cell in this process: its actions end with the tool lifted to the travel height, above the
-/// cameras' working volume, so [`Cell::lift`] has nothing left to do.
+/// The simulated cell in this process: its actions end with the tool lifted to the travel height; [`Cell::lift`]
+/// then parks it over its rack slot, out of the cameras' view of the dough ([`robocook_sim::cell::Cell::park`]).
 impl Cell for robocook_sim::cell::Cell {
     fn observe(&mut self) -> Result<CameraFrame, Failure> {
         Ok(robocook_sim::cell::Cell::observe(self))
@@ -64,7 +68,15 @@ impl Cell for robocook_sim::cell::Cell {
     }
 
     fn lift(&mut self) -> Result<(), Failure> {
-        Ok(())
+        let tool = self.rigid.held().unwrap_or(ToolKind::PressSquare);
+        robocook_sim::cell::Cell::park(self).map_err(|e| rack_failure(tool, e))
+    }
+
+    fn clear_scraps(&mut self) -> Result<(), Failure> {
+        let tool = self.rigid.held().unwrap_or(ToolKind::CutterPlanar);
+        robocook_sim::cell::Cell::clear_scraps(self)
+            .map(|_| ())
+            .map_err(|e| Failure::ActionFailed { tool, reason: e.to_string() })
     }
 }
 
@@ -142,6 +154,10 @@ impl Cell for Perturbed<'_> {
 
     fn lift(&mut self) -> Result<(), Failure> {
         Cell::lift(self.cell)
+    }
+
+    fn clear_scraps(&mut self) -> Result<(), Failure> {
+        Cell::clear_scraps(self.cell)
     }
 }
 

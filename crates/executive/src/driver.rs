@@ -4,7 +4,7 @@ use crate::state::{Event, Failure, State, next};
 use nalgebra::Point3;
 use robocook_core::frame::FrameRef;
 use robocook_perception::Perception;
-use robocook_planner::Planner;
+use robocook_planner::{Planner, Step};
 
 /// The dough's particles from a frame, or why there are none.
 pub type Perceived = Result<Vec<Point3<f32>>, String>;
@@ -101,10 +101,14 @@ pub fn run_until(
                 }
             }
             State::Planning { held } => match planner.plan(&last, *held) {
-                Ok(Some(action)) => Event::Planned(action),
-                Ok(None) => Event::GoalReached,
+                Ok(Step::Act(action)) => Event::Planned(action),
+                Ok(Step::ClearScraps) => Event::ScrapsToClear,
+                Ok(Step::Done) => Event::GoalReached,
                 Err(e) => Event::PlanFailed { reason: e.to_string() },
             },
+            State::ClearingScraps { .. } => {
+                cell.clear_scraps().map_or_else(Event::CellFailed, |_| Event::ScrapsCleared)
+            }
             State::FetchingTool { action } => {
                 cell.fetch(action.tool).map_or_else(Event::CellFailed, |_| Event::ToolFetched)
             }
@@ -147,6 +151,7 @@ mod tests {
         fetched: Vec<ToolKind>,
         returned: Vec<ToolKind>,
         acted: usize,
+        cleared: usize,
     }
 
     impl Cell for FakeCell {
@@ -180,6 +185,10 @@ mod tests {
             Ok(())
         }
         fn lift(&mut self) -> Result<(), Failure> {
+            Ok(())
+        }
+        fn clear_scraps(&mut self) -> Result<(), Failure> {
+            self.cleared += 1;
             Ok(())
         }
     }

@@ -197,6 +197,8 @@ pub enum RequestKind {
     Lift = 5,
     /// Stop serving (the cell answers, then exits).
     Stop = 6,
+    /// Clear the scraps of the last cut off the table.
+    ClearScraps = 7,
 }
 
 /// A command.
@@ -502,7 +504,7 @@ pub fn serve(cell: &mut dyn Cell, names: &Names, opts: &ServeOptions) -> Result<
 
 fn kind_of(k: u32) -> Option<RequestKind> {
     use RequestKind as K;
-    [K::Observe, K::Fetch, K::PutBack, K::Act, K::Lift, K::Stop].into_iter().find(|x| *x as u32 == k)
+    [K::Observe, K::Fetch, K::PutBack, K::Act, K::Lift, K::Stop, K::ClearScraps].into_iter().find(|x| *x as u32 == k)
 }
 
 /// Runs one request on the cell; for an observe request, the id of the frame published, and in `busy` how long the
@@ -536,6 +538,7 @@ fn execute(
             cell.act(&Action { tool: tool()?, params: r.params[..n].to_vec() }).map(|_| 0)
         }
         Some(RequestKind::Lift) => cell.lift().map(|_| 0),
+        Some(RequestKind::ClearScraps) => cell.clear_scraps().map(|_| 0),
         Some(RequestKind::Stop) => Ok(0),
         None => Err(bad(format!("unknown request kind {}", r.kind))),
     }
@@ -984,5 +987,11 @@ impl Cell for IpcCell {
     fn lift(&mut self) -> Result<(), Failure> {
         let d = self.deadlines.rack;
         self.command(Request { kind: RequestKind::Lift as u32, ..Request::default() }, d)
+    }
+
+    fn clear_scraps(&mut self) -> Result<(), Failure> {
+        // a person's job in a real cell: the action's deadline
+        let d = self.deadlines.act;
+        self.command(Request { kind: RequestKind::ClearScraps as u32, ..Request::default() }, d)
     }
 }

@@ -22,8 +22,9 @@ enum Command {
     Perceive(cli::perceive::PerceiveArgs),
     /// Summarise a recording of a run (`robocook run ... --record FILE`).
     Inspect(cli::inspect::InspectArgs),
-    /// Run a task: `robocook run letter R` (replays the real robot's actions for the letter) in the simulated cell,
-    /// or with `--cell ipc` in a cell served by another process.
+    /// Run a task: `robocook run dumpling` (the scripted nine stages) or `robocook run letter R` (replays the real
+    /// robot's actions for the letter) in the simulated cell, or with `--cell ipc` in a cell served by another
+    /// process.
     Run(cli::run::RunArgs),
     /// Simulate the dough in the cell: `robocook sim press` (pictures of before and after with --png).
     Sim(cli::sim::SimArgs),
@@ -32,9 +33,12 @@ enum Command {
     RealCheck(cli::real_check::RealCheckArgs),
     /// Serve the simulated cell to other processes over iceoryx2: `robocook cell serve` (see docs/ipc.md).
     Cell(cli::cell::CellArgs),
+    /// Record the subgoal clouds of scripted runs: `robocook subgoals dumpling --runs N --out DIR`.
+    Subgoals(cli::subgoals::SubgoalsArgs),
 }
 
 fn main() -> std::process::ExitCode {
+    quiet_on_closed_stdout();
     let args = Args::parse();
     let result = match args.command {
         Command::Perceive(a) => cli::perceive::run(a),
@@ -43,6 +47,7 @@ fn main() -> std::process::ExitCode {
         Command::Inspect(a) => cli::inspect::run(a),
         Command::Cell(a) => cli::cell::run(a),
         Command::RealCheck(a) => cli::real_check::run(a),
+        Command::Subgoals(a) => cli::subgoals::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
@@ -51,4 +56,20 @@ fn main() -> std::process::ExitCode {
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+/// `robocook inspect RUN.mcap | head`: once the reader has gone, printing fails, and Rust's `println!` panics on it.
+/// A command-line tool ends quietly there instead, with the shell's status for a broken pipe (128 + SIGPIPE). (The
+/// signal itself is left ignored, as Rust sets it: iceoryx2's sockets must not kill the process.)
+fn quiet_on_closed_stdout() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let payload = info.payload();
+        let message =
+            payload.downcast_ref::<String>().map(String::as_str).or_else(|| payload.downcast_ref::<&str>().copied());
+        if message.is_some_and(|m| m.starts_with("failed printing to stdout") && m.contains("Broken pipe")) {
+            std::process::exit(141);
+        }
+        default(info)
+    }));
 }

@@ -114,6 +114,12 @@ pub enum State {
         /// The action.
         action: Action,
     },
+    /// The scraps of the last cut being cleared off the table (a person's job in the real cell), the held tool
+    /// lifted clear.
+    ClearingScraps {
+        /// The tool in the gripper.
+        held: Option<ToolKind>,
+    },
     /// Lifting the held tool clear of the cameras.
     Lifting {
         /// The tool in the gripper.
@@ -142,7 +148,10 @@ impl State {
     pub fn held(&self) -> Option<ToolKind> {
         match self {
             State::Idle | State::Done | State::FetchingTool { .. } => None,
-            State::Perceiving { held } | State::Planning { held } | State::Failed { held, .. } => *held,
+            State::Perceiving { held }
+            | State::Planning { held }
+            | State::ClearingScraps { held }
+            | State::Failed { held, .. } => *held,
             State::Acting { action } => Some(action.tool),
             State::Lifting { tool } | State::ReturningTool { tool, .. } => Some(*tool),
         }
@@ -161,6 +170,7 @@ impl State {
             State::Planning { .. } => "planning",
             State::FetchingTool { .. } => "fetching_tool",
             State::Acting { .. } => "acting",
+            State::ClearingScraps { .. } => "clearing_scraps",
             State::Lifting { .. } => "lifting",
             State::ReturningTool { .. } => "returning_tool",
             State::Done => "done",
@@ -183,6 +193,10 @@ pub enum Event {
     },
     /// The planner chose the next action.
     Planned(Action),
+    /// The planner wants the scraps of the last cut cleared away.
+    ScrapsToClear,
+    /// The scraps are cleared.
+    ScrapsCleared,
     /// The planner says the goal is reached.
     GoalReached,
     /// The planner could not plan.
@@ -217,6 +231,8 @@ impl Event {
             Event::Perceived => "perceived",
             Event::PerceptionFailed { .. } => "perception_failed",
             Event::Planned(_) => "planned",
+            Event::ScrapsToClear => "scraps_to_clear",
+            Event::ScrapsCleared => "scraps_cleared",
             Event::GoalReached => "goal_reached",
             Event::PlanFailed { .. } => "plan_failed",
             Event::ToolFetched => "tool_fetched",
@@ -279,6 +295,8 @@ pub fn next(state: &State, event: &Event) -> Result<State, TransitionError> {
             Some(t) => S::ReturningTool { tool: *t, then: AfterReturn::Fetch(action.clone()) },
             None => S::FetchingTool { action: action.clone() },
         }),
+        (S::Planning { held }, E::ScrapsToClear) => Ok(S::ClearingScraps { held: *held }),
+        (S::ClearingScraps { held }, E::ScrapsCleared) => Ok(S::Perceiving { held: *held }),
         (S::Planning { held }, E::GoalReached) => Ok(match held {
             Some(t) => S::ReturningTool { tool: *t, then: AfterReturn::Finish },
             None => S::Done,
@@ -299,6 +317,7 @@ pub fn next(state: &State, event: &Event) -> Result<State, TransitionError> {
             | S::FetchingTool { .. }
             | S::Acting { .. }
             | S::Lifting { .. }
+            | S::ClearingScraps { .. }
             | S::ReturningTool { .. },
             E::CellFailed(f),
         ) => Ok(fail(f.clone())),
@@ -352,6 +371,27 @@ mod tests {
         }
         assert_eq!(s, State::Done);
         assert_eq!(s.held(), None);
+    }
+
+    #[test]
+    fn clearing_the_scraps_keeps_the_knife_in_hand_and_looks_again() {
+        let knife = action(ToolKind::CutterPlanar);
+        let cut = [Event::Start, Event::Perceived, Event::Planned(knife), Event::ToolFetched, Event::ActionDone];
+        let planning = run(&[&cut[..], &[Event::Lifted, Event::Perceived]].concat());
+        let clearing = next(&planning, &Event::ScrapsToClear).unwrap();
+        assert_eq!(clearing, State::ClearingScraps { held: Some(ToolKind::CutterPlanar) });
+        assert_eq!(
+            next(&clearing, &Event::ScrapsCleared).unwrap(),
+            State::Perceiving { held: Some(ToolKind::CutterPlanar) }
+        );
+        // the cell that cannot clear them ends the run with the knife still held
+        let failure = Failure::ActionFailed { tool: ToolKind::CutterPlanar, reason: "nothing was cut".into() };
+        assert_eq!(
+            next(&clearing, &Event::CellFailed(failure.clone())).unwrap(),
+            State::Failed { failure, held: Some(ToolKind::CutterPlanar) }
+        );
+        assert!(matches!(next(&clearing, &Event::Perceived), Err(TransitionError::Unexpected { .. })));
+        assert!(matches!(next(&run(&cut), &Event::ScrapsToClear), Err(TransitionError::Unexpected { .. })));
     }
 
     #[test]
@@ -465,6 +505,8 @@ mod tests {
             20 => Just(Event::ToolReturned),
             20 => Just(Event::ActionDone),
             20 => Just(Event::Lifted),
+            5 => Just(Event::ScrapsToClear),
+            5 => Just(Event::ScrapsCleared),
             1 => Just(Event::Start),
             1 => Just(Event::PerceptionFailed { reason: "none".into() }),
             1 => tool().prop_map(|tool| Event::CellFailed(Failure::ToolMissing { tool })),

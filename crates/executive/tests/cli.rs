@@ -179,7 +179,7 @@ fn sim_act_fetches_presses_and_returns_the_tool() {
         &["sim", "act", "press_square", "--params", "0,0"][..],
         &["sim", "act", "press_square", "--params", "0,x,0.01"][..],
         &["sim", "act", "pusher", "--params", "0,0"][..],
-        &["sim", "act", "spatula_small", "--params", "0,0.2"][..],
+        &["sim", "act", "spatula_small", "--params", "0,0.25"][..],
         &["sim", "act", "hook", "--params", "0.1"][..],
     ] {
         let out = robocook(bad);

@@ -66,6 +66,9 @@ impl Cell for FakeCell {
     fn lift(&mut self) -> Result<(), Failure> {
         Ok(())
     }
+    fn clear_scraps(&mut self) -> Result<(), Failure> {
+        Ok(())
+    }
 }
 
 #[test]

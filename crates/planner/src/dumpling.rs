@@ -1,14 +1,15 @@
-//! The dumpling's precoded planners (the reference's "Precoded" tools). So far the knife's: where to cut so that the
-//! piece on one side has the skin's volume.
+//! The dumpling's precoded planners (the reference's "Precoded" tools) and the scripted nine-stage pipeline that uses
+//! them, [`Dumpling`]. The knife's: where to cut so that the piece on one side has the skin's volume.
 //!
 //! The reference's knife planner takes y at the dough's centre and finds x by binary search: the cut whose far side
 //! holds the target volume (the original's 2.7e-5 m^3), stopping when a step changes that volume by under 1e-9 m^3.
 //! The volume of a side is that of the convex hull of the perceived particles and their shadows on the table, clipped
 //! by the cut's plane (exact for a convex dough, as the initial block the dumpling starts from; a hull over-fills a
 //! concave one).
-use crate::PlanError;
+use crate::{PlanError, Planner, Step};
 use nalgebra::Point3;
-use robocook_core::ToolKind;
+use robocook_core::{Action, ToolKind};
+use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
 /// The paper's nine stages of a dumpling, one tool each: cut a piece of the skin's volume, shape it with the planar
 /// gripper, flatten it with the square press, roll it thin, cut the skin's circle, push the rest away, lift the skin
@@ -92,6 +93,233 @@ pub fn knife_cut(points: &[Point3<f32>], target: f32) -> Result<f32, PlanError> 
     Ok(0.5 * (lo + hi) - centre)
 }
 
+/// The scripted dumpling's settings ([`Dumpling`]); `robocook run dumpling --config FILE` reads them from TOML, every
+/// field optional, the defaults below.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DumplingParams {
+    /// The piece the knife cuts off for the skin, m^3 (the original's 2.7e-5).
+    pub skin_volume_m3: f32,
+    /// The planar gripper's final finger distance, m: it squeezes the cut piece across its long side (clamped to the
+    /// tool's bound for the piece).
+    pub grip_width_m: f32,
+    /// The square press's tip over the piece's lowest point, m.
+    pub press_height_m: f32,
+    /// The lowest the large roller goes over the table, m: the sheet springs back about a millimetre over it, and
+    /// the cameras see its top another millimetre higher.
+    pub roll_height_m: f32,
+    /// Rolling ends when the perceived sheet is no higher than this over the table (the 95th percentile of its
+    /// particles' heights), m ...
+    pub sheet_height_m: f32,
+    /// ... and at least this wide both ways, m (the circle cutter's 8 cm and a margin) ...
+    pub sheet_width_m: f32,
+    /// ... or after this many rolls.
+    pub max_rolls: usize,
+    /// How near the mold's edge the pusher brings the skin's, m (at most the pusher's 5 cm push).
+    pub push_gap_m: f32,
+    /// Where the filling lies on the table, world x, y, m (the large spatula's precoded pick-up: the cameras'
+    /// particles are the dough's alone).
+    pub filling_xy: [f32; 2],
+    /// Where the small spatula sets the skin down: the mold's hinge, world x, y, m.
+    pub skin_xy: [f32; 2],
+    /// Where the large spatula sets the filling down: on the skin's half over the mold's fixed half, world x, y, m.
+    pub filling_on_skin_xy: [f32; 2],
+}
+
+/// The mold's hinge in the world, x and y, m.
+fn mold_xy() -> [f32; 2] {
+    let t = robocook_core::tool::mold_spec().world_from_mold.translation;
+    [t.x, t.y]
+}
+
+impl Default for DumplingParams {
+    fn default() -> Self {
+        let [mx, my] = mold_xy();
+        Self {
+            skin_volume_m3: SKIN_VOLUME_M3,
+            grip_width_m: 0.01,
+            press_height_m: 0.012,
+            roll_height_m: 0.0035,
+            sheet_height_m: 0.0055,
+            sheet_width_m: 0.085,
+            max_rolls: 14,
+            push_gap_m: 0.01,
+            filling_xy: FILLING_XY,
+            skin_xy: [mx, my],
+            filling_on_skin_xy: [mx, my - 0.015],
+        }
+    }
+}
+
+/// Where the simulated dumpling cell lays the filling, world x, y, m: beside the mold, out of the rollers' way.
+pub const FILLING_XY: [f32; 2] = [0.47, 0.03];
+
+/// The nine stages of [`STAGES`] as a [`Planner`]: each tool's precoded or fixed action from the dough as perceived,
+/// the scraps cleared after the knife and after the circle cutter ([`Step::ClearScraps`]). Stage by stage:
+/// - knife: [`knife_cut`] for the skin's volume, at the dough's centre in y; the piece beyond is the skin's;
+/// - planar gripper: squeezes the piece across its longer side to [`DumplingParams::grip_width_m`];
+/// - square press: down to [`DumplingParams::press_height_m`] at the centre;
+/// - large roller: rolls from the centre in pairs (+x and -x, or -y and +y) along the way the sheet is narrower, each
+///   time down to half the sheet's height (the tool's lower bound) or the target, until the sheet is thin and wide
+///   enough;
+/// - circle cutter: at the sheet's centre;
+/// - pusher: the skin towards the mold, until its edge is [`DumplingParams::push_gap_m`] from the mold's;
+/// - small spatula: the skin carried onto the mold's hinge; large spatula: the filling onto the skin;
+/// - hook: closes the mold (no parameters).
+#[derive(Clone, Debug)]
+pub struct Dumpling {
+    /// The settings.
+    pub params: DumplingParams,
+    stage: usize,
+    /// Actions run in this stage.
+    actions: usize,
+    /// Whether the scraps of this stage's cut are still to clear.
+    scraps: bool,
+    /// Whether the roller's pair of rolls under way is along x (else y).
+    roll_along_x: bool,
+}
+
+impl Dumpling {
+    /// The pipeline from its first stage.
+    pub fn new(params: DumplingParams) -> Self {
+        Self { params, stage: 0, actions: 0, scraps: false, roll_along_x: true }
+    }
+
+    /// The stage it is in (0 to 8; 9 once done), and the actions run in it.
+    pub fn stage(&self) -> (usize, usize) {
+        (self.stage, self.actions)
+    }
+
+    fn act(&mut self, tool: ToolKind, params: Vec<f32>) -> Step {
+        self.actions += 1;
+        Step::Act(Action { tool, params })
+    }
+
+    fn next_stage(&mut self) {
+        self.stage += 1;
+        self.actions = 0;
+    }
+}
+
+/// The perceived particles' box: lowest and highest corner.
+fn bounds(points: &[Point3<f32>]) -> (Point3<f32>, Point3<f32>) {
+    let lo = points.iter().fold(Point3::from([f32::MAX; 3]), |m, p| m.inf(p));
+    let hi = points.iter().fold(Point3::from([f32::MIN; 3]), |m, p| m.sup(p));
+    (lo, hi)
+}
+
+/// The roller's height over the table is at least half the dough's height (its bound), which the cell measures on
+/// the dough it simulates, up to a millimetre above the perceived one: the planner stays this far over half the
+/// perceived height, m.
+const ROLL_MARGIN_M: f32 = 0.001;
+
+/// The 95th percentile of the points' heights over the table (a lump or a stray point does not decide), m.
+pub fn top_95(points: &[Point3<f32>]) -> f32 {
+    let mut z: Vec<f32> = points.iter().map(|p| p.z).collect();
+    z.sort_by(f32::total_cmp);
+    z.get(((z.len().max(1) - 1) as f32 * 0.95).round() as usize).map_or(0.0, |z| z - TABLE_Z_M)
+}
+
+/// A safety margin inside the tools' bounds that depend on the dough's size: the cell measures the dough it
+/// simulates, a few mm off what the cameras see.
+const BOUND_MARGIN: f32 = 0.9;
+/// How much half the perceived dough's width exceeds half the dough's own, at most, m (measured on the cut piece:
+/// 2.5 cm perceived of 1.98 cm simulated): the gripper's bound, half the dough's smaller width, is taken this much
+/// inside half the perceived one.
+const PERCEIVED_EXCESS_M: f32 = 0.003;
+
+impl Planner for Dumpling {
+    fn plan(&mut self, particles: &[Point3<f32>], _held: Option<ToolKind>) -> Result<Step, PlanError> {
+        let p = self.params.clone();
+        if particles.len() < 4 {
+            let tool = STAGES.get(self.stage).map_or("hook", |t| t.name());
+            return Err(PlanError::Plan {
+                tool,
+                reason: format!("{} particles: no dough to plan for", particles.len()),
+            });
+        }
+        let (lo, hi) = bounds(particles);
+        let centre = particles.iter().fold(nalgebra::Vector3::zeros(), |s, q| s + q.coords) / particles.len() as f32;
+        let height = hi.z - TABLE_Z_M;
+        let (wx, wy) = (hi.x - lo.x, hi.y - lo.y);
+        if self.scraps {
+            self.scraps = false;
+            self.next_stage();
+            return Ok(Step::ClearScraps);
+        }
+        loop {
+            let Some(&tool) = STAGES.get(self.stage) else { return Ok(Step::Done) };
+            let step = match (tool, self.actions) {
+                (ToolKind::CutterPlanar, 0) => {
+                    let x = knife_cut(particles, p.skin_volume_m3)?;
+                    self.scraps = true;
+                    self.act(tool, vec![x, 0.0])
+                }
+                (ToolKind::GripperSymPlane, 0) => {
+                    // across the longer side: the fingers close along (-sin(theta + pi/4), cos(theta + pi/4))
+                    let theta = if wy >= wx { -FRAC_PI_4 } else { FRAC_PI_4 };
+                    let d = p.grip_width_m.min(0.5 * wx.min(wy) - PERCEIVED_EXCESS_M);
+                    self.act(tool, vec![0.0, theta, d])
+                }
+                (ToolKind::PressSquare, 0) => {
+                    let z = p.press_height_m.clamp(0.0, BOUND_MARGIN * height);
+                    self.act(tool, vec![0.0, 0.0, z])
+                }
+                (ToolKind::RollerLarge, n)
+                    if n < p.max_rolls
+                        && (n == 0 || top_95(particles) > p.sheet_height_m || wx.min(wy) < p.sheet_width_m) =>
+                {
+                    // from the centre outwards, twice along the way the sheet is narrower (+x then -x, or -y then
+                    // +y): the roller is 7 cm long, so rolls along a way widen the sheet along it
+                    if n % 2 == 0 {
+                        self.roll_along_x = wx <= wy;
+                    }
+                    let pair = if self.roll_along_x { [0.0, PI] } else { [-FRAC_PI_2, FRAC_PI_2] };
+                    let theta = pair[n % 2];
+                    // half the height is the tool's lower bound for the dough as it is; a little over it, as the
+                    // cell's height is a millimetre off the cameras'. The height: the 95th percentile of the
+                    // perceived particles' (their highest stands 2 mm over the sheet's top: at half of that, each
+                    // roll thinned the sheet by under a millimetre from 7 mm on)
+                    let z = (0.5 * top_95(particles) + ROLL_MARGIN_M).max(p.roll_height_m).min(height);
+                    self.act(tool, vec![0.0, 0.0, z, theta])
+                }
+                (ToolKind::CutterCircular, 0) => {
+                    self.scraps = true;
+                    self.act(tool, vec![0.0, 0.0])
+                }
+                (ToolKind::Pusher, 0) => {
+                    let [mx, my] = mold_xy();
+                    let radius = robocook_core::tool::mold_spec().radius_m;
+                    // along the line from the skin's centre to the mold's, until the gap between their edges is
+                    // push_gap_m; at most the pusher's bound
+                    let to = nalgebra::Vector2::new(mx - centre.x, my - centre.y);
+                    let skin_r = 0.5 * wx.max(wy);
+                    let gap = to.norm() - radius - skin_r;
+                    let push = (gap - p.push_gap_m).clamp(0.0, 0.05);
+                    if push < 0.002 {
+                        self.next_stage();
+                        continue;
+                    }
+                    let way = to.normalize() * push;
+                    let way = way.map(|v| v.clamp(-0.05, 0.05));
+                    self.act(tool, vec![way.x, way.y])
+                }
+                (ToolKind::SpatulaSmall, 0) => self.act(tool, vec![p.skin_xy[0] - centre.x, p.skin_xy[1] - centre.y]),
+                (ToolKind::SpatulaLarge, 0) => {
+                    let way = [p.filling_on_skin_xy[0] - p.filling_xy[0], p.filling_on_skin_xy[1] - p.filling_xy[1]];
+                    self.act(tool, way.to_vec())
+                }
+                (ToolKind::Hook, 0) => self.act(tool, Vec::new()),
+                _ => {
+                    self.next_stage();
+                    continue;
+                }
+            };
+            return Ok(step);
+        }
+    }
+}
+
 /// A convex hull: its vertices and its triangles.
 type Hull = (Vec<Point3<f32>>, Vec<[u32; 3]>);
 
@@ -171,5 +399,84 @@ mod tests {
         let mut nan = pts.clone();
         nan[0].x = f32::NAN;
         assert!(knife_cut(&nan, 1e-7).is_err());
+    }
+
+    /// Plans one step for a box of dough, the action's tool and parameters (or the other step).
+    fn step(planner: &mut Dumpling, lo: [f32; 3], hi: [f32; 3]) -> Step {
+        planner.plan(&box_surface(lo, hi), None).unwrap()
+    }
+
+    #[test]
+    fn the_scripted_dumpling_walks_the_nine_stages_and_clears_the_scraps_of_both_cuts() {
+        let mut planner = Dumpling::new(DumplingParams::default());
+        let block = ([0.36, -0.0875, 0.0], [0.42, -0.0325, 0.024]);
+        let Step::Act(knife) = step(&mut planner, block.0, block.1) else { panic!("the knife first") };
+        assert_eq!(knife.tool, ToolKind::CutterPlanar);
+        assert_eq!(step(&mut planner, block.0, block.1), Step::ClearScraps);
+        // the cut piece: 2 cm along x, 5.5 cm along y; the gripper squeezes it across y (theta -pi/4), and never
+        // wider than half its 2 cm
+        let piece = ([0.40, -0.0875, 0.0], [0.42, -0.0325, 0.024]);
+        let Step::Act(grip) = step(&mut planner, piece.0, piece.1) else { panic!("the gripper") };
+        assert_eq!(grip.tool, ToolKind::GripperSymPlane);
+        assert_eq!(grip.params[1], -FRAC_PI_4);
+        assert!(grip.params[2] <= 0.01 && grip.params[2] > 0.0, "{:?}", grip.params);
+        let Step::Act(press) = step(&mut planner, piece.0, piece.1) else { panic!("the press") };
+        assert_eq!(press.tool, ToolKind::PressSquare);
+        assert_eq!(press.params, vec![0.0, 0.0, 0.012]);
+        // a lump 4 x 5 x 1.8 cm: rolls in pairs along x (the narrower way), each down to half its height
+        let lump = ([0.37, -0.085, 0.0], [0.41, -0.035, 0.018]);
+        for theta in [0.0, PI] {
+            let Step::Act(roll) = step(&mut planner, lump.0, lump.1) else { panic!("the roller") };
+            assert_eq!(roll.tool, ToolKind::RollerLarge);
+            assert_eq!(roll.params[3], theta);
+            assert!((roll.params[2] - (0.009 + ROLL_MARGIN_M)).abs() < 1e-6, "{:?}", roll.params);
+        }
+        // a sheet thin and wide enough: the rolling ends, the circle cutter cuts at its centre, then the scraps
+        let sheet = ([0.35, -0.105, 0.0], [0.44, -0.015, 0.004]);
+        let Step::Act(circle) = step(&mut planner, sheet.0, sheet.1) else { panic!("the circle cutter") };
+        assert_eq!(circle.tool, ToolKind::CutterCircular);
+        assert_eq!(step(&mut planner, sheet.0, sheet.1), Step::ClearScraps);
+        // the 8 cm skin at (0.395, -0.06): pushed towards the mold's hinge, then carried onto it
+        let skin = ([0.355, -0.1, 0.0], [0.435, -0.02, 0.004]);
+        let Step::Act(push) = step(&mut planner, skin.0, skin.1) else { panic!("the pusher") };
+        assert_eq!(push.tool, ToolKind::Pusher);
+        let [mx, my] = mold_xy();
+        let to = nalgebra::Vector2::new(mx - 0.395, my + 0.06).normalize();
+        let way = nalgebra::Vector2::new(push.params[0], push.params[1]);
+        assert!(way.norm() > 0.002 && way.norm() <= 0.05 + 1e-6, "{way}");
+        assert!(way.normalize().dot(&to) > 0.99, "pushed along {way}, the mold is along {to}");
+        let Step::Act(small) = step(&mut planner, skin.0, skin.1) else { panic!("the small spatula") };
+        assert_eq!(small.tool, ToolKind::SpatulaSmall);
+        assert!((small.params[0] - (mx - 0.395)).abs() < 1e-4 && (small.params[1] - (my + 0.06)).abs() < 1e-4);
+        let Step::Act(large) = step(&mut planner, skin.0, skin.1) else { panic!("the large spatula") };
+        assert_eq!(large.tool, ToolKind::SpatulaLarge);
+        let Step::Act(hook) = step(&mut planner, skin.0, skin.1) else { panic!("the hook") };
+        assert_eq!((hook.tool, hook.params.len()), (ToolKind::Hook, 0));
+        assert_eq!(step(&mut planner, skin.0, skin.1), Step::Done);
+        assert_eq!(planner.stage().0, 9);
+    }
+
+    #[test]
+    fn rolling_stops_after_the_most_rolls_and_no_dough_is_a_clear_error() {
+        let params = DumplingParams { max_rolls: 3, ..DumplingParams::default() };
+        let mut planner = Dumpling::new(params);
+        planner.stage = 3;
+        let lump = ([0.37, -0.085, 0.0], [0.41, -0.035, 0.018]);
+        for _ in 0..3 {
+            let Step::Act(a) = step(&mut planner, lump.0, lump.1) else { panic!("a roll") };
+            assert_eq!(a.tool, ToolKind::RollerLarge);
+        }
+        let Step::Act(a) = step(&mut planner, lump.0, lump.1) else { panic!("the circle cutter") };
+        assert_eq!(a.tool, ToolKind::CutterCircular);
+        assert!(planner.plan(&[], None).is_err());
+    }
+
+    #[test]
+    fn the_default_settings_read_back_from_toml_and_unknown_keys_are_refused() {
+        let p = DumplingParams::default();
+        let text = toml::to_string(&p).unwrap();
+        assert_eq!(toml::from_str::<DumplingParams>(&text).unwrap(), p);
+        assert_eq!(toml::from_str::<DumplingParams>("max_rolls = 4").unwrap().max_rolls, 4);
+        assert!(toml::from_str::<DumplingParams>("max_roll = 4").is_err());
     }
 }

@@ -32,11 +32,32 @@ pub enum PlanError {
     },
 }
 
-/// Chooses the next action.
+/// What a planner wants next.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Step {
+    /// An action with its tool.
+    Act(Action),
+    /// The scraps of the last cut cleared off the table (the knife's excess, the ring around the circle cutter's
+    /// skin): a person's job in the real cell, between the robot's stages.
+    ClearScraps,
+    /// The goal is reached.
+    Done,
+}
+
+impl Step {
+    /// The action, if this is one.
+    pub fn action(&self) -> Option<&Action> {
+        match self {
+            Step::Act(a) => Some(a),
+            _ => None,
+        }
+    }
+}
+
+/// Chooses the next step.
 pub trait Planner {
-    /// The next action for the dough's `particles` (the 300 perceived surface particles) with `held` in the gripper,
-    /// or `None` when the goal is reached.
-    fn plan(&mut self, particles: &[Point3<f32>], held: Option<ToolKind>) -> Result<Option<Action>, PlanError>;
+    /// The next step for the dough's `particles` (the 300 perceived surface particles) with `held` in the gripper.
+    fn plan(&mut self, particles: &[Point3<f32>], held: Option<ToolKind>) -> Result<Step, PlanError>;
 }
 
 /// Plays back a fixed action sequence, whatever the dough looks like.
@@ -101,8 +122,8 @@ pub fn stage_actions(path: &Path) -> Result<Vec<Action>, PlanError> {
 }
 
 impl Planner for Replay {
-    fn plan(&mut self, _particles: &[Point3<f32>], _held: Option<ToolKind>) -> Result<Option<Action>, PlanError> {
-        Ok(self.actions.pop_front())
+    fn plan(&mut self, _particles: &[Point3<f32>], _held: Option<ToolKind>) -> Result<Step, PlanError> {
+        Ok(self.actions.pop_front().map_or(Step::Done, Step::Act))
     }
 }
 
@@ -125,10 +146,11 @@ mod tests {
         let mut r = Replay::from_stages(dir.path()).unwrap();
         let tools: Vec<ToolKind> = r.remaining().map(|a| a.tool).collect();
         assert_eq!(tools, [ToolKind::GripperSymPlane, ToolKind::GripperSymPlane, ToolKind::PunchCircle]);
-        assert_eq!(r.plan(&[], None).unwrap().unwrap().params, [0.0, 0.0, 0.036]);
-        assert_eq!(r.plan(&[], None).unwrap().unwrap().params, [0.0, 1.57, 0.036]);
-        assert_eq!(r.plan(&[], None).unwrap().unwrap().tool, ToolKind::PunchCircle);
-        assert_eq!(r.plan(&[], None).unwrap(), None, "then the goal is reached");
+        let mut next = || r.plan(&[], None).unwrap().action().cloned().unwrap();
+        assert_eq!(next().params, [0.0, 0.0, 0.036]);
+        assert_eq!(next().params, [0.0, 1.57, 0.036]);
+        assert_eq!(next().tool, ToolKind::PunchCircle);
+        assert_eq!(r.plan(&[], None).unwrap(), Step::Done, "then the goal is reached");
     }
 
     #[test]

@@ -79,8 +79,9 @@ pub mod colors {
     pub const ARM: [u8; 3] = [200, 208, 220];
     /// The table: blue-grey.
     pub const TABLE: [u8; 3] = [92, 104, 128];
-    /// The dumpling's filling: reddish brown.
-    pub const FILLING: [u8; 3] = [150, 80, 60];
+    /// The dumpling's filling: the purple of a taro or red-bean paste (of hue over 80 degrees: perception's dough
+    /// segmentation leaves it out).
+    pub const FILLING: [u8; 3] = [120, 60, 140];
 }
 
 /// The table as the cameras see it: a square plane; beyond it they see nothing (no reading).

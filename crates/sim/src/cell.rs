@@ -92,6 +92,36 @@ pub struct Cell {
     pub seed: u64,
     /// Which parameters the actions accept.
     pub limits: ActionLimits,
+    /// Where the last cut went, until its scraps are cleared ([`Cell::clear_scraps`]).
+    last_cut: Option<CutMark>,
+}
+
+/// Where a cut went, and so which of the dough is the piece and which the scraps ([`Cell::clear_scraps`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CutMark {
+    /// The knife's plane across world x at `x`: the piece is beyond it (x larger, away from the robot's base: the
+    /// side the knife's planner measures, [`robocook_core`]'s world frame has the base at the origin).
+    Knife {
+        /// The blade's plane, world x, m.
+        x: f32,
+    },
+    /// The circle cutter's ring: the piece is inside it.
+    Ring {
+        /// The ring's centre, world x and y, m.
+        centre: [f32; 2],
+        /// Its inner radius, m.
+        radius: f32,
+    },
+}
+
+impl CutMark {
+    /// Whether `p` is a scrap of this cut (not the piece).
+    pub fn is_scrap(&self, p: &Vector3<f32>) -> bool {
+        match *self {
+            CutMark::Knife { x } => p.x < x,
+            CutMark::Ring { centre, radius } => (p.x - centre[0]).hypot(p.y - centre[1]) > radius,
+        }
+    }
 }
 
 /// A change to the dough between actions ([`Cell::perturb`]).
@@ -213,6 +243,7 @@ impl Cell {
             frames: 0,
             seed,
             limits: ActionLimits::Planner,
+            last_cut: None,
         })
     }
 
@@ -228,15 +259,28 @@ impl Cell {
         frame
     }
 
-    /// The dough's extent that the action bounds refer to, its centre (mean of the particles) and lowest point.
+    /// The dough's extent that the action bounds refer to (between the 0.5th and 99.5th percentiles of its particles
+    /// along each axis), its centre (mean of the particles) and lowest point: the dough's particles alone, the
+    /// filling left out. The lowest point is no lower than the table: pressed, particles sink up to a grid cell into
+    /// it (the table is a boundary of the grid's nodes), and the tools' heights over the dough's bottom would follow
+    /// them down (ten rolls took a sheet's middle down to the table, tearing it).
     pub fn dough_extent(&self) -> (DoughExtent, Vector3<f32>, f32) {
-        let x = self.dough.positions();
+        let x = self.dough.dough_positions();
         let n = x.len().max(1) as f32;
         let centre = x.iter().sum::<Vector3<f32>>() / n;
         let lo = x.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
-        let hi = x.iter().fold(Vector3::repeat(f32::MIN), |m, p| m.sup(p));
-        let ext = DoughExtent { half_min_xy_m: 0.5 * (hi.x - lo.x).min(hi.y - lo.y), height_m: hi.z - lo.z };
-        (ext, centre, lo.z)
+        // the extent between the 0.5th and the 99.5th percentiles along each axis: a crumb or a spike of a few
+        // particles does not move the bounds (the cameras do not see it either)
+        let table = self.dough.table.map_or(f32::MIN, |t| t.height);
+        let span = |a: usize, floor: f32| {
+            let mut v: Vec<f32> = x.iter().map(|p| p[a]).collect();
+            v.sort_by(f32::total_cmp);
+            let at = |q: f32| v.get(((v.len().max(1) - 1) as f32 * q).round() as usize).copied().unwrap_or(0.0);
+            at(0.995) - at(0.005).max(floor)
+        };
+        let ext =
+            DoughExtent { half_min_xy_m: 0.5 * span(0, f32::MIN).min(span(1, f32::MIN)), height_m: span(2, table) };
+        (ext, centre, lo.z.max(table))
     }
 
     /// The flange pose that puts the tool (fingertip) frame at `world_from_tool`.
@@ -308,15 +352,23 @@ impl Cell {
         Ok(substeps)
     }
 
-    /// Substeps with no body until the dough is at rest (no particle faster than 2 mm/s) or `max` substeps.
+    /// Substeps with the still arm, tools and mold near the dough as its boundaries until the dough is at rest (no
+    /// particle faster than 2 mm/s) or `max` substeps. (Without them a skin set down on the mold fell through its
+    /// floor onto the table, under the mold's mesh, where the cameras could not see it.)
     fn settle(&mut self, max: usize) -> usize {
-        for k in 0..max {
-            if self.dough.velocities().iter().all(|v| v.norm() < REST_SPEED) {
-                return k;
-            }
-            self.dough.substep();
+        let (lo, hi) = contact_box(&self.dough);
+        let mut bodies = self.rigid.boundaries(lo, hi);
+        for b in &mut bodies {
+            (b.linear_velocity, b.angular_velocity) = (Vector3::zeros(), Vector3::zeros());
         }
-        max
+        self.dough.bodies = bodies;
+        let mut k = 0;
+        while k < max && !self.dough.velocities().iter().all(|v| v.norm() < REST_SPEED) {
+            self.dough.substep();
+            k += 1;
+        }
+        self.dough.bodies.clear();
+        k
     }
 
     /// Fetches `tool` from its rack slot: over the slot, down onto the connector, grasp, back up. Refused when
@@ -338,6 +390,18 @@ impl Cell {
         self.travel(&over, TRAVEL_SPEED, false, |_, _| ())?;
         self.travel(&slot, TRAVEL_SPEED, false, |_, _| ())?;
         self.rigid.grasp()?;
+        self.travel(&over, TRAVEL_SPEED, false, |_, _| ())?;
+        Ok(())
+    }
+
+    /// Moves the held tool out of the cameras' way: over its rack slot at the travel height (an action ends with the
+    /// tool over the dough, where a spatula's blade or a roller hides part of it from the cameras). A no-op when
+    /// nothing is held.
+    pub fn park(&mut self) -> Result<(), SimError> {
+        let Some(tool) = self.rigid.held() else { return Ok(()) };
+        let over = lift(&tool_spec(tool).rack_pose, SAFE_HEIGHT_M);
+        let here = self.rigid.fingertip();
+        self.travel(&here.with_z(over.translation.z.max(here.translation.z)), TRAVEL_SPEED, false, |_, _| ())?;
         self.travel(&over, TRAVEL_SPEED, false, |_, _| ())?;
         Ok(())
     }
@@ -386,7 +450,48 @@ impl Cell {
             ToolKind::CutterCircular => 0.0,
             _ => return Err(SimError::BadInput { what: "cut", reason: not_simulated(tool) }),
         };
-        self.plunge(tool, params, [centre.x + params[0], centre.y + params[1]], KNIFE_EDGE_CLEARANCE_M, yaw, each)
+        let at = [centre.x + params[0], centre.y + params[1]];
+        let record = self.plunge(tool, params, at, KNIFE_EDGE_CLEARANCE_M, yaw, each)?;
+        self.last_cut = Some(match tool {
+            ToolKind::CutterPlanar => CutMark::Knife { x: at[0] },
+            _ => CutMark::Ring { centre: at, radius: robocook_core::tool::CIRCLE_CUTTER_WALL.inner_radius },
+        });
+        Ok(record)
+    }
+
+    /// Where the last cut went, if its scraps are still on the table.
+    pub fn last_cut(&self) -> Option<CutMark> {
+        self.last_cut
+    }
+
+    /// Clears away the scraps of the last cut ([`CutMark`]): the dough on the knife's near side, or outside the
+    /// circle cutter's ring, and any crumb not joined to the piece. In the real cell a person does this between the
+    /// robot's stages (the real dumpling's cloud after the knife holds the cut piece alone:
+    /// `shared/data/robocook-real/dumpling/001_cutter_planar`).
+    /// The piece is left as it lies. Refused: no cut since the last clearing, or nothing left of the dough. Returns
+    /// how many particles went.
+    pub fn clear_scraps(&mut self) -> Result<usize, SimError> {
+        let Some(cut) = self.last_cut else {
+            return Err(SimError::BadInput {
+                what: "clear scraps",
+                reason: "nothing was cut since the last clearing".into(),
+            });
+        };
+        // the scraps beyond the cut, and the crumbs the blade threw about (what is not joined to the piece)
+        let link = 1.5 * self.dough.particle_volume().cbrt();
+        let on_piece: Vec<Vector3<f32>> =
+            self.dough.dough_positions().iter().copied().filter(|p| !cut.is_scrap(p)).collect();
+        let piece = largest_piece(&on_piece, link);
+        let mut k = 0;
+        let removed = self.dough.remove_dough(|p| {
+            if cut.is_scrap(p) {
+                return true;
+            }
+            k += 1;
+            !piece[k - 1]
+        })?;
+        self.last_cut = None;
+        Ok(removed)
     }
 
     /// Straight down over (x, y) until the tool's tip is at `tip_z`, and back up, the tool turned by `yaw`: presses,
@@ -400,7 +505,7 @@ impl Cell {
         yaw: f32,
         mut each: impl FnMut(&RigidCell, &Mpm),
     ) -> Result<ActionRecord, SimError> {
-        let top = self.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
+        let top = self.dough.dough_positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
         let at = |tip_z: f32| Self::tool_with_tip_at(tool, Vector3::new(cx, cy, tip_z), yaw);
         self.travel(&at(SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
         self.travel(&at(top + APPROACH_M), TRAVEL_SPEED, false, |_, _| ())?;
@@ -426,7 +531,7 @@ impl Cell {
 
     /// The held pusher's action `{x, y}` (fetch it first): the dough pushed along the table by (x, y). The pusher's
     /// plate (6 cm wide, its face across the way) comes down behind the dough, [`PUSH_START_GAP_M`] short of its
-    /// rearmost particle, until its edge is [`GRIP_TIP_M`] above the dough's lowest point, moves (x, y) plus that gap
+    /// rearmost particle, until its edge is [`PUSH_TIP_M`] above the dough's lowest point, moves (x, y) plus that gap
     /// at the press speed, backs off, and lifts. (The reference's planar tools take {x, y} at the dough's centre; a
     /// push by (x, y) is our reading of the pusher's.) 15 keyframes evenly over the push.
     pub fn push(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
@@ -441,11 +546,11 @@ impl Cell {
         // the plate's normal (tool y, world (sin yaw, -cos yaw) once the tool points down) along the way; the plate
         // is the same either side, so the turn nearer the arm's comfortable wrist angle
         let yaw = half_turn_wrapped(dir.x.atan2(-dir.y));
-        let back = self.dough.positions().iter().map(|p| (p - centre).dot(&dir)).fold(f32::MAX, f32::min);
+        let back = self.dough.dough_positions().iter().map(|p| (p - centre).dot(&dir)).fold(f32::MAX, f32::min);
         let start = centre + dir * (back - PUSH_START_GAP_M - PUSHER_HALF_THICKNESS_M);
-        let top = self.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
+        let top = self.dough.dough_positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
         let at = |p: Vector3<f32>, tip_z: f32| Self::tool_with_tip_at(tool, Vector3::new(p.x, p.y, tip_z), yaw);
-        let low = bottom + GRIP_TIP_M;
+        let low = bottom + PUSH_TIP_M;
         // over the start as high as the arm reaches there (the stem stands a blade's length behind the dough, for a
         // carry away from the robot near its base, where the arm cannot reach high)
         let over = [SAFE_HEIGHT_M, 0.09, 0.06].into_iter().map(|z| at(start, z.max(top + APPROACH_M)));
@@ -475,7 +580,7 @@ impl Cell {
     /// edge is
     /// [`SCOOP_BEYOND_M`] past the far side (or, for a dough longer than the blade, until the stem is
     /// [`STEM_CLEARANCE_M`] from the near side); lifts [`SPATULA_LIFT_M`]; carries the dough by (x, y) at
-    /// [`CARRY_SPEED`]; comes down until its leading edge is [`SET_DOWN_EDGE_M`] over the table; and tilts its leading
+    /// [`CARRY_SPEED`]; comes down until its leading edge is [`SET_DOWN_EDGE_M`] over the table (over the open mold: its rims); and tilts its leading
     /// edge down by [`SET_DOWN_TILT_RAD`] about that edge, so that the dough slides off onto the table (a turner's
     /// way: the blade's friction, [`crate::rigid::SPATULA_FRICTION`], is below the tilt's tangent). It then backs off
     /// and lifts. Refused for a dough the blade would hold less than three quarters of. (The reference's spatulas
@@ -539,7 +644,18 @@ impl Cell {
         // cm three ways): the edge is carried that much beyond where the dough's centre goes
         let end = centre + way + dir * PULL_OUT_DRAG_M;
         let lifted = low + SPATULA_LIFT_M;
-        let set = table + SET_DOWN_EDGE_M - blade.half_thickness_m;
+        // over the open mold the edge comes down onto its rims, not the table
+        let perp = Vector3::z().cross(&dir);
+        let over_mold = self.rigid.mold_angle().is_some_and(|_| {
+            let mold = robocook_core::tool::mold_spec();
+            let c = mold.world_from_mold.translation.vector;
+            (-5..=5).any(|k| {
+                let q = end + perp * (0.1 * k as f32 * blade.side_m);
+                (q.x - c.x).hypot(q.y - c.y) < mold.radius_m
+            })
+        });
+        let floor = if over_mold { table.max(robocook_core::tool::MOLD_RIM_M) } else { table };
+        let set = floor + SET_DOWN_EDGE_M - blade.half_thickness_m;
         let legs = [
             (start, under, low, low, PRESS_SPEED, 5),
             (under, under, low, lifted, PRESS_SPEED, 2),
@@ -743,9 +859,9 @@ impl Cell {
         let at = |tip_z: f32| Self::tool_with_tip_at(tool, Vector3::new(c.x, c.y, tip_z), yaw);
         // open wide enough to clear the dough along the closing direction (the inner gap is about width + 2.1 cm)
         let axis = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
-        let reach = self.dough.positions().iter().map(|p| ((p - c).dot(&axis)).abs()).fold(0.0f32, f32::max);
+        let reach = self.dough.dough_positions().iter().map(|p| ((p - c).dot(&axis)).abs()).fold(0.0f32, f32::max);
         let open = (2.0 * (reach + APPROACH_M) - FINGER_INNER_OFFSET_M).clamp(d, crate::rigid::OPEN_WIDTH_M);
-        let top = self.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
+        let top = self.dough.dough_positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
         self.travel(&at(SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
         self.squeeze(open, TRAVEL_SPEED, |_, _| ())?;
         self.travel(&at(top + APPROACH_M), TRAVEL_SPEED, false, |_, _| ())?;
@@ -781,7 +897,7 @@ impl Cell {
         // the roller's axis is the tool's x: across the way (either way round: the spin follows the way)
         let yaw = half_turn_wrapped(theta + std::f32::consts::FRAC_PI_2);
         let (radius, axis_point) = roller_axis(tool);
-        let top = self.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
+        let top = self.dough.dough_positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
         let start = Vector3::new(centre.x + x, centre.y + y, 0.0);
         let at = |p: Vector3<f32>, tip_z: f32| Self::tool_with_tip_at(tool, Vector3::new(p.x, p.y, tip_z), yaw);
         self.travel(&at(start, SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
@@ -928,6 +1044,8 @@ impl Cell {
         self.dough.bodies.clear();
         self.dough.blade = None;
         self.dough.reshape(new)?;
+        // the reshaped dough has no scraps of its own to clear
+        self.last_cut = None;
         // at least a tenth of a second, so that what fell has started to fall before the rest check
         let first = (0.1 / self.dough.params.dt).ceil() as usize;
         for _ in 0..first {
@@ -1037,6 +1155,9 @@ pub fn check_params(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Resul
     Ok(())
 }
 
+/// How far over the dough's lowest point the pusher's edge moves, m: low enough to take a 3 mm skin along whole.
+pub const PUSH_TIP_M: f32 = 0.0005;
+
 /// The shortest push the pusher makes, m.
 pub const MIN_PUSH_M: f32 = 0.001;
 
@@ -1083,6 +1204,44 @@ fn check_count(tool: ToolKind, params: &[f32]) -> Result<(), SimError> {
 fn half_turn_wrapped(yaw: f32) -> f32 {
     use std::f32::consts::{FRAC_PI_2, PI};
     (yaw + FRAC_PI_2).rem_euclid(PI) - FRAC_PI_2
+}
+
+/// Which of `points` belong to their largest piece: the largest set joined by steps of at most `link`.
+fn largest_piece(points: &[Vector3<f32>], link: f32) -> Vec<bool> {
+    use std::collections::HashMap;
+    let cell =
+        |p: &Vector3<f32>| [(p.x / link).floor() as i32, (p.y / link).floor() as i32, (p.z / link).floor() as i32];
+    let mut cells: HashMap<[i32; 3], Vec<usize>> = HashMap::new();
+    for (i, p) in points.iter().enumerate() {
+        cells.entry(cell(p)).or_default().push(i);
+    }
+    let mut label = vec![usize::MAX; points.len()];
+    let mut sizes = Vec::new();
+    for start in 0..points.len() {
+        if label[start] != usize::MAX {
+            continue;
+        }
+        let id = sizes.len();
+        label[start] = id;
+        let mut stack = vec![start];
+        let mut size = 0;
+        while let Some(i) = stack.pop() {
+            size += 1;
+            let c = cell(&points[i]);
+            for d in 0..27 {
+                let n = [c[0] + d % 3 - 1, c[1] + (d / 3) % 3 - 1, c[2] + d / 9 - 1];
+                for &j in cells.get(&n).map(Vec::as_slice).unwrap_or(&[]) {
+                    if label[j] == usize::MAX && (points[j] - points[i]).norm() <= link {
+                        label[j] = id;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+        sizes.push(size);
+    }
+    let biggest = (0..sizes.len()).max_by_key(|&k| sizes[k]);
+    label.iter().map(|&l| Some(l) == biggest).collect()
 }
 
 /// Refuses a grid spacing outside [`DX_RANGE_M`].

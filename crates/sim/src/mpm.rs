@@ -391,6 +391,11 @@ impl Mpm {
         [dough, self.filling.as_ref().map_or(dough, |(m, _)| of(m))]
     }
 
+    /// The dough's particles' positions (the filling's left out).
+    pub fn dough_positions(&self) -> &[Vector3<f32>] {
+        &self.x[..self.filling_start()]
+    }
+
     /// Where the filling's particles start (all the dough's before): the particle count without a filling.
     pub fn filling_start(&self) -> usize {
         self.filling.as_ref().map_or(self.x.len(), |(_, start)| *start)
@@ -449,8 +454,34 @@ impl Mpm {
         Ok(())
     }
 
-    /// Total mass, kg: no substep creates or destroys a particle, so this changes only by [`Mpm::reshape`] and
-    /// [`Mpm::add_filling`].
+    /// Takes away the dough's particles for which `remove` is true (the filling's stay), the others keeping their
+    /// state: the scraps of a cut cleared off the table. Returns how many went. Refused (and nothing changes): taking
+    /// away every dough particle.
+    pub fn remove_dough(&mut self, mut remove: impl FnMut(&Vector3<f32>) -> bool) -> Result<usize, SimError> {
+        let start = self.filling_start();
+        let keep: Vec<bool> = self.x.iter().enumerate().map(|(i, p)| i >= start || !remove(p)).collect();
+        let kept_dough = keep[..start].iter().filter(|k| **k).count();
+        if kept_dough == 0 {
+            return Err(bad("particles", "that would take away all of the dough"));
+        }
+        let removed = start - kept_dough;
+        let mut k = keep.iter();
+        self.x.retain(|_| *k.next().unwrap_or(&true));
+        let mut k = keep.iter();
+        self.v.retain(|_| *k.next().unwrap_or(&true));
+        let mut k = keep.iter();
+        self.c.retain(|_| *k.next().unwrap_or(&true));
+        let mut k = keep.iter();
+        self.f.retain(|_| *k.next().unwrap_or(&true));
+        self.side.clear();
+        if let Some((_, s)) = &mut self.filling {
+            *s = kept_dough;
+        }
+        Ok(removed)
+    }
+
+    /// Total mass, kg: no substep creates or destroys a particle, so this changes only by [`Mpm::reshape`],
+    /// [`Mpm::add_filling`] and [`Mpm::remove_dough`].
     pub fn total_mass(&self) -> f64 {
         let start = self.filling_start();
         let filling = self.filling.as_ref().map_or(0.0, |(m, _)| (m.density * self.p_vol) as f64);

@@ -52,6 +52,12 @@ fn the_arm_fetches_a_press_presses_the_dough_and_puts_the_press_back() {
     };
     assert!(seen(colors::ARM) > 0 && seen(colors::TOOL) > 0);
     assert_eq!(frame.robot.as_ref().unwrap().tool, Some(ToolKind::PressSquare));
+    // parked out of the cameras' way: over its rack slot, still held
+    cell.park().unwrap();
+    assert_eq!(cell.rigid.held(), Some(ToolKind::PressSquare));
+    let (slot, tip) = (tool_spec(ToolKind::PressSquare).rack_pose.translation, cell.rigid.fingertip().translation);
+    assert!((tip.x - slot.x).hypot(tip.y - slot.y) < 0.005, "parked at {tip:?}, the slot at {slot:?}");
+    assert!(tip.z > slot.z + 0.05, "parked at {} m, the slot at {} m", tip.z, slot.z);
     cell.put_back().unwrap();
     assert_eq!(cell.rigid.held(), None);
     assert_eq!(cell.rigid.tool_pose(ToolKind::PressSquare), tool_spec(ToolKind::PressSquare).rack_pose);
@@ -239,6 +245,14 @@ fn knife_cut(dx: f32) {
         let small = parts[1] as f32 / (parts[0] + parts[1]) as f32;
         assert!((small / (1.0 / 3.0) - 1.0).abs() < 0.1, "the smaller piece holds {small}, the cut a third");
     }
+    // the scraps cleared: the piece beyond the cut is left, in one piece, and a second clearing has nothing to clear
+    assert!(cell.clear_scraps().is_ok());
+    let left = cell.dough.positions();
+    assert!(left.iter().all(|p| p.x >= cut_x), "dough left on the knife's near side");
+    assert_eq!(components(left, 1.5 * spacing).len(), 1, "crumbs left");
+    let share = left.len() as f32 / n as f32;
+    assert!((share / right - 1.0).abs() < 0.05, "{share} of the dough left, {right} lay beyond the cut");
+    assert!(cell.clear_scraps().is_err(), "nothing was cut since");
     assert!(cell.cut(&[0.2, 0.0], |_, _| ()).is_err(), "off the dough");
     cell.put_back().unwrap();
 }
@@ -288,6 +302,12 @@ fn the_circle_cutter_cuts_a_disc_out_of_a_rolled_sheet() {
     // more than that once the wall is gone
     assert!(farthest < radius + 0.5 * KNIFE_KERF_M, "the disc reaches {farthest} m out, past the ring at {radius}");
     assert!((share / expected - 1.0).abs() < 0.1, "the disc holds {share} of the sheet, the ring encloses {expected}");
+    // the ring's scraps cleared: the disc is left
+    let removed = cell.clear_scraps().unwrap();
+    let ps = cell.dough.positions();
+    assert_eq!(removed + ps.len(), labels.len());
+    assert!(ps.iter().all(|p| (p.xy() - centre.xy()).norm() < wall.inner_radius), "scraps left outside the ring");
+    assert!((ps.len() as f32 / disc.len() as f32 - 1.0).abs() < 0.02, "{} left of the disc's {}", ps.len(), disc.len());
     cell.put_back().unwrap();
 }
 
@@ -411,7 +431,7 @@ fn a_spatula_lifts_the_dough_off_the_table_carries_it_and_sets_it_down_elsewhere
     let m0 = cell.dough.total_mass();
     let (e0, c0, _) = cell.dough_extent();
     cell.fetch(ToolKind::SpatulaLarge).unwrap();
-    assert!(cell.act(&[0.2, 0.0], |_, _| ()).is_err(), "a carry beyond the bounds is refused");
+    assert!(cell.act(&[0.25, 0.0], |_, _| ()).is_err(), "a carry beyond the bounds is refused");
     // the blade's underside at its lowest, over the whole action, and the dough's lowest point while it is highest
     let blade = robocook_core::tool::SPATULA_LARGE_BLADE;
     let (mut lowest_blade, mut dough_high) = (f32::MAX, f32::MIN);
@@ -560,4 +580,16 @@ fn the_mold_closes_the_skin_over_a_filling_a_second_material() {
     assert!(!below.is_empty() && !above.is_empty(), "skin under and over the filling");
     assert!(mean(&below) < fc.z && fc.z < mean(&above), "the filling between the skin's two halves");
     assert!(fc.y < c.y, "the filling stays on the base's half");
+    // taking dough away keeps the filling, and refuses to take all of the dough
+    let fill_before = cell.dough.positions()[start..].to_vec();
+    assert!(cell.dough.remove_dough(|_| true).is_err(), "all of the dough");
+    assert_eq!(cell.dough.positions().len(), start + n_fill, "a refused removal changed nothing");
+    let beyond = cell.dough.dough_positions().iter().filter(|p| p.y > c.y).count();
+    assert!(beyond > 0);
+    let removed = cell.dough.remove_dough(|p| p.y > c.y).unwrap();
+    assert_eq!(removed, beyond);
+    assert_eq!(cell.dough.filling_start(), start - removed);
+    assert_eq!(cell.dough.dough_positions().len(), start - removed);
+    assert!(cell.dough.dough_positions().iter().all(|p| p.y <= c.y));
+    assert_eq!(&cell.dough.positions()[start - removed..], &fill_before[..], "the filling as it was");
 }

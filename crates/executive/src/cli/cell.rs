@@ -1,6 +1,6 @@
 //! `robocook cell serve`: the simulated cell as a process of its own, serving the IPC contract (`docs/ipc.md`) that
 //! `robocook run ... --cell ipc` (or any client of the contract) drives.
-use super::run::{LetterScene, SimScene, letter_cell};
+use super::run::{DumplingConfig, LetterScene, SimScene, dumpling_cell, letter_cell};
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use robocook_executive::ipc::{Names, ServeOptions, serve};
@@ -22,8 +22,15 @@ enum CellCommand {
 struct ServeArgs {
     /// Start from this letter's real initial dough (R, O, B, C or K), for `robocook run letter X --cell ipc`;
     /// without it, the default block of dough.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "dumpling")]
     letter: Option<String>,
+    /// Lay out the dumpling scene (the real initial block, the mold, the filling), for `robocook run dumpling --cell
+    /// ipc`.
+    #[arg(long)]
+    dumpling: bool,
+    /// The dumpling's settings (TOML, as `robocook run dumpling --config`; the scene's table is used here).
+    #[arg(long, requires = "dumpling")]
+    config: Option<std::path::PathBuf>,
     /// The real RoboCook data (default: $ROBOCOOK_REAL_DATA, else ../shared/data/robocook-real).
     #[arg(long)]
     data: Option<std::path::PathBuf>,
@@ -53,6 +60,7 @@ fn serve_cmd(a: ServeArgs) -> Result<()> {
         Some(letter) => {
             letter_cell(&LetterScene { letter: letter.clone(), data: a.data.clone() }, &a.sim, a.camera_size)?
         }
+        None if a.dumpling => dumpling_cell(&a.sim, &DumplingConfig::load(a.config.as_deref())?, a.camera_size)?,
         None => {
             let material = robocook_sim::Material::builtin(&a.sim.material)?;
             robocook_sim::cell::Cell::new(material, a.sim.dx, a.sim.seed, a.camera_size)?
@@ -65,7 +73,11 @@ fn serve_cmd(a: ServeArgs) -> Result<()> {
         names.command(),
         w,
         h,
-        a.letter.as_ref().map(|l| format!(", letter {} dough", l.to_uppercase())).unwrap_or_default()
+        match &a.letter {
+            Some(l) => format!(", letter {} dough", l.to_uppercase()),
+            None if a.dumpling => ", the dumpling scene".into(),
+            None => String::new(),
+        }
     );
     let report = serve(&mut cell, &names, &opts)?;
     eprintln!(

@@ -6,3 +6,4 @@ pub mod real_check;
 pub mod render;
 pub mod run;
 pub mod sim;
+pub mod subgoals;

@@ -98,3 +98,35 @@ pub fn write_contact_sheet(path: &Path, frame: &robocook_core::frame::CameraFram
     }
     img.save(path).with_context(|| format!("writing {}", path.display()))
 }
+
+/// One tile of a run's summary: a window half the size of the first camera's colour image, around where `focus`
+/// (world, m) shows in it.
+pub fn summary_tile(frame: &robocook_core::frame::FrameRef<'_>, focus: &Point3<f32>) -> Option<image::RgbImage> {
+    let v = frame.views.first()?;
+    let k = v.intrinsics;
+    let (w, h) = (k.width, k.height);
+    if v.color.len() != (w * h) as usize || w < 2 || h < 2 {
+        return None;
+    }
+    let p = v.world_from_camera.inverse_transform_point(focus);
+    let (u, t) = if p.z > 0.0 { (k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy) } else { (k.cx, k.cy) };
+    let (tw, th) = (w / 2, h / 2);
+    let x0 = (u - tw as f32 / 2.0).clamp(0.0, (w - tw) as f32) as u32;
+    let y0 = (t - th as f32 / 2.0).clamp(0.0, (h - th) as f32) as u32;
+    Some(image::RgbImage::from_fn(tw, th, |x, y| image::Rgb(v.color[((y0 + y) * w + x0 + x) as usize])))
+}
+
+/// Writes the tiles side by side, four to a row, in order (a run's summary: the cameras after each step), to `path`.
+pub fn write_summary(path: &Path, tiles: &[image::RgbImage]) -> Result<()> {
+    let Some(first) = tiles.first() else { return Ok(()) };
+    let (w, h) = (first.width(), first.height());
+    let cols = tiles.len().min(4) as u32;
+    let rows = tiles.len().div_ceil(4) as u32;
+    let gap = 4;
+    let mut img = image::RgbImage::from_pixel(cols * (w + gap) - gap, rows * (h + gap) - gap, image::Rgb([255; 3]));
+    for (k, tile) in tiles.iter().enumerate() {
+        let (c, r) = (k as u32 % 4, k as u32 / 4);
+        image::imageops::replace(&mut img, tile, (c * (w + gap)) as i64, (r * (h + gap)) as i64);
+    }
+    img.save(path).with_context(|| format!("writing {}", path.display()))
+}

@@ -1,18 +1,24 @@
 //! `robocook run letter X`: the closed loop in the simulated cell, replaying the real letter's recorded actions from
 //! the real initial dough, and the final shape's distance to the letter's target.
-use super::render::{Layer, write_views};
+use super::render::{Layer, summary_tile, write_summary, write_views};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
+use nalgebra::Point3;
+use robocook_core::ToolKind;
 use robocook_executive::cell::{Cell, Perturbed};
-use robocook_executive::driver::{Transition, perceive_with, run_until};
+use robocook_executive::driver::{RunReport, Transition, perceive_with, run_until};
+use robocook_executive::dumpling::{Success, SuccessCriteria};
 use robocook_executive::ipc::{IpcCell, Names};
 use robocook_executive::record::Recorder;
-use robocook_executive::state::State;
+use robocook_executive::state::{Event, State};
 use robocook_graph::metrics::{chamfer, emd};
 use robocook_perception::{Perception, PerceptionParams};
-use robocook_planner::Replay;
+use robocook_planner::dumpling::{Dumpling, DumplingParams, STAGES};
+use robocook_planner::{Planner, Replay};
 use robocook_sim::Material;
-use std::path::PathBuf;
+use robocook_sim::scene::DOUGH_CENTRE;
+use std::cell::RefCell;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// `robocook run`.
@@ -28,6 +34,10 @@ enum Task {
     /// their tools simulated) from the real initial dough, and report the final Chamfer distance and EMD to the
     /// letter's target.
     Letter(LetterArgs),
+    /// Make a dumpling: the paper's nine tool stages (knife, planar gripper, square press, large roller, circle
+    /// cutter, pusher, small spatula, large spatula, hook) with the precoded planners, from the real initial block,
+    /// the mold and a ball of filling beside it; then the success check (the skin thin enough, the filling covered).
+    Dumpling(DumplingArgs),
 }
 
 /// Which cell a run drives.
@@ -141,7 +151,187 @@ fn parse_perturbation(s: &str) -> Result<(usize, robocook_sim::cell::Perturbatio
 pub fn run_cmd(a: RunArgs) -> Result<()> {
     match a.task {
         Task::Letter(l) => letter(l),
+        Task::Dumpling(d) => dumpling(d),
     }
+}
+
+/// How [`drive`] reports and records a run.
+pub(super) struct DriveOptions<'a> {
+    /// The MCAP file to record into.
+    pub(super) record: Option<&'a Path>,
+    /// The folder for a picture of the perceived dough after each action (`stage_NN.png`) and the camera summary
+    /// (`summary.png`).
+    pub(super) png: Option<&'a Path>,
+    /// Drawn grey under each stage's picture (a letter's target).
+    pub(super) backdrop: &'a [Point3<f32>],
+    /// The task's stages (the dumpling's nine tools), for the progress lines: "stage k/n".
+    pub(super) stages: &'a [ToolKind],
+    /// One JSON object at the end instead of progress lines.
+    pub(super) json: bool,
+    /// The perception's settings (the dumpling's crop box takes in the mold).
+    pub(super) perception: PerceptionParams,
+    /// What the summary's camera windows centre on, world, m.
+    pub(super) focus: Point3<f32>,
+}
+
+/// One perception of a run: the transition that led to it ("start", "action_done", "scraps_cleared"), the tool
+/// last used, and the particles.
+pub(super) type Perceived = (&'static str, Option<ToolKind>, Vec<Point3<f32>>);
+
+/// A run's outcome as [`drive`] saw it.
+pub(super) struct Driven {
+    pub(super) report: RunReport,
+    pub(super) wall_s: f64,
+    pub(super) transitions: Vec<serde_json::Value>,
+    /// Every perception: the transition that led to it ("start", "action_done", "scraps_cleared"), the tool last
+    /// used, and the particles.
+    pub(super) perceived: Vec<Perceived>,
+    /// The last frame's camera images (the success checks look at them).
+    pub(super) last_frame: Option<robocook_core::frame::CameraFrame>,
+}
+
+/// Runs the closed loop on `cell` with `planner`: progress lines (or none with `json`), the recording, the pictures,
+/// Ctrl-C handling. A recording or picture that fails to write fails the run after it ends (the recording then
+/// holds what came before).
+pub(super) fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOptions<'_>) -> Result<Driven> {
+    let mut perception = Perception::new(o.perception.clone())?;
+    let t0 = Instant::now();
+    let mut transitions = Vec::new();
+    let recorder = match o.record {
+        Some(p) => Some(Recorder::create(p)?),
+        None => None,
+    };
+    let recorder = RefCell::new(recorder);
+    let record_error: RefCell<Option<anyhow::Error>> = Default::default();
+    let keep = |r: Result<(), robocook_executive::record::RecordError>| {
+        if let Err(e) = r {
+            record_error.borrow_mut().get_or_insert(e.into());
+        }
+    };
+    if let Some(dir) = o.png {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let png_error: RefCell<Option<anyhow::Error>> = Default::default();
+    let tiles: RefCell<Vec<image::RgbImage>> = Default::default();
+    let last_event: RefCell<(&'static str, Option<ToolKind>)> = RefCell::new(("start", None));
+    let perceived: RefCell<Vec<Perceived>> = Default::default();
+    let last_frame: RefCell<Option<robocook_core::frame::CameraFrame>> = Default::default();
+    let mut stage = 0;
+    let mut perceive_frame = perceive_with(&mut perception);
+    let mut perceive = |frame: &robocook_core::frame::FrameRef<'_>| {
+        let p = perceive_frame(frame);
+        let t = t0.elapsed().as_secs_f64();
+        if let Some(r) = recorder.borrow_mut().as_mut() {
+            keep(r.frame(frame, t));
+            if let Ok(points) = &p {
+                keep(r.particles(points, t));
+            }
+            if let Some(robot) = &frame.robot {
+                keep(r.robot(robot, t));
+            }
+        }
+        if let (Ok(points), false) = (&p, o.json)
+            && let Some((lo, hi)) = robocook_core::point_cloud::bounds(points)
+        {
+            let e = hi - lo;
+            eprintln!(
+                "            the dough as perceived: {:.1} x {:.1} cm, {:.1} cm high, around ({:.3}, {:.3}) m",
+                1e2 * e.x,
+                1e2 * e.y,
+                1e2 * hi.z,
+                0.5 * (lo.x + hi.x),
+                0.5 * (lo.y + hi.y)
+            );
+        }
+        if let Ok(points) = &p {
+            let (event, tool) = *last_event.borrow();
+            perceived.borrow_mut().push((event, tool, points.clone()));
+        }
+        *last_frame.borrow_mut() = Some(frame.to_frame());
+        if let Some(dir) = o.png {
+            if let Ok(points) = &p {
+                // the dough after each action (orange) over the backdrop (grey), top and side views
+                let path = dir.join(format!("stage_{stage:02}.png"));
+                let layers =
+                    [Layer { points: o.backdrop, color: [170, 170, 170] }, Layer { points, color: [230, 120, 30] }];
+                if let Err(e) = write_views(&path, &layers) {
+                    png_error.borrow_mut().get_or_insert(e);
+                }
+            }
+            if let Some(tile) = summary_tile(frame, &o.focus) {
+                tiles.borrow_mut().push(tile);
+            }
+            stage += 1;
+        }
+        p
+    };
+    // Ctrl-C: the run stops at the next state (the command the cell is running finishes), the recording is
+    // finished; a second Ctrl-C quits at once. (With --cell ipc, iceoryx2 catches the signal while the executive
+    // waits on the cell: the wait ends as "stopped on request".)
+    let interrupted = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = interrupted.clone();
+    let _ = ctrlc::set_handler(move || {
+        if flag.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("stopping after the current step (Ctrl-C again to quit at once)");
+    });
+    let stop = || interrupted.load(std::sync::atomic::Ordering::SeqCst);
+    let mut acting_since = t0.elapsed();
+    let report = run_until(
+        cell,
+        planner,
+        &mut perceive,
+        |t: &Transition| {
+            let now = t0.elapsed();
+            if let Some(r) = recorder.borrow_mut().as_mut() {
+                keep(r.transition(t, now.as_secs_f64()));
+            }
+            match (&t.event, &t.from) {
+                (Event::ActionDone, State::Acting { action }) => {
+                    *last_event.borrow_mut() = ("action_done", Some(action.tool))
+                }
+                (Event::ScrapsCleared, _) => last_event.borrow_mut().0 = "scraps_cleared",
+                _ => {}
+            }
+            if !o.json {
+                let stage_of = |tool: ToolKind| match o.stages.iter().position(|s| *s == tool) {
+                    Some(k) => format!(" (stage {}/{})", k + 1, o.stages.len()),
+                    None => String::new(),
+                };
+                let what = match &t.to {
+                    State::FetchingTool { action } => format!(" {}{}", action.tool.name(), stage_of(action.tool)),
+                    State::Acting { action } => {
+                        acting_since = now;
+                        let p: Vec<String> = action.params.iter().map(|v| format!("{v:.4}")).collect();
+                        format!(" {}{} [{}]", action.tool.name(), stage_of(action.tool), p.join(", "))
+                    }
+                    State::Lifting { .. } => format!(" (the action took {:.1} s)", (now - acting_since).as_secs_f64()),
+                    State::Failed { failure, .. } => format!(": {failure}"),
+                    _ => String::new(),
+                };
+                eprintln!("[{:7.1} s] {:>17} -> {}{what}", now.as_secs_f64(), t.event.name(), t.to.name());
+            }
+            transitions.push(serde_json::json!({
+                "t_s": now.as_secs_f64(), "from": t.from.name(), "event": t.event.name(), "to": t.to.name(),
+            }));
+        },
+        &stop,
+    )?;
+    let wall_s = t0.elapsed().as_secs_f64();
+    if let Some(e) = record_error.into_inner() {
+        bail!("recording failed: {e:#}");
+    }
+    if let Some(r) = recorder.into_inner() {
+        r.finish()?;
+    }
+    if let Some(e) = png_error.into_inner() {
+        bail!("writing the pictures failed: {e:#}");
+    }
+    if let Some(dir) = o.png {
+        write_summary(&dir.join("summary.png"), &tiles.into_inner())?;
+    }
+    Ok(Driven { report, wall_s, transitions, perceived: perceived.into_inner(), last_frame: last_frame.into_inner() })
 }
 
 fn letter(a: LetterArgs) -> Result<()> {
@@ -170,99 +360,24 @@ fn letter(a: LetterArgs) -> Result<()> {
             &mut ipc_cell
         }
     };
-    let mut perception = Perception::new(PerceptionParams::default())?;
-    let t0 = Instant::now();
     let json = a.report.json;
-    let mut transitions = Vec::new();
-    let recorder = match &a.record {
-        Some(p) => Some(Recorder::create(p)?),
-        None => None,
+    let options = DriveOptions {
+        record: a.record.as_deref(),
+        png: a.png.as_deref(),
+        backdrop: &target,
+        stages: &[],
+        json,
+        perception: PerceptionParams::default(),
+        focus: Point3::new(DOUGH_CENTRE[0], DOUGH_CENTRE[1], 0.0),
     };
-    let recorder = std::cell::RefCell::new(recorder);
-    let record_error: std::cell::RefCell<Option<anyhow::Error>> = Default::default();
-    let keep = |r: Result<(), robocook_executive::record::RecordError>| {
-        if let Err(e) = r {
-            record_error.borrow_mut().get_or_insert(e.into());
-        }
-    };
-    if let Some(dir) = &a.png {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let png_error: std::cell::RefCell<Option<anyhow::Error>> = Default::default();
-    let mut stage = 0;
-    let mut perceive_frame = perceive_with(&mut perception);
-    let mut perceive = |frame: &robocook_core::frame::FrameRef<'_>| {
-        let p = perceive_frame(frame);
-        if let Some(r) = recorder.borrow_mut().as_mut() {
-            keep(r.frame(frame, t0.elapsed().as_secs_f64()));
-        }
-        if let (Some(r), Ok(points)) = (recorder.borrow_mut().as_mut(), &p) {
-            keep(r.particles(points, t0.elapsed().as_secs_f64()));
-            if let Some(robot) = &frame.robot {
-                keep(r.robot(robot, t0.elapsed().as_secs_f64()));
-            }
-        }
-        if let (Some(dir), Ok(points)) = (&a.png, &p) {
-            // the dough after each stage (orange) over the letter's target (grey), top and side views
-            let path = dir.join(format!("stage_{stage:02}.png"));
-            let layers = [Layer { points: &target, color: [170, 170, 170] }, Layer { points, color: [230, 120, 30] }];
-            if let Err(e) = write_views(&path, &layers) {
-                png_error.borrow_mut().get_or_insert(e);
-            }
-            stage += 1;
-        }
-        p
-    };
-    // Ctrl-C: the run stops at the next state (the command the cell is running finishes), the recording is
-    // finished; a second Ctrl-C quits at once. (With --cell ipc, iceoryx2 catches the signal while the executive
-    // waits on the cell: the wait ends as "stopped on request".)
-    let interrupted = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let flag = interrupted.clone();
-    let _ = ctrlc::set_handler(move || {
-        if flag.swap(true, std::sync::atomic::Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-        eprintln!("stopping after the current step (Ctrl-C again to quit at once)");
-    });
-    let stop = || interrupted.load(std::sync::atomic::Ordering::SeqCst);
-    let report = run_until(
-        cell,
-        &mut planner,
-        &mut perceive,
-        |t: &Transition| {
-            if let Some(r) = recorder.borrow_mut().as_mut() {
-                keep(r.transition(t, t0.elapsed().as_secs_f64()));
-            }
-            if !json {
-                let what = match &t.to {
-                    State::FetchingTool { action } | State::Acting { action } => format!(" {}", action.tool.name()),
-                    State::Failed { failure, .. } => format!(": {failure}"),
-                    _ => String::new(),
-                };
-                eprintln!("[{:7.1} s] {:>17} -> {}{what}", t0.elapsed().as_secs_f64(), t.event.name(), t.to.name());
-            }
-            transitions.push(serde_json::json!({
-                "t_s": t0.elapsed().as_secs_f64(), "from": t.from.name(), "event": t.event.name(), "to": t.to.name(),
-            }));
-        },
-        &stop,
-    )?;
-    let wall = t0.elapsed().as_secs_f64();
+    let driven = drive(cell, &mut planner, &options)?;
+    let (report, wall) = (&driven.report, driven.wall_s);
     let on_rack = cell.robot().tool.is_none();
     let applied: Vec<_> = perturbed.map(|p| p.applied).unwrap_or_default();
     if !json {
         for (n, kind, substeps) in &applied {
             eprintln!("perturbed the dough after action {n}: {} (at rest after {substeps} MPM substeps)", kind.name());
         }
-    }
-    if let Some(e) = record_error.into_inner() {
-        bail!("recording failed: {e:#}");
-    }
-    if let Some(r) = recorder.into_inner() {
-        r.finish()?;
-    }
-    if let Some(e) = png_error.into_inner() {
-        bail!("writing the pictures failed: {e:#}");
     }
     if let State::Failed { failure, held } = &report.end {
         bail!(
@@ -285,7 +400,7 @@ fn letter(a: LetterArgs) -> Result<()> {
                 "perturbations": applied.iter().map(|(n, k, _)| serde_json::json!({"after_action": n, "kind": k.name()})).collect::<Vec<_>>(),
                 "initial_to_target": {"chamfer_m": cd0, "emd_m": emd0},
                 "final_to_target": {"chamfer_m": cd, "emd_m": emd1},
-                "transitions": transitions,
+                "transitions": driven.transitions,
             })
         );
     } else {
@@ -298,4 +413,215 @@ fn letter(a: LetterArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `robocook run dumpling`'s settings: `--config FILE` reads them from TOML, every table and field optional; the
+/// defaults are `configs/dumpling.toml`.
+#[derive(Clone, Debug, Default, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DumplingConfig {
+    /// The cell's dumpling scene (the simulated cell's; a served cell has its own).
+    pub scene: DumplingScene,
+    /// The precoded planners' settings.
+    pub planner: DumplingParams,
+    /// The success check's thresholds.
+    pub success: SuccessCriteria,
+}
+
+/// What the simulated cell lays out for a dumpling besides the real initial block and the mold.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DumplingScene {
+    /// The ball of filling's diameter, m.
+    pub filling_diameter_m: f32,
+    /// Its material: a shipped name (filling) or a TOML file.
+    pub filling_material: String,
+}
+
+impl Default for DumplingScene {
+    fn default() -> Self {
+        Self { filling_diameter_m: 0.015, filling_material: "filling".into() }
+    }
+}
+
+impl DumplingConfig {
+    /// The settings of a TOML file, or the defaults.
+    pub fn load(path: Option<&Path>) -> Result<Self> {
+        let Some(path) = path else { return Ok(Self::default()) };
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        toml::from_str(&text).with_context(|| format!("{}: not a dumpling configuration", path.display()))
+    }
+}
+
+/// The simulated cell for a dumpling: the real initial block, the mold placed open, and the ball of filling at the
+/// planner's pick-up spot, at rest.
+pub fn dumpling_cell(
+    sim: &SimScene,
+    config: &DumplingConfig,
+    camera_size: (u32, u32),
+) -> Result<robocook_sim::cell::Cell> {
+    let material = Material::named_or_file(&sim.material)?;
+    let mut cell = robocook_sim::cell::Cell::new(material, sim.dx, sim.seed, camera_size)?;
+    cell.rigid.place_mold()?;
+    let filling = Material::named_or_file(&config.scene.filling_material)?;
+    cell.add_filling(config.planner.filling_xy, config.scene.filling_diameter_m, filling)
+        .context("laying the filling beside the mold")?;
+    Ok(cell)
+}
+
+#[derive(Args, Debug)]
+struct DumplingArgs {
+    #[command(flatten)]
+    sim: SimScene,
+    /// The settings (TOML: [scene], [planner], [success]; the defaults are configs/dumpling.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// The cell to drive: the simulated one in this process, or one served by another process (start it with
+    /// `robocook cell serve --dumpling` first).
+    #[arg(long, value_enum, default_value = "sim")]
+    cell: CellKind,
+    /// Prefix of the IPC services (with `--cell ipc`; the cell's `--ipc-prefix`).
+    #[arg(long, default_value = "robocook")]
+    ipc_prefix: String,
+    /// Record the run into this MCAP file (`robocook inspect FILE` summarises it).
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Write a picture of the perceived dough after each step into this folder (`stage_NN.png`), and `summary.png`:
+    /// the first camera's view after each step, four to a row.
+    #[arg(long)]
+    png: Option<PathBuf>,
+    /// Perturb the dough after the Nth action, before the cameras look again (N:KIND, KIND one of fold, add_piece,
+    /// blob; repeatable; the simulated cell only). The precoded planners plan from what they then see.
+    #[arg(long, value_name = "N:KIND", value_parser = parse_perturbation)]
+    perturb: Vec<(usize, robocook_sim::cell::Perturbation)>,
+    #[command(flatten)]
+    report: super::sim::Report,
+}
+
+/// The perception's settings for the dumpling: the reference's, the crop box reaching over the mold (the skin is
+/// perceived on it after the small spatula).
+pub fn dumpling_perception() -> PerceptionParams {
+    let mut p = PerceptionParams::default();
+    let mold = robocook_core::tool::mold_spec();
+    p.crop_max[1] = p.crop_max[1].max(mold.world_from_mold.translation.y + mold.radius_m + 0.01);
+    p
+}
+
+/// Where the dumpling's camera summary centres: between the dough and the mold.
+pub(super) fn dumpling_focus() -> Point3<f32> {
+    let mold_y = robocook_core::tool::mold_spec().world_from_mold.translation.y;
+    Point3::new(DOUGH_CENTRE[0], 0.5 * (DOUGH_CENTRE[1] + mold_y), 0.0)
+}
+
+fn dumpling(a: DumplingArgs) -> Result<()> {
+    let config = DumplingConfig::load(a.config.as_deref())?;
+    let mut planner = Dumpling::new(config.planner.clone());
+    let mut sim_cell;
+    let mut perturbed: Option<Perturbed> = None;
+    let mut ipc_cell;
+    let cell: &mut dyn Cell = match a.cell {
+        CellKind::Sim => {
+            sim_cell = dumpling_cell(&a.sim, &config, a.report.camera_size)?;
+            perturbed.insert(Perturbed::new(&mut sim_cell, a.perturb.clone(), a.sim.seed))
+        }
+        CellKind::Ipc if !a.perturb.is_empty() => {
+            bail!("--perturb: only the simulated cell in this process (--cell sim) can perturb its dough so far")
+        }
+        CellKind::Ipc => {
+            let names = Names::with_prefix(&a.ipc_prefix)?;
+            ipc_cell = IpcCell::connect(&names, Duration::from_secs(10))?;
+            &mut ipc_cell
+        }
+    };
+    let json = a.report.json;
+    let options = DriveOptions {
+        record: a.record.as_deref(),
+        png: a.png.as_deref(),
+        backdrop: &[],
+        stages: &STAGES,
+        json,
+        perception: dumpling_perception(),
+        focus: dumpling_focus(),
+    };
+    let driven = drive(cell, &mut planner, &options)?;
+    let report = &driven.report;
+    let on_rack = cell.robot().tool.is_none();
+    if let State::Failed { failure, held } = &report.end {
+        bail!(
+            "the dumpling failed in stage {} after {} actions: {failure} (holding {:?})",
+            planner.stage().0 + 1,
+            report.actions,
+            held.map(|t| t.name())
+        );
+    }
+    // the skin: the first perception after the circle cutter's scraps were cleared
+    let skin = driven
+        .perceived
+        .iter()
+        .find(|(event, tool, _)| *event == "scraps_cleared" && *tool == Some(ToolKind::CutterCircular))
+        .map(|(_, _, p)| p.as_slice())
+        .context("the run never perceived the skin after the circle cutter")?;
+    let last = driven.last_frame.as_ref().context("the run perceived nothing")?;
+    let success = Success::check(skin, &last.as_frame_ref(), &config.success).context("no skin perceived")?;
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "task": "dumpling", "actions": report.actions, "end": report.end.name(), "wall_s": driven.wall_s,
+                "cell": format!("{:?}", a.cell).to_lowercase(), "tools_on_rack": on_rack,
+                "success": success, "passed": success.passed(),
+                "transitions": driven.transitions,
+            })
+        );
+    } else {
+        let c = &config.success;
+        println!(
+            "dumpling: {} actions over the nine stages in the {} cell in {:.1} s wall; every tool back on the rack.\n\
+             skin after the circle cutter: {:.1} mm high (at most {:.1}), {:.1} x {:.1} cm (at least {:.1}): {}\n\
+             filling seen in the last frame: {:.2}% of the dough's and filling's pixels (at most {:.2}%): {}\n\
+             success check: {}",
+            report.actions,
+            if a.cell == CellKind::Sim { "simulated" } else { "served" },
+            driven.wall_s,
+            1e3 * success.skin_height_m,
+            1e3 * c.skin_max_height_m,
+            1e2 * success.skin_width_m[0],
+            1e2 * success.skin_width_m[1],
+            1e2 * c.skin_min_width_m,
+            if success.thin { "thin enough" } else { "NOT thin enough" },
+            1e2 * success.filling_visible,
+            1e2 * c.filling_visible_max,
+            if success.covered { "covered" } else { "NOT covered" },
+            if success.passed() { "passed" } else { "FAILED" },
+        );
+    }
+    if !success.passed() {
+        bail!("the dumpling's success check failed");
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_dumpling_configuration_is_the_defaults() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/dumpling.toml");
+        let shipped = DumplingConfig::load(Some(&path)).unwrap();
+        let default = DumplingConfig::default();
+        // the filling's spot on the skin is a difference in the defaults: equal to f32 rounding
+        let mut planner = shipped.planner.clone();
+        for (x, y) in planner.filling_on_skin_xy.iter_mut().zip(default.planner.filling_on_skin_xy) {
+            assert!((*x - y).abs() < 1e-6, "{x} != {y}");
+            *x = y;
+        }
+        assert_eq!(planner, default.planner);
+        assert_eq!(shipped.scene, DumplingConfig::default().scene);
+        assert_eq!(shipped.success, DumplingConfig::default().success);
+        let bad = tempfile::NamedTempFile::new().unwrap();
+        std::fs::write(bad.path(), "[planner]\nmax_roll = 3\n").unwrap();
+        let err = DumplingConfig::load(Some(bad.path())).unwrap_err();
+        assert!(format!("{err:#}").contains("max_roll"), "{err:#}");
+    }
 }

@@ -524,7 +524,10 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
         let layers = [
             super::render::Layer { points: &before, color: [170, 170, 170] },
             super::render::Layer { points: &after[..cell.dough.filling_start()], color: [214, 140, 40] },
-            super::render::Layer { points: &after[cell.dough.filling_start()..], color: [150, 40, 30] },
+            super::render::Layer {
+                points: &after[cell.dough.filling_start()..],
+                color: robocook_sim::camera::colors::FILLING,
+            },
         ];
         super::render::write_views(png, &layers)?;
     }
