@@ -798,6 +798,10 @@ impl Mpm {
         let (lo, hi) = g.particle_bounds();
         let (nodes, base) = (&self.scratch.nodes, &self.scratch.base);
         let (blade, side) = (self.blade, &self.side);
+        // no particle goes under the table: its nodes hold it, but a particle half a cell under the lowest free
+        // node feels held nodes only and stays there (pressed and rolled, a sheet's bottom quarter sank 2 mm into
+        // the table at 4 mm cells, out of the cameras' sight, and the sheet would not spread)
+        let floor = self.table.map_or(f32::MIN, |t| t.height);
         let sides = side.par_iter().copied().chain(rayon::iter::repeat_n(0i8, self.x.len() - side.len()));
         self.x
             .par_iter_mut()
@@ -866,6 +870,10 @@ impl Mpm {
                             *v = vb + vt;
                         }
                     }
+                }
+                if nx.z < floor {
+                    nx.z = floor;
+                    v.z = v.z.max(0.0);
                 }
                 *x = nx.zip_zip_map(&lo, &hi, |p, l, h| p.clamp(l, h));
             });
