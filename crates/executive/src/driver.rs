@@ -217,6 +217,34 @@ mod tests {
         assert_eq!(r.returned_after_failure, None);
     }
 
+    /// The knife, then "clear the scraps", then done.
+    struct CutThenClear(usize);
+
+    impl Planner for CutThenClear {
+        fn plan(&mut self, _: &[Point3<f32>], _: Option<ToolKind>) -> Result<Step, robocook_planner::PlanError> {
+            self.0 += 1;
+            Ok(match self.0 {
+                1 => Step::Act(Action { tool: ToolKind::CutterPlanar, params: vec![0.0, 0.0] }),
+                2 => Step::ClearScraps,
+                _ => Step::Done,
+            })
+        }
+    }
+
+    #[test]
+    fn scraps_are_cleared_when_the_planner_asks_and_the_dough_is_perceived_again() {
+        let mut cell = FakeCell::default();
+        let mut names = Vec::new();
+        let r = run(&mut cell, &mut CutThenClear(0), &mut dough, |t| names.push(t.to.name())).unwrap();
+        assert_eq!(r.end, State::Done);
+        assert_eq!((cell.acted, cell.cleared), (1, 1));
+        assert_eq!(cell.returned, [ToolKind::CutterPlanar]);
+        let at = names.iter().position(|n| *n == "clearing_scraps").expect("the scraps were cleared");
+        assert_eq!(names[at + 1], "perceiving", "{names:?}");
+        // start, after the cut, after the clearing
+        assert_eq!(names.iter().filter(|n| **n == "perceiving").count(), 3);
+    }
+
     #[test]
     fn perception_that_finds_nothing_ends_the_run_before_any_tool_moves() {
         let mut cell = FakeCell::default();
