@@ -29,13 +29,8 @@ impl Default for SuccessCriteria {
 /// The skin as perceived: its top's height over the table (the 95th percentile, so a stray particle does not decide)
 /// and its extent along x and y, m.
 pub fn skin_size(particles: &[Point3<f32>]) -> Option<(f32, [f32; 2])> {
-    if particles.is_empty() {
-        return None;
-    }
-    let top = robocook_planner::dumpling::top_95(particles);
-    let lo = particles.iter().fold(Point3::from([f32::MAX; 3]), |m, p| m.inf(p));
-    let hi = particles.iter().fold(Point3::from([f32::MIN; 3]), |m, p| m.sup(p));
-    Some((top, [hi.x - lo.x, hi.y - lo.y]))
+    let (lo, hi) = robocook_core::point_cloud::bounds(particles)?;
+    Some((robocook_planner::dumpling::top_95(particles), [hi.x - lo.x, hi.y - lo.y]))
 }
 
 /// The pixel classes the cameras tell apart by colour.

@@ -8,6 +8,7 @@
 //! concave one).
 use crate::{PlanError, Planner, Step};
 use nalgebra::Point3;
+use robocook_core::point_cloud::{bounds, centroid};
 use robocook_core::{Action, ToolKind};
 use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
@@ -139,7 +140,7 @@ impl Default for DumplingParams {
             skin_volume_m3: SKIN_VOLUME_M3,
             grip_width_m: 0.01,
             press_height_m: 0.012,
-            roll_height_m: 0.0035,
+            roll_height_m: 0.003,
             sheet_height_m: 0.0055,
             sheet_width_m: 0.085,
             max_rolls: 14,
@@ -201,18 +202,6 @@ impl Dumpling {
     }
 }
 
-/// The perceived particles' box: lowest and highest corner.
-fn bounds(points: &[Point3<f32>]) -> (Point3<f32>, Point3<f32>) {
-    let lo = points.iter().fold(Point3::from([f32::MAX; 3]), |m, p| m.inf(p));
-    let hi = points.iter().fold(Point3::from([f32::MIN; 3]), |m, p| m.sup(p));
-    (lo, hi)
-}
-
-/// The roller's height over the table is at least half the dough's height (its bound), which the cell measures on
-/// the dough it simulates, up to a millimetre above the perceived one: the planner stays this far over half the
-/// perceived height, m.
-const ROLL_MARGIN_M: f32 = 0.001;
-
 /// The 95th percentile of the points' heights over the table (a lump or a stray point does not decide), m.
 pub fn top_95(points: &[Point3<f32>]) -> f32 {
     let mut z: Vec<f32> = points.iter().map(|p| p.z).collect();
@@ -231,15 +220,13 @@ const PERCEIVED_EXCESS_M: f32 = 0.003;
 impl Planner for Dumpling {
     fn plan(&mut self, particles: &[Point3<f32>], _held: Option<ToolKind>) -> Result<Step, PlanError> {
         let p = self.params.clone();
-        if particles.len() < 4 {
+        let (Some((lo, hi)), Some(centre), 4..) = (bounds(particles), centroid(particles), particles.len()) else {
             let tool = STAGES.get(self.stage).map_or("hook", |t| t.name());
             return Err(PlanError::Plan {
                 tool,
                 reason: format!("{} particles: no dough to plan for", particles.len()),
             });
-        }
-        let (lo, hi) = bounds(particles);
-        let centre = particles.iter().fold(nalgebra::Vector3::zeros(), |s, q| s + q.coords) / particles.len() as f32;
+        };
         let height = hi.z - TABLE_Z_M;
         let (wx, wy) = (hi.x - lo.x, hi.y - lo.y);
         if self.scraps {
@@ -276,11 +263,12 @@ impl Planner for Dumpling {
                     }
                     let pair = if self.roll_along_x { [0.0, PI] } else { [-FRAC_PI_2, FRAC_PI_2] };
                     let theta = pair[n % 2];
-                    // half the height is the tool's lower bound for the dough as it is; a little over it, as the
-                    // cell's height is a millimetre off the cameras'. The height: the 95th percentile of the
-                    // perceived particles' (their highest stands 2 mm over the sheet's top: at half of that, each
-                    // roll thinned the sheet by under a millimetre from 7 mm on)
-                    let z = (0.5 * top_95(particles) + ROLL_MARGIN_M).max(p.roll_height_m).min(height);
+                    // half the height is the tool's lower bound for the dough as it is, the height the 95th
+                    // percentile of the perceived particles' (a cell accepts it within the perception's error).
+                    // Measured in the simulated cell at 4 mm cells: the sheet stops thinning at about 5 mm (its
+                    // particles' 95th percentile; perceived 7.1 mm, the roller at 3.6 mm), 1.25 cells, where the
+                    // roller and the table act on every grid node across it
+                    let z = (0.5 * top_95(particles)).max(p.roll_height_m).min(height);
                     self.act(tool, vec![0.0, 0.0, z, theta])
                 }
                 (ToolKind::CutterCircular, 0) => {
@@ -429,7 +417,7 @@ mod tests {
             let Step::Act(roll) = step(&mut planner, lump.0, lump.1) else { panic!("the roller") };
             assert_eq!(roll.tool, ToolKind::RollerLarge);
             assert_eq!(roll.params[3], theta);
-            assert!((roll.params[2] - (0.009 + ROLL_MARGIN_M)).abs() < 1e-6, "{:?}", roll.params);
+            assert!((roll.params[2] - 0.009).abs() < 1e-6, "{:?}", roll.params);
         }
         // a sheet thin and wide enough: the rolling ends, the circle cutter cuts at its centre, then the scraps
         let sheet = ([0.35, -0.105, 0.0], [0.44, -0.015, 0.004]);

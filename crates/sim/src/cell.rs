@@ -620,6 +620,8 @@ impl Cell {
             );
             return Err(SimError::BadInput { what: "carry", reason });
         }
+        // the dough has lain at rest on the table: its stress relaxes before the blade lifts it (Mpm::relax)
+        self.dough.relax();
         let table = self.dough.table.map_or(0.0, |t| t.height);
         let top = piece_top;
         // the tool frame with the leading edge's middle over `edge` (x, y) and the blade's underside at `tip_z`
@@ -1134,12 +1136,29 @@ pub fn frame_of(rig: &Rig, rigid: &RigidCell, dough: &Mpm, seed: u64, frame_id: 
     rig.render(&view, &sensor, rigid.time(), frame_id, Some(rigid.snapshot()))
 }
 
-/// Checks an action's parameters against the tool's bounds for the dough as it is.
+/// How far off the simulated dough's size a planner's view of it may be, m: a planner plans from the cameras, and the
+/// perceived surface stands about half a particle spacing outside the particles the cell measures (the volume they
+/// stand for), plus the depth noise (measured on a rolled sheet: the perceived top 1.5-2 mm over the particles'; on
+/// the pressed 1.8 cm piece, 1.2 mm under). [`check_params`] widens the bounds that depend on the dough's size by it.
+pub const PERCEPTION_TOLERANCE_M: f32 = 0.002;
+
+/// Checks an action's parameters against the tool's bounds for the dough as it is, those that depend on the dough's
+/// size widened by [`PERCEPTION_TOLERANCE_M`] (fixed bounds are held exactly).
 pub fn check_params(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Result<(), SimError> {
+    use robocook_core::tool::ParamBound;
     let space = &tool_spec(tool).action_space;
     let bad = |reason: String| SimError::BadInput { what: "action parameters", reason };
     check_count(tool, params)?;
-    for ((v, spec), [lo, hi]) in params.iter().zip(&space.params).zip(space.bounds(dough)) {
+    let t = PERCEPTION_TOLERANCE_M;
+    let bounds = space.bounds(dough).into_iter().zip(&space.params).map(|([lo, hi], spec)| match spec.bound {
+        ParamBound::Fixed(..) => [lo, hi],
+        ParamBound::DoughHalfExtent => [lo - t, hi + t],
+        // never into the table
+        ParamBound::DoughHeight(..) => [(lo - t).max(0.0).min(lo), hi + t],
+        // the gripper's widest stays exact
+        ParamBound::FingerGap(_, widest) => [lo, (hi + t).min(widest).max(lo)],
+    });
+    for ((v, spec), [lo, hi]) in params.iter().zip(&space.params).zip(bounds) {
         if !v.is_finite() || *v < lo - 1e-6 || *v > hi + 1e-6 {
             return Err(bad(format!(
                 "{} = {v} {} is outside [{lo:.4}, {hi:.4}] for {}",
@@ -1439,6 +1458,17 @@ mod tests {
         assert!(check_params(ToolKind::PressSquare, &[0.5, 0.0, 0.01], ext).is_err(), "x out of bounds");
         assert!(check_params(ToolKind::PressSquare, &[0.0, f32::NAN, 0.01], ext).is_err());
         assert!(check_params(ToolKind::PressSquare, &[0.0, 0.0, 0.01], ext).is_ok());
+        assert!(check_params(ToolKind::PressSquare, &[0.0, 0.0, -0.001], ext).is_err(), "into the table");
+        // the bounds that depend on the dough's size take what a planner may perceive off it, no more
+        let t = PERCEPTION_TOLERANCE_M;
+        let roll = |z: f32| check_params(ToolKind::RollerLarge, &[0.0, 0.0, z, 0.0], ext);
+        assert!(roll(0.5 * ext.height_m - 0.5 * t).is_ok() && roll(0.5 * ext.height_m - 1.5 * t).is_err());
+        assert!(roll(ext.height_m + 0.5 * t).is_ok() && roll(ext.height_m + 1.5 * t).is_err());
+        let r = |r: f32| check_params(ToolKind::GripperSymPlane, &[r, 0.0, 0.01], ext);
+        assert!(r(ext.half_min_xy_m + 0.5 * t).is_ok() && r(ext.half_min_xy_m + 1.5 * t).is_err());
+        // a fixed bound is held exactly: the press's x, the gripper's widest
+        assert!(check_params(ToolKind::PressSquare, &[0.0301, 0.0, 0.01], ext).is_err());
+        assert!(check_params(ToolKind::GripperSymPlane, &[0.0, 0.0, 0.0401], ext).is_err());
         assert_eq!(cell.configuration(), q0);
     }
 

@@ -454,6 +454,20 @@ impl Mpm {
         Ok(())
     }
 
+    /// Lets the stress of the dough (and the filling) at rest relax: every deformation gradient back to the
+    /// identity, every velocity and affine velocity to zero, the particles where they are ([`Mpm::reshape`]'s
+    /// undeformed state, the filling kept). The solver's only plasticity is von Mises, which keeps the volumetric
+    /// strain, and over many actions `det F` drifts from what the particles' spacing says (after 14 rolls it spread
+    /// over 0.83-1.12 across the sheet, 1st to 99th percentile); while the table holds every particle up the drift
+    /// stays balanced, but a sheet lifted off it sprang apart into clumps. Real dough is viscoelastic and loses such
+    /// stress at rest. Not for a dough that is still being pressed: with `F` reset before each roll, the rolls packed
+    /// the sheet's particles ever closer (its volume from their spacing halved over 14 rolls).
+    pub fn relax(&mut self) {
+        self.v.iter_mut().for_each(|v| *v = Vector3::zeros());
+        self.c.iter_mut().for_each(|c| *c = Matrix3::zeros());
+        self.f.iter_mut().for_each(|f| *f = Matrix3::identity());
+    }
+
     /// Takes away the dough's particles for which `remove` is true (the filling's stay), the others keeping their
     /// state: the scraps of a cut cleared off the table. Returns how many went. Refused (and nothing changes): taking
     /// away every dough particle.

@@ -185,3 +185,19 @@ fn the_roller_lowers_the_height_along_its_path() {
     assert!(extent(&sim, 0) > len0 + 0.005, "rolling did not lengthen the dough");
     assert!(sim.positions().iter().all(|p| p.iter().all(|c| c.is_finite())));
 }
+
+#[test]
+fn relaxing_a_pressed_dough_forgets_its_stress_and_keeps_its_particles() {
+    let mut sim = press_scene(3);
+    press_to(&mut sim, TOP * 0.75);
+    let det: Vec<f32> = sim.deformation().iter().map(|f| f.determinant()).collect();
+    assert!(det.iter().any(|j| (j - 1.0).abs() > 0.01), "the press left no volumetric strain to relax");
+    let (x0, m0) = (sim.positions().to_vec(), sim.total_mass());
+    sim.relax();
+    assert_eq!(sim.positions(), &x0[..], "the particles stay where they are");
+    assert_eq!(sim.total_mass(), m0);
+    assert!(sim.deformation().iter().all(|f| *f == nalgebra::Matrix3::identity()));
+    assert!(sim.velocities().iter().all(|v| *v == nalgebra::Vector3::zeros()));
+    let rest = sim.positions().len() as f64 * sim.particle_volume() as f64;
+    assert!((sim.volume() / rest - 1.0).abs() < 1e-6, "volume {} against the rest volume {rest}", sim.volume());
+}
