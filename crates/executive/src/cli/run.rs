@@ -112,28 +112,94 @@ struct LetterArgs {
     #[command(flatten)]
     scene: LetterScene,
     #[command(flatten)]
+    drive: DriveArgs,
+}
+
+/// How `robocook run` drives a cell and what it keeps of the run, the same for every task.
+#[derive(Args, Debug)]
+struct DriveArgs {
+    #[command(flatten)]
     sim: SimScene,
     /// The cell to drive: the simulated one in this process, or one served by another process (start it with
-    /// `robocook cell serve --letter X` first: it holds the dough).
+    /// `robocook cell serve --letter X` or `robocook cell serve --dumpling` first: it holds the dough).
     #[arg(long, value_enum, default_value = "sim")]
     cell: CellKind,
     /// Prefix of the IPC services (with `--cell ipc`; the cell's `--ipc-prefix`).
     #[arg(long, default_value = "robocook")]
     ipc_prefix: String,
-    /// Record the run into this MCAP file (transitions, plans, perceived particles, robot state;
+    /// Record the run into this MCAP file (camera frames, transitions, plans, perceived particles, robot state;
     /// `robocook inspect FILE` summarises it).
     #[arg(long)]
     record: Option<PathBuf>,
-    /// Write a picture of the perceived dough after each stage into this folder (`stage_00.png` is the start): top
-    /// and side views over the letter's target (grey).
+    /// Write a picture of the perceived dough after each step into this folder (`stage_00.png` is the start; a
+    /// letter's over its target, grey), and `summary.png`: the first camera's view after each step, four to a row.
     #[arg(long)]
     png: Option<PathBuf>,
     /// Perturb the dough after the Nth action, before the cameras look again (N:KIND, KIND one of fold, add_piece,
-    /// blob; repeatable; the simulated cell only): RoboCook's robustness test. The replay does not adapt to it.
+    /// blob; repeatable; the simulated cell only): RoboCook's robustness test. A letter's replay does not adapt to
+    /// it; the dumpling's precoded planners plan from what they then see.
     #[arg(long, value_name = "N:KIND", value_parser = parse_perturbation)]
     perturb: Vec<(usize, robocook_sim::cell::Perturbation)>,
     #[command(flatten)]
     report: super::sim::Report,
+}
+
+/// The cell a run drives, opened: the simulated one (its dough perturbed as `--perturb` asks) or a served one.
+enum RunCell {
+    Sim(Box<robocook_sim::cell::Cell>),
+    Ipc(Box<IpcCell>),
+}
+
+impl DriveArgs {
+    /// Opens the cell `--cell` names: `sim` makes the simulated one, `ipc` connects to a served one (refused with
+    /// `--perturb`).
+    fn open(&self, sim: impl FnOnce() -> Result<robocook_sim::cell::Cell>) -> Result<RunCell> {
+        match self.cell {
+            CellKind::Sim => Ok(RunCell::Sim(Box::new(sim()?))),
+            CellKind::Ipc if !self.perturb.is_empty() => {
+                bail!("--perturb: only the simulated cell in this process (--cell sim) can perturb its dough so far")
+            }
+            CellKind::Ipc => {
+                let names = Names::with_prefix(&self.ipc_prefix)?;
+                Ok(RunCell::Ipc(Box::new(IpcCell::connect(&names, Duration::from_secs(10))?)))
+            }
+        }
+    }
+
+    /// The options of [`drive`] these arguments give, the task's own beside them.
+    fn options<'a>(
+        &'a self,
+        backdrop: &'a [Point3<f32>],
+        stages: &'a [ToolKind],
+        perception: PerceptionParams,
+        focus: Point3<f32>,
+    ) -> DriveOptions<'a> {
+        DriveOptions {
+            record: self.record.as_deref(),
+            png: self.png.as_deref(),
+            backdrop,
+            stages,
+            json: self.report.json,
+            perception,
+            focus,
+        }
+    }
+
+    /// The cell's name in the report.
+    fn cell_name(&self) -> &'static str {
+        if self.cell == CellKind::Sim { "simulated" } else { "served" }
+    }
+}
+
+impl RunCell {
+    /// The cell to drive: the simulated one behind `perturbed` (the perturbations `--perturb` asks for), or the
+    /// served one.
+    fn as_cell<'p, 'c: 'p>(&'c mut self, a: &DriveArgs, perturbed: &'p mut Option<Perturbed<'c>>) -> &'p mut dyn Cell {
+        match self {
+            RunCell::Sim(c) => perturbed.insert(Perturbed::new(c, a.perturb.clone(), a.sim.seed)),
+            RunCell::Ipc(c) => c.as_mut(),
+        }
+    }
 }
 
 fn parse_perturbation(s: &str) -> Result<(usize, robocook_sim::cell::Perturbation), String> {
@@ -343,33 +409,13 @@ fn letter(a: LetterArgs) -> Result<()> {
     let mut planner = Replay::from_stages(&dir.join("stages"))
         .with_context(|| format!("letter {letter}: no recorded action sequence to replay"))?;
     let n_actions = planner.remaining().count();
-    let mut sim_cell;
-    let mut perturbed: Option<Perturbed> = None;
-    let mut ipc_cell;
-    let cell: &mut dyn Cell = match a.cell {
-        CellKind::Sim => {
-            sim_cell = letter_cell(&a.scene, &a.sim, a.report.camera_size)?;
-            perturbed.insert(Perturbed::new(&mut sim_cell, a.perturb.clone(), a.sim.seed))
-        }
-        CellKind::Ipc if !a.perturb.is_empty() => {
-            bail!("--perturb: only the simulated cell in this process (--cell sim) can perturb its dough so far")
-        }
-        CellKind::Ipc => {
-            let names = Names::with_prefix(&a.ipc_prefix)?;
-            ipc_cell = IpcCell::connect(&names, Duration::from_secs(10))?;
-            &mut ipc_cell
-        }
-    };
-    let json = a.report.json;
-    let options = DriveOptions {
-        record: a.record.as_deref(),
-        png: a.png.as_deref(),
-        backdrop: &target,
-        stages: &[],
-        json,
-        perception: PerceptionParams::default(),
-        focus: Point3::new(DOUGH_CENTRE[0], DOUGH_CENTRE[1], 0.0),
-    };
+    let d = &a.drive;
+    let mut opened = d.open(|| letter_cell(&a.scene, &d.sim, d.report.camera_size))?;
+    let mut perturbed = None;
+    let cell = opened.as_cell(d, &mut perturbed);
+    let json = d.report.json;
+    let options =
+        d.options(&target, &[], PerceptionParams::default(), Point3::new(DOUGH_CENTRE[0], DOUGH_CENTRE[1], 0.0));
     let driven = drive(cell, &mut planner, &options)?;
     let (report, wall) = (&driven.report, driven.wall_s);
     let on_rack = cell.robot().tool.is_none();
@@ -396,7 +442,7 @@ fn letter(a: LetterArgs) -> Result<()> {
             "{}",
             serde_json::json!({
                 "letter": letter, "actions": report.actions, "end": report.end.name(), "wall_s": wall,
-                "cell": format!("{:?}", a.cell).to_lowercase(), "tools_on_rack": on_rack,
+                "cell": format!("{:?}", d.cell).to_lowercase(), "tools_on_rack": on_rack,
                 "perturbations": applied.iter().map(|(n, k, _)| serde_json::json!({"after_action": n, "kind": k.name()})).collect::<Vec<_>>(),
                 "initial_to_target": {"chamfer_m": cd0, "emd_m": emd0},
                 "final_to_target": {"chamfer_m": cd, "emd_m": emd1},
@@ -409,7 +455,7 @@ fn letter(a: LetterArgs) -> Result<()> {
              every tool back on the rack. To the target: Chamfer {cd0:.4} -> {cd:.4} m, EMD {emd0:.4} -> {emd1:.4} m \
              (the perceived dough before and after)",
             report.actions,
-            if a.cell == CellKind::Sim { "simulated" } else { "served" },
+            d.cell_name(),
         );
     }
     Ok(())
@@ -471,31 +517,11 @@ pub fn dumpling_cell(
 
 #[derive(Args, Debug)]
 struct DumplingArgs {
-    #[command(flatten)]
-    sim: SimScene,
     /// The settings (TOML: [scene], [planner], [success]; the defaults are configs/dumpling.toml).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// The cell to drive: the simulated one in this process, or one served by another process (start it with
-    /// `robocook cell serve --dumpling` first).
-    #[arg(long, value_enum, default_value = "sim")]
-    cell: CellKind,
-    /// Prefix of the IPC services (with `--cell ipc`; the cell's `--ipc-prefix`).
-    #[arg(long, default_value = "robocook")]
-    ipc_prefix: String,
-    /// Record the run into this MCAP file (`robocook inspect FILE` summarises it).
-    #[arg(long)]
-    record: Option<PathBuf>,
-    /// Write a picture of the perceived dough after each step into this folder (`stage_NN.png`), and `summary.png`:
-    /// the first camera's view after each step, four to a row.
-    #[arg(long)]
-    png: Option<PathBuf>,
-    /// Perturb the dough after the Nth action, before the cameras look again (N:KIND, KIND one of fold, add_piece,
-    /// blob; repeatable; the simulated cell only). The precoded planners plan from what they then see.
-    #[arg(long, value_name = "N:KIND", value_parser = parse_perturbation)]
-    perturb: Vec<(usize, robocook_sim::cell::Perturbation)>,
     #[command(flatten)]
-    report: super::sim::Report,
+    drive: DriveArgs,
 }
 
 /// The perception's settings for the dumpling: the reference's, the crop box reaching over the mold (the skin is
@@ -516,33 +542,12 @@ pub(super) fn dumpling_focus() -> Point3<f32> {
 fn dumpling(a: DumplingArgs) -> Result<()> {
     let config = DumplingConfig::load(a.config.as_deref())?;
     let mut planner = Dumpling::new(config.planner.clone());
-    let mut sim_cell;
-    let mut perturbed: Option<Perturbed> = None;
-    let mut ipc_cell;
-    let cell: &mut dyn Cell = match a.cell {
-        CellKind::Sim => {
-            sim_cell = dumpling_cell(&a.sim, &config, a.report.camera_size)?;
-            perturbed.insert(Perturbed::new(&mut sim_cell, a.perturb.clone(), a.sim.seed))
-        }
-        CellKind::Ipc if !a.perturb.is_empty() => {
-            bail!("--perturb: only the simulated cell in this process (--cell sim) can perturb its dough so far")
-        }
-        CellKind::Ipc => {
-            let names = Names::with_prefix(&a.ipc_prefix)?;
-            ipc_cell = IpcCell::connect(&names, Duration::from_secs(10))?;
-            &mut ipc_cell
-        }
-    };
-    let json = a.report.json;
-    let options = DriveOptions {
-        record: a.record.as_deref(),
-        png: a.png.as_deref(),
-        backdrop: &[],
-        stages: &STAGES,
-        json,
-        perception: dumpling_perception(),
-        focus: dumpling_focus(),
-    };
+    let d = &a.drive;
+    let mut opened = d.open(|| dumpling_cell(&d.sim, &config, d.report.camera_size))?;
+    let mut perturbed = None;
+    let cell = opened.as_cell(d, &mut perturbed);
+    let json = d.report.json;
+    let options = d.options(&[], &STAGES, dumpling_perception(), dumpling_focus());
     let driven = drive(cell, &mut planner, &options)?;
     let report = &driven.report;
     let on_rack = cell.robot().tool.is_none();
@@ -568,7 +573,7 @@ fn dumpling(a: DumplingArgs) -> Result<()> {
             "{}",
             serde_json::json!({
                 "task": "dumpling", "actions": report.actions, "end": report.end.name(), "wall_s": driven.wall_s,
-                "cell": format!("{:?}", a.cell).to_lowercase(), "tools_on_rack": on_rack,
+                "cell": format!("{:?}", d.cell).to_lowercase(), "tools_on_rack": on_rack,
                 "success": success, "passed": success.passed(),
                 "transitions": driven.transitions,
             })
@@ -581,7 +586,7 @@ fn dumpling(a: DumplingArgs) -> Result<()> {
              filling seen in the last frame: {:.2}% of the dough's and filling's pixels (at most {:.2}%): {}\n\
              success check: {}",
             report.actions,
-            if a.cell == CellKind::Sim { "simulated" } else { "served" },
+            d.cell_name(),
             driven.wall_s,
             1e3 * success.skin_height_m,
             1e3 * c.skin_max_height_m,
