@@ -379,3 +379,71 @@ fn sim_perturb_folds_the_dough_and_bad_kinds_are_clear_errors() {
         assert!(err.contains("error:") && !err.contains("panicked"), "{err}");
     }
 }
+
+#[test]
+fn run_dumpling_over_ipc_goes_through_the_nine_stages_and_returns_every_tool() {
+    use std::process::Stdio;
+    // the cell in a process of its own; 6 mm cells (the mold's floor is a cell thick) and 320x180 cameras keep it
+    // to a few minutes
+    let prefix = format!("robocook-dumpling-{}", std::process::id());
+    let small = ["--dx", "0.006", "--camera-size", "320x180"];
+    let mut cell = Command::new(env!("CARGO_BIN_EXE_robocook"))
+        .args(["cell", "serve", "--dumpling", "--ipc-prefix", &prefix])
+        .args(small)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let cell_err = stderr_lines(&mut cell);
+    let mut seen = Vec::new();
+    wait_for(&cell_err, "serving", &mut seen);
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("dumpling.mcap");
+    let out = robocook(&[
+        "run",
+        "dumpling",
+        "--cell",
+        "ipc",
+        "--ipc-prefix",
+        &prefix,
+        "--record",
+        mcap.to_str().unwrap(),
+        "--json",
+    ]);
+    cell.kill().unwrap();
+    cell.wait().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("no JSON report ({e}): {stderr}"));
+    assert_eq!(v["end"], "done", "{stderr}");
+    assert_eq!(v["cell"], "ipc");
+    assert_eq!(v["tools_on_rack"], true);
+    // the success check's figures are measured whatever its verdict (the exit status follows the verdict)
+    let s = &v["success"];
+    assert!(s["skin_height_m"].as_f64().is_some_and(|h| h > 0.0 && h < 0.03), "{s}");
+    assert!(s["filling_visible"].as_f64().is_some_and(|f| (0.0..=1.0).contains(&f)), "{s}");
+    assert_eq!(out.status.success(), v["passed"] == true, "{stderr}");
+    // every stage's tool acted, in the paper's order, each fetched from the rack and returned
+    let out = robocook(&["inspect", mcap.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(r["end"], "done");
+    let mut tools: Vec<&str> = r["actions"].as_array().unwrap().iter().map(|a| a["tool"].as_str().unwrap()).collect();
+    tools.dedup();
+    let stages = [
+        "cutter_planar",
+        "gripper_sym_plane",
+        "press_square",
+        "roller_large",
+        "cutter_circular",
+        "pusher",
+        "spatula_small",
+        "spatula_large",
+        "hook",
+    ];
+    assert_eq!(tools, stages);
+    let states: Vec<&str> = r["transitions"].as_array().unwrap().iter().map(|t| t["to"].as_str().unwrap()).collect();
+    let count = |s: &str| states.iter().filter(|n| **n == s).count();
+    assert_eq!(count("fetching_tool"), 9);
+    assert_eq!(count("returning_tool"), 9);
+    assert_eq!(count("clearing_scraps"), 2, "after the knife and after the circle cutter");
+}
