@@ -421,7 +421,8 @@ fn run_dumpling_over_ipc_goes_through_the_nine_stages_and_returns_every_tool() {
     let s = &v["success"];
     assert!(s["skin_height_m"].as_f64().is_some_and(|h| h > 0.0 && h < 0.03), "{s}");
     assert!(s["filling_visible"].as_f64().is_some_and(|f| (0.0..=1.0).contains(&f)), "{s}");
-    assert_eq!(out.status.success(), v["passed"] == true, "{stderr}");
+    // exit 0 when the check passes, 2 when the run finished and the check failed (1 is for errors)
+    assert_eq!(out.status.code(), Some(if v["passed"] == true { 0 } else { 2 }), "{stderr}");
     // every stage's tool acted, in the paper's order, each fetched from the rack and returned
     let out = robocook(&["inspect", mcap.to_str().unwrap(), "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

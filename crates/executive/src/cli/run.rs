@@ -37,6 +37,7 @@ enum Task {
     /// Make a dumpling: the paper's nine tool stages (knife, planar gripper, square press, large roller, circle
     /// cutter, pusher, small spatula, large spatula, hook) with the precoded planners, from the real initial block,
     /// the mold and a ball of filling beside it; then the success check (the skin thin enough, the filling covered).
+    /// Exits 0 when the check passes, 2 when the run finished but the check failed, 1 on an error.
     Dumpling(DumplingArgs),
 }
 
@@ -212,6 +213,24 @@ fn parse_perturbation(s: &str) -> Result<(usize, robocook_sim::cell::Perturbatio
     let kind = robocook_sim::cell::Perturbation::from_name(kind.trim()).map_err(|e| e.to_string())?;
     Ok((n, kind))
 }
+
+/// A run that went to its end but whose task check failed (the dumpling's success check): `robocook` exits with
+/// [`TaskCheckFailed::EXIT_CODE`], apart from an error's 1, so that a script can tell a finished run from a broken one.
+#[derive(Debug)]
+pub struct TaskCheckFailed(pub &'static str);
+
+impl TaskCheckFailed {
+    /// The exit status of a finished run whose check failed.
+    pub const EXIT_CODE: u8 = 2;
+}
+
+impl std::fmt::Display for TaskCheckFailed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.0)
+    }
+}
+
+impl std::error::Error for TaskCheckFailed {}
 
 /// Runs the subcommand.
 pub fn run_cmd(a: RunArgs) -> Result<()> {
@@ -601,7 +620,7 @@ fn dumpling(a: DumplingArgs) -> Result<()> {
         );
     }
     if !success.passed() {
-        bail!("the dumpling's success check failed");
+        return Err(TaskCheckFailed("the dumpling's success check failed").into());
     }
     Ok(())
 }
