@@ -394,51 +394,59 @@ mod tests {
         planner.plan(&box_surface(lo, hi), None).unwrap()
     }
 
+    /// The action the planner plans for the box `(lo, hi)`, which must be `what`'s.
+    fn act(planner: &mut Dumpling, (lo, hi): ([f32; 3], [f32; 3]), what: &str) -> Action {
+        match step(planner, lo, hi) {
+            Step::Act(a) => a,
+            other => panic!("expected {what}'s action, got {other:?}"),
+        }
+    }
+
     #[test]
     fn the_scripted_dumpling_walks_the_nine_stages_and_clears_the_scraps_of_both_cuts() {
         let mut planner = Dumpling::new(DumplingParams::default());
         let block = ([0.36, -0.0875, 0.0], [0.42, -0.0325, 0.024]);
-        let Step::Act(knife) = step(&mut planner, block.0, block.1) else { panic!("the knife first") };
+        let knife = act(&mut planner, block, "the knife first");
         assert_eq!(knife.tool, ToolKind::CutterPlanar);
         assert_eq!(step(&mut planner, block.0, block.1), Step::ClearScraps);
         // the cut piece: 2 cm along x, 5.5 cm along y; the gripper squeezes it across y (theta -pi/4), and never
         // wider than half its 2 cm
         let piece = ([0.40, -0.0875, 0.0], [0.42, -0.0325, 0.024]);
-        let Step::Act(grip) = step(&mut planner, piece.0, piece.1) else { panic!("the gripper") };
+        let grip = act(&mut planner, piece, "the gripper");
         assert_eq!(grip.tool, ToolKind::GripperSymPlane);
         assert_eq!(grip.params[1], -FRAC_PI_4);
         assert!(grip.params[2] <= 0.01 && grip.params[2] > 0.0, "{:?}", grip.params);
-        let Step::Act(press) = step(&mut planner, piece.0, piece.1) else { panic!("the press") };
+        let press = act(&mut planner, piece, "the press");
         assert_eq!(press.tool, ToolKind::PressSquare);
         assert_eq!(press.params, vec![0.0, 0.0, 0.012]);
         // a lump 4 x 5 x 1.8 cm: rolls in pairs along x (the narrower way), each down to half its height
         let lump = ([0.37, -0.085, 0.0], [0.41, -0.035, 0.018]);
         for theta in [0.0, PI] {
-            let Step::Act(roll) = step(&mut planner, lump.0, lump.1) else { panic!("the roller") };
+            let roll = act(&mut planner, lump, "the roller");
             assert_eq!(roll.tool, ToolKind::RollerLarge);
             assert_eq!(roll.params[3], theta);
             assert!((roll.params[2] - 0.009).abs() < 1e-6, "{:?}", roll.params);
         }
         // a sheet thin and wide enough: the rolling ends, the circle cutter cuts at its centre, then the scraps
         let sheet = ([0.35, -0.105, 0.0], [0.44, -0.015, 0.004]);
-        let Step::Act(circle) = step(&mut planner, sheet.0, sheet.1) else { panic!("the circle cutter") };
+        let circle = act(&mut planner, sheet, "the circle cutter");
         assert_eq!(circle.tool, ToolKind::CutterCircular);
         assert_eq!(step(&mut planner, sheet.0, sheet.1), Step::ClearScraps);
         // the 8 cm skin at (0.395, -0.06): pushed towards the mold's hinge, then carried onto it
         let skin = ([0.355, -0.1, 0.0], [0.435, -0.02, 0.004]);
-        let Step::Act(push) = step(&mut planner, skin.0, skin.1) else { panic!("the pusher") };
+        let push = act(&mut planner, skin, "the pusher");
         assert_eq!(push.tool, ToolKind::Pusher);
         let [mx, my] = mold_xy();
         let to = nalgebra::Vector2::new(mx - 0.395, my + 0.06).normalize();
         let way = nalgebra::Vector2::new(push.params[0], push.params[1]);
         assert!(way.norm() > 0.002 && way.norm() <= 0.05 + 1e-6, "{way}");
         assert!(way.normalize().dot(&to) > 0.99, "pushed along {way}, the mold is along {to}");
-        let Step::Act(small) = step(&mut planner, skin.0, skin.1) else { panic!("the small spatula") };
+        let small = act(&mut planner, skin, "the small spatula");
         assert_eq!(small.tool, ToolKind::SpatulaSmall);
         assert!((small.params[0] - (mx - 0.395)).abs() < 1e-4 && (small.params[1] - (my + 0.06)).abs() < 1e-4);
-        let Step::Act(large) = step(&mut planner, skin.0, skin.1) else { panic!("the large spatula") };
+        let large = act(&mut planner, skin, "the large spatula");
         assert_eq!(large.tool, ToolKind::SpatulaLarge);
-        let Step::Act(hook) = step(&mut planner, skin.0, skin.1) else { panic!("the hook") };
+        let hook = act(&mut planner, skin, "the hook");
         assert_eq!((hook.tool, hook.params.len()), (ToolKind::Hook, 0));
         assert_eq!(step(&mut planner, skin.0, skin.1), Step::Done);
         assert_eq!(planner.stage().0, 9);
@@ -451,10 +459,10 @@ mod tests {
         planner.stage = 3;
         let lump = ([0.37, -0.085, 0.0], [0.41, -0.035, 0.018]);
         for _ in 0..3 {
-            let Step::Act(a) = step(&mut planner, lump.0, lump.1) else { panic!("a roll") };
+            let a = act(&mut planner, lump, "a roll");
             assert_eq!(a.tool, ToolKind::RollerLarge);
         }
-        let Step::Act(a) = step(&mut planner, lump.0, lump.1) else { panic!("the circle cutter") };
+        let a = act(&mut planner, lump, "the circle cutter");
         assert_eq!(a.tool, ToolKind::CutterCircular);
         assert!(planner.plan(&[], None).is_err());
     }
