@@ -109,6 +109,13 @@ pub fn bounds(points: &[Point3<f32>]) -> Option<(Point3<f32>, Point3<f32>)> {
     Some(points.iter().fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p))))
 }
 
+/// The `q` quantile (0 to 1) of values sorted ascending: the nearest rank, index `round((n - 1) q)`; `None` when
+/// empty.
+pub fn quantile_sorted(sorted: &[f32], q: f32) -> Option<f32> {
+    let last = sorted.len().checked_sub(1)?;
+    sorted.get((last as f32 * q.clamp(0.0, 1.0)).round() as usize).copied()
+}
+
 /// Mean of a point set; `None` when empty.
 pub fn centroid(points: &[Point3<f32>]) -> Option<Point3<f32>> {
     if points.is_empty() {
@@ -126,6 +133,16 @@ pub fn points_from_rows(rows: &[[f32; 3]]) -> Vec<Point3<f32>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn quantiles_take_the_nearest_rank() {
+        let v: Vec<f32> = (0..21).map(|i| i as f32).collect();
+        assert_eq!(quantile_sorted(&v, 0.95), Some(19.0));
+        assert_eq!(quantile_sorted(&v, 0.005), Some(0.0));
+        assert_eq!(quantile_sorted(&v, 1.0), Some(20.0));
+        assert_eq!(quantile_sorted(&[3.0], 0.5), Some(3.0));
+        assert_eq!(quantile_sorted(&[], 0.5), None);
+    }
 
     #[test]
     fn select_keeps_attributes_aligned() {

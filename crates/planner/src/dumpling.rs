@@ -8,7 +8,7 @@
 //! concave one).
 use crate::{PlanError, Planner, Step};
 use nalgebra::Point3;
-use robocook_core::point_cloud::{bounds, centroid};
+use robocook_core::point_cloud::{bounds, centroid, quantile_sorted};
 use robocook_core::{Action, ToolKind};
 use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
@@ -206,7 +206,7 @@ impl Dumpling {
 pub fn top_95(points: &[Point3<f32>]) -> f32 {
     let mut z: Vec<f32> = points.iter().map(|p| p.z).collect();
     z.sort_by(f32::total_cmp);
-    z.get(((z.len().max(1) - 1) as f32 * 0.95).round() as usize).map_or(0.0, |z| z - TABLE_Z_M)
+    quantile_sorted(&z, 0.95).map_or(0.0, |z| z - TABLE_Z_M)
 }
 
 /// A safety margin inside the tools' bounds that depend on the dough's size: the cell measures the dough it
@@ -228,6 +228,7 @@ impl Planner for Dumpling {
             });
         };
         let height = hi.z - TABLE_Z_M;
+        let top = top_95(particles);
         let (wx, wy) = (hi.x - lo.x, hi.y - lo.y);
         if self.scraps {
             self.scraps = false;
@@ -253,8 +254,7 @@ impl Planner for Dumpling {
                     self.act(tool, vec![0.0, 0.0, z])
                 }
                 (ToolKind::RollerLarge, n)
-                    if n < p.max_rolls
-                        && (n == 0 || top_95(particles) > p.sheet_height_m || wx.min(wy) < p.sheet_width_m) =>
+                    if n < p.max_rolls && (n == 0 || top > p.sheet_height_m || wx.min(wy) < p.sheet_width_m) =>
                 {
                     // from the centre outwards, twice along the way the sheet is narrower (+x then -x, or -y then
                     // +y): the roller is 7 cm long, so rolls along a way widen the sheet along it
@@ -268,7 +268,7 @@ impl Planner for Dumpling {
                     // Measured in the simulated cell at 4 mm cells: the sheet stops thinning at about 5 mm (its
                     // particles' 95th percentile; perceived 7.1 mm, the roller at 3.6 mm), 1.25 cells, where the
                     // roller and the table act on every grid node across it
-                    let z = (0.5 * top_95(particles)).max(p.roll_height_m).min(height);
+                    let z = (0.5 * top).max(p.roll_height_m).min(height);
                     self.act(tool, vec![0.0, 0.0, z, theta])
                 }
                 (ToolKind::CutterCircular, 0) => {
@@ -289,7 +289,6 @@ impl Planner for Dumpling {
                         continue;
                     }
                     let way = to.normalize() * push;
-                    let way = way.map(|v| v.clamp(-0.05, 0.05));
                     self.act(tool, vec![way.x, way.y])
                 }
                 (ToolKind::SpatulaSmall, 0) => self.act(tool, vec![p.skin_xy[0] - centre.x, p.skin_xy[1] - centre.y]),

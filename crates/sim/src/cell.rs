@@ -275,7 +275,7 @@ impl Cell {
         let span = |a: usize, floor: f32| {
             let mut v: Vec<f32> = x.iter().map(|p| p[a]).collect();
             v.sort_by(f32::total_cmp);
-            let at = |q: f32| v.get(((v.len().max(1) - 1) as f32 * q).round() as usize).copied().unwrap_or(0.0);
+            let at = |q: f32| robocook_core::point_cloud::quantile_sorted(&v, q).unwrap_or(0.0);
             at(0.995) - at(0.005).max(floor)
         };
         let ext =
@@ -479,17 +479,15 @@ impl Cell {
         };
         // the scraps beyond the cut, and the crumbs the blade threw about (what is not joined to the piece)
         let link = 1.5 * self.dough.particle_volume().cbrt();
-        let on_piece: Vec<Vector3<f32>> =
-            self.dough.dough_positions().iter().copied().filter(|p| !cut.is_scrap(p)).collect();
-        let piece = largest_piece(&on_piece, link);
-        let mut k = 0;
-        let removed = self.dough.remove_dough(|p| {
-            if cut.is_scrap(p) {
-                return true;
-            }
-            k += 1;
-            !piece[k - 1]
-        })?;
+        let dough = self.dough.dough_positions();
+        let kept: Vec<usize> = (0..dough.len()).filter(|&i| !cut.is_scrap(&dough[i])).collect();
+        let points: Vec<Vector3<f32>> = kept.iter().map(|&i| dough[i]).collect();
+        let mut gone = vec![true; dough.len()];
+        for (&i, on_piece) in kept.iter().zip(largest_piece(&points, link)) {
+            gone[i] = !on_piece;
+        }
+        let mut gone = gone.into_iter();
+        let removed = self.dough.remove_dough(|_| gone.next().unwrap_or(false))?;
         self.last_cut = None;
         Ok(removed)
     }
@@ -1225,42 +1223,47 @@ fn half_turn_wrapped(yaw: f32) -> f32 {
     (yaw + FRAC_PI_2).rem_euclid(PI) - FRAC_PI_2
 }
 
-/// Which of `points` belong to their largest piece: the largest set joined by steps of at most `link`.
-fn largest_piece(points: &[Vector3<f32>], link: f32) -> Vec<bool> {
+/// Each of `points`' connected component, two points joined when closer than `r`, as the index of one point of it
+/// (a union-find over a hash grid of cell `r`): what a cut leaves in how many pieces, which is the largest.
+pub fn component_labels(points: &[Vector3<f32>], r: f32) -> Vec<usize> {
     use std::collections::HashMap;
-    let cell =
-        |p: &Vector3<f32>| [(p.x / link).floor() as i32, (p.y / link).floor() as i32, (p.z / link).floor() as i32];
-    let mut cells: HashMap<[i32; 3], Vec<usize>> = HashMap::new();
-    for (i, p) in points.iter().enumerate() {
-        cells.entry(cell(p)).or_default().push(i);
-    }
-    let mut label = vec![usize::MAX; points.len()];
-    let mut sizes = Vec::new();
-    for start in 0..points.len() {
-        if label[start] != usize::MAX {
-            continue;
+    let mut parent: Vec<usize> = (0..points.len()).collect();
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
         }
-        let id = sizes.len();
-        label[start] = id;
-        let mut stack = vec![start];
-        let mut size = 0;
-        while let Some(i) = stack.pop() {
-            size += 1;
-            let c = cell(&points[i]);
-            for d in 0..27 {
-                let n = [c[0] + d % 3 - 1, c[1] + (d / 3) % 3 - 1, c[2] + d / 9 - 1];
-                for &j in cells.get(&n).map(Vec::as_slice).unwrap_or(&[]) {
-                    if label[j] == usize::MAX && (points[j] - points[i]).norm() <= link {
-                        label[j] = id;
-                        stack.push(j);
-                    }
+        i
+    }
+    let cell = |p: &Vector3<f32>| [0, 1, 2].map(|a| (p[a] / r).floor() as i64);
+    let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+    for (i, p) in points.iter().enumerate() {
+        grid.entry(cell(p)).or_default().push(i);
+    }
+    for (i, p) in points.iter().enumerate() {
+        let c = cell(p);
+        for d in 0..27i64 {
+            let n = [c[0] + d % 3 - 1, c[1] + d / 3 % 3 - 1, c[2] + d / 9 - 1];
+            for &j in grid.get(&n).map_or(&[][..], |v| &v[..]) {
+                if j > i && (points[j] - p).norm() < r {
+                    let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+                    parent[a] = b;
                 }
             }
         }
-        sizes.push(size);
     }
-    let biggest = (0..sizes.len()).max_by_key(|&k| sizes[k]);
-    label.iter().map(|&l| Some(l) == biggest).collect()
+    (0..points.len()).map(|i| root(&mut parent, i)).collect()
+}
+
+/// Which of `points` belong to their largest piece ([`component_labels`], joined when closer than `link`).
+fn largest_piece(points: &[Vector3<f32>], link: f32) -> Vec<bool> {
+    let labels = component_labels(points, link);
+    let mut sizes = std::collections::HashMap::new();
+    for &l in &labels {
+        *sizes.entry(l).or_insert(0usize) += 1;
+    }
+    let biggest = sizes.into_iter().max_by_key(|&(l, n)| (n, std::cmp::Reverse(l))).map(|(l, _)| l);
+    labels.iter().map(|&l| Some(l) == biggest).collect()
 }
 
 /// Refuses a grid spacing outside [`DX_RANGE_M`].

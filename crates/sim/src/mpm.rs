@@ -469,8 +469,8 @@ impl Mpm {
     }
 
     /// Takes away the dough's particles for which `remove` is true (the filling's stay), the others keeping their
-    /// state: the scraps of a cut cleared off the table. Returns how many went. Refused (and nothing changes): taking
-    /// away every dough particle.
+    /// state: the scraps of a cut cleared off the table. `remove` sees each dough particle once, in order. Returns how
+    /// many went. Refused (and nothing changes): taking away every dough particle.
     pub fn remove_dough(&mut self, mut remove: impl FnMut(&Vector3<f32>) -> bool) -> Result<usize, SimError> {
         let start = self.filling_start();
         let keep: Vec<bool> = self.x.iter().enumerate().map(|(i, p)| i >= start || !remove(p)).collect();

@@ -4,7 +4,7 @@ use robocook_core::ToolKind;
 use robocook_core::tool::tool_spec;
 use robocook_sim::Material;
 use robocook_sim::camera::colors;
-use robocook_sim::cell::{Cell, KEYFRAMES, KNIFE_KERF_M};
+use robocook_sim::cell::{Cell, KEYFRAMES, KNIFE_KERF_M, component_labels};
 
 #[test]
 fn the_arm_fetches_a_press_presses_the_dough_and_puts_the_press_back() {
@@ -159,36 +159,6 @@ fn components(points: &[nalgebra::Vector3<f32>], r: f32) -> Vec<usize> {
     let mut sizes: Vec<usize> = sizes.into_values().collect();
     sizes.sort_unstable_by(|a, b| b.cmp(a));
     sizes
-}
-
-/// Each particle's component (as [`components`]), as the index of one particle of it.
-fn component_labels(points: &[nalgebra::Vector3<f32>], r: f32) -> Vec<usize> {
-    let mut parent: Vec<usize> = (0..points.len()).collect();
-    fn root(parent: &mut [usize], mut i: usize) -> usize {
-        while parent[i] != i {
-            parent[i] = parent[parent[i]];
-            i = parent[i];
-        }
-        i
-    }
-    let cell = |p: &nalgebra::Vector3<f32>| [0, 1, 2].map(|a| (p[a] / r).floor() as i64);
-    let mut grid: std::collections::HashMap<[i64; 3], Vec<usize>> = std::collections::HashMap::new();
-    for (i, p) in points.iter().enumerate() {
-        grid.entry(cell(p)).or_default().push(i);
-    }
-    for (i, p) in points.iter().enumerate() {
-        let c = cell(p);
-        for d in 0..27i64 {
-            let n = [c[0] + d % 3 - 1, c[1] + d / 3 % 3 - 1, c[2] + d / 9 - 1];
-            for &j in grid.get(&n).map_or(&[][..], |v| &v[..]) {
-                if j > i && (points[j] - p).norm() < r {
-                    let (a, b) = (root(&mut parent, i), root(&mut parent, j));
-                    parent[a] = b;
-                }
-            }
-        }
-    }
-    (0..points.len()).map(|i| root(&mut parent, i)).collect()
 }
 
 #[test]
