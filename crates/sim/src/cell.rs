@@ -33,8 +33,11 @@ pub const APPROACH_M: f32 = 0.01;
 const TRAVEL_DT: f32 = 0.01;
 /// How far above the dough's lowest point a gripper's finger tips come down, m.
 pub const GRIP_TIP_M: f32 = 0.002;
-/// How fast a gripper closes and opens (the rate of the finger frames' distance), m/s.
-pub const GRIP_SPEED: f32 = 0.05;
+/// How fast a gripper closes and opens (the rate of the finger frames' distance), m/s: the Franka Hand's fastest
+/// (0.1 m/s). Closing at half of it took twice the substeps for the same dough: a rod pinch ended 0.25 mm per
+/// particle (mean) from the slower one's, a Chamfer distance of 0.5 mm, and the real-data check's R1 / O1 moved
+/// from 4.77 / 6.77 mm to 4.73 / 6.65 mm.
+pub const GRIP_SPEED: f32 = 0.1;
 /// The inner gap between the original finger meshes exceeds the finger frames' distance by about this, m.
 const FINGER_INNER_OFFSET_M: f32 = 0.021;
 /// How near the dough a collider must come for the dough to be simulated, m.
@@ -846,7 +849,7 @@ impl Cell {
     /// the gripper's centre at the dough's centre + r (-sin(theta - pi/4), cos(theta - pi/4)), the fingers closing
     /// along (-sin(theta + pi/4), cos(theta + pi/4)) until the two finger frames are `d` apart, then opening. The
     /// fingers come down open beside the dough until their tips are [`GRIP_TIP_M`] above its lowest point, close,
-    /// open to where they started (twice as fast), and lift. 15 keyframes: 8 while closing, 7 while opening.
+    /// open to where they started, and lift. 15 keyframes: 8 while closing, 7 while opening.
     pub fn grip(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
         let (tool, centre, bottom) = self.ready_for("grip", &[ToolCategory::Gripper], "a gripper", params)?;
         let (r, theta, d) = (params[0], params[1], params[2]);
@@ -869,12 +872,12 @@ impl Cell {
         let beside = 0.5 * TRAVEL_SPEED;
         let mut substeps = self.travel(&at(bottom + GRIP_TIP_M), beside, true, &mut each)?;
         let mut keyframes = Vec::with_capacity(KEYFRAMES);
-        // closing at GRIP_SPEED, opening (the fingers leave the dough) twice as fast
-        for (goal, frames, speed) in [(d, KEYFRAMES.div_ceil(2), GRIP_SPEED), (open, KEYFRAMES / 2, 2.0 * GRIP_SPEED)] {
+        // closing and opening at GRIP_SPEED
+        for (goal, frames) in [(d, KEYFRAMES.div_ceil(2)), (open, KEYFRAMES / 2)] {
             let from = self.rigid.gripper_width();
             for k in 1..=frames {
                 let w = from + (goal - from) * k as f32 / frames as f32;
-                substeps += self.squeeze(w, speed, &mut each)?;
+                substeps += self.squeeze(w, GRIP_SPEED, &mut each)?;
                 keyframes.push(self.keyframe());
             }
         }
