@@ -102,18 +102,33 @@ pub fn write_contact_sheet(path: &Path, frame: &robocook_core::frame::CameraFram
 /// One tile of a run's summary: a window half the size of the first camera's colour image, around where `focus`
 /// (world, m) shows in it.
 pub fn summary_tile(frame: &robocook_core::frame::FrameRef<'_>, focus: &Point3<f32>) -> Option<image::RgbImage> {
-    let v = frame.views.first()?;
+    window(frame.views.first()?, focus, 2)
+}
+
+/// A window `1 / shrink` of camera `v`'s colour image each way, around where `focus` (world, m) shows in it, scaled
+/// up by `shrink / 2` (nearest pixel): half the image's size whatever the window's.
+fn window(v: &robocook_core::frame::ViewRef<'_>, focus: &Point3<f32>, shrink: u32) -> Option<image::RgbImage> {
     let k = v.intrinsics;
     let (w, h) = (k.width, k.height);
-    if v.color.len() != (w * h) as usize || w < 2 || h < 2 {
+    if v.color.len() != (w * h) as usize || w < 2 * shrink || h < 2 * shrink {
         return None;
     }
     let p = v.world_from_camera.inverse_transform_point(focus);
     let (u, t) = if p.z > 0.0 { (k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy) } else { (k.cx, k.cy) };
-    let (tw, th) = (w / 2, h / 2);
+    let (tw, th) = (w / shrink, h / shrink);
     let x0 = (u - tw as f32 / 2.0).clamp(0.0, (w - tw) as f32) as u32;
     let y0 = (t - th as f32 / 2.0).clamp(0.0, (h - th) as f32) as u32;
-    Some(image::RgbImage::from_fn(tw, th, |x, y| image::Rgb(v.color[((y0 + y) * w + x0 + x) as usize])))
+    let scale = (shrink / 2).max(1);
+    Some(image::RgbImage::from_fn(tw * scale, th * scale, |x, y| {
+        image::Rgb(v.color[((y0 + y / scale) * w + x0 + x / scale) as usize])
+    }))
+}
+
+/// The dough at the end of a run close up in every camera: a window a quarter of each camera's image each way around
+/// `focus` (the perceived dough's centre), twice enlarged, side by side (`final.png` beside a run's summary).
+pub fn write_close_up(path: &Path, frame: &robocook_core::frame::FrameRef<'_>, focus: &Point3<f32>) -> Result<()> {
+    let tiles: Vec<image::RgbImage> = frame.views.iter().filter_map(|v| window(v, focus, 4)).collect();
+    write_summary(path, &tiles)
 }
 
 /// Writes the tiles side by side, four to a row, in order (a run's summary: the cameras after each step), to `path`.

@@ -1,6 +1,6 @@
 //! `robocook run letter X`: the closed loop in the simulated cell, replaying the real letter's recorded actions from
 //! the real initial dough, and the final shape's distance to the letter's target.
-use super::render::{Layer, summary_tile, write_summary, write_views};
+use super::render::{Layer, summary_tile, write_close_up, write_summary, write_views};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use nalgebra::Point3;
@@ -415,6 +415,11 @@ pub(super) fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOpt
     }
     if let Some(dir) = o.png {
         write_summary(&dir.join("summary.png"), &tiles.into_inner())?;
+        // the end close up, around the last perceived dough
+        let last = perceived.borrow().last().and_then(|(_, _, p)| robocook_core::point_cloud::centroid(p));
+        if let (Some(frame), Some(centre)) = (last_frame.borrow().as_ref(), last) {
+            write_close_up(&dir.join("final.png"), &frame.as_frame_ref(), &centre)?;
+        }
     }
     Ok(Driven { report, wall_s, transitions, perceived: perceived.into_inner(), last_frame: last_frame.into_inner() })
 }
