@@ -3,7 +3,9 @@ from Python (particles, robot states, actions) on the same topics, so that Foxgl
 either alike.
 
 Topics: ``/executive/transitions`` (the state machine's transitions), ``/planner/actions`` (tool and parameters),
-``/perception/particles`` (Foxglove ``PointCloud``), ``/robot/state`` (flange pose, gripper width, tool).
+``/perception/particles`` (Foxglove ``PointCloud``), ``/robot/state`` (flange pose, gripper width, tool), the
+cameras' images (``/camera/NAME/color|depth``, PNG), and in the episodes ``robocook collect`` writes the simulator's
+particles (``/sim/particles``) and what each frame is (``/collect/marks``).
 """
 from __future__ import annotations
 
@@ -32,6 +34,16 @@ class Run:
     """(K,) float64: when each cloud was recorded, s since the run began."""
     counts: dict[str, int] = field(default_factory=dict)
     """Messages per topic."""
+    true_particles: list[np.ndarray] = field(default_factory=list)
+    """The simulator's particles recorded (ground truth, ``/sim/particles``), (N, 3) float32 each, in order."""
+    true_particle_times_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(K,) float64: when each of them was recorded."""
+    marks: list[dict] = field(default_factory=list)
+    """A collection episode's marks in order: ``{"sequence", "phase", "frame", "tool_travel_m"}``, each naming the
+    camera frame after it (phase ``start``, ``during``, ``end`` or ``end_repeat``)."""
+    images: list[tuple[float, str, str, bytes]] = field(default_factory=list)
+    """Every camera image in order: (time s, camera, ``"color"`` or ``"depth"``, the PNG file's bytes; depth as
+    16-bit millimetres)."""
     cut_short: str | None = None
     """Why the file ends before its summary (a run that was killed), or None: everything before is read."""
 
@@ -44,10 +56,12 @@ class Run:
 def read_run(path: str | os.PathLike) -> Run:
     """Reads a recording, to its end or to where it was cut short. Raises ``OSError`` for a missing file and
     :class:`robocook.DataError` for one that is not a readable MCAP recording."""
-    meta, times, clouds = _native.read_run(os.fspath(path))
+    meta, times, clouds, true_times, true_clouds, images = _native.read_run(os.fspath(path))
     m = json.loads(meta)
     return Run(transitions=m["transitions"], actions=m["actions"], robot=m["robot"], particles=list(clouds),
-               particle_times_s=times, counts=m["counts"], cut_short=m["cut_short"])
+               particle_times_s=times, counts=m["counts"], cut_short=m["cut_short"],
+               true_particles=list(true_clouds), true_particle_times_s=true_times, marks=m["marks"],
+               images=list(images))
 
 
 class Recorder:
@@ -72,6 +86,15 @@ class Recorder:
     def action(self, tool: str, params, t_s: float) -> None:
         """Records a planned action: the tool and its parameters."""
         self._r.action(tool, [float(v) for v in params], float(t_s))
+
+    def true_particles(self, points: np.ndarray, t_s: float) -> None:
+        """Records the simulator's particles (ground truth), (N, 3) float32, world frame."""
+        from robocook._checks import points3
+        self._r.true_particles(points3("points", points), float(t_s))
+
+    def mark(self, sequence: int, phase: str, frame: int, tool_travel_m: float, t_s: float) -> None:
+        """Records what the next camera frame of a collection episode is (see :attr:`Run.marks`)."""
+        self._r.mark(int(sequence), str(phase), int(frame), float(tool_travel_m), float(t_s))
 
     def close(self) -> None:
         """Writes the file's summary and closes it (later records raise ``ValueError``)."""

@@ -33,6 +33,28 @@ def test_a_recording_reads_back_whole(tmp_path):
     assert run.end is None  # no state machine ran
 
 
+def test_a_collection_episode_keeps_its_marks_and_the_simulators_particles_apart(tmp_path):
+    path = tmp_path / "episode_0000.mcap"
+    truth = [_cloud(500, 0.0), _cloud(500, 0.002)]
+    with data.Recorder(path) as rec:
+        rec.true_particles(truth[0], 0.0)
+        rec.mark(0, "start", 0, 0.0, 0.0)
+        rec.action("roller_large", [0.0, 0.0, 0.01, 0.5], 0.1)
+        rec.mark(0, "during", 1, 0.004, 0.2)
+        rec.mark(0, "end", 2, 0.13, 0.9)
+        rec.true_particles(truth[1], 0.9)
+    run = data.read_run(path)
+    assert run.particles == []  # nothing perceived
+    assert len(run.true_particles) == 2
+    for got, want in zip(run.true_particles, truth):
+        np.testing.assert_array_equal(got, want)
+    np.testing.assert_allclose(run.true_particle_times_s, [0.0, 0.9])
+    assert [m["phase"] for m in run.marks] == ["start", "during", "end"]
+    assert run.marks[1] == {"sequence": 0, "phase": "during", "frame": 1, "tool_travel_m": pytest.approx(0.004)}
+    assert run.images == []
+    assert run.counts["/sim/particles"] == 2 and run.counts["/collect/marks"] == 3
+
+
 def test_a_file_cut_midway_reads_up_to_its_cut(tmp_path):
     path = tmp_path / "run.mcap"
     with data.Recorder(path) as rec:

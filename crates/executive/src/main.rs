@@ -35,6 +35,9 @@ enum Command {
     Cell(cli::cell::CellArgs),
     /// Record the subgoal clouds of scripted runs: `robocook subgoals dumpling --runs N --out DIR`.
     Subgoals(cli::subgoals::SubgoalsArgs),
+    /// Collect interaction data for a tool's dynamics model: random actions on fresh dough, one MCAP file per
+    /// episode (`robocook collect --tool T --episodes N --out DIR`; resumes an interrupted collection).
+    Collect(cli::collect::CollectArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -48,6 +51,7 @@ fn main() -> std::process::ExitCode {
         Command::Cell(a) => cli::cell::run(a),
         Command::RealCheck(a) => cli::real_check::run(a),
         Command::Subgoals(a) => cli::subgoals::run(a),
+        Command::Collect(a) => cli::collect::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

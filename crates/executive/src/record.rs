@@ -8,8 +8,10 @@
 //! (`robocook.RobotState`: flange pose, gripper width, held tool), and for each camera of each frame perception read
 //! `/camera/NAME/color` and `/camera/NAME/depth` (`foxglove.CompressedImage`, PNG: RGB8, and 16-bit millimetres as in
 //! a frame directory) with `/camera/NAME/calibration` (`foxglove.CameraCalibration`: the intrinsics) and the
-//! camera's pose on `/tf` (`foxglove.FrameTransform`, world to the camera's optical frame). Log times are nanoseconds
-//! since the run began. Python reads and writes the same files (`robocook.data`).
+//! camera's pose on `/tf` (`foxglove.FrameTransform`, world to the camera's optical frame). A data-collection episode
+//! (`robocook collect`) adds the simulator's particles on `/sim/particles` (`foxglove.PointCloud`) and what each
+//! frame is on `/collect/marks` (`robocook.CollectMark`). Log times are nanoseconds since the run began. Python reads
+//! and writes the same files (`robocook.data`).
 use crate::driver::Transition;
 use crate::state::State;
 use base64::Engine;
@@ -39,6 +41,14 @@ const ACTIONS: &str = "/planner/actions";
 const PARTICLES: &str = "/perception/particles";
 const ROBOT: &str = "/robot/state";
 const TF: &str = "/tf";
+/// The simulator's particles (ground truth, never perceived: what a real cell cannot record), e.g. by
+/// `robocook collect`.
+const TRUE_PARTICLES: &str = "/sim/particles";
+/// What each recorded frame of a data-collection episode is (`robocook.CollectMark`).
+const MARKS: &str = "/collect/marks";
+const MARK_SCHEMA: &str = r#"{"title": "robocook.CollectMark", "type": "object", "properties": {
+  "sequence": {"type": "integer"}, "phase": {"type": "string"}, "frame": {"type": "integer"},
+  "tool_travel_m": {"type": "number"}}}"#;
 
 const TRANSITION_SCHEMA: &str = r#"{"title": "robocook.Transition", "type": "object", "properties": {
   "t_s": {"type": "number"}, "from": {"type": "string"}, "event": {"type": "string"}, "to": {"type": "string"},
@@ -123,12 +133,15 @@ impl Recorder {
         }
         let mut schemas = BTreeMap::new();
         for (name, schema) in [
+            ("robocook.CollectMark", MARK_SCHEMA.to_string()),
             ("foxglove.CompressedImage", compressed_image_schema()),
             ("foxglove.CameraCalibration", calibration_schema()),
             ("foxglove.FrameTransform", frame_transform_schema()),
         ] {
             schemas.insert(name, writer.add_schema(name, "jsonschema", schema.as_bytes()).map_err(|e| io(&e))?);
         }
+        let cloud_schema = writer.add_schema("foxglove.PointCloud", "jsonschema", POINT_CLOUD_SCHEMA.as_bytes());
+        schemas.insert("foxglove.PointCloud", cloud_schema.map_err(|e| io(&e))?);
         Ok(Self { writer, path: path.to_path_buf(), channels, schemas, sequence: 0 })
     }
 
@@ -179,6 +192,33 @@ impl Recorder {
 
     /// Records perceived particles (world frame) as a Foxglove point cloud.
     pub fn particles(&mut self, points: &[Point3<f32>], t_s: f64) -> Result<(), RecordError> {
+        self.cloud(PARTICLES, points, t_s)
+    }
+
+    /// Records the simulator's own particles (ground truth, world frame) on `/sim/particles`.
+    pub fn true_particles(&mut self, points: &[Point3<f32>], t_s: f64) -> Result<(), RecordError> {
+        self.channel(TRUE_PARTICLES, "foxglove.PointCloud")?;
+        self.cloud(TRUE_PARTICLES, points, t_s)
+    }
+
+    /// Records what the frame that follows is in a data-collection episode: its action sequence, the phase
+    /// (`start`, `during`, `end`, or `end_repeat`: the end seen again with other camera noise and sampling), its
+    /// frame number and how far the held tool has moved since the sequence began, m.
+    pub fn mark(
+        &mut self,
+        sequence: usize,
+        phase: &str,
+        frame: u64,
+        tool_travel_m: f32,
+        t_s: f64,
+    ) -> Result<(), RecordError> {
+        self.channel(MARKS, "robocook.CollectMark")?;
+        let v =
+            serde_json::json!({"sequence": sequence, "phase": phase, "frame": frame, "tool_travel_m": tool_travel_m});
+        self.write(MARKS, t_s, &v)
+    }
+
+    fn cloud(&mut self, topic: &str, points: &[Point3<f32>], t_s: f64) -> Result<(), RecordError> {
         let bytes: Vec<u8> = points.iter().flat_map(|p| [p.x, p.y, p.z]).flat_map(f32::to_le_bytes).collect();
         let v = serde_json::json!({
             "timestamp": stamp(t_s),
@@ -190,7 +230,7 @@ impl Recorder {
                        {"name": "z", "offset": 8, "type": 7}],
             "data": base64::engine::general_purpose::STANDARD.encode(bytes),
         });
-        self.write(PARTICLES, t_s, &v)
+        self.write(topic, t_s, &v)
     }
 
     /// Records the robot's state.
@@ -264,6 +304,10 @@ pub struct Run {
     pub particles: Vec<(f64, Vec<Point3<f32>>)>,
     /// Every camera image recorded, in order: (time s, camera, `color` or `depth`, the PNG file's bytes).
     pub images: Vec<(f64, String, String, Vec<u8>)>,
+    /// The simulator's particles recorded (`/sim/particles`, ground truth), in order, with their times.
+    pub true_particles: Vec<(f64, Vec<Point3<f32>>)>,
+    /// A data-collection episode's marks (`/collect/marks`), in order.
+    pub marks: Vec<serde_json::Value>,
     /// `Some(why)` when the file ends before its summary (a run that was killed): everything before is here.
     pub cut_short: Option<String>,
 }
@@ -298,7 +342,7 @@ pub fn read_run(path: &Path) -> Result<Run, RecordError> {
             TRANSITIONS => run.transitions.push(value),
             ACTIONS => run.actions.push(value),
             ROBOT => run.robot.push(value),
-            PARTICLES => {
+            PARTICLES | TRUE_PARTICLES => {
                 let data = value["data"].as_str().unwrap_or_default();
                 let raw = base64::engine::general_purpose::STANDARD.decode(data).map_err(|e| io(&e))?;
                 let points = raw
@@ -308,8 +352,14 @@ pub fn read_run(path: &Path) -> Result<Run, RecordError> {
                         Point3::new(f(0), f(4), f(8))
                     })
                     .collect();
-                run.particles.push((m.log_time as f64 * 1e-9, points));
+                let at = m.log_time as f64 * 1e-9;
+                if m.channel.topic == PARTICLES {
+                    run.particles.push((at, points))
+                } else {
+                    run.true_particles.push((at, points))
+                }
             }
+            MARKS => run.marks.push(value),
             topic if topic.starts_with("/camera/") && (topic.ends_with("/color") || topic.ends_with("/depth")) => {
                 let data = value["data"].as_str().unwrap_or_default();
                 let png = base64::engine::general_purpose::STANDARD.decode(data).map_err(|e| io(&e))?;

@@ -448,3 +448,78 @@ fn run_dumpling_over_ipc_goes_through_the_nine_stages_and_returns_every_tool() {
     assert_eq!(count("returning_tool"), 9);
     assert_eq!(count("clearing_scraps"), 2, "after the knife and after the circle cutter");
 }
+
+#[test]
+fn collect_writes_one_episode_file_each_and_resumes_an_interrupted_collection() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("press_square");
+    let args = |episodes: &str| {
+        let mut v = vec!["collect", "--tool", "press_square", "--episodes", episodes, "--sequences", "2"];
+        v.extend(["--dx", "0.006", "--camera-size", "64x36", "--json", "--out", out.to_str().unwrap()]);
+        v.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let collect = |a: &[String]| {
+        let o = robocook(&a.iter().map(String::as_str).collect::<Vec<_>>());
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).expect("one JSON object")
+    };
+    let j = collect(&args("2"));
+    assert_eq!((j["episodes_written"].as_u64(), j["episodes_kept"].as_u64()), (Some(2), Some(0)));
+    assert_eq!(j["actions"], 4);
+    for e in 0..2 {
+        let run = robocook_executive::record::read_run(&out.join(format!("episode_{e:04}.mcap"))).unwrap();
+        assert!(run.cut_short.is_none());
+        assert_eq!(run.actions.len(), 2);
+        assert!(run.actions.iter().all(|a| a["tool"] == "press_square"));
+        // before the actions and after each: the simulator's particles, the whole block each time
+        assert_eq!(run.true_particles.len(), 3);
+        assert!(run.true_particles.iter().all(|(_, p)| p.len() == run.true_particles[0].1.len() && !p.is_empty()));
+        // every frame announced by a mark: four cameras' colour and depth each, and the robot's state
+        let phases: Vec<&str> = run.marks.iter().map(|m| m["phase"].as_str().unwrap()).collect();
+        assert_eq!(run.images.len(), 8 * phases.len());
+        assert_eq!(run.robot.len(), phases.len());
+        assert_eq!(phases[0], "start");
+        for s in 0..2u64 {
+            let of = |p: &str| run.marks.iter().filter(|m| m["sequence"] == s && m["phase"] == p).count();
+            assert!(of("during") >= 3, "sequence {s}: {phases:?}");
+            assert_eq!((of("end"), of("end_repeat")), (1, 1));
+            // the tool's travel grows along the action
+            let travel: Vec<f64> = run
+                .marks
+                .iter()
+                .filter(|m| m["sequence"] == s && m["phase"] == "during")
+                .map(|m| m["tool_travel_m"].as_f64().unwrap())
+                .collect();
+            assert!(travel.windows(2).all(|w| w[1] > w[0]) && travel[0] > 0.0, "{travel:?}");
+        }
+        // the end seen twice with other camera noise: the same scene, other depth images
+        let depth_of = |frame: usize| &run.images.iter().filter(|i| i.2 == "depth").nth(4 * frame).unwrap().3;
+        let n = phases.len();
+        assert_ne!(depth_of(n - 2), depth_of(n - 1));
+    }
+    // the two episodes start from different pieces and take different actions
+    let first = |e: usize| robocook_executive::record::read_run(&out.join(format!("episode_{e:04}.mcap"))).unwrap();
+    let (a, b) = (first(0), first(1));
+    assert_ne!(a.actions[0]["params"], b.actions[0]["params"]);
+    assert_ne!(a.true_particles[0].1, b.true_particles[0].1);
+
+    // resumed: complete episodes are kept; one cut short (its .partial left) and one more are collected
+    std::fs::remove_file(out.join("episode_0001.mcap")).unwrap();
+    std::fs::write(out.join("episode_0001.mcap.partial"), b"cut short").unwrap();
+    let j = collect(&args("2"));
+    assert_eq!((j["episodes_written"].as_u64(), j["episodes_kept"].as_u64()), (Some(1), Some(1)));
+    assert!(!out.join("episode_0001.mcap.partial").exists());
+    assert_eq!(first(1).actions, b.actions, "the same episode again: it depends on its seed only");
+    // more episodes extend the collection; other settings into the same folder are refused, as are tools without a
+    // dynamics model
+    let j = collect(&args("3"));
+    assert_eq!((j["episodes_written"].as_u64(), j["episodes_kept"].as_u64()), (Some(1), Some(2)));
+    let mut other = args("3");
+    other[6] = "1".into(); // one action an episode, where the first three took two
+    let o = robocook(&other.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("other settings"), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = robocook(&["collect", "--tool", "cutter_planar", "--out", dir.path().join("x").to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("dynamics model"));
+}

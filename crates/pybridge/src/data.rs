@@ -10,15 +10,28 @@ use robocook_core::frame::RobotSnapshot;
 use robocook_core::{Action, ToolKind};
 use robocook_executive::record::{RecordError, Recorder, read_run as read};
 
-/// What `read_run` hands Python: metadata JSON, cloud times, clouds.
-type ReadRun<'py> = (String, Bound<'py, PyArray1<f64>>, Vec<Bound<'py, PyArray2<f32>>>);
+/// What `read_run` hands Python: metadata JSON, perceived cloud times and clouds, the simulator's cloud times and
+/// clouds, the camera images.
+type ReadRun<'py> = (
+    String,
+    Bound<'py, PyArray1<f64>>,
+    Vec<Bound<'py, PyArray2<f32>>>,
+    Bound<'py, PyArray1<f64>>,
+    Vec<Bound<'py, PyArray2<f32>>>,
+    Vec<Image<'py>>,
+);
+
+/// A camera image: time s, camera, `color` or `depth`, the PNG file's bytes.
+type Image<'py> = (f64, String, String, Bound<'py, pyo3::types::PyBytes>);
 
 fn record_err(e: RecordError) -> PyErr {
     DataError::new_err(e.to_string())
 }
 
-/// A recording read back: (JSON of {counts, transitions, actions, robot, cut_short}, particle cloud times (K,)
-/// float64 s, the K clouds (N, 3) float32). A file that ends early (a killed run) reads to where it was cut.
+/// A recording read back: (JSON of {counts, transitions, actions, robot, marks, cut_short}, perceived particle
+/// cloud times (K,) float64 s, the K clouds (N, 3) float32, the same two for the simulator's particles
+/// (`/sim/particles`), and the camera images as (time s, camera, kind, PNG bytes)). A file that ends early (a killed
+/// run) reads to where it was cut.
 #[pyfunction]
 pub fn read_run<'py>(py: Python<'py>, path: &str) -> PyResult<ReadRun<'py>> {
     if !std::path::Path::new(path).is_file() {
@@ -27,11 +40,20 @@ pub fn read_run<'py>(py: Python<'py>, path: &str) -> PyResult<ReadRun<'py>> {
     let run = py.detach(|| read(std::path::Path::new(path))).map_err(record_err)?;
     let meta = serde_json::json!({
         "counts": run.counts, "transitions": run.transitions, "actions": run.actions, "robot": run.robot,
-        "cut_short": run.cut_short,
+        "marks": run.marks, "cut_short": run.cut_short,
     });
-    let times = PyArray1::from_vec(py, run.particles.iter().map(|(t, _)| *t).collect());
-    let clouds = run.particles.iter().map(|(_, p)| to_numpy(py, p)).collect::<PyResult<Vec<_>>>()?;
-    Ok((meta.to_string(), times, clouds))
+    let split = |c: &[(f64, Vec<nalgebra::Point3<f32>>)]| -> PyResult<_> {
+        let times = PyArray1::from_vec(py, c.iter().map(|(t, _)| *t).collect());
+        Ok((times, c.iter().map(|(_, p)| to_numpy(py, p)).collect::<PyResult<Vec<_>>>()?))
+    };
+    let (times, clouds) = split(&run.particles)?;
+    let (true_times, true_clouds) = split(&run.true_particles)?;
+    let images = run
+        .images
+        .iter()
+        .map(|(t, cam, kind, png)| (*t, cam.clone(), kind.clone(), pyo3::types::PyBytes::new(py, png)))
+        .collect();
+    Ok((meta.to_string(), times, clouds, true_times, true_clouds, images))
 }
 
 /// Writes a recording (`robocook.data.Recorder`). Each record is flushed to disk as it is written, so a recorder
@@ -101,6 +123,19 @@ impl PyRecorder {
         let tool = ToolKind::from_name(tool).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let t = time_arg(t_s)?;
         self.record(|r| r.action(&Action { tool, params }, t))
+    }
+
+    /// Records the simulator's particles (N, 3) float32, world frame, at `t_s` (`/sim/particles`).
+    fn true_particles(&mut self, points: &Bound<'_, PyAny>, t_s: f64) -> PyResult<()> {
+        let p = points_arg("points", points)?;
+        let t = time_arg(t_s)?;
+        self.record(|r| r.true_particles(&p, t))
+    }
+
+    /// Records a data-collection mark: what the next frame is (`/collect/marks`).
+    fn mark(&mut self, sequence: usize, phase: &str, frame: u64, tool_travel_m: f32, t_s: f64) -> PyResult<()> {
+        let t = time_arg(t_s)?;
+        self.record(|r| r.mark(sequence, phase, frame, tool_travel_m, t))
     }
 
     /// Writes the file's summary and closes it; later calls raise `ValueError`.

@@ -23,6 +23,7 @@ pub fn run(a: InspectArgs) -> Result<()> {
             serde_json::json!({
                 "file": a.file, "messages": run.counts, "transitions": run.transitions, "actions": run.actions,
                 "end": end, "last_particles": run.last_particles().len(), "particle_clouds": run.particles.len(), "cut_short": run.cut_short,
+                "true_particle_clouds": run.true_particles.len(), "collect_frames": phases(&run),
             })
         );
         return Ok(());
@@ -30,6 +31,16 @@ pub fn run(a: InspectArgs) -> Result<()> {
     println!("{}", a.file.display());
     for (topic, n) in &run.counts {
         println!("  {topic:<24} {n:>6} messages");
+    }
+    if !run.marks.is_empty() {
+        let p = phases(&run);
+        let list: Vec<String> = p.iter().map(|(k, n)| format!("{n} {k}")).collect();
+        println!(
+            "  a collection episode ({} actions): frames {}; {} clouds of the simulator's particles",
+            run.actions.len(),
+            list.join(", "),
+            run.true_particles.len()
+        );
     }
     println!("  transitions:");
     for t in &run.transitions {
@@ -53,4 +64,13 @@ pub fn run(a: InspectArgs) -> Result<()> {
         println!("  the file was cut short (the run did not close it): {why}; everything before is above");
     }
     Ok(())
+}
+
+/// A collection episode's frames by phase (`robocook collect`).
+fn phases(run: &robocook_executive::record::Run) -> std::collections::BTreeMap<String, usize> {
+    let mut out = std::collections::BTreeMap::new();
+    for m in &run.marks {
+        *out.entry(m["phase"].as_str().unwrap_or("?").to_string()).or_default() += 1;
+    }
+    out
 }

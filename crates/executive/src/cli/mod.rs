@@ -1,5 +1,6 @@
 //! One module per subcommand.
 pub mod cell;
+pub mod collect;
 pub mod inspect;
 pub mod perceive;
 pub mod real_check;
