@@ -373,6 +373,161 @@ pub fn read_run(path: &Path) -> Result<Run, RecordError> {
     Ok(run)
 }
 
+/// A camera frame read back whole from a recording, with the robot's state and (in a collection episode) the mark
+/// recorded before it.
+#[derive(Clone, Debug)]
+pub struct RecordedFrame {
+    /// What the frame is (`robocook collect`'s `/collect/marks`), if marked.
+    pub mark: Option<serde_json::Value>,
+    /// The frame: every camera's images, intrinsics and pose; the robot's state recorded before it, if any.
+    pub frame: robocook_core::frame::CameraFrame,
+}
+
+/// Every camera frame of a recording, whole and in order: the images decoded, each camera's intrinsics (from its
+/// calibration) and pose (from `/tf`), the robot state and mark recorded before it. A camera's colour image begins a
+/// new frame when the frame being read has that camera already. Reads to where a file was cut short; a frame a cut
+/// left without all its parts is dropped.
+pub fn read_frames(path: &Path) -> Result<Vec<RecordedFrame>, RecordError> {
+    use robocook_core::frame::{CameraFrame, CameraIntrinsics, CameraView};
+    let io = |e: &dyn std::fmt::Display| RecordError::Io { path: path.to_path_buf(), reason: e.to_string() };
+    let bytes = std::fs::read(path).map_err(|e| io(&e))?;
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(io(&"not an MCAP file (no MCAP magic at its start)"));
+    }
+    #[derive(Default)]
+    struct Part {
+        color: Option<Vec<[u8; 3]>>,
+        depth: Option<Vec<u16>>,
+        intrinsics: Option<CameraIntrinsics>,
+        pose: Option<nalgebra::Isometry3<f32>>,
+    }
+    struct Open {
+        t_s: f64,
+        mark: Option<serde_json::Value>,
+        robot: Option<RobotSnapshot>,
+        cams: Vec<(String, Part)>,
+    }
+    let close = |o: Open, id: u64| -> Option<RecordedFrame> {
+        let views = o
+            .cams
+            .into_iter()
+            .map(|(name, p)| {
+                Some(CameraView {
+                    name,
+                    intrinsics: p.intrinsics?,
+                    world_from_camera: p.pose?,
+                    depth_mm: p.depth?,
+                    color: p.color?,
+                })
+            })
+            .collect::<Option<Vec<_>>>()?;
+        let frame = CameraFrame { timestamp_s: o.t_s, frame_id: id, views, robot: o.robot };
+        Some(RecordedFrame { mark: o.mark, frame })
+    };
+    let mut out = Vec::new();
+    let mut open: Option<Open> = None;
+    let (mut mark, mut robot) = (None, None);
+    let stream = mcap::MessageStream::new(&bytes).map_err(|e| io(&e))?;
+    for m in stream {
+        let Ok(m) = m else { break };
+        let topic = m.channel.topic.as_str();
+        let value: serde_json::Value = serde_json::from_slice(&m.data).map_err(|e| io(&e))?;
+        let t_s = m.log_time as f64 * 1e-9;
+        let mut cam_part = |cam: &str, f: &mut dyn FnMut(&mut Part)| {
+            if let Some(o) = open.as_mut()
+                && let Some((_, p)) = o.cams.iter_mut().find(|(n, _)| n == cam)
+            {
+                f(p);
+            }
+        };
+        match topic {
+            MARKS => mark = Some(value),
+            ROBOT => robot = Some(robot_of(&value).ok_or_else(|| io(&format!("a bad robot state: {value}")))?),
+            TF => {
+                let cam = value["child_frame_id"].as_str().unwrap_or_default().to_string();
+                let (p, q) = (&value["translation"], &value["rotation"]);
+                let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(0.0) as f32;
+                let pose = nalgebra::Isometry3::from_parts(
+                    nalgebra::Translation3::new(f(p, "x"), f(p, "y"), f(p, "z")),
+                    nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                        f(q, "w"),
+                        f(q, "x"),
+                        f(q, "y"),
+                        f(q, "z"),
+                    )),
+                );
+                cam_part(&cam, &mut |part| part.pose = Some(pose));
+            }
+            t if t.starts_with("/camera/") => {
+                let (rest, kind) = t.rsplit_once('/').expect("a camera topic has a kind");
+                let cam = rest.trim_start_matches("/camera/").to_string();
+                match kind {
+                    "color" => {
+                        let starts = open.as_ref().is_none_or(|o| o.cams.iter().any(|(n, _)| *n == cam));
+                        if starts {
+                            if let Some(done) = open.take().and_then(|o| close(o, out.len() as u64)) {
+                                out.push(done);
+                            }
+                            open = Some(Open { t_s, mark: mark.take(), robot: robot.take(), cams: Vec::new() });
+                        }
+                        let png = png_of(&value).map_err(|e| io(&e))?;
+                        let img = image::load_from_memory(&png).map_err(|e| io(&e))?.into_rgb8();
+                        let color = img.pixels().map(|p| p.0).collect();
+                        let o = open.as_mut().expect("opened above");
+                        o.cams.push((cam, Part { color: Some(color), ..Part::default() }));
+                    }
+                    "depth" => {
+                        let png = png_of(&value).map_err(|e| io(&e))?;
+                        let depth = match image::load_from_memory(&png).map_err(|e| io(&e))? {
+                            image::DynamicImage::ImageLuma16(d) => d.into_raw(),
+                            other => return Err(io(&format!("{t}: depth must be 16-bit, got {:?}", other.color()))),
+                        };
+                        cam_part(&cam, &mut |part| part.depth = Some(depth.clone()));
+                    }
+                    "calibration" => {
+                        let k = &value["K"];
+                        let n = |v: &serde_json::Value| v.as_f64().unwrap_or(0.0) as f32;
+                        let intr = CameraIntrinsics {
+                            width: value["width"].as_u64().unwrap_or(0) as u32,
+                            height: value["height"].as_u64().unwrap_or(0) as u32,
+                            fx: n(&k[0]),
+                            fy: n(&k[4]),
+                            cx: n(&k[2]),
+                            cy: n(&k[5]),
+                        };
+                        cam_part(&cam, &mut |part| part.intrinsics = Some(intr));
+                    }
+                    _ => {}
+                }
+            }
+            _ => {}
+        }
+    }
+    if let Some(done) = open.take().and_then(|o| close(o, out.len() as u64)) {
+        out.push(done);
+    }
+    Ok(out)
+}
+
+fn png_of(value: &serde_json::Value) -> Result<Vec<u8>, base64::DecodeError> {
+    base64::engine::general_purpose::STANDARD.decode(value["data"].as_str().unwrap_or_default())
+}
+
+/// A robot state as [`Recorder::robot`] writes it.
+fn robot_of(v: &serde_json::Value) -> Option<RobotSnapshot> {
+    let f = |a: &serde_json::Value, k: usize| a.get(k).and_then(|x| x.as_f64()).map(|x| x as f32);
+    let (p, q) = (&v["ee_position"], &v["ee_orientation_xyzw"]);
+    let pose = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(f(p, 0)?, f(p, 1)?, f(p, 2)?),
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(f(q, 3)?, f(q, 0)?, f(q, 1)?, f(q, 2)?)),
+    );
+    let tool = match v["tool"].as_str() {
+        Some(name) => Some(robocook_core::ToolKind::from_name(name).ok()?),
+        None => None,
+    };
+    Some(RobotSnapshot { ee_pose: pose, gripper_width_m: v["gripper_width_m"].as_f64()? as f32, tool })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -431,6 +586,77 @@ mod tests {
         assert_eq!(run.particles.len(), 1);
         assert!((run.particles[0].0 - 5.0).abs() < 1e-9);
         assert_eq!(run.counts[PARTICLES], 1);
+    }
+
+    #[test]
+    fn frames_read_back_whole_with_their_marks_and_robot_states() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("episode.mcap");
+        let mut r = Recorder::create(&path).unwrap();
+        let view = |name: &str, shift: u16| robocook_core::frame::CameraView {
+            name: name.into(),
+            intrinsics: robocook_core::frame::CameraIntrinsics::d415(8, 4),
+            world_from_camera: nalgebra::Isometry3::new(
+                nalgebra::Vector3::new(0.1, 0.2, 0.3 + shift as f32 * 0.01),
+                nalgebra::Vector3::new(0.3, -0.2, 0.1),
+            ),
+            depth_mm: (0..32).map(|i| 400 + i * 9 + shift).collect(),
+            color: (0..32).map(|i| [i as u8, 2 * i as u8, shift as u8]).collect(),
+        };
+        let robot = RobotSnapshot {
+            ee_pose: nalgebra::Isometry3::translation(0.4, -0.05, 0.2),
+            gripper_width_m: 0.03,
+            tool: Some(ToolKind::GripperSymRod),
+        };
+        let frames: Vec<_> = (0..3u16)
+            .map(|k| robocook_core::frame::CameraFrame {
+                timestamp_s: k as f64,
+                frame_id: k as u64,
+                views: vec![view("cam0", k), view("cam1", 10 + k)],
+                robot: Some(robot.clone()),
+            })
+            .collect();
+        for (k, f) in frames.iter().enumerate() {
+            r.mark(0, if k == 0 { "start" } else { "during" }, k as u64, 0.002 * k as f32, k as f64).unwrap();
+            r.robot(&robot, k as f64).unwrap();
+            r.frame(&f.as_frame_ref(), k as f64).unwrap();
+            r.flush().unwrap(); // a chunk each, as a collection flushes after each action
+        }
+        r.finish().unwrap();
+        let got = read_frames(&path).unwrap();
+        assert_eq!(got.len(), 3);
+        for (k, (g, want)) in got.iter().zip(&frames).enumerate() {
+            assert_eq!(g.mark.as_ref().unwrap()["frame"], k as u64);
+            assert_eq!(g.frame.timestamp_s, want.timestamp_s);
+            let robot = g.frame.robot.as_ref().unwrap();
+            assert_eq!(robot.tool, Some(ToolKind::GripperSymRod));
+            assert!(
+                (robot.ee_pose.translation.vector - want.robot.as_ref().unwrap().ee_pose.translation.vector).norm()
+                    < 1e-6
+            );
+            for (a, b) in g.frame.views.iter().zip(&want.views) {
+                assert_eq!((&a.name, &a.depth_mm, &a.color), (&b.name, &b.depth_mm, &b.color));
+                assert_eq!(a.intrinsics, b.intrinsics);
+                assert!(
+                    (a.world_from_camera.translation.vector - b.world_from_camera.translation.vector).norm() < 1e-6
+                );
+                assert!(a.world_from_camera.rotation.angle_to(&b.world_from_camera.rotation) < 1e-5);
+            }
+        }
+        // a file cut short reads the whole frames before its cut, and drops the one it cut
+        let whole = std::fs::read(&path).unwrap();
+        let cut = dir.path().join("cut.mcap");
+        let mut counts = Vec::new();
+        for tenth in 1..10 {
+            std::fs::write(&cut, &whole[..whole.len() * tenth / 10]).unwrap();
+            let part = read_frames(&cut).unwrap();
+            for (a, b) in part.iter().zip(&got) {
+                assert_eq!(a.frame.views, b.frame.views);
+            }
+            counts.push(part.len());
+        }
+        assert!(counts.iter().any(|&n| n > 0 && n < 3), "{counts:?}");
+        assert!(counts.windows(2).all(|w| w[0] <= w[1]), "{counts:?}");
     }
 
     #[test]

@@ -492,6 +492,14 @@ fn collect_writes_one_episode_file_each_and_resumes_an_interrupted_collection() 
                 .collect();
             assert!(travel.windows(2).all(|w| w[1] > w[0]) && travel[0] > 0.0, "{travel:?}");
         }
+        // the frames read back whole, each after its mark, the press held
+        let frames = robocook_executive::record::read_frames(&out.join(format!("episode_{e:04}.mcap"))).unwrap();
+        assert_eq!(frames.len(), phases.len());
+        for (f, m) in frames.iter().zip(&run.marks) {
+            assert_eq!(f.mark.as_ref(), Some(m));
+            assert_eq!(f.frame.views.len(), 4);
+            assert_eq!(f.frame.robot.as_ref().and_then(|r| r.tool), Some(robocook_core::ToolKind::PressSquare));
+        }
         // the end seen twice with other camera noise: the same scene, other depth images
         let depth_of = |frame: usize| &run.images.iter().filter(|i| i.2 == "depth").nth(4 * frame).unwrap().3;
         let n = phases.len();
