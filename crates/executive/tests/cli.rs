@@ -531,3 +531,52 @@ fn collect_writes_one_episode_file_each_and_resumes_an_interrupted_collection() 
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("dynamics model"));
 }
+
+#[test]
+fn a_collected_episode_gives_one_sample_an_action_of_sixteen_perceived_keyframes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("press_square");
+    let o = robocook(&[
+        "collect",
+        "--tool",
+        "press_square",
+        "--episodes",
+        "1",
+        "--sequences",
+        "2",
+        "--dx",
+        "0.006",
+        "--camera-size",
+        "160x90",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let episode = out.join("episode_0000.mcap");
+    let params = robocook_perception::PerceptionParams::default();
+    let samples = robocook_executive::dataset::episode_samples(&episode, 16, &params).unwrap();
+    let run = robocook_executive::record::read_run(&episode).unwrap();
+    assert_eq!(samples.len(), 2);
+    for (k, s) in samples.iter().enumerate() {
+        assert_eq!(s.sequence, k);
+        assert_eq!(s.action.tool, robocook_core::ToolKind::PressSquare);
+        let recorded: Vec<f32> =
+            run.actions[k]["params"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap() as f32).collect();
+        assert_eq!(s.action.params, recorded);
+        assert_eq!((s.particles.len(), s.tool_particles.len(), s.travel_m.len(), s.frames.len()), (16, 16, 16, 16));
+        assert!(s.particles.iter().all(|p| p.len() == 300) && s.end_again.len() == 300);
+        assert!(s.tool_particles.iter().all(|p| !p.is_empty()));
+        // from the action's start to its end, spaced by the tool's travel
+        assert_eq!(s.travel_m[0], 0.0);
+        assert!(s.travel_m.windows(2).all(|w| w[1] >= w[0]) && s.travel_m[15] > 0.01, "{:?}", s.travel_m);
+        assert!(s.frames.windows(2).all(|w| w[1] >= w[0]), "{:?}", s.frames);
+        let steps: Vec<f32> = s.travel_m.windows(2).map(|w| w[1] - w[0]).collect();
+        let mean = s.travel_m[15] / 15.0;
+        assert!(steps.iter().all(|d| (d - mean).abs() < mean), "uneven keyframes: {steps:?}");
+        // the ground truth at the end, the whole dough
+        assert_eq!(s.true_end.as_ref().map(Vec::len), Some(run.true_particles[0].1.len()));
+    }
+    // the second action starts where the first ended
+    assert_eq!(samples[1].frames[0], samples[0].frames[15]);
+    assert_eq!(samples[1].particles[0].len(), 300);
+}

@@ -300,14 +300,17 @@ fn episode(
         let params = draw_action(&cell, tool, &mut rng, &mut written.redrawn)?;
         // frames along the action, each time the tool has moved a frame step since the last; kept until the action
         // is done (an action the arm cannot finish is not recorded)
-        let mut last = tool_points(&cell.rigid);
+        // from the first step in reach of the dough (the arm travels to it first, the dough not simulated)
+        let mut last: Option<Vec<nalgebra::Point3<f32>>> = None;
         let (mut travel, mut since) = (0.0f32, 0.0f32);
         let mut during = Vec::new();
         let mut id = frame_id;
         let done = cell.act(&params, |rigid, dough| {
             let now = tool_points(rigid);
-            let moved = now.iter().zip(&last).map(|(p, q)| (p - q).norm()).sum::<f32>() / now.len().max(1) as f32;
-            last = now;
+            let moved = last.as_ref().map_or(0.0, |last| {
+                now.iter().zip(last).map(|(p, q)| (p - q).norm()).sum::<f32>() / now.len().max(1) as f32
+            });
+            last = Some(now);
             travel += moved;
             since += moved;
             if since >= settings.frame_step_m {
