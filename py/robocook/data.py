@@ -64,6 +64,21 @@ def read_run(path: str | os.PathLike) -> Run:
                images=list(images))
 
 
+def episode_samples(path: str | os.PathLike, keyframes: int = 16,
+                    params: dict | None = None) -> list[dict]:
+    """A collection episode's training samples for a dynamics model (an episode of ``robocook collect``), one dict
+    an action: ``sequence``, ``tool``, ``params`` (the action), ``travel_m`` (K,) the tool's travel at each keyframe,
+    ``frames`` (K,) the recorded frame numbers, ``particles`` (K, 300, 3) float32 the dough perceived at each of the
+    ``keyframes`` keyframes (spaced by equal tool travel, the action's start and end included), ``tool_particles`` (a
+    list of K (M, 3) arrays), ``end_again`` (300, 3) the end perceived from its second frame (other camera noise:
+    the floor of the accuracy table) and ``true_end`` (the simulator's particles at the end, for evaluation only, or
+    None). ``params`` overrides perception parameters by name. Raises ``OSError`` for a missing file,
+    :class:`robocook.DataError` for one that is not an episode and :class:`robocook.PerceptionFailed` for a frame
+    perception cannot read."""
+    return _native.episode_samples(os.fspath(path), int(keyframes),
+                                   None if params is None else json.dumps(params))
+
+
 class Recorder:
     """Writes a recording at ``path`` (replaced if it exists). Use as a context manager, or call :meth:`close`.
     Each record is flushed to disk as it is written, so a recorder never closed (the process killed) leaves a file

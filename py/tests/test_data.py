@@ -89,3 +89,53 @@ def test_bad_files_and_arguments_are_clear_errors(tmp_path):
     rec.close()
     with pytest.raises(ValueError, match="closed"):
         rec.particles(_cloud(10, 0.0), 0.0)
+
+
+def _robocook_binary():
+    """The ``robocook`` program: $ROBOCOOK_BIN, or the one ``cargo test`` / ``cargo build`` left in target/."""
+    import os
+    from pathlib import Path
+    if os.environ.get("ROBOCOOK_BIN"):
+        return Path(os.environ["ROBOCOOK_BIN"])
+    root = Path(__file__).resolve().parents[2]
+    for profile in ("release", "debug"):
+        p = root / "target" / profile / "robocook"
+        if p.is_file():
+            return p
+    return None
+
+
+def test_a_collected_episode_becomes_samples_of_sixteen_perceived_keyframes(tmp_path):
+    import subprocess
+    binary = _robocook_binary()
+    if binary is None:
+        pytest.skip("no robocook binary (run cargo build first, or set ROBOCOOK_BIN)")
+    out = tmp_path / "press_square"
+    subprocess.run([str(binary), "collect", "--tool", "press_square", "--episodes", "1", "--sequences", "2",
+                    "--dx", "0.006", "--camera-size", "160x90", "--out", str(out)], check=True, capture_output=True)
+    episode = out / "episode_0000.mcap"
+    samples = data.episode_samples(episode)
+    run = data.read_run(episode)
+    assert len(samples) == 2
+    for k, s in enumerate(samples):
+        assert s["sequence"] == k and s["tool"] == "press_square"
+        np.testing.assert_allclose(s["params"], run.actions[k]["params"], rtol=1e-6)
+        assert s["particles"].shape == (16, 300, 3) and s["particles"].dtype == np.float32
+        assert len(s["tool_particles"]) == 16 and all(t.shape[1] == 3 and len(t) > 0 for t in s["tool_particles"])
+        assert s["travel_m"][0] == 0.0 and np.all(np.diff(s["travel_m"]) >= 0) and s["travel_m"][-1] > 0.01
+        assert s["end_again"].shape == (300, 3)
+        assert s["true_end"].shape == run.true_particles[0].shape
+    # the marks name every frame; the images are there, four cameras' colour and depth each
+    assert len(run.images) == 8 * len(run.marks)
+    # bad arguments and files
+    with pytest.raises(ValueError):
+        data.episode_samples(episode, keyframes=1)
+    with pytest.raises(OSError):
+        data.episode_samples(tmp_path / "missing.mcap")
+    with pytest.raises(ValueError, match="perception parameters"):
+        data.episode_samples(episode, params={"no_such_parameter": 1})
+    not_episode = tmp_path / "run.mcap"
+    with data.Recorder(not_episode) as rec:
+        rec.particles(_cloud(300, 0.0), 0.0)
+    with pytest.raises(robocook.DataError, match="not a collection episode"):
+        data.episode_samples(not_episode)

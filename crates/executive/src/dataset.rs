@@ -91,6 +91,9 @@ pub fn episode_samples(path: &Path, keyframes: usize, params: &PerceptionParams)
     let malformed = |reason: String| DatasetError::Malformed { episode: episode.clone(), reason };
     let run = read_run(path)?;
     let frames = read_frames(path)?;
+    if frames.is_empty() {
+        return Err(malformed("no camera frames: not a collection episode (robocook collect)".into()));
+    }
     let mut samples = Vec::new();
     let mut start: Option<usize> = None;
     let mut during: Vec<usize> = Vec::new();

@@ -1,9 +1,9 @@
 //! Bindings of the executive's recordings (`robocook-executive::record`): read a run's MCAP file, or write one from
 //! Python (particles, robot states and actions on the same topics and schemas, so Foxglove and `robocook inspect`
 //! show it alike).
-use crate::{DataError, points_arg, to_numpy};
+use crate::{DataError, params_arg, perception_err, points_arg, to_numpy};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
-use numpy::{PyArray1, PyArray2};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use robocook_core::frame::RobotSnapshot;
@@ -54,6 +54,51 @@ pub fn read_run<'py>(py: Python<'py>, path: &str) -> PyResult<ReadRun<'py>> {
         .map(|(t, cam, kind, png)| (*t, cam.clone(), kind.clone(), pyo3::types::PyBytes::new(py, png)))
         .collect();
     Ok((meta.to_string(), times, clouds, true_times, true_clouds, images))
+}
+
+/// A collection episode's training samples (`robocook_executive::dataset::episode_samples`), one dict an action:
+/// `sequence`, `tool`, `params`, `travel_m` (K,), `frames` (K,), `particles` (K, N, 3), `tool_particles` (a list of K
+/// (M, 3) arrays), `end_again` (N, 3) and `true_end` ((P, 3) or None). The GIL is released while it perceives.
+#[pyfunction]
+#[pyo3(signature = (path, keyframes=16, params_json=None))]
+pub fn episode_samples<'py>(
+    py: Python<'py>,
+    path: &str,
+    keyframes: usize,
+    params_json: Option<&str>,
+) -> PyResult<Vec<Bound<'py, pyo3::types::PyDict>>> {
+    use pyo3::types::PyDictMethods;
+    use robocook_executive::dataset::{DatasetError, episode_samples as samples};
+    if !std::path::Path::new(path).is_file() {
+        return Err(PyOSError::new_err(format!("{path}: no such file")));
+    }
+    if keyframes < 2 {
+        return Err(PyValueError::new_err(format!("keyframes: at least 2 (the start and the end), got {keyframes}")));
+    }
+    let params = params_arg(params_json)?;
+    let got = py.detach(|| samples(std::path::Path::new(path), keyframes, &params)).map_err(|e| match e {
+        DatasetError::Record(e) => record_err(e),
+        DatasetError::Perception { source, .. } => perception_err(source),
+        other => DataError::new_err(other.to_string()),
+    })?;
+    got.iter()
+        .map(|s| {
+            let d = pyo3::types::PyDict::new(py);
+            d.set_item("sequence", s.sequence)?;
+            d.set_item("tool", s.action.tool.name())?;
+            d.set_item("params", s.action.params.clone())?;
+            d.set_item("travel_m", PyArray1::from_vec(py, s.travel_m.clone()))?;
+            d.set_item("frames", PyArray1::from_vec(py, s.frames.clone()))?;
+            let n = s.particles.first().map_or(0, Vec::len);
+            let flat: Vec<f32> = s.particles.iter().flatten().flat_map(|p| [p.x, p.y, p.z]).collect();
+            d.set_item("particles", PyArray1::from_vec(py, flat).reshape([s.particles.len(), n, 3])?)?;
+            let tools = s.tool_particles.iter().map(|t| to_numpy(py, t)).collect::<PyResult<Vec<_>>>()?;
+            d.set_item("tool_particles", tools)?;
+            d.set_item("end_again", to_numpy(py, &s.end_again)?)?;
+            d.set_item("true_end", s.true_end.as_ref().map(|t| to_numpy(py, t)).transpose()?)?;
+            Ok(d)
+        })
+        .collect()
 }
 
 /// Writes a recording (`robocook.data.Recorder`). Each record is flushed to disk as it is written, so a recorder
@@ -149,6 +194,7 @@ impl PyRecorder {
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_run, m)?)?;
+    m.add_function(wrap_pyfunction!(episode_samples, m)?)?;
     m.add("Recorder", m.py().get_type::<PyRecorder>())?;
     Ok(())
 }
