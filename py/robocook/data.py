@@ -79,6 +79,57 @@ def episode_samples(path: str | os.PathLike, keyframes: int = 16,
                                    None if params is None else json.dumps(params))
 
 
+def build_dataset(collect_dir: str | os.PathLike, out_dir: str | os.PathLike, *, keyframes: int = 16,
+                  split: tuple[float, float, float] = (0.8, 0.1, 0.1), seed: int = 0,
+                  params: dict | None = None) -> dict:
+    """A dynamics model's dataset from a collection (the episodes ``robocook collect --out COLLECT_DIR`` wrote):
+    each episode's samples (:func:`episode_samples`) as ``OUT_DIR/{train,valid,test}/episode_NNNN_action_K.npz``
+    (``particles``, ``tool_particles`` (K, M, 3), ``travel_m``, ``frames``, ``params``, ``end_again``, ``true_end``),
+    the episodes split at random (``seed``) in the proportions ``split``, whole episodes to one part, and
+    ``OUT_DIR/dataset.json`` listing which episodes went where. Returns that index. An episode whose samples are all
+    written is marked done (``episode_NNNN.done``) and kept, so an interrupted build resumes."""
+    collect_dir, out_dir = os.fspath(collect_dir), os.fspath(out_dir)
+    if len(split) != 3 or min(split) < 0 or not np.isclose(sum(split), 1.0):
+        raise ValueError(f"split: three shares summing to 1, got {split}")
+    names = sorted(f for f in os.listdir(collect_dir) if f.startswith("episode_") and f.endswith(".mcap"))
+    if not names:
+        from robocook import DataError
+        raise DataError(f"{collect_dir}: no episode_NNNN.mcap (collect with robocook collect first)")
+    order = np.random.default_rng(seed).permutation(len(names))
+    n_train = int(round(split[0] * len(names)))
+    n_valid = int(round(split[1] * len(names)))
+    parts = {"train": [], "valid": [], "test": []}
+    for rank, i in enumerate(order):
+        part = "train" if rank < n_train else "valid" if rank < n_train + n_valid else "test"
+        parts[part].append(names[i])
+    index = {"collect_dir": collect_dir, "keyframes": int(keyframes), "seed": int(seed), "split": list(split),
+             "episodes": {k: sorted(v) for k, v in parts.items()}, "samples": {k: 0 for k in parts}}
+    for part, episodes in parts.items():
+        os.makedirs(os.path.join(out_dir, part), exist_ok=True)
+        for name in sorted(episodes):
+            stem = name[: -len(".mcap")]
+            marker = os.path.join(out_dir, part, stem + ".done")
+            if os.path.exists(marker):
+                with open(marker) as f:
+                    index["samples"][part] += int(f.read())
+                continue
+            samples = episode_samples(os.path.join(collect_dir, name), keyframes, params)
+            for s in samples:
+                path = os.path.join(out_dir, part, f"{stem}_action_{s['sequence']}.npz")
+                tmp = path + ".partial.npz"
+                np.savez(tmp, particles=s["particles"], tool_particles=np.stack(s["tool_particles"]),
+                         travel_m=s["travel_m"], frames=s["frames"], params=np.asarray(s["params"], np.float32),
+                         tool=s["tool"], end_again=s["end_again"],
+                         true_end=s["true_end"] if s["true_end"] is not None else np.zeros((0, 3), np.float32))
+                os.replace(tmp, path)
+            with open(marker, "w") as f:
+                f.write(str(len(samples)))
+            index["samples"][part] += len(samples)
+    with open(os.path.join(out_dir, "dataset.json"), "w") as f:
+        json.dump(index, f, indent=1)
+    return index
+
+
 class Recorder:
     """Writes a recording at ``path`` (replaced if it exists). Use as a context manager, or call :meth:`close`.
     Each record is flushed to disk as it is written, so a recorder never closed (the process killed) leaves a file

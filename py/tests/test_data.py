@@ -139,3 +139,35 @@ def test_a_collected_episode_becomes_samples_of_sixteen_perceived_keyframes(tmp_
         rec.particles(_cloud(300, 0.0), 0.0)
     with pytest.raises(robocook.DataError, match="not a collection episode"):
         data.episode_samples(not_episode)
+
+
+def test_a_collection_becomes_a_dataset_split_by_episode_and_resumes(tmp_path):
+    import json
+    import subprocess
+    binary = _robocook_binary()
+    if binary is None:
+        pytest.skip("no robocook binary (run cargo build first, or set ROBOCOOK_BIN)")
+    collect = tmp_path / "press_square"
+    subprocess.run([str(binary), "collect", "--tool", "press_square", "--episodes", "3", "--sequences", "1",
+                    "--dx", "0.006", "--camera-size", "160x90", "--out", str(collect)], check=True,
+                   capture_output=True)
+    out = tmp_path / "dataset"
+    index = data.build_dataset(collect, out, split=(0.34, 0.33, 0.33), seed=1)
+    parts = index["episodes"]
+    assert sorted(sum(parts.values(), [])) == [f"episode_{e:04d}.mcap" for e in range(3)]
+    assert all(len(v) == 1 for v in parts.values())  # whole episodes, one to each part
+    assert index["samples"] == {"train": 1, "valid": 1, "test": 1}
+    assert json.loads((out / "dataset.json").read_text()) == index
+    for part, (episode,) in parts.items():
+        sample = np.load(out / part / episode.replace(".mcap", "_action_0.npz"))
+        assert sample["particles"].shape == (16, 300, 3)
+        assert sample["tool_particles"].shape[0] == 16 and sample["travel_m"][0] == 0.0
+        assert str(sample["tool"]) == "press_square" and sample["params"].shape == (3,)
+    # built again: every episode is marked done and kept as it was
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*.npz")}
+    assert data.build_dataset(collect, out, split=(0.34, 0.33, 0.33), seed=1) == index
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*.npz")} == before
+    with pytest.raises(ValueError, match="split"):
+        data.build_dataset(collect, out, split=(0.5, 0.6, 0.1))
+    with pytest.raises(robocook.DataError, match="no episode"):
+        data.build_dataset(tmp_path / "dataset", tmp_path / "x")
