@@ -98,21 +98,25 @@ def _robocook_binary():
     if os.environ.get("ROBOCOOK_BIN"):
         return Path(os.environ["ROBOCOOK_BIN"])
     root = Path(__file__).resolve().parents[2]
-    for profile in ("release", "debug"):
-        p = root / "target" / profile / "robocook"
-        if p.is_file():
-            return p
-    return None
+    built = [p for p in (root / "target" / profile / "robocook" for profile in ("debug", "release")) if p.is_file()]
+    return max(built, key=lambda p: p.stat().st_mtime) if built else None  # the newer, not a stale one
 
 
-def test_a_collected_episode_becomes_samples_of_sixteen_perceived_keyframes(tmp_path):
+def _collect_presses(out, episodes, sequences):
+    """Collects press_square episodes into ``out`` with the robocook program (6 mm cells, 160x90 cameras: enough
+    for perception); skips the test without the program."""
     import subprocess
     binary = _robocook_binary()
     if binary is None:
         pytest.skip("no robocook binary (run cargo build first, or set ROBOCOOK_BIN)")
+    subprocess.run([str(binary), "collect", "--tool", "press_square", "--episodes", str(episodes), "--sequences",
+                    str(sequences), "--dx", "0.006", "--camera-size", "160x90", "--out", str(out)], check=True,
+                   capture_output=True)
+
+
+def test_a_collected_episode_becomes_samples_of_sixteen_perceived_keyframes(tmp_path):
     out = tmp_path / "press_square"
-    subprocess.run([str(binary), "collect", "--tool", "press_square", "--episodes", "1", "--sequences", "2",
-                    "--dx", "0.006", "--camera-size", "160x90", "--out", str(out)], check=True, capture_output=True)
+    _collect_presses(out, episodes=1, sequences=2)
     episode = out / "episode_0000.mcap"
     samples = data.episode_samples(episode)
     run = data.read_run(episode)
@@ -143,14 +147,8 @@ def test_a_collected_episode_becomes_samples_of_sixteen_perceived_keyframes(tmp_
 
 def test_a_collection_becomes_a_dataset_split_by_episode_and_resumes(tmp_path):
     import json
-    import subprocess
-    binary = _robocook_binary()
-    if binary is None:
-        pytest.skip("no robocook binary (run cargo build first, or set ROBOCOOK_BIN)")
     collect = tmp_path / "press_square"
-    subprocess.run([str(binary), "collect", "--tool", "press_square", "--episodes", "3", "--sequences", "1",
-                    "--dx", "0.006", "--camera-size", "160x90", "--out", str(collect)], check=True,
-                   capture_output=True)
+    _collect_presses(collect, episodes=3, sequences=1)
     out = tmp_path / "dataset"
     index = data.build_dataset(collect, out, split=(0.34, 0.33, 0.33), seed=1)
     parts = index["episodes"]

@@ -319,13 +319,20 @@ impl Run {
     }
 }
 
-/// Reads a recording, to its end or to where it was cut short.
-pub fn read_run(path: &Path) -> Result<Run, RecordError> {
+/// A recording's bytes, refused unless it starts as an MCAP file.
+fn read_mcap(path: &Path) -> Result<Vec<u8>, RecordError> {
     let io = |e: &dyn std::fmt::Display| RecordError::Io { path: path.to_path_buf(), reason: e.to_string() };
     let bytes = std::fs::read(path).map_err(|e| io(&e))?;
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(io(&"not an MCAP file (no MCAP magic at its start)"));
     }
+    Ok(bytes)
+}
+
+/// Reads a recording, to its end or to where it was cut short.
+pub fn read_run(path: &Path) -> Result<Run, RecordError> {
+    let io = |e: &dyn std::fmt::Display| RecordError::Io { path: path.to_path_buf(), reason: e.to_string() };
+    let bytes = read_mcap(path)?;
     let mut run = Run::default();
     let stream = mcap::MessageStream::new(&bytes).map_err(|e| io(&e))?;
     for m in stream {
@@ -390,10 +397,7 @@ pub struct RecordedFrame {
 pub fn read_frames(path: &Path) -> Result<Vec<RecordedFrame>, RecordError> {
     use robocook_core::frame::{CameraFrame, CameraIntrinsics, CameraView};
     let io = |e: &dyn std::fmt::Display| RecordError::Io { path: path.to_path_buf(), reason: e.to_string() };
-    let bytes = std::fs::read(path).map_err(|e| io(&e))?;
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(io(&"not an MCAP file (no MCAP magic at its start)"));
-    }
+    let bytes = read_mcap(path)?;
     #[derive(Default)]
     struct Part {
         color: Option<Vec<[u8; 3]>>,
@@ -482,7 +486,8 @@ pub fn read_frames(path: &Path) -> Result<Vec<RecordedFrame>, RecordError> {
                             image::DynamicImage::ImageLuma16(d) => d.into_raw(),
                             other => return Err(io(&format!("{t}: depth must be 16-bit, got {:?}", other.color()))),
                         };
-                        cam_part(&cam, &mut |part| part.depth = Some(depth.clone()));
+                        let mut depth = Some(depth);
+                        cam_part(&cam, &mut |part| part.depth = depth.take());
                     }
                     "calibration" => {
                         let k = &value["K"];
