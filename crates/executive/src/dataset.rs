@@ -49,7 +49,9 @@ pub struct Sample {
     pub frames: Vec<u64>,
     /// The perceived dough at each keyframe (`n_particles` each, 300 by default), world, m.
     pub particles: Vec<Vec<Point3<f32>>>,
-    /// The held tool's particles at each keyframe, world, m.
+    /// The held tool's particles at each keyframe, world, m. The first and last keyframes' are the tool where its
+    /// motion near the dough begins and ends (the first and last frames during the action), not where the start
+    /// and end frames saw it (on its way, lifted clear).
     pub tool_particles: Vec<Vec<Point3<f32>>>,
     /// The action's end perceived again from the second frame of it (other camera noise and sampling seed): with
     /// the last keyframe, two independent observations of one result.
@@ -153,14 +155,32 @@ pub fn episode_samples(path: &Path, keyframes: usize, params: &PerceptionParams)
                 // every frame of the action in order, so that the frame-consistency rule (the previous particles
                 // kept while the tool does not touch the dough) compares with the frame before, not the keyframe
                 let mut seen = std::collections::BTreeMap::new();
-                for &j in &chain {
+                let (mut first_tool, mut last_tool) = (None, None);
+                for (c, &j) in chain.iter().enumerate() {
                     let p = perceive(j, &mut perception)?;
+                    if c == 1 {
+                        first_tool = Some(p.tool_particles.clone());
+                    }
+                    if c >= 1 && c + 2 == chain.len() {
+                        last_tool = Some(p.tool_particles.clone());
+                    }
                     if picked.contains(&j) {
                         seen.insert(j, p);
                     }
                 }
-                let (particles, tool_particles): (Vec<_>, Vec<_>) =
+                let (particles, mut tool_particles): (Vec<_>, Vec<_>) =
                     picked.iter().map(|j| (seen[j].particles.clone(), seen[j].tool_particles.clone())).unzip();
+                // The start frame shows the dough before the action with the tool wherever it was then (lifted
+                // off the last action, or still on its way), and the end frame the dough after it with the tool
+                // lifted clear: the first and last keyframes take the tool where its motion near the dough begins
+                // and ends, the first and last frames during the action (frames are taken while the dough is in
+                // the tool's reach), so that the keyframes' tool motion is the motion that shaped the dough.
+                if let (Some(tool), Some(k0)) = (first_tool, tool_particles.first_mut()) {
+                    *k0 = tool;
+                }
+                if let (Some(tool), Some(k1)) = (last_tool, tool_particles.last_mut()) {
+                    *k1 = tool;
+                }
                 let mut fresh = Perception::new(params.clone()).expect("checked above");
                 let end_again = perceive(i, &mut fresh)?.particles;
                 let t_end = frames[e].frame.timestamp_s;

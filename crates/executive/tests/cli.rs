@@ -573,9 +573,23 @@ fn a_collected_episode_gives_one_sample_an_action_of_sixteen_perceived_keyframes
         let steps: Vec<f32> = s.travel_m.windows(2).map(|w| w[1] - w[0]).collect();
         let mean = s.travel_m[15] / 15.0;
         assert!(steps.iter().all(|d| (d - mean).abs() < mean), "uneven keyframes: {steps:?}");
+        // the tool moves no further between keyframes than its travel: also from the first keyframe and to the last,
+        // whose tool is where its motion near the dough begins and ends, not where the start and end frames saw it
+        for k in 0..15 {
+            let (a, b) = (&s.tool_particles[k], &s.tool_particles[k + 1]);
+            let moved = a.iter().zip(b).map(|(p, q)| (p - q).norm()).sum::<f32>() / a.len() as f32;
+            assert!(
+                moved <= s.travel_m[k + 1] - s.travel_m[k] + 1e-4,
+                "keyframe {k}: moved {moved} m, {:?}",
+                s.travel_m
+            );
+        }
         // the ground truth at the end, the whole dough
         assert_eq!(s.true_end.as_ref().map(Vec::len), Some(run.true_particles[0].1.len()));
     }
+    // the pressed dough is perceived afresh while the tool is at it (the frame-consistency rule keeps the previous
+    // particles only while the tool is over a centimetre from the dough's hull)
+    assert!(samples.iter().any(|s| s.particles[15] != s.particles[0]), "no action changed the perceived dough");
     // the second action starts where the first ended
     assert_eq!(samples[1].frames[0], samples[0].frames[15]);
     assert_eq!(samples[1].particles[0].len(), 300);
