@@ -1,5 +1,5 @@
 # Mirrors CI locally. `make ci` is what .ci/run does; `make lint` adds fmt and clippy.
-.PHONY: ci test run lint bench docs
+.PHONY: ci test run lint bench docs train-dynamics
 ci test:
 	bash scripts/test.sh
 run:
@@ -8,9 +8,12 @@ lint:
 	cargo fmt --all --check
 	cargo clippy --workspace --exclude robocook-pybridge --all-targets -- -D warnings
 	cargo clippy -p robocook-pybridge -- -D warnings
+train-dynamics:
+	bash scripts/train_dynamics.sh
 docs:
 	cargo doc --workspace --exclude robocook-pybridge --no-deps
 bench:
 	bash bench/perception.sh
 	bash bench/graph.sh
 	bash bench/mpm.sh
+	bash bench/dynamics.sh

@@ -11,6 +11,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA="${ROBOCOOK_REAL_DATA:-../shared/data/robocook-real}"
 STAGE="${1:-dumpling/000}"
+source scripts/env.sh
 cargo build --release -q -p robocook-executive
 mkdir -p out
 ./target/release/robocook perceive "$DATA/$STAGE/raw_4096_rgb.ply" \

@@ -5,6 +5,8 @@
 //! ([`dumpling`]: the knife's cut for the skin's volume).
 #![warn(missing_docs)]
 pub mod dumpling;
+#[cfg(feature = "gnn")]
+pub mod gnn;
 
 use nalgebra::Point3;
 use robocook_core::{Action, ToolKind};

@@ -225,6 +225,23 @@ fn tool_names() -> Vec<&'static str> {
     ToolKind::ALL.iter().map(|t| t.name()).collect()
 }
 
+/// What a dynamics model needs to know of a tool: `category` ("gripper", "press", "punch", "roller", ...), the
+/// particle count of each part in the order perception and the dataset list them (`part_sizes`, two fingers for a
+/// gripper), `dough_radius_m` (the tool-to-dough edge radius of the GNN's graph, 0 for tools without a model) and
+/// `params` (the action parameters' names).
+#[pyfunction]
+fn tool_info<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
+    let kind = ToolKind::from_name(name).map_err(core_err)?;
+    let spec = robocook_core::tool::tool_spec(kind);
+    let d = PyDict::new(py);
+    d.set_item("name", kind.name())?;
+    d.set_item("category", format!("{:?}", kind.category()).to_lowercase())?;
+    d.set_item("part_sizes", spec.parts.iter().map(|p| p.particles.len()).collect::<Vec<_>>())?;
+    d.set_item("dough_radius_m", spec.dough_radius_m)?;
+    d.set_item("params", spec.action_space.params.iter().map(|p| p.name).collect::<Vec<_>>())?;
+    Ok(d)
+}
+
 /// The default perception parameters as JSON.
 #[pyfunction]
 fn default_perception_params_json() -> String {
@@ -244,6 +261,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(chamfer, m)?)?;
     m.add_function(wrap_pyfunction!(emd, m)?)?;
     m.add_function(wrap_pyfunction!(tool_names, m)?)?;
+    m.add_function(wrap_pyfunction!(tool_info, m)?)?;
     m.add_function(wrap_pyfunction!(default_perception_params_json, m)?)?;
     graph::register(m)?;
     sim::register(m)?;

@@ -1,0 +1,169 @@
+"""Shipped dynamics models: a TorchScript file and its model card (JSON) in ``models/dynamics/``.
+
+The card says which tool the weights are for, the network's configuration, the input contract that ``robocook-planner``
+(Rust, through ``tch``) and :class:`Dynamics` (Python) both follow, how the weights were trained (data, settings,
+cost) and their accuracy. It also holds the weights' SHA-256, so that a card and a weights file that do not belong
+together are refused rather than run.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from robocook._native import RobocookError
+
+CARD_FORMAT = "robocook-dynamics/1"
+
+INPUT_CONTRACT = {
+    "forward": "forward(dough, dough_normals, tool, tool_disp, edge_index) -> dough after the step",
+    "dough": "(B, n_dough, 3) float32, world frame, m",
+    "dough_normals": "(B, n_dough, 3) float32, outward unit normals of dough (robocook-graph normals, "
+                     "normal_radius_m, normal_k)",
+    "tool": "(B, n_tool, 3) float32: the tool's particles at the step's END, parts in part_sizes order",
+    "tool_disp": "(B, n_tool, 3 t) float32: the tool's t per-keyframe displacements over the step, oldest first",
+    "edge_index": "(2, E) int64: senders, receivers over nodes b * (n_dough + n_tool) + i (dough first, then tool); "
+                  "robocook-graph radius_graph_batch with dough_radius_m, tool_radius_m, max_tool_neighbors, "
+                  "self-loops, built with the tool at its end-of-step pose",
+    "rollout": "one step jumps t keyframes; an action is 15 keyframe intervals (15 / t steps); normals and graph "
+               "are rebuilt from each prediction",
+}
+
+
+class ModelError(RobocookError):
+    """A model file or its card is missing, corrupt, or they do not belong together."""
+
+
+def models_dir() -> Path:
+    """Where shipped models live: ``$ROBOCOOK_MODELS`` if set, else the repository's ``models/``."""
+    env = os.environ.get("ROBOCOOK_MODELS")
+    return Path(env) if env else Path(__file__).resolve().parents[3] / "models"
+
+
+def sha256(path: str | os.PathLike) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def export(model, config, out_dir: str | os.PathLike, **card_fields) -> Path:
+    """Write ``model`` (a :class:`~robocook.models.dynamics.DynamicsGNN`) as TorchScript ``OUT_DIR/<tool>.pt`` and
+    its card ``OUT_DIR/<tool>.json`` (``card_fields`` added: data, training, metrics...). Returns the card's path."""
+    import torch
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    weights = out_dir / f"{config.tool}.pt"
+    with warnings.catch_warnings():
+        # torch 2.13 marks TorchScript deprecated; it is still what libtorch (tch, the Rust side) loads
+        warnings.simplefilter("ignore", DeprecationWarning)
+        scripted = torch.jit.script(model.eval())
+    tmp = weights.with_suffix(".pt.partial")
+    scripted.save(str(tmp))
+    os.replace(tmp, weights)
+    card = {"format": CARD_FORMAT, "tool": config.tool, "weights": weights.name, "sha256": sha256(weights),
+            "config": config.to_dict(), "input_contract": INPUT_CONTRACT}
+    card.update(card_fields)
+    path = out_dir / f"{config.tool}.json"
+    path.write_text(json.dumps(card, indent=1) + "\n")
+    return path
+
+
+class Dynamics:
+    """A loaded dynamics model: :meth:`rollout` predicts the dough over an action."""
+
+    def __init__(self, module, config, card: dict):
+        self.module = module
+        self.config = config
+        self.card = card
+
+    @property
+    def tool(self) -> str:
+        return self.config.tool
+
+    def rollout(self, dough: np.ndarray, tool: np.ndarray) -> np.ndarray:
+        """dough (N, 3) or (B, N, 3) float32 at the first keyframe; tool (K, M, 3) or (B, K, M, 3), the tool's
+        particles at that keyframe and each later one (K = S t + 1; 16 for a whole action). Returns the S predicted
+        doughs (S, N, 3) or (B, S, N, 3), numpy."""
+        import torch
+
+        from robocook.models.dynamics import rollout
+
+        dough = np.asarray(dough)
+        tool = np.asarray(tool)
+        single = dough.ndim == 2
+        if single:
+            dough, tool = dough[None], tool[None]
+        c = self.config
+        if dough.ndim != 3 or dough.shape[1:] != (c.n_dough, 3):
+            raise ValueError(f"dough: ({c.n_dough}, 3) or (B, {c.n_dough}, 3) expected, got {dough.shape}")
+        if tool.ndim != 4 or tool.shape[0] != dough.shape[0] or tool.shape[2:] != (c.n_tool, 3):
+            raise ValueError(f"tool: (K, {c.n_tool}, 3) or (B, K, {c.n_tool}, 3) expected, got {tool.shape}")
+        if not (np.isfinite(dough).all() and np.isfinite(tool).all()):
+            raise ValueError("dough and tool must be finite")
+        with torch.no_grad():
+            preds = rollout(self.module, c, torch.from_numpy(np.ascontiguousarray(dough, np.float32)),
+                            torch.from_numpy(np.ascontiguousarray(tool, np.float32)))
+        out = torch.stack(preds, dim=1).numpy()
+        return out[0] if single else out
+
+
+def read_card(path: str | os.PathLike) -> dict:
+    """A model card, checked for the fields every card has."""
+    path = Path(path)
+    try:
+        card = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ModelError(f"{path}: no model card") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ModelError(f"{path}: not a model card: {e}") from None
+    missing = [k for k in ("format", "tool", "weights", "sha256", "config") if k not in card]
+    if not isinstance(card, dict) or missing:
+        raise ModelError(f"{path}: not a model card (missing {missing})")
+    if card["format"] != CARD_FORMAT:
+        raise ModelError(f"{path}: format {card['format']!r}, expected {CARD_FORMAT!r}")
+    return card
+
+
+def load_dynamics(tool: str, directory: str | os.PathLike | None = None) -> Dynamics:
+    """The dynamics model of ``tool`` from ``directory`` (default :func:`models_dir` ``/ "dynamics"``): its card
+    ``<tool>.json`` and TorchScript weights. Raises :class:`ModelError` if either is missing or corrupt, or if the
+    card does not describe those weights."""
+    import torch
+
+    from robocook.models.dynamics import DynamicsConfig
+
+    directory = Path(directory) if directory is not None else models_dir() / "dynamics"
+    card = read_card(directory / f"{tool}.json")
+    if card["tool"] != tool:
+        raise ModelError(f"{directory / (tool + '.json')}: the card is for {card['tool']!r}, not {tool!r}")
+    weights = directory / card["weights"]
+    if not weights.is_file():
+        raise ModelError(f"{weights}: no weights file (the card {tool}.json names it)")
+    if sha256(weights) != card["sha256"]:
+        raise ModelError(f"{weights}: does not match its card (SHA-256 differs): retrain or re-export the pair")
+    try:
+        config = DynamicsConfig(**card["config"])
+    except TypeError as e:
+        raise ModelError(f"{directory / (tool + '.json')}: bad config: {e}") from None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)  # see export()
+            module = torch.jit.load(str(weights), map_location="cpu")
+    except Exception as e:  # torch raises RuntimeError and others for corrupt files
+        raise ModelError(f"{weights}: not a TorchScript model: {e}") from None
+    try:
+        shape = list(module.shape())
+    except Exception as e:
+        raise ModelError(f"{weights}: not a RoboCook dynamics network (no shape()): {e}") from None
+    if shape != [config.n_dough, config.n_tool, config.t]:
+        raise ModelError(f"{weights}: the network's shape (n_dough, n_tool, t) {shape} does not match its card "
+                         f"({config.n_dough}, {config.n_tool}, {config.t})")
+    module.eval()
+    return Dynamics(module, config, card)

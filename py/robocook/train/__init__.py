@@ -1,0 +1,1 @@
+"""Training commands: ``python -m robocook.train.dynamics`` (the dynamics GNN)."""

@@ -1,0 +1,235 @@
+"""Train a tool's dynamics GNN on a dataset built by :func:`robocook.data.build_dataset`, evaluate it on the held-out
+episodes, and export it with its model card.
+
+    python -m robocook.train.dynamics --data DATA_DIR --tool gripper_sym_rod --out models/dynamics \\
+        [--width 64] [--minutes 45] [--epochs 200] [--windows 4] [--checkpoint CKPT]
+
+Loss: 0.5 Chamfer + 0.5 exact EMD (the assignment from ``robocook.metrics``), summed over a 2-step rollout from a
+random window of each sequence. Adam with ReduceLROnPlateau (0.8, patience 3) on the validation loss, early stop
+after 10 epochs without a gain, and a wall-time budget. The checkpoint (written each epoch) resumes an interrupted
+run with the same settings.
+"""
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from robocook import metrics
+from robocook.models.card import export
+from robocook.models.dynamics import DynamicsConfig, DynamicsGNN, rollout
+
+KEYFRAMES = 16
+
+
+def load_part(data_dir: str | os.PathLike, part: str, tool: str) -> dict:
+    """One split of a dataset: ``particles`` (S, K, N, 3), ``tool`` (S, K, M, 3), ``end_again`` (S, N, 3) and the
+    sample ``names``, for the samples of ``tool``."""
+    files = sorted(glob.glob(os.path.join(os.fspath(data_dir), part, "*.npz")))
+    files = [f for f in files if not f.endswith(".partial.npz")]
+    parts, tools, ends, names = [], [], [], []
+    for f in files:
+        with np.load(f) as z:
+            if str(z["tool"]) != tool:
+                continue
+            parts.append(z["particles"])
+            tools.append(z["tool_particles"])
+            ends.append(z["end_again"])
+            names.append(os.path.basename(f))
+    if not names:
+        return {"particles": np.zeros((0, KEYFRAMES, 0, 3), np.float32), "tool": np.zeros((0, KEYFRAMES, 0, 3),
+                np.float32), "end_again": np.zeros((0, 0, 3), np.float32), "names": []}
+    return {"particles": np.stack(parts).astype(np.float32), "tool": np.stack(tools).astype(np.float32),
+            "end_again": np.stack(ends).astype(np.float32), "names": names}
+
+
+def chamfer_t(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Differentiable Chamfer distance per scene (the metric of ``robocook.metrics.chamfer``): (B,)."""
+    d = torch.cdist(a, b)
+    return d.min(dim=2).values.mean(dim=1) + d.min(dim=1).values.mean(dim=1)
+
+
+def emd_t(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Exact EMD per scene with the optimal matching found in Rust and the distance differentiable in ``a``: (B,)."""
+    _, assign = metrics.emd_batch(a.detach().numpy(), b.detach().numpy())
+    idx = torch.from_numpy(assign).unsqueeze(-1).expand(-1, -1, 3)
+    return (a - torch.gather(b, 1, idx)).norm(dim=2).mean(dim=1)
+
+
+def loss_fn(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    return 0.5 * chamfer_t(pred, target) + 0.5 * emd_t(pred, target)
+
+
+def windows(n_seq: int, t: int, rollout_steps: int) -> list[tuple[int, int]]:
+    """Every (sequence, first keyframe) of a ``rollout_steps``-step window."""
+    last = KEYFRAMES - 1 - rollout_steps * t
+    return [(s, i) for s in range(n_seq) for i in range(last + 1)]
+
+
+def window_loss(model, config, data: dict, batch: list[tuple[int, int]], steps: int) -> torch.Tensor:
+    t = config.t
+    seq = np.array([s for s, _ in batch])
+    start = np.array([i for _, i in batch])
+    span = steps * t + 1
+    kf = start[:, None] + np.arange(span)[None]  # (B, span)
+    dough = torch.from_numpy(data["particles"][seq, start])
+    tool = torch.from_numpy(data["tool"][seq[:, None], kf])
+    preds = rollout(model, config, dough, tool)
+    target = data["particles"]
+    total = torch.zeros(len(batch))
+    for k, p in enumerate(preds):
+        total = total + loss_fn(p, torch.from_numpy(target[seq, start + (k + 1) * t]))
+    return total.mean()
+
+
+def evaluate(model, config, data: dict) -> dict:
+    """Accuracy on whole actions: the prediction of the action's 15 keyframe intervals from its first keyframe
+    against the observed end, next to the no-change guess (the start) and the floor (the end observed a second time,
+    other camera noise and sampling seed). Means over the samples, m."""
+    rows = {k: {"chamfer": [], "emd": []} for k in ("gnn", "no_change", "floor")}
+    n = len(data["names"])
+    with torch.no_grad():
+        for lo in range(0, n, 8):
+            sl = slice(lo, min(n, lo + 8))
+            preds = rollout(model, config, torch.from_numpy(data["particles"][sl, 0]),
+                            torch.from_numpy(data["tool"][sl]))
+            end = data["particles"][sl, -1]
+            for name, guess in (("gnn", preds[-1].numpy()), ("no_change", data["particles"][sl, 0]),
+                                ("floor", data["end_again"][sl])):
+                rows[name]["chamfer"] += list(metrics.chamfer_batch(np.ascontiguousarray(guess), end))
+                rows[name]["emd"] += list(metrics.emd_batch(np.ascontiguousarray(guess), end)[0])
+    out = {k: {m: float(np.mean(v)) if v else float("nan") for m, v in r.items()} for k, r in rows.items()}
+    out["samples"] = n
+    gap = out["no_change"]["chamfer"] - out["floor"]["chamfer"]
+    out["gap_closed_chamfer"] = float((out["no_change"]["chamfer"] - out["gnn"]["chamfer"]) / gap) if gap > 0 else None
+    return out
+
+
+def train(args) -> Path:
+    torch.manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed)
+    torch.set_num_threads(args.threads)
+    config = DynamicsConfig.for_tool(args.tool, width=args.width)
+    train_d = load_part(args.data, "train", args.tool)
+    valid_d = load_part(args.data, "valid", args.tool)
+    test_d = load_part(args.data, "test", args.tool)
+    if not train_d["names"] or not valid_d["names"]:
+        sys.exit(f"{args.data}: no {args.tool} samples in train/ or valid/ (build_dataset first)")
+    if train_d["tool"].shape[2] != config.n_tool or train_d["particles"].shape[2] != config.n_dough:
+        sys.exit(f"{args.data}: samples have {train_d['tool'].shape[2]} tool and {train_d['particles'].shape[2]} "
+                 f"dough particles; {args.tool}'s model takes {config.n_tool} and {config.n_dough}")
+    model = DynamicsGNN(config)
+    opt = torch.optim.Adam(model.parameters(), lr=args.lr)
+    sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.8, patience=3)
+    ckpt_path = Path(args.checkpoint or f"{args.out}/{args.tool}.ckpt")
+    settings = {k: getattr(args, k) for k in ("tool", "width", "lr", "batch", "windows", "seed", "steps")}
+    state = {"epoch": 0, "best": float("inf"), "best_epoch": -1, "stale": 0, "history": [], "seconds": 0.0,
+             "best_state": None}
+    if ckpt_path.exists():
+        ck = torch.load(ckpt_path, weights_only=False)
+        if ck["settings"] != settings:
+            sys.exit(f"{ckpt_path}: a checkpoint of other settings {ck['settings']}; remove it or match them")
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["opt"])
+        sched.load_state_dict(ck["sched"])
+        state = ck["state"]
+        rng = np.random.default_rng([args.seed, state["epoch"]])
+        print(f"resumed from {ckpt_path} at epoch {state['epoch']}", flush=True)
+    n_params = sum(p.numel() for p in model.parameters())
+    print(f"{args.tool}: {len(train_d['names'])} train, {len(valid_d['names'])} valid, {len(test_d['names'])} test "
+          f"sequences; width {config.width}, t {config.t}, {n_params} parameters", flush=True)
+    valid_w = windows(len(valid_d["names"]), config.t, args.steps)
+    budget_s = args.minutes * 60
+    while state["epoch"] < args.epochs and state["stale"] < args.patience and state["seconds"] < budget_s:
+        t0 = time.perf_counter()
+        model.train()
+        # each epoch: `windows` random windows of every training sequence
+        all_w = windows(len(train_d["names"]), config.t, args.steps)
+        per_seq = len(all_w) // len(train_d["names"])
+        picks = [s * per_seq + j for s in range(len(train_d["names"]))
+                 for j in rng.choice(per_seq, size=min(args.windows, per_seq), replace=False)]
+        rng.shuffle(picks)
+        losses = []
+        for lo in range(0, len(picks), args.batch):
+            batch = [all_w[i] for i in picks[lo: lo + args.batch]]
+            loss = window_loss(model, config, train_d, batch, args.steps)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            losses.append(float(loss.detach()))
+        model.eval()
+        with torch.no_grad():
+            vl = [float(window_loss(model, config, valid_d, valid_w[lo: lo + 16], args.steps)) * len(valid_w[lo: lo + 16])
+                  for lo in range(0, len(valid_w), 16)]
+        valid = sum(vl) / len(valid_w)
+        sched.step(valid)
+        state["epoch"] += 1
+        state["seconds"] += time.perf_counter() - t0
+        if valid < state["best"]:
+            state.update(best=valid, best_epoch=state["epoch"], stale=0,
+                         best_state={k: v.clone() for k, v in model.state_dict().items()})
+        else:
+            state["stale"] += 1
+        state["history"].append({"epoch": state["epoch"], "train": float(np.mean(losses)), "valid": valid,
+                                 "lr": opt.param_groups[0]["lr"], "seconds": state["seconds"]})
+        print(f"epoch {state['epoch']:3d}  train {np.mean(losses):.5f}  valid {valid:.5f}  "
+              f"lr {opt.param_groups[0]['lr']:.2e}  {state['seconds'] / 60:.1f} min", flush=True)
+        tmp = ckpt_path.with_suffix(".partial")
+        ckpt_path.parent.mkdir(parents=True, exist_ok=True)
+        torch.save({"settings": settings, "model": model.state_dict(), "opt": opt.state_dict(),
+                    "sched": sched.state_dict(), "state": state}, tmp)
+        os.replace(tmp, ckpt_path)
+    stop = ("epochs" if state["epoch"] >= args.epochs else "early stop" if state["stale"] >= args.patience
+            else "time budget")
+    model.load_state_dict(state["best_state"])
+    model.eval()
+    acc = evaluate(model, config, test_d if test_d["names"] else valid_d)
+    acc["split"] = "test" if test_d["names"] else "valid"
+    print(json.dumps(acc, indent=1), flush=True)
+    with open(os.path.join(args.data, "dataset.json")) as f:
+        ds = json.load(f)
+    card = export(model, config, args.out,
+                  data={"dataset": os.fspath(args.data), "collect_dir": ds.get("collect_dir"),
+                        "episodes": {k: len(v) for k, v in ds["episodes"].items()},
+                        "sequences": {"train": len(train_d["names"]), "valid": len(valid_d["names"]),
+                                      "test": len(test_d["names"])}, "keyframes": KEYFRAMES,
+                        "observations": "perceived particles (robocook perception on the simulated cameras)"},
+                  training={**settings, "epochs_run": state["epoch"], "best_epoch": state["best_epoch"],
+                            "best_valid_loss": state["best"], "stopped_by": stop, "minutes": state["seconds"] / 60,
+                            "threads": args.threads, "parameters": n_params, "loss": "0.5 chamfer + 0.5 emd",
+                            "command": " ".join(["python -m robocook.train.dynamics"] + sys.argv[1:]),
+                            "torch": torch.__version__, "history": state["history"]},
+                  metrics={"whole_action": acc})
+    print(f"wrote {card}", flush=True)
+    return card
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m robocook.train.dynamics", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--data", required=True, help="a dataset of robocook.data.build_dataset")
+    ap.add_argument("--tool", required=True)
+    ap.add_argument("--out", default="models/dynamics", help="where the TorchScript weights and card go")
+    ap.add_argument("--checkpoint", default=None, help="default OUT/TOOL.ckpt")
+    ap.add_argument("--width", type=int, default=64, help="hidden width (the reference: 150)")
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--batch", type=int, default=4)
+    ap.add_argument("--windows", type=int, default=4, help="random rollout windows per sequence per epoch")
+    ap.add_argument("--steps", type=int, default=2, help="rollout steps per window")
+    ap.add_argument("--epochs", type=int, default=200)
+    ap.add_argument("--patience", type=int, default=10, help="early stop after this many epochs without gain")
+    ap.add_argument("--minutes", type=float, default=45.0, help="wall-time budget of training")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    train(args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,149 @@
+"""The dynamics GNN in PyTorch: parity with the shipped-format fixtures the Rust side also checks, the model card's
+checks, and a small training run end to end (dataset files -> training -> TorchScript + card -> load_dynamics)."""
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from robocook import RobocookError  # noqa: E402
+from robocook.models import ModelError, load_dynamics  # noqa: E402
+from robocook.models.dynamics import DynamicsConfig, DynamicsGNN, rollout  # noqa: E402
+
+FIXTURES = Path(__file__).resolve().parents[2] / "crates/planner/tests/fixtures/dynamics"
+CASES = ["t3_rigid", "t1"]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_torchscript_and_eager_rollouts_match_the_fixture_to_1e_5(case):
+    d = FIXTURES / case
+    model = load_dynamics("gripper_sym_rod", d)
+    dough, tool = np.load(d / "dough.npy"), np.load(d / "tool.npy")
+    expected = np.load(d / "expected.npy")
+    scripted = model.rollout(dough, tool)
+    assert scripted.shape == expected.shape == (15 // model.config.t, 300, 3)
+    assert np.abs(scripted - expected).max() <= 1e-5
+    # the same weights in an eager module
+    eager = DynamicsGNN(model.config).eval()
+    eager.load_state_dict(model.module.state_dict())
+    with torch.no_grad():
+        preds = rollout(eager, model.config, torch.from_numpy(dough[None]), torch.from_numpy(tool[None]))
+    assert np.abs(torch.cat(preds).numpy() - expected).max() <= 1e-5
+    assert np.abs(expected[-1] - dough).max() > 1e-4, "the fixture should move the dough"
+
+
+def test_a_batch_rolls_out_each_candidate_as_alone():
+    d = FIXTURES / "t3_rigid"
+    model = load_dynamics("gripper_sym_rod", d)
+    dough, tool = np.load(d / "dough.npy"), np.load(d / "tool.npy")
+    still = np.repeat(tool[:1], len(tool), axis=0)
+    out = model.rollout(np.stack([dough, dough]), np.stack([tool, still]))
+    assert out.shape == (2, 5, 300, 3)
+    assert np.abs(out[0] - np.load(d / "expected.npy")).max() <= 1e-5
+    assert np.abs(out[1] - out[0]).max() > 1e-4
+
+
+def _copy(tmp_path, name="m"):
+    d = tmp_path / name
+    shutil.copytree(FIXTURES / "t3_rigid", d)
+    return d
+
+
+def test_bad_models_and_inputs_are_clear_errors(tmp_path):
+    assert issubclass(ModelError, RobocookError)
+    with pytest.raises(ModelError, match="no model card"):
+        load_dynamics("gripper_sym_rod", tmp_path)
+    d = _copy(tmp_path, "corrupt")
+    w = bytearray((d / "gripper_sym_rod.pt").read_bytes())
+    w[len(w) // 2] ^= 0xFF
+    (d / "gripper_sym_rod.pt").write_bytes(bytes(w))
+    with pytest.raises(ModelError, match="SHA-256"):
+        load_dynamics("gripper_sym_rod", d)
+    (d / "gripper_sym_rod.pt").unlink()
+    with pytest.raises(ModelError, match="no weights file"):
+        load_dynamics("gripper_sym_rod", d)
+    d = _copy(tmp_path, "card")
+    card = json.loads((d / "gripper_sym_rod.json").read_text())
+    card["config"]["t"] = 1
+    (d / "gripper_sym_rod.json").write_text(json.dumps(card))
+    with pytest.raises(ModelError, match="does not match its card"):
+        load_dynamics("gripper_sym_rod", d)
+    (d / "gripper_sym_rod.json").write_text("{ not json")
+    with pytest.raises(ModelError, match="not a model card"):
+        load_dynamics("gripper_sym_rod", d)
+    d = _copy(tmp_path, "other")
+    (d / "gripper_sym_rod.json").rename(d / "gripper_sym_plane.json")
+    with pytest.raises(ModelError, match="card is for"):
+        load_dynamics("gripper_sym_plane", d)
+    model = load_dynamics("gripper_sym_rod", FIXTURES / "t3_rigid")
+    dough, tool = np.load(FIXTURES / "t3_rigid/dough.npy"), np.load(FIXTURES / "t3_rigid/tool.npy")
+    with pytest.raises(ValueError, match="dough"):
+        model.rollout(dough[:299], tool)
+    with pytest.raises(ValueError, match="tool"):
+        model.rollout(dough, tool[:, :10])
+    with pytest.raises(ValueError, match="S \\* 3 \\+ 1"):
+        model.rollout(dough, tool[:15])
+    bad = dough.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        model.rollout(bad, tool)
+    with pytest.raises(ValueError, match="no dynamics model"):
+        DynamicsConfig.for_tool("cutter_planar")
+
+
+def test_a_small_training_run_exports_a_loadable_model_with_its_accuracy_table(tmp_path):
+    from robocook.train import dynamics as train
+
+    # a tiny dataset in build_dataset's layout: the fixture's action, its dough shifted by the tool's pull
+    dough, tool = np.load(FIXTURES / "t3_rigid/dough.npy"), np.load(FIXTURES / "t3_rigid/tool.npy")
+    rng = np.random.default_rng(0)
+    data = tmp_path / "data"
+    for part, n in (("train", 3), ("valid", 1), ("test", 1)):
+        (data / part).mkdir(parents=True)
+        for i in range(n):
+            frames = np.stack([dough + np.float32(0.0004 * k) * np.float32([1, 0, 0]) for k in range(16)])
+            frames = frames + rng.normal(0, 1e-4, frames.shape).astype(np.float32)
+            np.savez(data / part / f"episode_{i:04d}_action_0.npz", particles=frames.astype(np.float32),
+                     tool_particles=tool, end_again=frames[-1] + np.float32(1e-4), tool="gripper_sym_rod",
+                     travel_m=np.linspace(0, 0.05, 16, dtype=np.float32))
+    (data / "dataset.json").write_text(json.dumps({"collect_dir": "synthetic", "episodes": {"train": [1], "valid": [1],
+                                                                                            "test": [1]}}))
+    out = tmp_path / "models"
+    train.main(["--data", str(data), "--tool", "gripper_sym_rod", "--out", str(out), "--width", "8",
+                "--epochs", "2", "--windows", "2"])
+    model = load_dynamics("gripper_sym_rod", out)
+    card = model.card
+    acc = card["metrics"]["whole_action"]
+    assert {"gnn", "no_change", "floor"} <= set(acc)
+    assert all(np.isfinite(acc[k]["chamfer"]) and np.isfinite(acc[k]["emd"]) for k in ("gnn", "no_change", "floor"))
+    assert acc["no_change"]["chamfer"] > acc["floor"]["chamfer"]
+    assert card["training"]["epochs_run"] == 2 and len(card["training"]["history"]) == 2
+    assert card["config"]["width"] == 8 and card["config"]["t"] == 3
+    assert model.rollout(dough, tool).shape == (5, 300, 3)
+    # a finished run resumes from its checkpoint: more epochs continue at epoch 2
+    train.main(["--data", str(data), "--tool", "gripper_sym_rod", "--out", str(out), "--width", "8",
+                "--epochs", "3", "--windows", "2"])
+    assert load_dynamics("gripper_sym_rod", out).card["training"]["epochs_run"] == 3
+
+
+def test_the_small_training_example_runs_the_whole_loop(tmp_path, monkeypatch):
+    import importlib.util
+
+    from test_data import _robocook_binary
+
+    binary = _robocook_binary()
+    if binary is None:
+        pytest.skip("no robocook binary (run cargo build first, or set ROBOCOOK_BIN)")
+    path = Path(__file__).resolve().parents[1] / "examples" / "train_small_dynamics.py"
+    spec = importlib.util.spec_from_file_location("train_small_dynamics", path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    monkeypatch.setenv("ROBOCOOK_BIN", str(binary))
+    res = example.main(["--episodes", "4", "--sequences", "1", "--epochs", "1", "--width", "8",
+                        "--work", str(tmp_path / "w")])
+    assert res["card"]["tool"] == "press_square" and res["card"]["training"]["epochs_run"] == 1
+    assert all(np.isfinite(res[k]) for k in ("gnn_chamfer", "no_change_chamfer", "floor_chamfer"))
+    assert (tmp_path / "w/models/press_square.pt").is_file()
