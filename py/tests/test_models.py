@@ -147,3 +147,19 @@ def test_the_small_training_example_runs_the_whole_loop(tmp_path, monkeypatch):
     assert res["card"]["tool"] == "press_square" and res["card"]["training"]["epochs_run"] == 1
     assert all(np.isfinite(res[k]) for k in ("gnn_chamfer", "no_change_chamfer", "floor_chamfer"))
     assert (tmp_path / "w/models/press_square.pt").is_file()
+
+
+def test_the_accuracy_table_scores_the_simulators_predictions_and_counts_the_missing(tmp_path):
+    from robocook.train.evaluate import mpm_rows
+
+    dough = np.load(FIXTURES / "t3_rigid/dough.npy")
+    frames = np.stack([dough] * 16)
+    data = {"names": ["episode_0003_action_0.npz", "episode_0003_action_1.npz", "episode_0004_action_0.npz"],
+            "particles": np.stack([frames, frames, frames])}
+    preds = np.stack([dough, np.full_like(dough, np.nan)])  # the second action could not be replayed
+    np.save(tmp_path / "episode_0003.npy", preds)               # and episode 4 has no predictions at all
+    row = mpm_rows(data, tmp_path)
+    assert row["samples"] == 1 and row["missing"] == 2
+    assert row["chamfer"] == 0.0 and row["emd"] == 0.0
+    with pytest.raises(ValueError, match="not a dataset sample"):
+        mpm_rows({"names": ["x.npz"], "particles": frames[None]}, tmp_path)

@@ -38,6 +38,9 @@ enum Command {
     /// Collect interaction data for a tool's dynamics model: random actions on fresh dough, one MCAP file per
     /// episode (`robocook collect --tool T --episodes N --out DIR`; resumes an interrupted collection).
     Collect(cli::collect::CollectArgs),
+    /// Predict collected actions with the simulator from their perceived start, its material's stiffness and yield
+    /// stress scaled (the mis-identified simulator of the dynamics accuracy table).
+    MpmPredict(cli::mpm_predict::MpmPredictArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -52,6 +55,7 @@ fn main() -> std::process::ExitCode {
         Command::RealCheck(a) => cli::real_check::run(a),
         Command::Subgoals(a) => cli::subgoals::run(a),
         Command::Collect(a) => cli::collect::run(a),
+        Command::MpmPredict(a) => cli::mpm_predict::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -268,6 +268,45 @@ impl SimPredictor {
     }
 }
 
+/// A learned dynamics model as the predictor: from the start's 300 surface particles, each action rolled out by the
+/// tool's GNN (`models/dynamics/<tool>`), its tool motion (16 keyframes) taken from the same action run in the
+/// simulated cell on the start's dense points (the cell places an action from the dough as it is).
+#[cfg(feature = "gnn")]
+pub struct GnnPredictor {
+    /// Where the models are (`<tool>.json` and its weights).
+    pub models: PathBuf,
+    /// The simulated cell that gives the tool's motion.
+    pub sim: SimPredictor,
+}
+
+#[cfg(feature = "gnn")]
+impl GnnPredictor {
+    /// The prediction of `t`: the last rollout step of its last action.
+    pub fn predict(&self, t: &Transition) -> Result<Vec<Point3<f32>>, RealCheckError> {
+        let fail = |reason: String| RealCheckError::Predictor { transition: t.name, reason };
+        let model = robocook_planner::gnn::Dynamics::load(&self.models, t.tool).map_err(|e| fail(e.to_string()))?;
+        let cloud: Vec<Vector3<f32>> = t.start_dense.iter().map(|p| p.coords).collect();
+        let run = || -> Result<Vec<Point3<f32>>, String> {
+            let dough =
+                robocook_sim::scene::dough_from_cloud(self.sim.material.clone(), self.sim.dx, self.sim.seed, &cloud)
+                    .map_err(|e| e.to_string())?;
+            let mut cell =
+                robocook_sim::cell::Cell::with_dough(dough, self.sim.seed, (64, 36)).map_err(|e| e.to_string())?;
+            cell.limits = robocook_sim::cell::ActionLimits::Robot;
+            cell.fetch(t.tool).map_err(|e| e.to_string())?;
+            let mut dough = t.start_surface.clone();
+            for a in &t.actions {
+                let tool =
+                    crate::dataset::act_with_tool_keyframes(&mut cell, &a.params, 16).map_err(|e| e.to_string())?;
+                let steps = model.rollout(&dough, &tool).map_err(|e| e.to_string())?;
+                dough = steps.last().cloned().ok_or("an empty rollout")?;
+            }
+            Ok(dough)
+        };
+        run().map_err(fail)
+    }
+}
+
 /// `n` surface particles of MPM particles, made as perception makes its own from the points it samples inside the
 /// dough (the original's surface step): the alpha shape at [`PerceptionParams::surface_alpha_m`] (5 mm) of the
 /// particles, Poisson-disk sampled. Measured on the four starts before any action (`examples/real_check_diag.rs`):

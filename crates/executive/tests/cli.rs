@@ -590,6 +590,30 @@ fn a_collected_episode_gives_one_sample_an_action_of_sixteen_perceived_keyframes
     // the pressed dough is perceived afresh while the tool is at it (the frame-consistency rule keeps the previous
     // particles only while the tool is over a centimetre from the dough's hull)
     assert!(samples.iter().any(|s| s.particles[15] != s.particles[0]), "no action changed the perceived dough");
+    // the mis-identified simulator's predictions of the two actions, from their perceived starts
+    let preds = dir.path().join("mpm");
+    let o = robocook(&[
+        "mpm-predict",
+        episode.to_str().unwrap(),
+        "--out",
+        preds.to_str().unwrap(),
+        "--youngs-scale",
+        "2",
+        "--yield-scale",
+        "2",
+        "--dx",
+        "0.008",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("E x2, yield x2"));
+    let bytes = std::fs::read(preds.join("episode_0000.npy")).unwrap();
+    let npy = npyz::NpyFile::new(&bytes[..]).unwrap();
+    assert_eq!(npy.shape(), &[2, 300, 3]);
+    let values = npy.into_vec::<f32>().unwrap();
+    assert!(values.iter().all(|v| v.is_finite()));
+    let o =
+        robocook(&["mpm-predict", episode.to_str().unwrap(), "--out", preds.to_str().unwrap(), "--yield-scale", "0"]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--yield-scale must be a positive"));
     // the second action starts where the first ended
     assert_eq!(samples[1].frames[0], samples[0].frames[15]);
     assert_eq!(samples[1].particles[0].len(), 300);

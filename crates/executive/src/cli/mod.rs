@@ -2,6 +2,7 @@
 pub mod cell;
 pub mod collect;
 pub mod inspect;
+pub mod mpm_predict;
 pub mod perceive;
 pub mod real_check;
 pub mod render;

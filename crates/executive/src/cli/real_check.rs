@@ -27,6 +27,13 @@ pub struct RealCheckArgs {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
+    /// What predicts the dough after the actions: `sim` (the simulated cell) or `gnn` (the tools' dynamics models in
+    /// --models, the tool's motion from the simulated cell; transitions whose tool has no model are left out).
+    #[arg(long, default_value = "sim", value_parser = ["sim", "gnn"])]
+    predictor: String,
+    /// The dynamics models for `--predictor gnn`.
+    #[arg(long, default_value = "models/dynamics")]
+    models: PathBuf,
 }
 
 /// Runs the subcommand.
@@ -48,9 +55,35 @@ pub fn run(a: RealCheckArgs) -> Result<()> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let sim = SimPredictor { material: material.clone(), dx: a.sim.dx, seed: a.sim.seed };
+    let gnn = a.predictor == "gnn";
+    if gnn && !cfg!(feature = "gnn") {
+        anyhow::bail!("--predictor gnn: this robocook was built without the dynamics models (feature gnn)");
+    }
+    if gnn {
+        let before = transitions.len();
+        transitions.retain(|t| a.models.join(format!("{}.json", t.tool.name())).is_file());
+        if transitions.is_empty() {
+            anyhow::bail!("--predictor gnn: no model card in {} for the transitions' tools", a.models.display());
+        }
+        if transitions.len() < before && !a.json {
+            eprintln!(
+                "{} of {before} transitions have a model for their tool in {}",
+                transitions.len(),
+                a.models.display()
+            );
+        }
+    }
+    #[cfg(feature = "gnn")]
+    let gnn_predictor = robocook_executive::real_check::GnnPredictor {
+        models: a.models.clone(),
+        sim: SimPredictor { material: material.clone(), dx: a.sim.dx, seed: a.sim.seed },
+    };
     let mut png_error = None;
     let rows = robocook_executive::real_check::evaluate(&transitions, |t| {
         let t1 = Instant::now();
+        #[cfg(feature = "gnn")]
+        let predicted = if gnn { gnn_predictor.predict(t)? } else { sim.predict(t)? };
+        #[cfg(not(feature = "gnn"))]
         let predicted = sim.predict(t)?;
         if !a.json {
             eprintln!(
@@ -78,6 +111,7 @@ pub fn run(a: RealCheckArgs) -> Result<()> {
     let mean = |f: fn(&Row) -> f64| rows.iter().map(f).sum::<f64>() / rows.len().max(1) as f64;
     if a.json {
         let out = serde_json::json!({
+            "predictor": a.predictor,
             "material": material.name,
             "dx_m": a.sim.dx,
             "seed": a.sim.seed,
@@ -99,7 +133,8 @@ pub fn run(a: RealCheckArgs) -> Result<()> {
         material.name,
         a.sim.dx * 1e3
     );
-    println!("| transition | simulated cell | no-change guess | original GNN | floor | change between captures (CD) |");
+    let label = if gnn { "our GNN" } else { "simulated cell" };
+    println!("| transition | {label} | no-change guess | original GNN | floor | change between captures (CD) |");
     println!("|---|---|---|---|---|---|");
     let mm = |v: f64| format!("{:.2}", v * 1e3);
     for r in &rows {
