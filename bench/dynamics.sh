@@ -5,6 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/env.sh
+python -c "import robocook._native" 2>/dev/null || (cd py && maturin develop --release -q)
 WIDTH="${WIDTH:-64}"
 DIR=target/bench-dynamics
 rm -rf "$DIR" && mkdir -p "$DIR"

@@ -17,15 +17,27 @@ WORK="${WORK:-data}"
 cargo build --release -q -p robocook-executive
 (cd py && maturin develop --release -q)
 for tool in "${TOOLS[@]}"; do
-  echo "== $tool: collect =="
+  # a finished dataset (dataset.json is written last) is kept as it is: its episodes may have been pruned
   if [ ! -f "$WORK/dataset/$tool/dataset.json" ]; then
+    echo "== $tool: collect =="
     ./target/release/robocook collect --tool "$tool" --out "$WORK/collect/$tool" --jobs "${JOBS:-1}"
+    echo "== $tool: dataset =="
+    python -c "import sys; from robocook import data; print(data.build_dataset(sys.argv[1], sys.argv[2])['samples'])" \
+      "$WORK/collect/$tool" "$WORK/dataset/$tool"
+    if [ "${PRUNE:-0}" = 1 ]; then  # the test episodes stay: the simulator baseline replays them
+      python -c "import json, os, sys; d = json.load(open(sys.argv[1])); [os.remove(os.path.join(sys.argv[2], e))
+for p in ('train', 'valid') for e in d['episodes'][p] if os.path.exists(os.path.join(sys.argv[2], e))]" \
+        "$WORK/dataset/$tool/dataset.json" "$WORK/collect/$tool"
+    fi
   fi
-  echo "== $tool: dataset =="
-  python -c "import sys; from robocook import data; print(data.build_dataset(sys.argv[1], sys.argv[2])['samples'])" \
-    "$WORK/collect/$tool" "$WORK/dataset/$tool"
-  if [ "${PRUNE:-0}" = 1 ]; then rm -f "$WORK/collect/$tool"/episode_*.mcap; fi
   echo "== $tool: train =="
   python -m robocook.train.dynamics --data "$WORK/dataset/$tool" --tool "$tool" --out models/dynamics \
     --checkpoint "$WORK/checkpoints/$tool.ckpt" --width "${WIDTH:-64}" --minutes "${MINUTES:-45}"
+  echo "== $tool: the simulator with a mis-identified material on the test episodes, and the accuracy table =="
+  mapfile -t TEST < <(python -c "import json, sys; print('\n'.join(sys.argv[2] + '/' + e for e in
+json.load(open(sys.argv[1]))['episodes']['test']))" "$WORK/dataset/$tool/dataset.json" "$WORK/collect/$tool")
+  ./target/release/robocook mpm-predict "${TEST[@]}" --out "$WORK/mpm/$tool/x2" --youngs-scale 2 --yield-scale 2
+  ./target/release/robocook mpm-predict "${TEST[@]}" --out "$WORK/mpm/$tool/x0.5" --youngs-scale 0.5 --yield-scale 0.5
+  python -m robocook.train.evaluate --data "$WORK/dataset/$tool" --tool "$tool" \
+    --mpm "misidentified_x2=$WORK/mpm/$tool/x2" --mpm "misidentified_x0.5=$WORK/mpm/$tool/x0.5" --write
 done

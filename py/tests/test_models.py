@@ -163,3 +163,19 @@ def test_the_accuracy_table_scores_the_simulators_predictions_and_counts_the_mis
     assert row["chamfer"] == 0.0 and row["emd"] == 0.0
     with pytest.raises(ValueError, match="not a dataset sample"):
         mpm_rows({"names": ["x.npz"], "particles": frames[None]}, tmp_path)
+
+
+def test_every_shipped_model_loads_and_its_card_holds_the_accuracy_table():
+    from robocook.models import models_dir
+
+    cards = sorted((models_dir() / "dynamics").glob("*.json"))
+    assert cards, "no shipped dynamics model in models/dynamics"
+    dough = np.load(FIXTURES / "t3_rigid/dough.npy")
+    for card in cards:
+        model = load_dynamics(card.stem)
+        acc = model.card["metrics"]["whole_action"]
+        assert {"gnn", "no_change", "floor"} <= set(acc) and acc["samples"] > 0, card
+        assert "command" in model.card["training"] and model.card["training"]["history"], card
+        tool = np.repeat(np.load(FIXTURES / "t3_rigid/tool.npy")[:1], 16, axis=0)
+        if model.config.n_tool == tool.shape[1]:
+            assert model.rollout(dough, tool).shape == (15 // model.config.t, 300, 3)

@@ -190,6 +190,11 @@ impl Dynamics {
         if sha256_hex(&bytes) != card.sha256 {
             return Err(mismatch(&weights, "does not match its card (SHA-256 differs): retrain or re-export the pair"));
         }
+        // TorchScript's profiling executor re-specialises the graph for each new edge count (every step has its
+        // own): measured on the width-64 rod-gripper bench, a 5-step rollout took 44.5 ms with it and 34.7 ms
+        // without (the rollers' 15 steps 96 and 73 ms). The setting is process-wide; the interpreter runs the
+        // same operators, so results do not change (the parity tests hold).
+        tch::jit::set_graph_executor_optimize(false);
         let module = CModule::load_data(&mut std::io::Cursor::new(&bytes))
             .map_err(|e| file_err(&weights, format!("not a TorchScript model: {e}")))?;
         let shape = network_shape(&module, &weights)?;

@@ -108,3 +108,17 @@ fn bad_models_and_inputs_are_clear_errors() {
     nan[7].x = f32::NAN;
     assert!(model.rollout(&nan, &tool).unwrap_err().to_string().contains("non-finite"));
 }
+
+#[test]
+fn every_shipped_model_loads_with_its_card() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/dynamics");
+    let mut n = 0;
+    for kind in ToolKind::ALL {
+        if dir.join(format!("{}.json", kind.name())).is_file() {
+            let model = Dynamics::load(&dir, kind).unwrap_or_else(|e| panic!("{}: {e}", kind.name()));
+            assert!(model.card().json["metrics"]["whole_action"]["gnn"]["chamfer"].is_number());
+            n += 1;
+        }
+    }
+    assert!(n >= 1, "no shipped dynamics model in {}", dir.display());
+}
