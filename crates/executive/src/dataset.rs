@@ -207,6 +207,19 @@ pub fn episode_samples(path: &Path, keyframes: usize, params: &PerceptionParams)
     Ok(samples)
 }
 
+/// The particles of `tool`, held by the arm as it stands in `rigid` (fingers at its gripper width), world, m.
+pub fn held_tool_particles(rigid: &robocook_sim::rigid::RigidCell, tool: ToolKind) -> Vec<Point3<f32>> {
+    let r = rigid.snapshot();
+    robocook_perception::ToolState { tool, world_from_ee: r.ee_pose, gripper_width_m: r.gripper_width_m }
+        .particles_in_world()
+}
+
+/// How far a tool moved between two poses of its particles: their mean displacement, m (the travel that spaces the
+/// collection's frames and the keyframes).
+pub fn mean_travel(before: &[Point3<f32>], after: &[Point3<f32>]) -> f32 {
+    before.iter().zip(after).map(|(p, q)| (p - q).norm()).sum::<f32>() / before.len().max(1) as f32
+}
+
 /// Runs `params` with the cell's held tool and returns the tool's particles at `k` keyframes of it, spaced by equal
 /// travel of the tool's particles over the steps the cell simulates the dough (the tool within its reach), the first
 /// and last such steps included: the tool input a dynamics model takes for an action it has not seen performed (the
@@ -223,12 +236,8 @@ pub fn act_with_tool_keyframes(
     let mut steps: Vec<Vec<Point3<f32>>> = Vec::new();
     let mut travel: Vec<f32> = Vec::new();
     cell.act(params, |rigid, _| {
-        let r = rigid.snapshot();
-        let now = robocook_perception::ToolState { tool, world_from_ee: r.ee_pose, gripper_width_m: r.gripper_width_m }
-            .particles_in_world();
-        let moved = steps.last().map_or(0.0, |last| {
-            now.iter().zip(last).map(|(p, q)| (p - q).norm()).sum::<f32>() / now.len().max(1) as f32
-        });
+        let now = held_tool_particles(rigid, tool);
+        let moved = steps.last().map_or(0.0, |last| mean_travel(last, &now));
         travel.push(travel.last().copied().unwrap_or(0.0) + moved);
         steps.push(now);
     })?;

@@ -16,6 +16,7 @@ use robocook_graph::metrics::{chamfer, one_way_mean_nearest};
 use robocook_perception::outlier::remove_outliers_repeated;
 use robocook_perception::rgbd::{crop, segment_by_color};
 use robocook_perception::{Perception, PerceptionParams};
+use robocook_sim::cell::Cell;
 use robocook_sim::{Material, SimError};
 use std::path::{Path, PathBuf};
 
@@ -249,15 +250,18 @@ pub struct SimPredictor {
 impl SimPredictor {
     /// The final MPM particles of `t` in the simulated cell, and the volume each stands for.
     pub fn simulate(&self, t: &Transition) -> Result<(Vec<Vector3<f32>>, f32), SimError> {
-        let cloud: Vec<Vector3<f32>> = t.start_dense.iter().map(|p| p.coords).collect();
-        let dough = robocook_sim::scene::dough_from_cloud(self.material.clone(), self.dx, self.seed, &cloud)?;
-        let mut cell = robocook_sim::cell::Cell::with_dough(dough, self.seed, (64, 36))?;
-        cell.limits = robocook_sim::cell::ActionLimits::Robot;
-        cell.fetch(t.tool)?;
+        let mut cell = self.start_cell(t)?;
         for a in &t.actions {
             cell.act(&a.params, |_, _| ())?;
         }
         Ok((cell.dough.positions().to_vec(), cell.dough.particle_volume()))
+    }
+
+    /// The cell at `t`'s start: the dough filled from the start's dense points, the tool fetched.
+    pub fn start_cell(&self, t: &Transition) -> Result<Cell, SimError> {
+        let cloud: Vec<Vector3<f32>> = t.start_dense.iter().map(|p| p.coords).collect();
+        let dough = robocook_sim::scene::dough_from_cloud(self.material.clone(), self.dx, self.seed, &cloud)?;
+        replay_cell(dough, t.tool, self.seed)
     }
 
     /// The prediction of `t`: 300 particles on the simulated dough's true surface.
@@ -266,6 +270,16 @@ impl SimPredictor {
         let (particles, _) = self.simulate(t).map_err(|e| fail(e.to_string()))?;
         surface_particles(&particles, 300, self.seed).map_err(fail)
     }
+}
+
+/// A cell to replay recorded actions in: `dough` on the table, the actions bounded by what the real robot can do
+/// (not re-checked against the tool's bounds for this dough: recorded actions replay as recorded), `tool` fetched
+/// from the rack. Small cameras: the predictors read the dough's particles, not its pictures.
+pub fn replay_cell(dough: robocook_sim::Mpm, tool: ToolKind, seed: u64) -> Result<Cell, SimError> {
+    let mut cell = Cell::with_dough(dough, seed, (64, 36))?;
+    cell.limits = robocook_sim::cell::ActionLimits::Robot;
+    cell.fetch(tool)?;
+    Ok(cell)
 }
 
 /// A learned dynamics model as the predictor: from the start's 300 surface particles, each action rolled out by the
@@ -285,15 +299,8 @@ impl GnnPredictor {
     pub fn predict(&self, t: &Transition) -> Result<Vec<Point3<f32>>, RealCheckError> {
         let fail = |reason: String| RealCheckError::Predictor { transition: t.name, reason };
         let model = robocook_planner::gnn::Dynamics::load(&self.models, t.tool).map_err(|e| fail(e.to_string()))?;
-        let cloud: Vec<Vector3<f32>> = t.start_dense.iter().map(|p| p.coords).collect();
         let run = || -> Result<Vec<Point3<f32>>, String> {
-            let dough =
-                robocook_sim::scene::dough_from_cloud(self.sim.material.clone(), self.sim.dx, self.sim.seed, &cloud)
-                    .map_err(|e| e.to_string())?;
-            let mut cell =
-                robocook_sim::cell::Cell::with_dough(dough, self.sim.seed, (64, 36)).map_err(|e| e.to_string())?;
-            cell.limits = robocook_sim::cell::ActionLimits::Robot;
-            cell.fetch(t.tool).map_err(|e| e.to_string())?;
+            let mut cell = self.sim.start_cell(t).map_err(|e| e.to_string())?;
             let mut dough = t.start_surface.clone();
             for a in &t.actions {
                 let tool =

@@ -65,18 +65,12 @@ fn a_dynamics_model_predicts_on_the_check_from_the_cells_tool_motion() {
     assert_eq!(r1.tool, robocook_core::ToolKind::GripperSymRod);
     let sim = SimPredictor { material: robocook_sim::Material::builtin("dough").unwrap(), dx: 0.008, seed: 0 };
     // the tool's motion alone
-    let cloud: Vec<_> = r1.start_dense.iter().map(|p| p.coords).collect();
-    let dough = robocook_sim::scene::dough_from_cloud(sim.material.clone(), sim.dx, 0, &cloud).unwrap();
-    let mut cell = robocook_sim::cell::Cell::with_dough(dough, 0, (64, 36)).unwrap();
-    cell.limits = robocook_sim::cell::ActionLimits::Robot;
-    cell.fetch(r1.tool).unwrap();
+    let mut cell = sim.start_cell(r1).unwrap();
     let keys = robocook_executive::dataset::act_with_tool_keyframes(&mut cell, &r1.actions[0].params, 16).unwrap();
     let n = robocook_core::tool::tool_spec(r1.tool).parts.iter().map(|p| p.particles.len()).sum::<usize>();
     assert_eq!(keys.len(), 16);
     assert!(keys.iter().all(|k| k.len() == n));
-    let moved = |a: &[nalgebra::Point3<f32>], b: &[nalgebra::Point3<f32>]| {
-        a.iter().zip(b).map(|(p, q)| (p - q).norm()).sum::<f32>() / a.len() as f32
-    };
+    let moved = robocook_executive::dataset::mean_travel;
     let steps: Vec<f32> = keys.windows(2).map(|w| moved(&w[0], &w[1])).collect();
     let total: f32 = steps.iter().sum();
     assert!(total > 0.01, "the tool hardly moved: {steps:?}");

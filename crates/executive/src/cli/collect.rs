@@ -25,6 +25,7 @@ use nalgebra::{Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
 use robocook_core::tool::tool_spec;
 use robocook_core::{ToolCategory, ToolKind};
+use robocook_executive::dataset::{held_tool_particles, mean_travel};
 use robocook_executive::record::Recorder;
 use robocook_sim::Material;
 use robocook_sim::cell::{Cell, frame_of};
@@ -288,11 +289,6 @@ fn episode(
     let mut start = Some(shot(&cell.rigid, &cell.dough, 0, "start", frame_id, 0.0, seed));
     let mut start_particles = points(cell.dough.positions());
     frame_id += 1;
-    let tool_points = |rigid: &RigidCell| {
-        let r = rigid.snapshot();
-        robocook_perception::ToolState { tool, world_from_ee: r.ee_pose, gripper_width_m: r.gripper_width_m }
-            .particles_in_world()
-    };
     let mut s = 0;
     let mut failures = 0;
     while s < settings.sequences {
@@ -306,10 +302,8 @@ fn episode(
         let mut during = Vec::new();
         let mut id = frame_id;
         let done = cell.act(&params, |rigid, dough| {
-            let now = tool_points(rigid);
-            let moved = last.as_ref().map_or(0.0, |last| {
-                now.iter().zip(last).map(|(p, q)| (p - q).norm()).sum::<f32>() / now.len().max(1) as f32
-            });
+            let now = held_tool_particles(rigid, tool);
+            let moved = last.as_ref().map_or(0.0, |last| mean_travel(last, &now));
             last = Some(now);
             travel += moved;
             since += moved;

@@ -8,7 +8,7 @@
 use anyhow::{Context, Result};
 use clap::Args;
 use robocook_executive::dataset::episode_samples;
-use robocook_executive::real_check::surface_particles;
+use robocook_executive::real_check::{replay_cell, surface_particles};
 use robocook_perception::PerceptionParams;
 use robocook_sim::Material;
 use std::path::PathBuf;
@@ -59,11 +59,7 @@ pub fn run(a: MpmPredictArgs) -> Result<()> {
             let predicted = (|| -> Result<Vec<nalgebra::Point3<f32>>> {
                 let cloud: Vec<_> = s.particles[0].iter().map(|p| p.coords).collect();
                 let dough = robocook_sim::scene::dough_from_surface(material.clone(), a.sim.dx, a.sim.seed, &cloud)?;
-                let mut cell = robocook_sim::cell::Cell::with_dough(dough, a.sim.seed, (64, 36))?;
-                // the recorded action as recorded: bounded by what the arm can do, not re-checked against the
-                // tool's bounds for this (reconstructed) dough
-                cell.limits = robocook_sim::cell::ActionLimits::Robot;
-                cell.fetch(s.action.tool)?;
+                let mut cell = replay_cell(dough, s.action.tool, a.sim.seed)?;
                 cell.act(&s.action.params, |_, _| ())?;
                 surface_particles(cell.dough.positions(), 300, a.sim.seed).map_err(anyhow::Error::msg)
             })();
