@@ -179,3 +179,24 @@ def test_every_shipped_model_loads_and_its_card_holds_the_accuracy_table():
         tool = np.repeat(np.load(FIXTURES / "t3_rigid/tool.npy")[:1], 16, axis=0)
         if model.config.n_tool == tool.shape[1]:
             assert model.rollout(dough, tool).shape == (15 // model.config.t, 300, 3)
+
+
+def test_reexport_keeps_a_shipped_models_card_and_predictions(tmp_path):
+    from robocook.models import models_dir
+    from robocook.models.card import reexport
+
+    src = models_dir() / "dynamics"
+    shutil.copy(src / "gripper_sym_rod.json", tmp_path)
+    shutil.copy(src / "gripper_sym_rod.pt", tmp_path)
+    before = load_dynamics("gripper_sym_rod", tmp_path)
+    dough = np.load(FIXTURES / "t3_rigid/dough.npy")
+    tool = np.load(FIXTURES / "t3_rigid/tool.npy")
+    expected = before.rollout(dough, tool)
+    reexport("gripper_sym_rod", tmp_path)
+    after = load_dynamics("gripper_sym_rod", tmp_path)
+    for key in ("data", "training", "metrics", "config"):
+        assert after.card[key] == before.card[key], key
+    np.testing.assert_allclose(after.rollout(dough, tool), expected, atol=1e-5)
+    (tmp_path / "gripper_sym_rod.pt").write_bytes(b"not torchscript")
+    with pytest.raises(ModelError, match="SHA-256"):
+        reexport("gripper_sym_rod", tmp_path)

@@ -24,18 +24,90 @@ pub fn particle_normals(points: &[Point3<f32>], radius_m: f32, k: usize) -> Resu
         return Err(GraphError::OutOfRange { what: "normal neighbours", value: k as f64, range: ">= 3" });
     }
     let center = Point3::from(points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / points.len() as f32);
-    let idx = PointIndex::new(points);
     let r2 = radius_m * radius_m;
+    let normal = |p: &Point3<f32>, nn: &[usize]| {
+        if nn.len() < 3 {
+            return (p - center).try_normalize(1e-9).unwrap_or_else(Vector3::z);
+        }
+        normal_of(points, nn.iter().copied(), p, &center)
+    };
+    if let Some(nns) = grid_knn_within(points, k, radius_m) {
+        return Ok(nns.iter().zip(points).map(|(nn, p)| normal(p, nn)).collect());
+    }
+    let idx = PointIndex::new(points);
     Ok(points
         .iter()
         .map(|p| {
             let nn: Vec<usize> = idx.knn(p, k).into_iter().filter(|x| x.1 <= r2).map(|x| x.0).collect();
-            if nn.len() < 3 {
-                return (p - center).try_normalize(1e-9).unwrap_or_else(Vector3::z);
-            }
-            normal_of(points, nn.into_iter(), p, &center)
+            normal(p, &nn)
         })
         .collect())
+}
+
+/// Each point's `k` nearest points (itself included), closest first and ties to the lower index, keeping those
+/// within `radius_m`: the k-d tree's answer, filtered as [`particle_normals`] does. The points are binned once into
+/// cubes of side `radius_m` (counting sort), so each query compares only the 27 cubes around it. `None` when the
+/// cloud spans too many cubes for a dense grid (then the k-d tree answers).
+fn grid_knn_within(points: &[Point3<f32>], k: usize, radius_m: f32) -> Option<Vec<Vec<usize>>> {
+    let r2 = radius_m * radius_m;
+    let (lo, hi) =
+        points.iter().fold((Vector3::repeat(f32::INFINITY), Vector3::repeat(f32::NEG_INFINITY)), |(lo, hi), p| {
+            (lo.inf(&p.coords), hi.sup(&p.coords))
+        });
+    let dims = (hi - lo).map(|e| (e / radius_m).floor() as usize + 1);
+    if dims.iter().product::<usize>() > 1 << 18 {
+        return None;
+    }
+    let cell = |p: &Point3<f32>| {
+        let c = (p.coords - lo).map(|e| (e / radius_m) as usize).zip_map(&dims, |c, d| c.min(d - 1));
+        (c.z * dims.y + c.y) * dims.x + c.x
+    };
+    let cells: Vec<usize> = points.iter().map(cell).collect();
+    let mut start = vec![0usize; dims.iter().product::<usize>() + 1];
+    for &c in &cells {
+        start[c + 1] += 1;
+    }
+    for c in 1..start.len() {
+        start[c] += start[c - 1];
+    }
+    let mut fill = start.clone();
+    let mut order = vec![0usize; points.len()];
+    for (i, &c) in cells.iter().enumerate() {
+        order[fill[c]] = i;
+        fill[c] += 1;
+    }
+    let binned: Vec<Point3<f32>> = order.iter().map(|&i| points[i]).collect();
+    let mut best: Vec<(f32, usize)> = Vec::with_capacity(k + 1);
+    Some(
+        points
+            .iter()
+            .zip(&cells)
+            .map(|(p, &c)| {
+                let (cx, cy, cz) = (c % dims.x, (c / dims.x) % dims.y, c / (dims.x * dims.y));
+                best.clear();
+                for z in cz.saturating_sub(1)..=(cz + 1).min(dims.z - 1) {
+                    for y in cy.saturating_sub(1)..=(cy + 1).min(dims.y - 1) {
+                        let row = (z * dims.y + y) * dims.x;
+                        let (x0, x1) = (cx.saturating_sub(1), (cx + 1).min(dims.x - 1));
+                        for s in start[row + x0]..start[row + x1 + 1] {
+                            let d = (binned[s] - p).norm_squared();
+                            if d > r2 {
+                                continue;
+                            }
+                            let key = (d, order[s]);
+                            if best.len() == k && key >= best[k - 1] {
+                                continue;
+                            }
+                            let at = best.partition_point(|b| *b < key);
+                            best.insert(at, key);
+                            best.truncate(k);
+                        }
+                    }
+                }
+                best.iter().map(|b| b.1).collect()
+            })
+            .collect(),
+    )
 }
 
 /// The PCA normal at `p` from the neighbours `nn`, flipped away from `center`.
@@ -133,6 +205,26 @@ mod tests {
             }
             assert!((cov * got - got * sorted[0]).norm() <= 1e-6 * sorted[2].max(1e-12) + (sorted[1] - sorted[0]));
         }
+    }
+
+    #[test]
+    fn the_grids_neighbours_are_the_k_d_trees() {
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32 * 0.05
+        };
+        let pts: Vec<Point3<f32>> = (0..300).map(|_| Point3::new(rnd(), rnd(), rnd() * 0.4)).collect();
+        let r2 = 0.01f32 * 0.01;
+        let got = grid_knn_within(&pts, 8, 0.01).expect("a small cloud takes the grid");
+        let idx = PointIndex::new(&pts);
+        let mut partial = 0;
+        for (p, nn) in pts.iter().zip(&got) {
+            let want: Vec<usize> = idx.knn(p, 8).into_iter().filter(|x| x.1 <= r2).map(|x| x.0).collect();
+            assert_eq!(nn, &want);
+            partial += usize::from(nn.len() < 8);
+        }
+        assert!(partial > 0 && partial < 300, "both full and radius-cut neighbourhoods are exercised");
     }
 
     #[test]

@@ -132,6 +132,25 @@ impl std::fmt::Debug for Dynamics {
     }
 }
 
+/// libtorch takes each intermediate tensor from glibc's malloc, which serves a request above its mmap threshold
+/// (128 KiB, raised only as freed mmaps come back) with fresh pages from the kernel: an edge-wise activation is
+/// 0.8 MB per candidate, so nearly every operator of a rollout paid page faults (half the CPU time was the
+/// kernel's). Holding such blocks in the heap instead, and not trimming it, removes that: on the width-64 bench
+/// (2 cores) a 3-candidate gripper batch went from about 120 to 60 ms, one rollout from 37 to 29 ms. The setting is
+/// process-wide and only changes where memory comes from; the heap keeps up to the trim threshold after a rollout.
+fn keep_tensor_memory() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        #[cfg(all(target_os = "linux", target_env = "gnu"))]
+        // SAFETY: mallopt only adjusts glibc's allocator parameters; it is called once, before any tensor exists
+        // in this model's use, and the values are within glibc's documented ranges.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, 256 << 20);
+            libc::mallopt(libc::M_TRIM_THRESHOLD, 512 << 20);
+        }
+    });
+}
+
 fn file_err(path: &Path, reason: impl std::fmt::Display) -> ModelError {
     ModelError::File { path: path.to_path_buf(), reason: reason.to_string() }
 }
@@ -195,6 +214,7 @@ impl Dynamics {
         // without (the rollers' 15 steps 96 and 73 ms). The setting is process-wide; the interpreter runs the
         // same operators, so results do not change (the parity tests hold).
         tch::jit::set_graph_executor_optimize(false);
+        keep_tensor_memory();
         let module = CModule::load_data(&mut std::io::Cursor::new(&bytes))
             .map_err(|e| file_err(&weights, format!("not a TorchScript model: {e}")))?;
         let shape = network_shape(&module, &weights)?;

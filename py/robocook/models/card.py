@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robocook._memory import keep_tensor_memory
 from robocook._native import RobocookError
 
 CARD_FORMAT = "robocook-dynamics/1"
@@ -139,6 +140,7 @@ def load_dynamics(tool: str, directory: str | os.PathLike | None = None) -> Dyna
 
     from robocook.models.dynamics import DynamicsConfig
 
+    keep_tensor_memory()
     directory = Path(directory) if directory is not None else models_dir() / "dynamics"
     card = read_card(directory / f"{tool}.json")
     if card["tool"] != tool:
@@ -167,3 +169,34 @@ def load_dynamics(tool: str, directory: str | os.PathLike | None = None) -> Dyna
                          f"({config.n_dough}, {config.n_tool}, {config.t})")
     module.eval()
     return Dynamics(module, config, card)
+
+
+def reexport(tool: str, directory: str | os.PathLike | None = None) -> Path:
+    """Write a shipped model's weights again with the current :class:`~robocook.models.dynamics.DynamicsGNN` code,
+    keeping its card's data, training and metrics: the TorchScript file carries the forward pass's code, so a faster
+    (numerically equal) forward reaches a trained model only this way. Checks, before replacing anything, that the
+    new export predicts what the old one did (to 1e-5 m on a random scene). Returns the card's path."""
+    import torch
+
+    from robocook.models.dynamics import DynamicsGNN, rollout
+
+    old = load_dynamics(tool, directory)
+    directory = Path(directory) if directory is not None else models_dir() / "dynamics"
+    model = DynamicsGNN(old.config).eval()
+    model.load_state_dict(old.module.state_dict())
+    c = old.config
+    g = torch.Generator().manual_seed(0)
+    dough = (torch.rand(1, c.n_dough, 3, generator=g) * 0.06 + torch.tensor([0.4, -0.1, 0.0])).float()
+    start = dough.mean(dim=1, keepdim=True) + torch.tensor([0.0, 0.0, 0.02])
+    keyframes = (start + torch.rand(1, 1, c.n_tool, 3, generator=g) * 0.03).repeat(1, 16, 1, 1)
+    keyframes = keyframes - torch.linspace(0.0, 0.02, 16).view(1, 16, 1, 1) * torch.tensor([0.0, 0.0, 1.0])
+    with torch.no_grad():
+        before = torch.stack(rollout(old.module, c, dough, keyframes))
+        after = torch.stack(rollout(model, c, dough, keyframes))
+    diff = float((before - after).abs().max())
+    if diff > 1e-5:
+        raise ModelError(f"{tool}: the re-exported network predicts {diff:.2e} m away from the shipped one")
+    fields = {k: v for k, v in old.card.items() if k not in ("format", "tool", "weights", "sha256", "config",
+                                                             "input_contract")}
+    return export(model, c, directory, **fields)
+

@@ -19,6 +19,8 @@ from dataclasses import asdict, dataclass, field
 import torch
 from torch import Tensor, nn
 
+from robocook._memory import keep_tensor_memory
+
 POS_MEAN = (0.4, -0.1, 0.02)
 """Normalisation of positions (world frame, m): the reference's mean and std."""
 POS_STD = (0.017, 0.017, 0.01)
@@ -111,6 +113,7 @@ class DynamicsGNN(nn.Module):
 
     def __init__(self, config: DynamicsConfig):
         super().__init__()
+        keep_tensor_memory()
         self.n_dough = int(config.n_dough)
         self.n_tool = int(config.n_tool)
         self.t = int(config.t)
@@ -160,16 +163,31 @@ class DynamicsGNN(nn.Module):
         flat_state = state.reshape(b * nodes, 6)
         flat_onehot = onehot.reshape(b * nodes, self.n_groups)
         send, recv = edge_index[0], edge_index[1]
-        edge_in = torch.cat([flat_onehot[recv], flat_onehot[send], flat_state[recv] - flat_state[send],
-                             flat_onehot[recv] - flat_onehot[send]], dim=1)
+        # index_select rather than x[idx]: the same gather by a contiguous-rows kernel, several times faster here
+        onehot_r, onehot_s = flat_onehot.index_select(0, recv), flat_onehot.index_select(0, send)
+        edge_in = torch.cat([onehot_r, onehot_s, flat_state.index_select(0, recv) - flat_state.index_select(0, send),
+                             onehot_r - onehot_s], dim=1)
 
         p_enc = self.particle_encoder(node_in)
         r_enc = self.relation_encoder(edge_in)
+        # The propagators' linear layers, split by the blocks of their concatenated inputs: W [r, e_recv, e_send]
+        # = W_r r + (W_recv e)[recv] + (W_send e)[send], so the per-edge product with the relation encoding is done
+        # once rather than each step, the effects are projected per particle (T rows) before they are gathered per
+        # edge (E rows, about ten times more), and no (E, 3 w) concatenation is built. The same function as the
+        # reference's Linear over the concatenation, with the same weights, in about a third of the edge work.
+        w = p_enc.shape[1]
+        rprop = self.relation_propagator[0]
+        w_rel, w_recv, w_send = rprop.weight[:, :w], rprop.weight[:, w:2 * w], rprop.weight[:, 2 * w:]
+        rel_part = torch.addmm(rprop.bias, r_enc, w_rel.t())
+        part = self.particle_propagator
+        w_enc, w_agg = part.weight[:, :w], part.weight[:, w:]
+        enc_part = torch.addmm(part.bias, p_enc, w_enc.t())
         effect = p_enc
         for _ in range(self.psteps):
-            msg = self.relation_propagator(torch.cat([r_enc, effect[recv], effect[send]], dim=1))
+            msg = rel_part + torch.mm(effect, w_recv.t()).index_select(0, recv)
+            msg = torch.relu_(msg.add_(torch.mm(effect, w_send.t()).index_select(0, send)))
             agg = torch.zeros_like(effect).index_add_(0, recv, msg)
-            effect = torch.relu(self.particle_propagator(torch.cat([p_enc, agg], dim=1)) + effect)
+            effect = torch.relu(enc_part + torch.mm(agg, w_agg.t()) + effect)
 
         dough_effect = effect.view(b, nodes, -1)[:, :n]
         motion = self.non_rigid(dough_effect) * self.disp_std + self.disp_mean
