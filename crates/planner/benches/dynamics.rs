@@ -29,8 +29,20 @@ fn bench(c: &mut Criterion) {
     g.sample_size(20);
     for (case, name) in [("t3_rigid", "gripper_action_5_steps"), ("t1", "roller_schedule_15_steps")] {
         let (model, (dough, tool)) = load(case);
-        let (_, prof) =
-            model.rollout_batch_profiled(std::slice::from_ref(&dough), std::slice::from_ref(&tool)).unwrap();
+        // the share over 20 warm rollouts (the first pays libtorch's and the allocator's start-up)
+        let profiled =
+            || model.rollout_batch_profiled(std::slice::from_ref(&dough), std::slice::from_ref(&tool)).unwrap().1;
+        for _ in 0..3 {
+            profiled();
+        }
+        let mut prof = profiled();
+        for _ in 1..20 {
+            let p = profiled();
+            prof.graph_s += p.graph_s;
+            prof.network_s += p.network_s;
+        }
+        prof.graph_s /= 20.0;
+        prof.network_s /= 20.0;
         let share = prof.graph_s / (prof.graph_s + prof.network_s);
         eprintln!(
             "{name}: width {}, {} steps, {} edges; graphs + normals {:.1}% of the rollout ({:.2} of {:.2} ms)",
