@@ -8,6 +8,7 @@
 //! every card (`input_contract`). Several candidate actions roll out as one batch: one graph over all scenes, one
 //! forward call per step.
 use nalgebra::Point3;
+use rayon::prelude::*;
 use robocook_core::ToolKind;
 use robocook_graph::{GraphParams, Scene};
 use serde::Deserialize;
@@ -305,10 +306,14 @@ impl Dynamics {
             let scenes: Vec<Scene<'_>> =
                 cur.iter().zip(tool).map(|(d, seq)| Scene { dough: d, tool: &seq[end], floor: &[] }).collect();
             let ei = robocook_graph::edge_index(&scenes, &params)?;
+            // several candidates' normals on the pool's threads (one candidate's are too little work to split)
+            let per_dough =
+                |d: &Vec<Point3<f32>>| robocook_graph::normals::particle_normals(d, c.normal_radius_m, c.normal_k);
+            let each: Vec<_> =
+                if b > 1 { cur.par_iter().map(per_dough).collect() } else { cur.iter().map(per_dough).collect() };
             let mut normals = Vec::with_capacity(b * n * 3);
-            for d in &cur {
-                let nr = robocook_graph::normals::particle_normals(d, c.normal_radius_m, c.normal_k)?;
-                normals.extend(nr.iter().flat_map(|v| [v.x, v.y, v.z]));
+            for nr in each {
+                normals.extend(nr?.iter().flat_map(|v| [v.x, v.y, v.z]));
             }
             let mut disp = Vec::with_capacity(b * m * 3 * t);
             // per tool particle its t displacements, oldest first (B, M, 3 t)
