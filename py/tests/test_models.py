@@ -200,3 +200,13 @@ def test_reexport_keeps_a_shipped_models_card_and_predictions(tmp_path):
     (tmp_path / "gripper_sym_rod.pt").write_bytes(b"not torchscript")
     with pytest.raises(ModelError, match="SHA-256"):
         reexport("gripper_sym_rod", tmp_path)
+
+
+def test_the_reexport_command_reports_a_missing_model_without_a_traceback(tmp_path):
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "robocook.models.reexport", "gripper_sym_rod", "--dir", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert run.returncode == 1
+    assert "no model card" in run.stderr and "Traceback" not in run.stderr

@@ -143,8 +143,8 @@ fn keep_tensor_memory() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         #[cfg(all(target_os = "linux", target_env = "gnu"))]
-        // SAFETY: mallopt only adjusts glibc's allocator parameters; it is called once, before any tensor exists
-        // in this model's use, and the values are within glibc's documented ranges.
+        // SAFETY: mallopt only adjusts glibc's allocator parameters (it takes the allocator's own locks, so it may
+        // run while other threads allocate); the values are within glibc's documented ranges.
         unsafe {
             libc::mallopt(libc::M_MMAP_THRESHOLD, 256 << 20);
             libc::mallopt(libc::M_TRIM_THRESHOLD, 512 << 20);

@@ -199,4 +199,3 @@ def reexport(tool: str, directory: str | os.PathLike | None = None) -> Path:
     fields = {k: v for k, v in old.card.items() if k not in ("format", "tool", "weights", "sha256", "config",
                                                              "input_contract")}
     return export(model, c, directory, **fields)
-

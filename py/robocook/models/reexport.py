@@ -3,8 +3,9 @@
     python -m robocook.models.reexport gripper_sym_rod [TOOL...] [--dir models/dynamics]
 """
 import argparse
+import sys
 
-from robocook.models.card import reexport
+from robocook.models.card import ModelError, reexport
 
 
 def main() -> None:
@@ -13,7 +14,10 @@ def main() -> None:
     parser.add_argument("--dir", default=None, help="model folder (default: the repository's models/dynamics)")
     args = parser.parse_args()
     for t in args.tools:
-        print(reexport(t, args.dir))
+        try:
+            print(reexport(t, args.dir))
+        except ModelError as e:  # a missing or corrupt model, or an export that would change its predictions
+            sys.exit(f"reexport: {e}")
 
 
 if __name__ == "__main__":
