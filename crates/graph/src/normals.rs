@@ -3,7 +3,6 @@
 //! the reference's hybrid search: at most k neighbours within a radius), one implementation for both.
 use crate::error::{GraphError, check_points};
 use crate::grid_index::knn_map;
-use crate::knn::PointIndex;
 use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
 
 /// Unit normal of each point from the covariance of its `k` nearest neighbours (the eigenvector of the smallest
@@ -14,117 +13,144 @@ pub fn pca_normals(points: &[Point3<f32>], k: usize, center: &Point3<f32>) -> Ve
 
 /// Normals of a particle set as the GNN recomputes them each step (the reference: at most `k` = 8 neighbours within
 /// `radius_m` = 1 cm), oriented away from the particles' centroid. A particle with fewer than 3 neighbours in reach
-/// takes the direction from the centroid.
+/// takes the direction from the centroid. The neighbourhoods come from the radius graph's own search
+/// (`crate::radius_graph`); [`particle_normals_on_edges`] takes them from a graph already built.
 pub fn particle_normals(points: &[Point3<f32>], radius_m: f32, k: usize) -> Result<Vec<Vector3<f32>>, GraphError> {
-    check_points("points", points)?;
-    if !(radius_m > 0.0) || !radius_m.is_finite() {
-        return Err(GraphError::NotPositive { what: "normal radius", value: radius_m as f64 });
-    }
-    if k < 3 {
-        return Err(GraphError::OutOfRange { what: "normal neighbours", value: k as f64, range: ">= 3" });
-    }
-    let center = Point3::from(points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / points.len() as f32);
-    let r2 = radius_m * radius_m;
-    let normal = |p: &Point3<f32>, nn: &[usize]| {
-        if nn.len() < 3 {
-            return (p - center).try_normalize(1e-9).unwrap_or_else(Vector3::z);
-        }
-        normal_of(points, nn.iter().copied(), p, &center)
-    };
-    if let Some(nns) = grid_knn_within(points, k, radius_m) {
-        return Ok(nns.iter().zip(points).map(|(nn, p)| normal(p, nn)).collect());
-    }
-    let idx = PointIndex::new(points);
-    Ok(points
-        .iter()
-        .map(|p| {
-            let nn: Vec<usize> = idx.knn(p, k).into_iter().filter(|x| x.1 <= r2).map(|x| x.0).collect();
-            normal(p, &nn)
-        })
-        .collect())
+    let mut normals = ParticleNormals::new(points, radius_m, k)?;
+    crate::radius_graph::for_each_neighbourhood(points, radius_m, |i, found| {
+        normals.push(i, found.iter().map(|&j| j as usize));
+    });
+    Ok(normals.out)
 }
 
-/// Each point's `k` nearest points (itself included), closest first and ties to the lower index, keeping those
-/// within `radius_m`: the k-d tree's answer, filtered as [`particle_normals`] does. The points are binned once into
-/// cubes of side `radius_m` (counting sort), so each query compares only the 27 cubes around it. `None` when the
-/// cloud spans too many cubes for a dense grid (then the k-d tree answers).
-fn grid_knn_within(points: &[Point3<f32>], k: usize, radius_m: f32) -> Option<Vec<Vec<usize>>> {
-    let r2 = radius_m * radius_m;
-    let (lo, hi) =
-        points.iter().fold((Vector3::repeat(f32::INFINITY), Vector3::repeat(f32::NEG_INFINITY)), |(lo, hi), p| {
-            (lo.inf(&p.coords), hi.sup(&p.coords))
-        });
-    let dims = (hi - lo).map(|e| (e / radius_m).floor() as usize + 1);
-    if dims.iter().product::<usize>() > 1 << 18 {
-        return None;
+/// [`particle_normals`] with the neighbourhoods read off dough->dough edges already built over `points` with a
+/// radius of at least `radius_m` (a GNN step builds them with the normals' radius anyway): `senders[e]` and
+/// `receivers[e]` are node ids, point `i` being node `first_node + i`, each receiver's edges together and the
+/// receivers in increasing order (an [`crate::EdgeIndex`]'s dough edges of one scene). The same normals as
+/// [`particle_normals`], without a second search.
+pub fn particle_normals_on_edges(
+    points: &[Point3<f32>],
+    radius_m: f32,
+    k: usize,
+    senders: &[i64],
+    receivers: &[i64],
+    first_node: i64,
+) -> Result<Vec<Vector3<f32>>, GraphError> {
+    if senders.len() != receivers.len() {
+        return Err(GraphError::LengthMismatch { what: "senders", got: senders.len(), expected: receivers.len() });
     }
-    let cell = |p: &Point3<f32>| {
-        let c = (p.coords - lo).map(|e| (e / radius_m) as usize).zip_map(&dims, |c, d| c.min(d - 1));
-        (c.z * dims.y + c.y) * dims.x + c.x
+    let mut normals = ParticleNormals::new(points, radius_m, k)?;
+    let n = points.len() as i64;
+    let local = |id: i64, what| {
+        let i = id - first_node;
+        if (0..n).contains(&i) {
+            Ok(i as usize)
+        } else {
+            Err(GraphError::OutOfRange { what, value: id as f64, range: "a node of these points" })
+        }
     };
-    let cells: Vec<usize> = points.iter().map(cell).collect();
-    let mut start = vec![0usize; dims.iter().product::<usize>() + 1];
-    for &c in &cells {
-        start[c + 1] += 1;
+    if let Some(&s) = senders.iter().find(|&&s| !(0..n).contains(&(s - first_node))) {
+        local(s, "sender")?;
     }
-    for c in 1..start.len() {
-        start[c] += start[c - 1];
+    let mut e = 0;
+    while e < receivers.len() {
+        let r = local(receivers[e], "receiver")?;
+        if r < normals.out.len() {
+            return Err(GraphError::OutOfRange {
+                what: "receiver order",
+                value: receivers[e] as f64,
+                range: "grouped, increasing",
+            });
+        }
+        let run = receivers[e..].iter().take_while(|&&x| x == receivers[e]).count();
+        while normals.out.len() < r {
+            normals.push(normals.out.len(), std::iter::empty()); // no edge: only itself
+        }
+        normals.push(r, senders[e..e + run].iter().map(|&s| (s - first_node) as usize));
+        e += run;
     }
-    let mut fill = start.clone();
-    let mut order = vec![0usize; points.len()];
-    for (i, &c) in cells.iter().enumerate() {
-        order[fill[c]] = i;
-        fill[c] += 1;
+    while normals.out.len() < points.len() {
+        normals.push(normals.out.len(), std::iter::empty());
     }
-    let binned: Vec<Point3<f32>> = order.iter().map(|&i| points[i]).collect();
-    let mut best: Vec<(f32, usize)> = Vec::with_capacity(k + 1);
-    Some(
-        points
-            .iter()
-            .zip(&cells)
-            .map(|(p, &c)| {
-                let (cx, cy, cz) = (c % dims.x, (c / dims.x) % dims.y, c / (dims.x * dims.y));
-                best.clear();
-                for z in cz.saturating_sub(1)..=(cz + 1).min(dims.z - 1) {
-                    for y in cy.saturating_sub(1)..=(cy + 1).min(dims.y - 1) {
-                        let row = (z * dims.y + y) * dims.x;
-                        let (x0, x1) = (cx.saturating_sub(1), (cx + 1).min(dims.x - 1));
-                        for s in start[row + x0]..start[row + x1 + 1] {
-                            let d = (binned[s] - p).norm_squared();
-                            if d > r2 {
-                                continue;
-                            }
-                            let key = (d, order[s]);
-                            if best.len() == k && key >= best[k - 1] {
-                                continue;
-                            }
-                            let at = best.partition_point(|b| *b < key);
-                            best.insert(at, key);
-                            best.truncate(k);
-                        }
-                    }
-                }
-                best.iter().map(|b| b.1).collect()
-            })
-            .collect(),
-    )
+    Ok(normals.out)
+}
+
+/// [`particle_normals`]' work, one point at a time in index order.
+struct ParticleNormals<'a> {
+    points: &'a [Point3<f32>],
+    center: Point3<f32>,
+    r2: f32,
+    k: usize,
+    /// The candidates within reach, (squared distance, index), sorted.
+    best: Vec<(f32, usize)>,
+    out: Vec<Vector3<f32>>,
+}
+
+impl<'a> ParticleNormals<'a> {
+    fn new(points: &'a [Point3<f32>], radius_m: f32, k: usize) -> Result<Self, GraphError> {
+        check_points("points", points)?;
+        if !(radius_m > 0.0) || !radius_m.is_finite() {
+            return Err(GraphError::NotPositive { what: "normal radius", value: radius_m as f64 });
+        }
+        if k < 3 {
+            return Err(GraphError::OutOfRange { what: "normal neighbours", value: k as f64, range: ">= 3" });
+        }
+        let center = Point3::from(points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / points.len() as f32);
+        let (r2, best, out) = (radius_m * radius_m, Vec::with_capacity(k + 1), Vec::with_capacity(points.len()));
+        Ok(Self { points, center, r2, k, best, out })
+    }
+
+    /// Point `i`'s normal from the candidates `found` (itself among them or not): the (at most) `k` of them nearest
+    /// to it and within the radius, ties to the lower index, the k-d tree's k nearest filtered by the radius, as
+    /// [`particle_normals`] has always chosen them.
+    fn push(&mut self, i: usize, found: impl Iterator<Item = usize>) {
+        let (points, p, k) = (self.points, &self.points[i], self.k);
+        self.best.clear();
+        self.best.push((0.0, i));
+        for j in found.filter(|&j| j != i) {
+            let d = (points[j] - p).norm_squared();
+            if d <= self.r2 {
+                self.best.push((d, j));
+            }
+        }
+        // a neighbourhood within the radius is a dozen or so: an insertion sort, then the first k
+        for a in 1..self.best.len() {
+            let key = self.best[a];
+            let mut b = a;
+            while b > 0 && key < self.best[b - 1] {
+                self.best[b] = self.best[b - 1];
+                b -= 1;
+            }
+            self.best[b] = key;
+        }
+        self.best.truncate(k);
+        let normal = if self.best.len() < 3 {
+            (p - self.center).try_normalize(1e-9).unwrap_or_else(Vector3::z)
+        } else {
+            normal_of(points, self.best.iter().map(|b| b.1), p, &self.center)
+        };
+        self.out.push(normal);
+    }
 }
 
 /// The PCA normal at `p` from the neighbours `nn`, flipped away from `center`.
 fn normal_of(
     points: &[Point3<f32>],
-    nn: impl Iterator<Item = usize> + Clone,
+    nn: impl Iterator<Item = usize>,
     p: &Point3<f32>,
     center: &Point3<f32>,
 ) -> Vector3<f32> {
-    let count = nn.clone().count().max(1) as f32;
-    let mean = nn.clone().fold(Vector3::zeros(), |a, i| a + points[i].coords) / count;
-    let mut cov = Matrix3::zeros();
+    // one pass: the moments of the offsets from `p` (all within a neighbourhood's reach of it, so the covariance
+    // does not come from the difference of two large sums), in f64
+    let (mut count, mut sum, mut outer) = (0usize, Vector3::<f64>::zeros(), Matrix3::<f64>::zeros());
     for i in nn {
-        let d = points[i].coords - mean;
-        cov += d * d.transpose();
+        let d = (points[i] - p).cast::<f64>();
+        count += 1;
+        sum += d;
+        outer += d * d.transpose();
     }
-    let mut n: Vector3<f32> = smallest_eigenvector(&cov.cast::<f64>()).cast::<f32>();
+    let cov = outer - sum * sum.transpose() / count.max(1) as f64;
+    let mut n: Vector3<f32> = smallest_eigenvector(&cov).cast::<f32>();
     if n.norm() < 1e-6 || !n.iter().all(|c| c.is_finite()) {
         n = (p - center).try_normalize(1e-9).unwrap_or_else(Vector3::z);
     }
@@ -147,17 +173,17 @@ fn smallest_eigenvector(a: &Matrix3<f64>) -> Vector3<f64> {
     };
     let q = a.trace() / 3.0;
     let b = a - Matrix3::from_diagonal_element(q);
-    let p = ((b * b).trace() / 6.0).sqrt();
+    let p = (b.norm_squared() / 6.0).sqrt(); // trace(b b) of a symmetric b: the sum of its squared entries
     if !(p > 1e-300) {
         return iterative(); // a multiple of the identity: every direction is an eigenvector
     }
     let r = ((b / p).determinant() / 2.0).clamp(-1.0, 1.0);
-    let phi = r.acos() / 3.0;
-    // eigenvalues q + 2p cos(phi + 2k pi / 3); k = 1 gives the smallest
-    let lambda = q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos();
-    let largest = q + 2.0 * p * phi.cos();
-    let middle = 3.0 * q - lambda - largest;
-    if middle - lambda < 1e-3 * (largest - lambda) {
+    let (sin, cos) = (r.acos() / 3.0).sin_cos();
+    // eigenvalues q + 2p cos(phi + 2k pi / 3), phi in [0, pi / 3]: k = 1 the smallest, q - p (cos + sqrt3 sin);
+    // it is 2 sqrt3 p sin below the middle one (k = 2) and sqrt3 p (sin + sqrt3 cos) below the largest (k = 0)
+    let sqrt3 = 3f64.sqrt();
+    let lambda = q - p * (cos + sqrt3 * sin);
+    if 2.0 * sin < 1e-3 * (sin + sqrt3 * cos) {
         return iterative(); // the two smallest nearly equal: the cross products lose their precision
     }
     let m = a - Matrix3::from_diagonal_element(lambda);
@@ -170,6 +196,7 @@ fn smallest_eigenvector(a: &Matrix3<f64>) -> Vector3<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::knn::PointIndex;
 
     #[test]
     fn closed_form_eigenvector_matches_the_iterative_one() {
@@ -208,7 +235,7 @@ mod tests {
     }
 
     #[test]
-    fn the_grids_neighbours_are_the_k_d_trees() {
+    fn the_neighbourhoods_are_the_k_d_trees() {
         let mut seed = 7u64;
         let mut rnd = || {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -216,7 +243,12 @@ mod tests {
         };
         let pts: Vec<Point3<f32>> = (0..300).map(|_| Point3::new(rnd(), rnd(), rnd() * 0.4)).collect();
         let r2 = 0.01f32 * 0.01;
-        let got = grid_knn_within(&pts, 8, 0.01).expect("a small cloud takes the grid");
+        let mut got = vec![Vec::new(); pts.len()];
+        let mut normals = ParticleNormals::new(&pts, 0.01, 8).unwrap();
+        crate::radius_graph::for_each_neighbourhood(&pts, 0.01, |i, found| {
+            normals.push(i, found.iter().map(|&j| j as usize));
+            got[i] = normals.best.iter().map(|b| b.1).collect::<Vec<usize>>();
+        });
         let idx = PointIndex::new(&pts);
         let mut partial = 0;
         for (p, nn) in pts.iter().zip(&got) {
@@ -225,6 +257,41 @@ mod tests {
             partial += usize::from(nn.len() < 8);
         }
         assert!(partial > 0 && partial < 300, "both full and radius-cut neighbourhoods are exercised");
+    }
+
+    #[test]
+    fn normals_on_a_graphs_edges_are_the_searched_ones() {
+        use crate::{GraphParams, Scene, edge_index};
+        let mut seed = 11u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32 * 0.05
+        };
+        let a: Vec<Point3<f32>> = (0..300).map(|_| Point3::new(rnd(), rnd(), rnd() * 0.4)).collect();
+        let b: Vec<Point3<f32>> = (0..250).map(|_| Point3::new(rnd(), rnd(), rnd() * 0.3)).collect();
+        let tool: Vec<Point3<f32>> = (0..40).map(|_| Point3::new(rnd(), rnd(), 0.02 + rnd() * 0.1)).collect();
+        let scenes = [Scene { dough: &a, tool: &tool, floor: &[] }, Scene { dough: &b, tool: &tool, floor: &[] }];
+        for self_loops in [true, false] {
+            let params = GraphParams { self_loops, ..GraphParams::reference(0.005) };
+            let ei = edge_index(&scenes, &params).unwrap();
+            let mut first_node = 0;
+            for (s, scene) in scenes.iter().enumerate() {
+                let dough = ei.ptr[s]..ei.ptr[s] + ei.n_dough_edges[s];
+                let (snd, rcv) = (&ei.senders()[dough.clone()], &ei.receivers()[dough]);
+                let got = particle_normals_on_edges(scene.dough, 0.01, 8, snd, rcv, first_node).unwrap();
+                assert_eq!(got, particle_normals(scene.dough, 0.01, 8).unwrap());
+                // a smaller normal radius than the graph's: the edges are filtered by it
+                let got = particle_normals_on_edges(scene.dough, 0.006, 8, snd, rcv, first_node).unwrap();
+                assert_eq!(got, particle_normals(scene.dough, 0.006, 8).unwrap());
+                first_node += (scene.dough.len() + scene.tool.len()) as i64;
+            }
+        }
+        // edges that are not these points' or not grouped by receiver are refused
+        assert!(particle_normals_on_edges(&a, 0.01, 8, &[0, 1], &[0], 0).is_err());
+        assert!(particle_normals_on_edges(&a, 0.01, 8, &[0], &[300], 0).is_err());
+        assert!(particle_normals_on_edges(&a, 0.01, 8, &[5], &[3], 10).is_err());
+        assert!(particle_normals_on_edges(&a, 0.01, 8, &[1, 2, 3], &[2, 1, 2], 0).is_err());
+        assert!(particle_normals_on_edges(&a, 0.01, 8, &[], &[], 0).is_ok());
     }
 
     #[test]

@@ -288,6 +288,19 @@ fn search(scene: &Scene<'_>, params: &GraphParams, isa: Option<Isa>) -> Found {
     found
 }
 
+/// Every pair of `points` within `radius_m` (the dough->dough search of [`radius_graph`], self included): calls
+/// `each(i, found)` for each point `i` in index order with the indices found within reach of it, in no set order.
+/// [`crate::normals::particle_normals`] takes its neighbourhoods from here.
+pub(crate) fn for_each_neighbourhood(points: &[Point3<f32>], radius_m: f32, mut each: impl FnMut(usize, &[u32])) {
+    let params =
+        GraphParams { dough_radius_m: radius_m, tool_radius_m: radius_m, max_tool_neighbors: 0, self_loops: true };
+    let found = search(&Scene { dough: points, tool: &[], floor: &[] }, &params, crate::simd::best());
+    for (i, &packed) in found.start.iter().enumerate() {
+        let (off, len) = ((packed >> 32) as usize, (packed & 0xffff_ffff) as usize);
+        each(i, &found.ids[off..off + len]);
+    }
+}
+
 /// What the searches found, by query: the queries run in x order (so that their windows slide instead of being
 /// searched for), and each one's finds go to `ids` at `offset..offset + len`, where `start[base + query]` holds
 /// `(offset, len)` packed (the dough queries at base 0, the tool queries after them). `ids` holds the edges in

@@ -306,11 +306,22 @@ impl Dynamics {
             let scenes: Vec<Scene<'_>> =
                 cur.iter().zip(tool).map(|(d, seq)| Scene { dough: d, tool: &seq[end], floor: &[] }).collect();
             let ei = robocook_graph::edge_index(&scenes, &params)?;
-            // several candidates' normals on the pool's threads (one candidate's are too little work to split)
-            let per_dough =
-                |d: &Vec<Point3<f32>>| robocook_graph::normals::particle_normals(d, c.normal_radius_m, c.normal_k);
-            let each: Vec<_> =
-                if b > 1 { cur.par_iter().map(per_dough).collect() } else { cur.iter().map(per_dough).collect() };
+            // the normals' neighbourhoods are the graph's dough edges when its radius reaches theirs (the reference's
+            // 1 cm both); several candidates' normals on the pool's threads (one's are too little work to split)
+            let per_dough = |(bi, d): (usize, &Vec<Point3<f32>>)| {
+                let (radius, k) = (c.normal_radius_m, c.normal_k);
+                if radius > c.dough_radius_m {
+                    return robocook_graph::normals::particle_normals(d, radius, k);
+                }
+                let edges = ei.ptr[bi]..ei.ptr[bi] + ei.n_dough_edges[bi];
+                let (snd, rcv) = (&ei.senders()[edges.clone()], &ei.receivers()[edges]);
+                robocook_graph::normals::particle_normals_on_edges(d, radius, k, snd, rcv, (bi * (n + m)) as i64)
+            };
+            let each: Vec<_> = if b > 1 {
+                cur.par_iter().enumerate().map(per_dough).collect()
+            } else {
+                cur.iter().enumerate().map(per_dough).collect()
+            };
             let mut normals = Vec::with_capacity(b * n * 3);
             for nr in each {
                 normals.extend(nr?.iter().flat_map(|v| [v.x, v.y, v.z]));
