@@ -210,3 +210,43 @@ def test_the_reexport_command_reports_a_missing_model_without_a_traceback(tmp_pa
                          capture_output=True, text=True)
     assert run.returncode == 1
     assert "no model card" in run.stderr and "Traceback" not in run.stderr
+
+
+def test_a_shared_model_runs_its_sources_weights_for_another_tool(tmp_path):
+    import subprocess
+    import sys
+
+    from robocook.models.card import export, reexport, share
+
+    # an untrained punch_circle network is enough for the cards' mechanics
+    config = DynamicsConfig.for_tool("punch_circle", width=8)
+    torch.manual_seed(0)
+    export(DynamicsGNN(config), config, tmp_path, data={"dataset": "punch_circle data"},
+           metrics={"whole_action": {"gnn": {"chamfer": 0.005}}})
+    path = share("punch_circle", "punch_square", tmp_path)
+    card = json.loads(path.read_text())
+    assert card["tool"] == card["config"]["tool"] == "punch_square"
+    assert card["shared_from"] == "punch_circle" and card["weights"] == "punch_circle.pt"
+    assert "metrics" not in card and card["data"] == {"dataset": "punch_circle data"}
+    assert not (tmp_path / "punch_square.pt").exists()
+    src, shared = load_dynamics("punch_circle", tmp_path), load_dynamics("punch_square", tmp_path)
+    assert shared.tool == "punch_square"
+    g = np.random.default_rng(0)
+    dough = (g.random((300, 3)) * 0.05).astype(np.float32)
+    tool = np.repeat((g.random((1, 56, 3)) * 0.05 + [0, 0, 0.03]).astype(np.float32), 16, axis=0)
+    tool -= np.linspace(0, 0.02, 16, dtype=np.float32)[:, None, None] * np.array([0, 0, 1], np.float32)
+    np.testing.assert_array_equal(shared.rollout(dough, tool), src.rollout(dough, tool))
+    # other particles, a shared card as a source, re-exporting the sharer: refused
+    with pytest.raises(ModelError, match="part_sizes"):
+        share("punch_circle", "press_circle", tmp_path)
+    with pytest.raises(ModelError, match="share from that model"):
+        share("punch_square", "punch_circle", tmp_path)
+    with pytest.raises(ModelError, match="re-export punch_circle"):
+        reexport("punch_square", tmp_path)
+    # re-exporting the source keeps the sharer loadable (its card names the new hash)
+    reexport("punch_circle", tmp_path)
+    new = load_dynamics("punch_circle", tmp_path).card["sha256"]
+    assert load_dynamics("punch_square", tmp_path).card["sha256"] == new
+    run = subprocess.run([sys.executable, "-m", "robocook.models.share", "punch_circle", "gripper_asym", "--dir",
+                          str(tmp_path)], capture_output=True, text=True)
+    assert run.returncode == 1 and "cannot run" in run.stderr and "Traceback" not in run.stderr

@@ -3,6 +3,6 @@ dynamics model from ``models/`` for prediction; :mod:`robocook.models.dynamics` 
 ``python -m robocook.train.dynamics`` trains one."""
 from __future__ import annotations
 
-from robocook.models.card import Dynamics, ModelError, load_dynamics, models_dir  # noqa: F401
+from robocook.models.card import Dynamics, ModelError, load_dynamics, models_dir, share  # noqa: F401
 
 __all__ = ["Dynamics", "ModelError", "load_dynamics", "models_dir"]

@@ -175,12 +175,15 @@ def reexport(tool: str, directory: str | os.PathLike | None = None) -> Path:
     """Write a shipped model's weights again with the current :class:`~robocook.models.dynamics.DynamicsGNN` code,
     keeping its card's data, training and metrics: the TorchScript file carries the forward pass's code, so a faster
     (numerically equal) forward reaches a trained model only this way. Checks, before replacing anything, that the
-    new export predicts what the old one did (to 1e-5 m on a random scene). Returns the card's path."""
+    new export predicts what the old one did (to 1e-5 m on a random scene). The cards that share the weights
+    (:func:`share`) are updated with them. Returns the card's path."""
     import torch
 
     from robocook.models.dynamics import DynamicsGNN, rollout
 
     old = load_dynamics(tool, directory)
+    if "shared_from" in old.card:
+        raise ModelError(f"{tool} runs {old.card['shared_from']}'s weights: re-export {old.card['shared_from']}")
     directory = Path(directory) if directory is not None else models_dir() / "dynamics"
     model = DynamicsGNN(old.config).eval()
     model.load_state_dict(old.module.state_dict())
@@ -198,4 +201,46 @@ def reexport(tool: str, directory: str | os.PathLike | None = None) -> Path:
         raise ModelError(f"{tool}: the re-exported network predicts {diff:.2e} m away from the shipped one")
     fields = {k: v for k, v in old.card.items() if k not in ("format", "tool", "weights", "sha256", "config",
                                                              "input_contract")}
-    return export(model, c, directory, **fields)
+    path = export(model, c, directory, **fields)
+    # the cards that share these weights (see share()) name the new file's hash
+    new_sha = json.loads(path.read_text())["sha256"]
+    for other in sorted(directory.glob("*.json")):
+        card = json.loads(other.read_text())
+        if isinstance(card, dict) and card.get("shared_from") == tool:
+            card["sha256"] = new_sha
+            other.write_text(json.dumps(card, indent=1) + "\n")
+    return path
+
+
+def share(source: str, tool: str, directory: str | os.PathLike | None = None) -> Path:
+    """Let ``tool`` run ``source``'s trained weights, as the reference lets the two shapes of press and of punch
+    share a model: writes the card ``<tool>.json`` naming ``source``'s weights file (not a copy), with
+    ``shared_from`` set and ``source``'s data and training kept, and without its metrics, which describe
+    ``source``'s held-out episodes (``robocook.train.evaluate --tool TOOL --write`` measures ``tool``'s own). Refuses
+    tools whose particle parts, tool radius, temporal abstraction or rigid head differ from ``source``'s. Returns
+    the card's path."""
+    from robocook.models.dynamics import DynamicsConfig
+
+    directory = Path(directory) if directory is not None else models_dir() / "dynamics"
+    src = load_dynamics(source, directory)
+    if "shared_from" in src.card:
+        raise ModelError(f"{source} itself runs {src.card['shared_from']}'s weights: share from that model")
+    if tool == source:
+        raise ModelError(f"{tool}: a model cannot be shared with its own tool")
+    try:
+        want = DynamicsConfig.for_tool(tool)
+    except (ValueError, RobocookError) as e:
+        raise ModelError(f"{tool}: {e}") from None
+    c = src.config
+    for key in ("part_sizes", "tool_radius_m", "t", "rigid"):
+        mine, theirs = getattr(want, key), getattr(c, key)
+        same = np.isclose(mine, theirs) if isinstance(mine, float) else mine == theirs
+        if not same:
+            raise ModelError(f"{tool} cannot run {source}'s weights: its {key} is {mine}, the model's {theirs}")
+    card = {k: v for k, v in src.card.items() if k != "metrics"}
+    card["tool"] = tool
+    card["config"] = dict(c.to_dict(), tool=tool)
+    card["shared_from"] = source
+    path = directory / f"{tool}.json"
+    path.write_text(json.dumps(card, indent=1) + "\n")
+    return path

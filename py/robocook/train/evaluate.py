@@ -78,6 +78,7 @@ def main(argv=None) -> dict:
         raise SystemExit(f"{args.data}/{args.split}: no {args.tool} samples")
     acc = evaluate(model.module, model.config, data)
     acc["split"] = args.split
+    acc["dataset"] = str(args.data)
     for spec in args.mpm:
         label, sep, pred_dir = spec.partition("=")
         if not sep:
