@@ -3,6 +3,9 @@
 # the dataset through perception, train, evaluate and export to models/dynamics/<tool>.{pt,json}. Every step resumes
 # where an interrupted run stopped (complete episodes, built episodes, the training checkpoint are kept).
 #   bash scripts/train_dynamics.sh [TOOL ...]          (default: the nine tools with a model)
+# A TOOL written SHARED=SOURCE runs SOURCE's trained weights (the two shapes of press and of punch share a model, as
+# the reference allows; SOURCE must come first): only SHARED's held-out episodes are collected (TEST_EPISODES, 9),
+# all of them a test split, and the shared model is evaluated on them.
 # Environment: WORK (default data/, ~6 GB of MCAP per tool unless PRUNE=1 deletes a tool's episodes once its dataset
 # is built), WIDTH (64), MINUTES (45, the training budget per tool), JOBS (1, parallel episodes of the collection).
 set -euo pipefail
@@ -10,29 +13,44 @@ cd "$(dirname "$0")/.."
 source scripts/env.sh
 TOOLS=("$@")
 if [ ${#TOOLS[@]} -eq 0 ]; then
-  TOOLS=(gripper_sym_rod punch_circle gripper_sym_plane gripper_asym press_circle press_square punch_square \
-         roller_large roller_small)
+  TOOLS=(gripper_sym_rod punch_circle gripper_sym_plane gripper_asym press_square roller_large roller_small \
+         punch_square=punch_circle press_circle=press_square)
 fi
 WORK="${WORK:-data}"
 cargo build --release -q -p robocook-executive
 (cd py && maturin develop --release -q)
-for tool in "${TOOLS[@]}"; do
+for spec in "${TOOLS[@]}"; do
+  tool="${spec%%=*}"
+  source=""
+  [ "$spec" != "$tool" ] && source="${spec#*=}"
   # a finished dataset (dataset.json is written last) is kept as it is: its episodes may have been pruned
   if [ ! -f "$WORK/dataset/$tool/dataset.json" ]; then
     echo "== $tool: collect =="
-    ./target/release/robocook collect --tool "$tool" --out "$WORK/collect/$tool" --jobs "${JOBS:-1}"
+    if [ -n "$source" ]; then
+      ./target/release/robocook collect --tool "$tool" --out "$WORK/collect/$tool" --episodes "${TEST_EPISODES:-9}" \
+        --jobs "${JOBS:-1}"
+      SPLIT="(0.0, 0.0, 1.0)"
+    else
+      ./target/release/robocook collect --tool "$tool" --out "$WORK/collect/$tool" --jobs "${JOBS:-1}"
+      SPLIT="(0.8, 0.1, 0.1)"
+    fi
     echo "== $tool: dataset =="
-    python -c "import sys; from robocook import data; print(data.build_dataset(sys.argv[1], sys.argv[2])['samples'])" \
-      "$WORK/collect/$tool" "$WORK/dataset/$tool"
+    python -c "import sys; from robocook import data
+print(data.build_dataset(sys.argv[1], sys.argv[2], split=$SPLIT)['samples'])" "$WORK/collect/$tool" "$WORK/dataset/$tool"
     if [ "${PRUNE:-0}" = 1 ]; then  # the test episodes stay: the simulator baseline replays them
       python -c "import json, os, sys; d = json.load(open(sys.argv[1])); [os.remove(os.path.join(sys.argv[2], e))
 for p in ('train', 'valid') for e in d['episodes'][p] if os.path.exists(os.path.join(sys.argv[2], e))]" \
         "$WORK/dataset/$tool/dataset.json" "$WORK/collect/$tool"
     fi
   fi
-  echo "== $tool: train =="
-  python -m robocook.train.dynamics --data "$WORK/dataset/$tool" --tool "$tool" --out models/dynamics \
-    --checkpoint "$WORK/checkpoints/$tool.ckpt" --width "${WIDTH:-64}" --minutes "${MINUTES:-45}"
+  if [ -n "$source" ]; then
+    echo "== $tool: share $source's model =="
+    python -m robocook.models.share "$source" "$tool"
+  else
+    echo "== $tool: train =="
+    python -m robocook.train.dynamics --data "$WORK/dataset/$tool" --tool "$tool" --out models/dynamics \
+      --checkpoint "$WORK/checkpoints/$tool.ckpt" --width "${WIDTH:-64}" --minutes "${MINUTES:-45}"
+  fi
   echo "== $tool: the simulator with a mis-identified material on the test episodes, and the accuracy table =="
   mapfile -t TEST < <(python -c "import json, sys; print('\n'.join(sys.argv[2] + '/' + e for e in
 json.load(open(sys.argv[1]))['episodes']['test']))" "$WORK/dataset/$tool/dataset.json" "$WORK/collect/$tool")
