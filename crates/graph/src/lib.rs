@@ -19,4 +19,6 @@ mod simd;
 
 pub use error::GraphError;
 pub use knn::PointIndex;
-pub use radius_graph::{EdgeIndex, GraphParams, RadiusGraph, Scene, edge_index, radius_graph, radius_graph_batch};
+pub use radius_graph::{
+    EdgeIndex, GraphParams, RadiusGraph, Scene, edge_index, edge_index_serial, radius_graph, radius_graph_batch,
+};

@@ -202,11 +202,23 @@ impl EdgeIndex {
 
 /// Builds the graphs of `scenes` as one [`EdgeIndex`]; more than one scene are searched and written in parallel.
 pub fn edge_index(scenes: &[Scene<'_>], params: &GraphParams) -> Result<EdgeIndex, GraphError> {
+    edge_index_on(scenes, params, true)
+}
+
+/// [`edge_index`] on the calling thread only. For callers whose other cores are busy anyway: between the forward
+/// passes of a tch rollout libtorch's OpenMP threads still spin on them, and the rayon pool's threads lose to them
+/// (measured on a batch of 3 gripper candidates: 6.2-7.0 ms of graphs and normals per rollout in parallel, 3.1-3.7 ms
+/// on one thread).
+pub fn edge_index_serial(scenes: &[Scene<'_>], params: &GraphParams) -> Result<EdgeIndex, GraphError> {
+    edge_index_on(scenes, params, false)
+}
+
+fn edge_index_on(scenes: &[Scene<'_>], params: &GraphParams, parallel: bool) -> Result<EdgeIndex, GraphError> {
     for s in scenes {
         check_scene(s, params)?;
     }
     let isa = crate::simd::best();
-    let found: Vec<Found> = if scenes.len() > 1 {
+    let found: Vec<Found> = if parallel && scenes.len() > 1 {
         scenes.par_iter().map(|s| search(s, params, isa)).collect()
     } else {
         scenes.iter().map(|s| search(s, params, isa)).collect()
@@ -231,7 +243,7 @@ pub fn edge_index(scenes: &[Scene<'_>], params: &GraphParams) -> Result<EdgeInde
     }
     type Part<'a> = (&'a Found, &'a mut [MaybeUninit<i64>], &'a mut [MaybeUninit<i64>], i64);
     let write = |(f, s, r, o): Part<'_>| f.write(s, r, |id| id as i64 + o);
-    if parts.len() > 1 {
+    if parallel && parts.len() > 1 {
         parts.into_par_iter().for_each(write);
     } else {
         parts.into_iter().for_each(write);
@@ -664,6 +676,7 @@ mod tests {
                 ptr.push(ptr.last().unwrap() + g.len());
             }
             assert_eq!(ei.ptr, ptr);
+            assert_eq!(edge_index_serial(batch, &p).unwrap(), ei);
         }
         assert!(edge_index(&[], &p).unwrap().is_empty());
         let bad = [scenes[0], Scene { dough: &[], tool: &t[0], floor: &[] }];

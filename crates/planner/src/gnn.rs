@@ -8,7 +8,6 @@
 //! every card (`input_contract`). Several candidate actions roll out as one batch: one graph over all scenes, one
 //! forward call per step.
 use nalgebra::Point3;
-use rayon::prelude::*;
 use robocook_core::ToolKind;
 use robocook_graph::{GraphParams, Scene};
 use serde::Deserialize;
@@ -305,10 +304,12 @@ impl Dynamics {
             let end = s * t + t;
             let scenes: Vec<Scene<'_>> =
                 cur.iter().zip(tool).map(|(d, seq)| Scene { dough: d, tool: &seq[end], floor: &[] }).collect();
-            let ei = robocook_graph::edge_index(&scenes, &params)?;
+            // on this thread, the candidates one after another: libtorch's OpenMP threads spin on the other cores
+            // after each forward pass, and the rayon pool's threads lost to them (twice the time for 3 candidates)
+            let ei = robocook_graph::edge_index_serial(&scenes, &params)?;
             // the normals' neighbourhoods are the graph's dough edges when its radius reaches theirs (the reference's
-            // 1 cm both); several candidates' normals on the pool's threads (one's are too little work to split)
-            let per_dough = |(bi, d): (usize, &Vec<Point3<f32>>)| {
+            // 1 cm both)
+            let each = cur.iter().enumerate().map(|(bi, d)| {
                 let (radius, k) = (c.normal_radius_m, c.normal_k);
                 if radius > c.dough_radius_m {
                     return robocook_graph::normals::particle_normals(d, radius, k);
@@ -316,12 +317,7 @@ impl Dynamics {
                 let edges = ei.ptr[bi]..ei.ptr[bi] + ei.n_dough_edges[bi];
                 let (snd, rcv) = (&ei.senders()[edges.clone()], &ei.receivers()[edges]);
                 robocook_graph::normals::particle_normals_on_edges(d, radius, k, snd, rcv, (bi * (n + m)) as i64)
-            };
-            let each: Vec<_> = if b > 1 {
-                cur.par_iter().enumerate().map(per_dough).collect()
-            } else {
-                cur.iter().enumerate().map(per_dough).collect()
-            };
+            });
             let mut normals = Vec::with_capacity(b * n * 3);
             for nr in each {
                 normals.extend(nr?.iter().flat_map(|v| [v.x, v.y, v.z]));
