@@ -87,21 +87,42 @@ def build_dataset(collect_dir: str | os.PathLike, out_dir: str | os.PathLike, *,
     (``particles``, ``tool_particles`` (K, M, 3), ``travel_m``, ``frames``, ``params``, ``end_again``, ``true_end``),
     the episodes split at random (``seed``) in the proportions ``split``, whole episodes to one part, and
     ``OUT_DIR/dataset.json`` listing which episodes went where. Returns that index. An episode whose samples are all
-    written is marked done (``episode_NNNN.done``) and kept, so an interrupted build resumes."""
+    written is marked done (``episode_NNNN.done``) and kept, so an interrupted build resumes; the split is written
+    first (``split.json``) and a later build of the same folder keeps it, so test episodes never move into training
+    (also once the train and valid recordings have been deleted to save space)."""
     collect_dir, out_dir = os.fspath(collect_dir), os.fspath(out_dir)
     if len(split) != 3 or min(split) < 0 or not np.isclose(sum(split), 1.0):
         raise ValueError(f"split: three shares summing to 1, got {split}")
+    from robocook import DataError
     names = sorted(f for f in os.listdir(collect_dir) if f.startswith("episode_") and f.endswith(".mcap"))
-    if not names:
-        from robocook import DataError
-        raise DataError(f"{collect_dir}: no episode_NNNN.mcap (collect with robocook collect first)")
-    order = np.random.default_rng(seed).permutation(len(names))
-    n_train = int(round(split[0] * len(names)))
-    n_valid = int(round(split[1] * len(names)))
-    parts = {"train": [], "valid": [], "test": []}
-    for rank, i in enumerate(order):
-        part = "train" if rank < n_train else "valid" if rank < n_train + n_valid else "test"
-        parts[part].append(names[i])
+    parts = _planned_split(out_dir, keyframes, split, seed)
+    if parts is None:
+        if not names:
+            raise DataError(f"{collect_dir}: no episode_NNNN.mcap (collect with robocook collect first)")
+        order = np.random.default_rng(seed).permutation(len(names))
+        n_train = int(round(split[0] * len(names)))
+        n_valid = int(round(split[1] * len(names)))
+        parts = {"train": [], "valid": [], "test": []}
+        for rank, i in enumerate(order):
+            part = "train" if rank < n_train else "valid" if rank < n_train + n_valid else "test"
+            parts[part].append(names[i])
+        parts = {k: sorted(v) for k, v in parts.items()}
+        os.makedirs(out_dir, exist_ok=True)
+        plan = {"keyframes": int(keyframes), "seed": int(seed), "split": list(split), "episodes": parts}
+        tmp = os.path.join(out_dir, "split.json.partial")
+        with open(tmp, "w") as f:
+            json.dump(plan, f, indent=1)
+        os.replace(tmp, os.path.join(out_dir, "split.json"))
+    else:  # the split an earlier build chose, kept even where its train episodes have since been pruned
+        planned = {e for v in parts.values() for e in v}
+        new = sorted(set(names) - planned)
+        if new:
+            raise DataError(f"{out_dir} was split without {', '.join(new[:3])}{' ...' if len(new) > 3 else ''}: "
+                            "build the grown collection into a new folder")
+        gone = [e for p, v in parts.items() for e in v if e not in names and not
+                os.path.exists(os.path.join(out_dir, p, e[: -len(".mcap")] + ".done"))]
+        if gone:
+            raise DataError(f"{collect_dir}: {', '.join(gone[:3])} of {out_dir}'s split missing and not built")
     index = {"collect_dir": collect_dir, "keyframes": int(keyframes), "seed": int(seed), "split": list(split),
              "episodes": {k: sorted(v) for k, v in parts.items()}, "samples": {k: 0 for k in parts}}
     for part, episodes in parts.items():
@@ -128,6 +149,22 @@ def build_dataset(collect_dir: str | os.PathLike, out_dir: str | os.PathLike, *,
     with open(os.path.join(out_dir, "dataset.json"), "w") as f:
         json.dump(index, f, indent=1)
     return index
+
+
+def _planned_split(out_dir: str, keyframes: int, split, seed: int) -> dict | None:
+    """The episodes' split of an earlier build of ``out_dir`` (its ``split.json``, or the ``dataset.json`` of a build
+    made before the split was written first), or None. Refuses one made with other settings."""
+    for name in ("split.json", "dataset.json"):
+        path = os.path.join(out_dir, name)
+        if os.path.exists(path):
+            with open(path) as f:
+                plan = json.load(f)
+            were = (plan.get("keyframes"), plan.get("seed"), [float(x) for x in plan.get("split", [])])
+            if were != (int(keyframes), int(seed), [float(x) for x in split]):
+                raise ValueError(f"{out_dir} was built with keyframes, seed, split {were}, not "
+                                 f"{(int(keyframes), int(seed), list(split))}: use another folder, or delete it")
+            return {k: list(plan["episodes"][k]) for k in ("train", "valid", "test")}
+    return None
 
 
 class Recorder:

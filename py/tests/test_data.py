@@ -165,7 +165,20 @@ def test_a_collection_becomes_a_dataset_split_by_episode_and_resumes(tmp_path):
     before = {p: p.stat().st_mtime_ns for p in out.rglob("*.npz")}
     assert data.build_dataset(collect, out, split=(0.34, 0.33, 0.33), seed=1) == index
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*.npz")} == before
+    # the split is kept once the train episode's recording is deleted (a split drawn again would move the others)
+    (collect / parts["train"][0]).unlink()
+    assert data.build_dataset(collect, out, split=(0.34, 0.33, 0.33), seed=1) == index
+    with pytest.raises(ValueError, match="seed"):
+        data.build_dataset(collect, out, split=(0.34, 0.33, 0.33), seed=2)
     with pytest.raises(ValueError, match="split"):
         data.build_dataset(collect, out, split=(0.5, 0.6, 0.1))
+    (collect / parts["valid"][0]).rename(collect / "episode_0099.mcap")
+    with pytest.raises(robocook.DataError, match="split without episode_0099"):
+        data.build_dataset(collect, out, split=(0.34, 0.33, 0.33), seed=1)
+    (collect / "episode_0099.mcap").rename(collect / parts["valid"][0])
+    (out / "valid" / parts["valid"][0].replace(".mcap", ".done")).unlink()
+    (collect / parts["valid"][0]).unlink()
+    with pytest.raises(robocook.DataError, match="missing and not built"):
+        data.build_dataset(collect, out, split=(0.34, 0.33, 0.33), seed=1)
     with pytest.raises(robocook.DataError, match="no episode"):
         data.build_dataset(tmp_path / "dataset", tmp_path / "x")
