@@ -41,37 +41,31 @@ pub fn particle_normals_on_edges(
     }
     let mut normals = ParticleNormals::new(points, radius_m, k)?;
     let n = points.len() as i64;
-    let local = |id: i64, what| {
-        let i = id - first_node;
-        if (0..n).contains(&i) {
-            Ok(i as usize)
-        } else {
-            Err(GraphError::OutOfRange { what, value: id as f64, range: "a node of these points" })
-        }
-    };
-    if let Some(&s) = senders.iter().find(|&&s| !(0..n).contains(&(s - first_node))) {
-        local(s, "sender")?;
+    let ours = |id: i64| (0..n).contains(&(id - first_node));
+    let foreign = |what, id: i64| GraphError::OutOfRange { what, value: id as f64, range: "a node of these points" };
+    if let Some(&s) = senders.iter().find(|&&s| !ours(s)) {
+        return Err(foreign("sender", s));
     }
     let mut e = 0;
     while e < receivers.len() {
-        let r = local(receivers[e], "receiver")?;
+        let id = receivers[e];
+        if !ours(id) {
+            return Err(foreign("receiver", id));
+        }
+        let r = (id - first_node) as usize;
         if r < normals.out.len() {
             return Err(GraphError::OutOfRange {
                 what: "receiver order",
-                value: receivers[e] as f64,
+                value: id as f64,
                 range: "grouped, increasing",
             });
         }
-        let run = receivers[e..].iter().take_while(|&&x| x == receivers[e]).count();
-        while normals.out.len() < r {
-            normals.push(normals.out.len(), std::iter::empty()); // no edge: only itself
-        }
+        let run = receivers[e..].iter().take_while(|&&x| x == id).count();
+        normals.alone_up_to(r);
         normals.push(r, senders[e..e + run].iter().map(|&s| (s - first_node) as usize));
         e += run;
     }
-    while normals.out.len() < points.len() {
-        normals.push(normals.out.len(), std::iter::empty());
-    }
+    normals.alone_up_to(points.len());
     Ok(normals.out)
 }
 
@@ -130,6 +124,13 @@ impl<'a> ParticleNormals<'a> {
             normal_of(points, self.best.iter().map(|b| b.1), p, &self.center)
         };
         self.out.push(normal);
+    }
+
+    /// The points before `end` not yet done have no edge: each is its only neighbour.
+    fn alone_up_to(&mut self, end: usize) {
+        while self.out.len() < end {
+            self.push(self.out.len(), std::iter::empty());
+        }
     }
 }
 
@@ -198,6 +199,14 @@ mod tests {
     use super::*;
     use crate::knn::PointIndex;
 
+    /// Seeded uniform numbers in [0, 0.05): coordinates within a 5 cm cube.
+    fn uniform_5cm(mut seed: u64) -> impl FnMut() -> f32 {
+        move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32 * 0.05
+        }
+    }
+
     #[test]
     fn closed_form_eigenvector_matches_the_iterative_one() {
         let mut seed = 1u64;
@@ -236,11 +245,7 @@ mod tests {
 
     #[test]
     fn the_neighbourhoods_are_the_k_d_trees() {
-        let mut seed = 7u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32 * 0.05
-        };
+        let mut rnd = uniform_5cm(7);
         let pts: Vec<Point3<f32>> = (0..300).map(|_| Point3::new(rnd(), rnd(), rnd() * 0.4)).collect();
         let r2 = 0.01f32 * 0.01;
         let mut got = vec![Vec::new(); pts.len()];
@@ -262,11 +267,7 @@ mod tests {
     #[test]
     fn normals_on_a_graphs_edges_are_the_searched_ones() {
         use crate::{GraphParams, Scene, edge_index};
-        let mut seed = 11u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32 * 0.05
-        };
+        let mut rnd = uniform_5cm(11);
         let a: Vec<Point3<f32>> = (0..300).map(|_| Point3::new(rnd(), rnd(), rnd() * 0.4)).collect();
         let b: Vec<Point3<f32>> = (0..250).map(|_| Point3::new(rnd(), rnd(), rnd() * 0.3)).collect();
         let tool: Vec<Point3<f32>> = (0..40).map(|_| Point3::new(rnd(), rnd(), 0.02 + rnd() * 0.1)).collect();

@@ -307,9 +307,8 @@ pub(crate) fn for_each_neighbourhood(points: &[Point3<f32>], radius_m: f32, mut 
     let params =
         GraphParams { dough_radius_m: radius_m, tool_radius_m: radius_m, max_tool_neighbors: 0, self_loops: true };
     let found = search(&Scene { dough: points, tool: &[], floor: &[] }, &params, crate::simd::best());
-    for (i, &packed) in found.start.iter().enumerate() {
-        let (off, len) = ((packed >> 32) as usize, (packed & 0xffff_ffff) as usize);
-        each(i, &found.ids[off..off + len]);
+    for i in 0..points.len() {
+        each(i, found.finds(i));
     }
 }
 
@@ -336,6 +335,13 @@ impl Found {
         self.ids.len()
     }
 
+    /// What query `q` found (dough queries first, then tool queries), in search order.
+    fn finds(&self, q: usize) -> &[u32] {
+        let packed = self.start[q];
+        let (off, len) = ((packed >> 32) as usize, (packed & 0xffff_ffff) as usize);
+        &self.ids[off..off + len]
+    }
+
     /// Tool particles.
     fn n_tool(&self) -> usize {
         self.start.len() - self.n_dough
@@ -353,9 +359,10 @@ impl Found {
         assert!(senders.len() == self.len() && receivers.len() == self.len());
         let (n, first_tool) = (self.n_dough, (self.n_dough + self.n_floor) as u32);
         let mut at = 0;
-        for (q, &packed) in self.start.iter().enumerate() {
-            let (off, len) = ((packed >> 32) as usize, (packed & 0xffff_ffff) as usize);
-            let (ids, s, r) = (&self.ids[off..off + len], &mut senders[at..at + len], &mut receivers[at..at + len]);
+        for q in 0..self.start.len() {
+            let ids = self.finds(q);
+            let len = ids.len();
+            let (s, r) = (&mut senders[at..at + len], &mut receivers[at..at + len]);
             let (found, query) = if q < n { (s, r) } else { (r, s) };
             let query_node = node(if q < n { q as u32 } else { first_tool + (q - n) as u32 });
             for (f, &id) in found.iter_mut().zip(ids) {
