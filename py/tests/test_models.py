@@ -161,6 +161,12 @@ def test_the_accuracy_table_scores_the_simulators_predictions_and_counts_the_mis
     row = mpm_rows(data, tmp_path)
     assert row["samples"] == 1 and row["missing"] == 2
     assert row["chamfer"] == 0.0 and row["emd"] == 0.0
+    assert "gnn_same_actions" not in row
+    # the GNN's figures on the one action the simulator replayed, beside it
+    row = mpm_rows(data, tmp_path, gnn={"chamfer": [0.004, 0.006, 0.008], "emd": [0.002, 0.003, 0.005]})
+    assert row["gnn_same_actions"] == {"chamfer": 0.004, "emd": 0.002}
+    full = {"names": data["names"][:1], "particles": data["particles"][:1]}
+    assert "gnn_same_actions" not in mpm_rows(full, tmp_path, gnn={"chamfer": [0.004], "emd": [0.002]})
     with pytest.raises(ValueError, match="not a dataset sample"):
         mpm_rows({"names": ["x.npz"], "particles": frames[None]}, tmp_path)
 

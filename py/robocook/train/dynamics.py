@@ -89,10 +89,11 @@ def window_loss(model, config, data: dict, batch: list[tuple[int, int]], steps: 
     return total.mean()
 
 
-def evaluate(model, config, data: dict) -> dict:
+def evaluate(model, config, data: dict, per_sample: bool = False) -> dict:
     """Accuracy on whole actions: the prediction of the action's 15 keyframe intervals from its first keyframe
     against the observed end, next to the no-change guess (the start) and the floor (the end observed a second time,
-    other camera noise and sampling seed). Means over the samples, m."""
+    other camera noise and sampling seed). Means over the samples, m; with ``per_sample`` also each sample's figures
+    (``per_sample[row][metric]``, in the samples' order)."""
     rows = {k: {"chamfer": [], "emd": []} for k in ("gnn", "no_change", "floor")}
     n = len(data["names"])
     with torch.no_grad():
@@ -109,6 +110,8 @@ def evaluate(model, config, data: dict) -> dict:
     out["samples"] = n
     gap = out["no_change"]["chamfer"] - out["floor"]["chamfer"]
     out["gap_closed_chamfer"] = float((out["no_change"]["chamfer"] - out["gnn"]["chamfer"]) / gap) if gap > 0 else None
+    if per_sample:
+        out["per_sample"] = {k: {m: [float(x) for x in v] for m, v in r.items()} for k, r in rows.items()}
     return out
 
 

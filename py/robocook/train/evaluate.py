@@ -7,7 +7,10 @@ Rows, each the mean over the test split's actions of the Chamfer distance and th
 action: ``gnn`` (the model's rollout of the whole action from its first keyframe), ``no_change`` (the first
 keyframe), ``floor`` (the end observed a second time: other camera noise and sampling seed), and per ``--mpm`` the
 predictions ``robocook mpm-predict`` wrote into PRED_DIR (the simulator from the same perceived start with its
-material's stiffness and yield stress off). ``--write`` stores the table in the model card (``metrics.whole_action``).
+material's stiffness and yield stress off). An action the simulator could not replay from the perceived start (its
+parameters out of the tool's reach there) is left out of its row, and the row then also gives the GNN's figures on
+the same actions (``gnn_same_actions``), so the two compare on one set. ``--write`` stores the table in the model card
+(``metrics.whole_action``).
 """
 from __future__ import annotations
 
@@ -26,10 +29,12 @@ from robocook.train.dynamics import evaluate, load_part
 _NAME = re.compile(r"(episode_\d+)_action_(\d+)\.npz$")
 
 
-def mpm_rows(data: dict, pred_dir: Path) -> dict:
+def mpm_rows(data: dict, pred_dir: Path, gnn: dict | None = None) -> dict:
     """The Chamfer distance and EMD of ``robocook mpm-predict``'s predictions to the observed ends: means over the
-    actions it predicted (an action it could not replay is NaN there and counted as ``missing``)."""
-    cds, emds, missing = [], [], 0
+    actions it predicted (an action it could not replay is NaN there and counted as ``missing``). With ``gnn`` (the
+    GNN's per-sample figures, ``{"chamfer": [...], "emd": [...]}`` in the samples' order) and actions missing, also
+    the GNN's means over the same actions as ``gnn_same_actions``."""
+    cds, emds, missing, predicted = [], [], 0, []
     cache: dict[str, np.ndarray] = {}
     for k, name in enumerate(data["names"]):
         m = _NAME.search(name)
@@ -44,10 +49,15 @@ def mpm_rows(data: dict, pred_dir: Path) -> dict:
             missing += 1
             continue
         end = data["particles"][k, -1]
+        predicted.append(k)
         cds.append(metrics.chamfer(np.ascontiguousarray(preds[action], np.float32), end))
         emds.append(metrics.emd(np.ascontiguousarray(preds[action], np.float32), end))
-    return {"chamfer": float(np.mean(cds)) if cds else float("nan"),
-            "emd": float(np.mean(emds)) if emds else float("nan"), "samples": len(cds), "missing": missing}
+    row = {"chamfer": float(np.mean(cds)) if cds else float("nan"),
+           "emd": float(np.mean(emds)) if emds else float("nan"), "samples": len(cds), "missing": missing}
+    if gnn is not None and missing:
+        row["gnn_same_actions"] = {m: float(np.mean([gnn[m][k] for k in predicted])) if predicted else float("nan")
+                                   for m in ("chamfer", "emd")}
+    return row
 
 
 def table(acc: dict) -> str:
@@ -55,6 +65,10 @@ def table(acc: dict) -> str:
     for k, v in acc.items():
         if isinstance(v, dict) and "chamfer" in v:
             lines.append(f"{k:28s} {1e3 * v['chamfer']:13.3f} {1e3 * v['emd']:10.3f}")
+            same = v.get("gnn_same_actions")
+            if same is not None:
+                label = f"  gnn on the same {v['samples']}"
+                lines.append(f"{label:28s} {1e3 * same['chamfer']:13.3f} {1e3 * same['emd']:10.3f}")
     gap = acc.get("gap_closed_chamfer")
     if gap is not None:
         lines.append(f"gap closed (no_change - gnn) / (no_change - floor), Chamfer: {gap:.2f} (the issue asks >= 0.5)")
@@ -76,14 +90,15 @@ def main(argv=None) -> dict:
     data = load_part(args.data, args.split, args.tool)
     if not data["names"]:
         raise SystemExit(f"{args.data}/{args.split}: no {args.tool} samples")
-    acc = evaluate(model.module, model.config, data)
+    acc = evaluate(model.module, model.config, data, per_sample=True)
+    per_sample = acc.pop("per_sample")
     acc["split"] = args.split
     acc["dataset"] = str(args.data)
     for spec in args.mpm:
         label, sep, pred_dir = spec.partition("=")
         if not sep:
             raise SystemExit(f"--mpm {spec!r}: LABEL=PRED_DIR expected")
-        acc[f"mpm_{label}"] = mpm_rows(data, Path(pred_dir))
+        acc[f"mpm_{label}"] = mpm_rows(data, Path(pred_dir), gnn=per_sample["gnn"])
     print(table(acc))
     if args.write:
         card_path = directory / f"{args.tool}.json"
