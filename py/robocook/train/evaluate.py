@@ -7,10 +7,10 @@ Rows, each the mean over the test split's actions of the Chamfer distance and th
 action: ``gnn`` (the model's rollout of the whole action from its first keyframe), ``no_change`` (the first
 keyframe), ``floor`` (the end observed a second time: other camera noise and sampling seed), and per ``--mpm`` the
 predictions ``robocook mpm-predict`` wrote into PRED_DIR (the simulator from the same perceived start with its
-material's stiffness and yield stress off). An action the simulator could not replay from the perceived start (its
-parameters out of the tool's reach there) is left out of its row, and the row then also gives the GNN's figures on
-the same actions (``gnn_same_actions``), so the two compare on one set. ``--write`` stores the table in the model card
-(``metrics.whole_action``).
+material's stiffness and yield stress off). An action the simulator could not replay from the perceived start (the
+cell refused it: its parameters out of the tool's reach there, or a perceived dough the cell cannot lay out) is left
+out of its row, and the row then also gives the GNN's figures on the same actions (``gnn_same_actions``), so the two
+compare on one set. ``--write`` stores the table in the model card (``metrics.whole_action``).
 """
 from __future__ import annotations
 
