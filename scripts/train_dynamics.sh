@@ -7,7 +7,9 @@
 # the reference allows; SOURCE must come first): only SHARED's held-out episodes are collected (TEST_EPISODES, 9),
 # all of them a test split, and the shared model is evaluated on them.
 # Environment: WORK (default data/, ~6 GB of MCAP per tool unless PRUNE=1 deletes a tool's episodes once its dataset
-# is built), WIDTH (64), MINUTES (45, the training budget per tool), JOBS (1, parallel episodes of the collection).
+# is built), WIDTH (64), MINUTES (45, the training budget per tool), WHOLE_MINUTES (15, the budget of the whole-action
+# training that follows for the large roller; the small roller's only training takes MINUTES), JOBS (1, parallel
+# episodes of the collection).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/env.sh
@@ -17,6 +19,10 @@ if [ ${#TOOLS[@]} -eq 0 ]; then
          punch_square=punch_circle press_circle=press_square)
 fi
 WORK="${WORK:-data}"
+# Tools trained on whole actions after the 2-step windows (robocook.train.dynamics explains why: the rollers), and
+# tools whose only training is that, started from another tool's (the small roller from the large one's)
+WHOLE_ACTIONS=(roller_large roller_small)
+declare -A START_FROM=([roller_small]=roller_large)
 cargo build --release -q -p robocook-executive
 (cd py && maturin develop --release -q)
 for spec in "${TOOLS[@]}"; do
@@ -47,15 +53,38 @@ for p in ('train', 'valid') for e in d['episodes'][p] if os.path.exists(os.path.
     echo "== $tool: share $source's model =="
     python -m robocook.models.share "$source" "$tool"
   else
-    echo "== $tool: train =="
-    python -m robocook.train.dynamics --data "$WORK/dataset/$tool" --tool "$tool" --out models/dynamics \
-      --checkpoint "$WORK/checkpoints/$tool.ckpt" --width "${WIDTH:-64}" --minutes "${MINUTES:-45}"
+    train=(python -m robocook.train.dynamics --data "$WORK/dataset/$tool" --tool "$tool" --out models/dynamics
+           --width "${WIDTH:-64}")
+    init="$WORK/checkpoints/$tool.ckpt"
+    if [ -n "${START_FROM[$tool]:-}" ]; then
+      init="$WORK/checkpoints/${START_FROM[$tool]}.whole.ckpt"
+      [ -f "$init" ] || { echo "$tool starts from ${START_FROM[$tool]}'s whole-action training: run that first" >&2
+                          exit 1; }
+    else
+      echo "== $tool: train =="
+      "${train[@]}" --checkpoint "$init" --minutes "${MINUTES:-45}"
+    fi
+    if [[ " ${WHOLE_ACTIONS[*]} " == *" $tool "* ]]; then
+      echo "== $tool: train on whole actions, from $init =="
+      minutes="${WHOLE_MINUTES:-15}"
+      [ -n "${START_FROM[$tool]:-}" ] && minutes="${MINUTES:-45}"
+      "${train[@]}" --checkpoint "$WORK/checkpoints/$tool.whole.ckpt" --init "$init" --steps 15 --windows 1 \
+        --lr 3e-4 --minutes "$minutes"
+    fi
   fi
   echo "== $tool: the simulator with a mis-identified material on the test episodes, and the accuracy table =="
   mapfile -t TEST < <(python -c "import json, sys; print('\n'.join(sys.argv[2] + '/' + e for e in
 json.load(open(sys.argv[1]))['episodes']['test']))" "$WORK/dataset/$tool/dataset.json" "$WORK/collect/$tool")
-  ./target/release/robocook mpm-predict "${TEST[@]}" --out "$WORK/mpm/$tool/x2" --youngs-scale 2 --yield-scale 2
-  ./target/release/robocook mpm-predict "${TEST[@]}" --out "$WORK/mpm/$tool/x0.5" --youngs-scale 0.5 --yield-scale 0.5
+  for scale in 2 0.5; do  # the episodes not predicted yet
+    todo=()
+    for e in "${TEST[@]}"; do
+      [ -f "$WORK/mpm/$tool/x$scale/$(basename "$e" .mcap).npy" ] || todo+=("$e")
+    done
+    if [ ${#todo[@]} -gt 0 ]; then
+      ./target/release/robocook mpm-predict "${todo[@]}" --out "$WORK/mpm/$tool/x$scale" --youngs-scale "$scale" \
+        --yield-scale "$scale"
+    fi
+  done
   python -m robocook.train.evaluate --data "$WORK/dataset/$tool" --tool "$tool" \
     --mpm "misidentified_x2=$WORK/mpm/$tool/x2" --mpm "misidentified_x0.5=$WORK/mpm/$tool/x0.5" --write
 done

@@ -127,6 +127,22 @@ def test_a_small_training_run_exports_a_loadable_model_with_its_accuracy_table(t
     train.main(["--data", str(data), "--tool", "gripper_sym_rod", "--out", str(out), "--width", "8",
                 "--epochs", "3", "--windows", "2"])
     assert load_dynamics("gripper_sym_rod", out).card["training"]["epochs_run"] == 3
+    # whole actions (5 steps of t = 3) fine-tuned from that checkpoint's best weights: the card says what it started
+    # from; weights of another width are refused
+    ckpt = out / "gripper_sym_rod.ckpt"
+    before = load_dynamics("gripper_sym_rod", out).rollout(dough, tool)
+    train.main(["--data", str(data), "--tool", "gripper_sym_rod", "--out", str(out), "--width", "8", "--epochs", "1",
+                "--steps", "5", "--windows", "1", "--lr", "1e-9", "--init", str(ckpt),
+                "--checkpoint", str(tmp_path / "whole.ckpt")])
+    whole = load_dynamics("gripper_sym_rod", out)
+    assert whole.card["training"]["steps"] == 5 and whole.card["training"]["epochs_run"] == 1
+    assert whole.card["training"]["started_from"]["epochs_run"] == 3
+    assert whole.card["training"]["started_from"]["steps"] == 2
+    # at a vanishing learning rate the fine-tuned model predicts what it started from
+    assert np.abs(whole.rollout(dough, tool) - before).max() < 1e-5
+    with pytest.raises(SystemExit, match="do not fit"):
+        train.main(["--data", str(data), "--tool", "gripper_sym_rod", "--out", str(out), "--width", "16",
+                    "--epochs", "1", "--init", str(ckpt), "--checkpoint", str(tmp_path / "other.ckpt")])
 
 
 def test_the_small_training_example_runs_the_whole_loop(tmp_path, monkeypatch):

@@ -2,12 +2,20 @@
 episodes, and export it with its model card.
 
     python -m robocook.train.dynamics --data DATA_DIR --tool gripper_sym_rod --out models/dynamics \\
-        [--width 64] [--minutes 45] [--epochs 200] [--windows 4] [--checkpoint CKPT]
+        [--width 64] [--minutes 45] [--epochs 200] [--windows 4] [--steps 2] [--checkpoint CKPT] [--init CKPT]
 
 Loss: 0.5 Chamfer + 0.5 exact EMD (the assignment from ``robocook.metrics``), summed over a 2-step rollout from a
 random window of each sequence. Adam with ReduceLROnPlateau (0.8, patience 3) on the validation loss, early stop
 after 10 epochs without a gain, and a wall-time budget. The checkpoint (written each epoch) resumes an interrupted
 run with the same settings.
+
+Whole actions (the rollers): ``--steps 15 --windows 1 --init CKPT`` fine-tunes a 2-step training's best weights on
+the rollout of each whole action (the loss summed over its 15 steps). A roller's observations in the middle of an
+action show the dough under the roller, part hidden by it and cut back by the tool-penetration removal, lower than
+it is once the roller has left; trained on 2-step windows the model learns that dip as motion that lasts (the tool
+gone, nothing moves any more) and predicted whole actions worse than no change (Chamfer 6.94 mm against 6.65 on
+the large roller's held-out actions). Trained on whole actions it learns where the dough ends. ``--init`` may name
+another tool's checkpoint of the same network shape (the small roller starts from the large one's).
 """
 from __future__ import annotations
 
@@ -115,6 +123,14 @@ def evaluate(model, config, data: dict, per_sample: bool = False) -> dict:
     return out
 
 
+def started_from(ckpt: str) -> dict:
+    """What a fine-tuning started from, for its model card: the earlier training's settings, cost and history."""
+    init = torch.load(ckpt, weights_only=False)
+    st = init["state"]
+    return {"checkpoint": os.fspath(ckpt), **init["settings"], "epochs_run": st["epoch"], "best_epoch": st["best_epoch"],
+            "best_valid_loss": st["best"], "minutes": st["seconds"] / 60, "history": st["history"]}
+
+
 def train(args) -> Path:
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
@@ -145,6 +161,19 @@ def train(args) -> Path:
         state = ck["state"]
         rng = np.random.default_rng([args.seed, state["epoch"]])
         print(f"resumed from {ckpt_path} at epoch {state['epoch']}", flush=True)
+    elif args.init:
+        # fine-tuning: the best weights of another training's checkpoint (this tool's, or another tool's of the same
+        # network shape: the two rollers differ only in their particle counts), a fresh optimiser and schedule
+        init = torch.load(args.init, weights_only=False)
+        weights = {k: v for k, v in init["state"]["best_state"].items() if k != "groups"}  # groups: this tool's
+        try:
+            missing = model.load_state_dict(weights, strict=False).missing_keys
+        except RuntimeError as e:
+            sys.exit(f"{args.init}: its weights do not fit {args.tool}'s network at width {args.width}: {e}")
+        if set(missing) - {"groups"}:
+            sys.exit(f"{args.init}: lacks {sorted(set(missing) - {'groups'})} of {args.tool}'s network")
+        print(f"started from {args.init}'s best weights ({init['settings']['tool']}, epoch "
+              f"{init['state']['best_epoch']})", flush=True)
     n_params = sum(p.numel() for p in model.parameters())
     print(f"{args.tool}: {len(train_d['names'])} train, {len(valid_d['names'])} valid, {len(test_d['names'])} test "
           f"sequences; width {config.width}, t {config.t}, {n_params} parameters", flush=True)
@@ -208,7 +237,8 @@ def train(args) -> Path:
                             "best_valid_loss": state["best"], "stopped_by": stop, "minutes": state["seconds"] / 60,
                             "threads": args.threads, "parameters": n_params, "loss": "0.5 chamfer + 0.5 emd",
                             "command": " ".join(["python -m robocook.train.dynamics"] + sys.argv[1:]),
-                            "torch": torch.__version__, "history": state["history"]},
+                            "torch": torch.__version__, "history": state["history"],
+                            **({"started_from": started_from(args.init)} if args.init else {})},
                   metrics={"whole_action": acc})
     print(f"wrote {card}", flush=True)
     return card
@@ -225,6 +255,8 @@ def main(argv=None) -> None:
     ap.add_argument("--batch", type=int, default=4)
     ap.add_argument("--windows", type=int, default=4, help="random rollout windows per sequence per epoch")
     ap.add_argument("--steps", type=int, default=2, help="rollout steps per window")
+    ap.add_argument("--init", default=None, metavar="CKPT",
+                    help="start from the best weights of another checkpoint of the same tool and width (fine-tuning)")
     ap.add_argument("--epochs", type=int, default=200)
     ap.add_argument("--patience", type=int, default=10, help="early stop after this many epochs without gain")
     ap.add_argument("--minutes", type=float, default=45.0, help="wall-time budget of training")
