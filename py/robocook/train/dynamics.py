@@ -11,8 +11,8 @@ run with the same settings.
 
 Whole actions (the rollers): ``--steps 15 --windows 1 --init CKPT`` fine-tunes a 2-step training's best weights on
 the rollout of each whole action (the loss summed over its 15 steps). A roller's observations in the middle of an
-action show the dough under the roller, part hidden by it and cut back by the tool-penetration removal, lower than
-it is once the roller has left; trained on 2-step windows the model learns that dip as motion that lasts (the tool
+action show the dough lower than it is once the roller has left (most likely hidden in part by the roller and cut
+back by the tool-penetration removal); trained on 2-step windows the model learns that dip as motion that lasts (the tool
 gone, nothing moves any more) and predicted whole actions worse than no change (Chamfer 6.94 mm against 6.65 on
 the large roller's held-out actions). Trained on whole actions it learns where the dough ends. ``--init`` may name
 another tool's checkpoint of the same network shape (the small roller starts from the large one's).
