@@ -12,10 +12,10 @@ run with the same settings.
 Whole actions (the rollers): ``--steps 15 --windows 1 --init CKPT`` fine-tunes a 2-step training's best weights on
 the rollout of each whole action (the loss summed over its 15 steps). A roller's observations in the middle of an
 action show the dough lower than it is once the roller has left (most likely hidden in part by the roller and cut
-back by the tool-penetration removal); trained on 2-step windows the model learns that dip as motion that lasts (the tool
-gone, nothing moves any more) and predicted whole actions worse than no change (Chamfer 6.94 mm against 6.65 on
-the large roller's held-out actions). Trained on whole actions it learns where the dough ends. ``--init`` may name
-another tool's checkpoint of the same network shape (the small roller starts from the large one's).
+back by the tool-penetration removal); trained on 2-step windows the model learns that dip as motion that lasts
+(the tool gone, nothing moves any more) and predicted whole actions worse than no change (Chamfer 6.94 mm against
+6.65 on the large roller's held-out actions). Trained on whole actions it learns where the dough ends. ``--init``
+may name another tool's checkpoint of the same network shape (the small roller starts from the large one's).
 """
 from __future__ import annotations
 
@@ -123,12 +123,13 @@ def evaluate(model, config, data: dict, per_sample: bool = False) -> dict:
     return out
 
 
-def started_from(ckpt: str) -> dict:
-    """What a fine-tuning started from, for its model card: the earlier training's settings, cost and history."""
-    init = torch.load(ckpt, weights_only=False)
+def started_from(path: str, init: dict) -> dict:
+    """What a fine-tuning started from (``init``, the checkpoint read from ``path``), for its model card: the earlier
+    training's settings, cost and history."""
     st = init["state"]
-    return {"checkpoint": os.fspath(ckpt), **init["settings"], "epochs_run": st["epoch"], "best_epoch": st["best_epoch"],
-            "best_valid_loss": st["best"], "minutes": st["seconds"] / 60, "history": st["history"]}
+    return {"checkpoint": os.fspath(path), **init["settings"], "epochs_run": st["epoch"],
+            "best_epoch": st["best_epoch"], "best_valid_loss": st["best"], "minutes": st["seconds"] / 60,
+            "history": st["history"]}
 
 
 def train(args) -> Path:
@@ -151,6 +152,8 @@ def train(args) -> Path:
     settings = {k: getattr(args, k) for k in ("tool", "width", "lr", "batch", "windows", "seed", "steps")}
     state = {"epoch": 0, "best": float("inf"), "best_epoch": -1, "stale": 0, "history": [], "seconds": 0.0,
              "best_state": None}
+    # the checkpoint a fine-tuning starts from: its weights when this run is not resumed, its record for the card
+    init = torch.load(args.init, weights_only=False) if args.init else None
     if ckpt_path.exists():
         ck = torch.load(ckpt_path, weights_only=False)
         if ck["settings"] != settings:
@@ -161,10 +164,9 @@ def train(args) -> Path:
         state = ck["state"]
         rng = np.random.default_rng([args.seed, state["epoch"]])
         print(f"resumed from {ckpt_path} at epoch {state['epoch']}", flush=True)
-    elif args.init:
+    elif init is not None:
         # fine-tuning: the best weights of another training's checkpoint (this tool's, or another tool's of the same
         # network shape: the two rollers differ only in their particle counts), a fresh optimiser and schedule
-        init = torch.load(args.init, weights_only=False)
         weights = {k: v for k, v in init["state"]["best_state"].items() if k != "groups"}  # groups: this tool's
         try:
             missing = model.load_state_dict(weights, strict=False).missing_keys
@@ -238,7 +240,7 @@ def train(args) -> Path:
                             "threads": args.threads, "parameters": n_params, "loss": "0.5 chamfer + 0.5 emd",
                             "command": " ".join(["python -m robocook.train.dynamics"] + sys.argv[1:]),
                             "torch": torch.__version__, "history": state["history"],
-                            **({"started_from": started_from(args.init)} if args.init else {})},
+                            **({"started_from": started_from(args.init, init)} if init is not None else {})},
                   metrics={"whole_action": acc})
     print(f"wrote {card}", flush=True)
     return card
@@ -256,7 +258,8 @@ def main(argv=None) -> None:
     ap.add_argument("--windows", type=int, default=4, help="random rollout windows per sequence per epoch")
     ap.add_argument("--steps", type=int, default=2, help="rollout steps per window")
     ap.add_argument("--init", default=None, metavar="CKPT",
-                    help="start from the best weights of another checkpoint of the same tool and width (fine-tuning)")
+                    help="start from the best weights of another checkpoint of the same width, this tool's or "
+                         "another's of the same network shape (fine-tuning)")
     ap.add_argument("--epochs", type=int, default=200)
     ap.add_argument("--patience", type=int, default=10, help="early stop after this many epochs without gain")
     ap.add_argument("--minutes", type=float, default=45.0, help="wall-time budget of training")
