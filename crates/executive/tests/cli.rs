@@ -607,6 +607,7 @@ fn a_collected_episode_gives_one_sample_an_action_of_sixteen_perceived_keyframes
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("E x2, yield x2"));
     let bytes = std::fs::read(preds.join("episode_0000.npy")).unwrap();
+    assert!(!preds.join("episode_0000.npy.partial").exists(), "the .partial is renamed once written");
     let npy = npyz::NpyFile::new(&bytes[..]).unwrap();
     assert_eq!(npy.shape(), &[2, 300, 3]);
     let values = npy.into_vec::<f32>().unwrap();

@@ -3,8 +3,9 @@
 //! row). For each action of each episode it starts from the dough as perceived at the action's first keyframe (what
 //! the GNN starts from: `dataset::episode_samples`), fills that surface with MPM particles of the material with its
 //! Young's modulus and yield stress scaled, runs the recorded action, and takes 300 particles on the result's surface
-//! as the real-data check does (`real_check::surface_particles`). Writes `DIR/episode_NNNN.npy`, (A, 300, 3) float32,
-//! one prediction an action in order; an action the simulated arm cannot replay is NaN, and said so.
+//! as the real-data check does (`real_check::surface_particles`). Writes `DIR/episode_NNNN.npy` (through a `.partial`
+//! file, renamed once whole), (A, 300, 3) float32, one prediction an action in order; an action the simulated arm
+//! cannot replay is NaN, and said so.
 use anyhow::{Context, Result};
 use clap::Args;
 use robocook_executive::dataset::episode_samples;
@@ -73,7 +74,11 @@ pub fn run(a: MpmPredictArgs) -> Result<()> {
         }
         let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "episode".into());
         let out = a.out.join(format!("{name}.npy"));
-        robocook_core::io::write_npy_f32(&out, &[samples.len(), 300, 3], &values)?;
+        // through a .partial, so that a file under its own name is whole (scripts/train_dynamics.sh skips those)
+        let partial = out.with_extension("npy.partial");
+        robocook_core::io::write_npy_f32(&partial, &[samples.len(), 300, 3], &values)?;
+        std::fs::rename(&partial, &out)
+            .with_context(|| format!("moving {} to {}", partial.display(), out.display()))?;
         if a.json {
             let failed: Vec<_> = failed.iter().map(|(k, e)| serde_json::json!({"action": k, "error": e})).collect();
             println!(
