@@ -140,6 +140,10 @@ def test_a_small_training_run_exports_a_loadable_model_with_its_accuracy_table(t
     assert whole.card["training"]["started_from"]["steps"] == 2
     # at a vanishing learning rate the fine-tuned model predicts what it started from
     assert np.abs(whole.rollout(dough, tool) - before).max() < 1e-5
+    for bad in (tmp_path / "none.ckpt", data / "dataset.json"):
+        with pytest.raises(SystemExit, match="not a readable training checkpoint"):
+            train.main(["--data", str(data), "--tool", "gripper_sym_rod", "--out", str(out), "--width", "8",
+                        "--epochs", "1", "--init", str(bad), "--checkpoint", str(tmp_path / "other.ckpt")])
     with pytest.raises(SystemExit, match="do not fit"):
         train.main(["--data", str(data), "--tool", "gripper_sym_rod", "--out", str(out), "--width", "16",
                     "--epochs", "1", "--init", str(ckpt), "--checkpoint", str(tmp_path / "other.ckpt")])

@@ -23,6 +23,7 @@ import argparse
 import glob
 import json
 import os
+import pickle
 import sys
 import time
 from pathlib import Path
@@ -123,6 +124,19 @@ def evaluate(model, config, data: dict, per_sample: bool = False) -> dict:
     return out
 
 
+def read_init(path: str) -> dict:
+    """The checkpoint ``--init`` names, or a clear exit where it is missing or not a training checkpoint."""
+    try:
+        init = torch.load(path, weights_only=False)
+    except (OSError, RuntimeError, EOFError, pickle.UnpicklingError) as e:
+        sys.exit(f"--init {path}: not a readable training checkpoint ({type(e).__name__}: {e})")
+    if not (isinstance(init, dict) and isinstance(init.get("settings"), dict) and isinstance(init.get("state"), dict)
+            and init["state"].get("best_state")):
+        sys.exit(f"--init {path}: not a readable training checkpoint (no settings and best weights of "
+                 "robocook.train.dynamics in it)")
+    return init
+
+
 def started_from(path: str, init: dict) -> dict:
     """What a fine-tuning started from (``init``, the checkpoint read from ``path``), for its model card: the earlier
     training's settings, cost and history."""
@@ -153,7 +167,7 @@ def train(args) -> Path:
     state = {"epoch": 0, "best": float("inf"), "best_epoch": -1, "stale": 0, "history": [], "seconds": 0.0,
              "best_state": None}
     # the checkpoint a fine-tuning starts from: its weights when this run is not resumed, its record for the card
-    init = torch.load(args.init, weights_only=False) if args.init else None
+    init = read_init(args.init) if args.init else None
     if ckpt_path.exists():
         ck = torch.load(ckpt_path, weights_only=False)
         if ck["settings"] != settings:
