@@ -174,7 +174,7 @@ pub const STEM_CLEARANCE_M: f32 = 0.005;
 /// How fast a spatula carries the dough, m/s: slowly enough that the dough, held only by the blade's friction,
 /// keeps up (it slips by about v^2 / (2 mu g') at the start and the end, g' the gravity on the quasi-static inertia).
 pub const CARRY_SPEED: f32 = 0.03;
-/// How high over the table a spatula's leading edge comes down before it tilts, m.
+/// How high over the table a spatula's leading edge comes down to set the piece down, m.
 pub const SET_DOWN_EDGE_M: f32 = 0.004;
 /// How far a spatula tilts to let the dough slide off, rad (30 degrees: its tangent, 0.58, is over the blade's
 /// friction, 0.5, so the dough slides slowly and comes to rest across the edge, its centre within a few mm of it;
@@ -190,6 +190,17 @@ pub const MOLD_PRESS_S: f32 = 0.5;
 const PULL_OUT_DRAG_M: f32 = 0.01;
 /// How far a tilted spatula pulls back out along its blade after the dough has slid off, m.
 const PULL_OUT_M: f32 = 0.04;
+/// How far the dough comes back with a level spatula pulled out from under it at [`TRAVEL_SPEED`], m: between what
+/// was measured, a 7.4 cm skin, 3 mm thick, carried onto the mold's hinge at 4 mm cells (5.9 cm; 4.7 cm at 0.5 m/s)
+/// and the 6 x 5.5 x 2.4 cm block carried on the table at 6 mm cells (7.1 cm). The dough keeps its place as the
+/// blade leaves by its inertia, which the cell's quasi-static mass scaling makes 16 times the dough's own: a real
+/// peel is jerked out faster than the blade's friction can drag the dough (about 5 m/s^2 at friction 0.5).
+const PEEL_DRAG_M: f32 = 0.065;
+/// How long the dough a level spatula has left falls onto what is under it at least, s (a few mm under the
+/// quasi-static inertia's gravity, g / [`crate::mpm::QUASI_STATIC_MASS_SCALE`], takes about 0.15 s).
+const PEEL_FALL_S: f32 = 0.3;
+/// How far past the blade's length a peeling spatula pulls back, m.
+const PEEL_BEYOND_M: f32 = 0.02;
 /// Below this speed of all but a hundredth of its particles the dough has stopped sliding off a tilted spatula, m/s
 /// (it creeps on at [`REST_SPEED`] for seconds).
 const SLID_OFF_SPEED: f32 = 0.005;
@@ -359,6 +370,12 @@ impl Cell {
     /// particle faster than 2 mm/s) or `max` substeps. (Without them a skin set down on the mold fell through its
     /// floor onto the table, under the mold's mesh, where the cameras could not see it.)
     fn settle(&mut self, max: usize) -> usize {
+        self.settle_after(0, max)
+    }
+
+    /// [`Cell::settle`] after `min` substeps run whatever the dough's speed: a piece a level blade has just left
+    /// hangs still in the air for an instant, where a settle alone would find it at rest (and leave it there).
+    fn settle_after(&mut self, min: usize, max: usize) -> usize {
         let (lo, hi) = contact_box(&self.dough);
         let mut bodies = self.rigid.boundaries(lo, hi);
         for b in &mut bodies {
@@ -366,7 +383,7 @@ impl Cell {
         }
         self.dough.bodies = bodies;
         let mut k = 0;
-        while k < max && !self.dough.velocities().iter().all(|v| v.norm() < REST_SPEED) {
+        while k < max && (k < min || !self.dough.velocities().iter().all(|v| v.norm() < REST_SPEED)) {
             self.dough.substep();
             k += 1;
         }
@@ -581,12 +598,16 @@ impl Cell {
     /// edge is
     /// [`SCOOP_BEYOND_M`] past the far side (or, for a dough longer than the blade, until the stem is
     /// [`STEM_CLEARANCE_M`] from the near side); lifts [`SPATULA_LIFT_M`]; carries the dough by (x, y) at
-    /// [`CARRY_SPEED`]; comes down until its leading edge is [`SET_DOWN_EDGE_M`] over the table (over the open mold: its rims); and tilts its leading
-    /// edge down by [`SET_DOWN_TILT_RAD`] about that edge, so that the dough slides off onto the table (a turner's
-    /// way: the blade's friction, [`crate::rigid::SPATULA_FRICTION`], is below the tilt's tangent). It then backs off
-    /// and lifts. Refused for a dough the blade would hold less than three quarters of. (The reference's spatulas
-    /// take {x, y} at the dough's centre and carry to the mold; a carry by (x, y) is our reading for the cell.)
-    /// 15 keyframes: 5 sliding under, 2 lifting, 3 carrying, 1 coming down, 3 tilting, 1 when the dough has come off.
+    /// [`CARRY_SPEED`]; comes down until its leading edge is [`SET_DOWN_EDGE_M`] over the table (over the open mold:
+    /// its rims) and sets the piece down. The dough it sets down a peel's way: the level blade pulls back out from
+    /// under it along its plane at [`TRAVEL_SPEED`], and the dough comes down flat, [`PEEL_DRAG_M`] back (the carry
+    /// goes that much further). The filling it lets roll off a turner's way: the blade tilts its leading edge down by
+    /// [`SET_DOWN_TILT_RAD`] about that edge (its friction, [`crate::rigid::SPATULA_FRICTION`], is below the tilt's
+    /// tangent), then pulls out along its plane. It then backs off and lifts. Refused for a dough the blade would hold
+    /// less than three quarters of. (The reference's spatulas take {x, y} at the dough's centre and carry to the mold;
+    /// a carry by (x, y) is our reading for the cell.)
+    /// 15 keyframes: 5 sliding under, 2 lifting, 3 carrying, 1 coming down, 3 pulling out (or tilting), 1 when the
+    /// piece has come off.
     pub fn carry(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
         let (tool, _, _) = self.ready_for("carry", &[ToolCategory::Planar], "a spatula", params)?;
         let Some(blade) = spatula_blade(tool) else {
@@ -595,7 +616,8 @@ impl Cell {
         // what it carries: the reference's large spatula the filling, when there is one; else the dough
         let start = self.dough.filling_start();
         let x = self.dough.positions();
-        let piece = if tool == ToolKind::SpatulaLarge && start < x.len() { &x[start..] } else { &x[..start] };
+        let carries_filling = tool == ToolKind::SpatulaLarge && start < x.len();
+        let piece = if carries_filling { &x[start..] } else { &x[..start] };
         let centre = piece.iter().sum::<Vector3<f32>>() / piece.len().max(1) as f32;
         let piece_top = piece.iter().map(|p| p.z).fold(f32::MIN, f32::max);
         let way = Vector3::new(params[0], params[1], 0.0);
@@ -645,7 +667,7 @@ impl Cell {
         // the tilted blade lets the dough slide down until it rests across the edge, its centre within a few mm of
         // it; pulling out drags the part still on the blade back by about a cm (measured at 6 mm cells, carries of 4
         // cm three ways): the edge is carried that much beyond where the dough's centre goes
-        let end = centre + way + dir * PULL_OUT_DRAG_M;
+        let end = centre + way + dir * if carries_filling { PULL_OUT_DRAG_M } else { PEEL_DRAG_M };
         let lifted = low + SPATULA_LIFT_M;
         // over the open mold the edge comes down onto its rims, not the table
         let perp = Vector3::z().cross(&dir);
@@ -672,36 +694,61 @@ impl Cell {
                 keyframes.push(self.keyframe());
             }
         }
-        // the tilt, about the leading edge, in steps of at most 3 degrees (straight legs between them stay near
-        // the arc), the edge kept where it is
-        let level = self.rigid.tool_pose(tool);
-        let edge = (level * nalgebra::Point3::new(lead, 0.0, blade.z_top_m + 2.0 * blade.half_thickness_m)).coords;
-        let tilt_axis = nalgebra::Unit::new_normalize(Vector3::z().cross(&dir));
-        let tilted = |a: f32| {
-            let r = nalgebra::UnitQuaternion::from_axis_angle(&tilt_axis, a);
-            let t = edge + r * (level.translation.vector - edge);
-            Isometry3::from_parts(Translation3::from(t), r * level.rotation)
-        };
-        let (tilt_frames, steps) = (3, (SET_DOWN_TILT_RAD / 3f32.to_radians()).ceil() as usize);
-        for k in 1..=steps {
-            substeps +=
-                self.travel(&tilted(SET_DOWN_TILT_RAD * k as f32 / steps as f32), PRESS_SPEED, true, &mut each)?;
-            if (k * tilt_frames).is_multiple_of(steps) || (k * tilt_frames) / steps > ((k - 1) * tilt_frames) / steps {
+        if carries_filling {
+            // the tilt, about the leading edge, in steps of at most 3 degrees (straight legs between them stay near
+            // the arc), the edge kept where it is
+            let level = self.rigid.tool_pose(tool);
+            let edge = (level * nalgebra::Point3::new(lead, 0.0, blade.z_top_m + 2.0 * blade.half_thickness_m)).coords;
+            let tilt_axis = nalgebra::Unit::new_normalize(Vector3::z().cross(&dir));
+            let tilted = |a: f32| {
+                let r = nalgebra::UnitQuaternion::from_axis_angle(&tilt_axis, a);
+                let t = edge + r * (level.translation.vector - edge);
+                Isometry3::from_parts(Translation3::from(t), r * level.rotation)
+            };
+            let (tilt_frames, steps) = (3, (SET_DOWN_TILT_RAD / 3f32.to_radians()).ceil() as usize);
+            for k in 1..=steps {
+                substeps +=
+                    self.travel(&tilted(SET_DOWN_TILT_RAD * k as f32 / steps as f32), PRESS_SPEED, true, &mut each)?;
+                if (k * tilt_frames).is_multiple_of(steps)
+                    || (k * tilt_frames) / steps > ((k - 1) * tilt_frames) / steps
+                {
+                    keyframes.push(self.keyframe());
+                }
+            }
+            // held tilted while the dough slides off and comes to rest
+            substeps += self.hold(SLIDE_OFF_S, SLID_OFF_SPEED, &mut each)?;
+            keyframes.push(self.keyframe());
+            // out from under what still lies on it, quickly along its own plane (slowly, or straight up, it dragged
+            // that part along by about a cm), then up, and level in the air
+            let off = tilted(SET_DOWN_TILT_RAD);
+            let forward = off.rotation * Vector3::x();
+            let out =
+                Isometry3::from_parts(Translation3::from(off.translation.vector - forward * PULL_OUT_M), off.rotation);
+            substeps += self.travel(&out, TRAVEL_SPEED, true, &mut each)?;
+            let back_off = lift(&out, APPROACH_M);
+            substeps += self.travel(&back_off, PRESS_SPEED, true, &mut each)?;
+        } else {
+            // a peel's way: the level blade pulls out from under the dough along its own plane, backwards, at
+            // [`TRAVEL_SPEED`], and the dough comes down onto what is under it as it was on the blade (slid off a
+            // tilted blade, a rolled skin crumpled into three layers as its front met the mold)
+            let level = self.rigid.tool_pose(tool);
+            let pull = blade.side_m + PEEL_BEYOND_M;
+            for k in 1..=3 {
+                let t = level.translation.vector - dir * (pull * k as f32 / 3.0);
+                substeps += self.travel(
+                    &Isometry3::from_parts(Translation3::from(t), level.rotation),
+                    TRAVEL_SPEED,
+                    true,
+                    &mut each,
+                )?;
                 keyframes.push(self.keyframe());
             }
+            let fall = (PEEL_FALL_S / self.dough.params.dt).ceil() as usize;
+            substeps += self.settle_after(fall, 2 * fall + 2000);
+            keyframes.push(self.keyframe());
+            let out = self.rigid.tool_pose(tool);
+            substeps += self.travel(&lift(&out, APPROACH_M), PRESS_SPEED, true, &mut each)?;
         }
-        // held tilted while the dough slides off and comes to rest
-        substeps += self.hold(SLIDE_OFF_S, SLID_OFF_SPEED, &mut each)?;
-        keyframes.push(self.keyframe());
-        // out from under what still lies on it, quickly along its own plane (slowly, or straight up, it dragged that
-        // part along by about a cm), then up, and level in the air
-        let off = tilted(SET_DOWN_TILT_RAD);
-        let forward = off.rotation * Vector3::x();
-        let out =
-            Isometry3::from_parts(Translation3::from(off.translation.vector - forward * PULL_OUT_M), off.rotation);
-        substeps += self.travel(&out, TRAVEL_SPEED, true, &mut each)?;
-        let back_off = lift(&out, APPROACH_M);
-        substeps += self.travel(&back_off, PRESS_SPEED, true, &mut each)?;
         substeps += self.settle(2000);
         let up = [SAFE_HEIGHT_M, 0.09, 0.06].map(|z| at(end - dir * PUSH_START_GAP_M, z.max(top + APPROACH_M)));
         // levelled on the way up (raised tilted, the wrist ran out of reach over the mold's side of the dough)
