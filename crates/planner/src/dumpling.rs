@@ -123,8 +123,6 @@ pub struct DumplingParams {
     pub filling_xy: [f32; 2],
     /// Where the small spatula sets the skin down: the mold's hinge, world x, y, m.
     pub skin_xy: [f32; 2],
-    /// Where the large spatula sets the filling down: on the skin's half over the mold's fixed half, world x, y, m.
-    pub filling_on_skin_xy: [f32; 2],
 }
 
 /// The mold's hinge in the world, x and y, m.
@@ -147,13 +145,15 @@ impl Default for DumplingParams {
             push_gap_m: 0.01,
             filling_xy: FILLING_XY,
             skin_xy: [mx, my],
-            filling_on_skin_xy: [mx, my - 0.015],
         }
     }
 }
 
-/// Where the simulated dumpling cell lays the filling, world x, y, m: beside the mold, out of the rollers' way.
-pub const FILLING_XY: [f32; 2] = [0.47, 0.03];
+/// Where the simulated dumpling cell lays the filling, world x, y, m: inside the cell's work area (x 0.29 to 0.49 m)
+/// and out of every other tool's way: the rollers' (they roll 12 cm from the dough's centre along x and along y),
+/// the pusher's, the small spatula's (it pulls back 12 cm along +x from the mold, where the filling lay before and
+/// was flattened) and the mold's; the large spatula's blade has the table free behind it (+x).
+pub const FILLING_XY: [f32; 2] = [0.31, -0.13];
 
 /// The nine stages of [`STAGES`] as a [`Planner`]: each tool's precoded or fixed action from the dough as perceived,
 /// the scraps cleared after the knife and after the circle cutter ([`Step::ClearScraps`]). Stage by stage:
@@ -165,7 +165,8 @@ pub const FILLING_XY: [f32; 2] = [0.47, 0.03];
 ///   enough;
 /// - circle cutter: at the sheet's centre;
 /// - pusher: the skin towards the mold, until its edge is [`DumplingParams::push_gap_m`] from the mold's;
-/// - small spatula: the skin carried onto the mold's hinge; large spatula: the filling onto the skin;
+/// - small spatula: the skin carried onto the mold's hinge; large spatula: the filling onto the skin, where the fold
+///   will cover it ([`filling_spot`]);
 /// - hook: closes the mold (no parameters).
 #[derive(Clone, Debug)]
 pub struct Dumpling {
@@ -200,6 +201,17 @@ impl Dumpling {
         self.stage += 1;
         self.actions = 0;
     }
+}
+
+/// Where the large spatula sets the filling on the skin as perceived on the open mold (its bounds `lo`, `hi` and
+/// centre): on the half over the mold's base (y under the hinge), in the middle of the part the lid's half will
+/// cover when the hook folds it about the hinge (from the hinge to the nearer of the skin's edge and the folded
+/// edge's mirror image), at the skin's centre in x. (Set where the skin was meant to go, the filling ended 2 cm
+/// from the skin's centre as the skin landed, and out of the fold.)
+pub fn filling_spot(lo: Point3<f32>, hi: Point3<f32>, centre: Point3<f32>) -> [f32; 2] {
+    let [_, hinge] = mold_xy();
+    let covered_from = lo.y.max(2.0 * hinge - hi.y).min(hinge);
+    [centre.x, 0.5 * (covered_from + hinge)]
 }
 
 /// The 95th percentile of the points' heights over the table (a lump or a stray point does not decide), m.
@@ -293,8 +305,8 @@ impl Planner for Dumpling {
                 }
                 (ToolKind::SpatulaSmall, 0) => self.act(tool, vec![p.skin_xy[0] - centre.x, p.skin_xy[1] - centre.y]),
                 (ToolKind::SpatulaLarge, 0) => {
-                    let way = [p.filling_on_skin_xy[0] - p.filling_xy[0], p.filling_on_skin_xy[1] - p.filling_xy[1]];
-                    self.act(tool, way.to_vec())
+                    let to = filling_spot(lo, hi, centre);
+                    self.act(tool, vec![to[0] - p.filling_xy[0], to[1] - p.filling_xy[1]])
                 }
                 (ToolKind::Hook, 0) => self.act(tool, Vec::new()),
                 _ => {
@@ -374,6 +386,22 @@ mod tests {
         assert_eq!(tools.len(), 9);
         assert_eq!(STAGES[0], ToolKind::CutterPlanar);
         assert_eq!(STAGES[8], ToolKind::Hook);
+    }
+
+    #[test]
+    fn the_filling_goes_where_the_folded_half_will_cover_it() {
+        let [mx, hinge] = mold_xy();
+        let p = |x: f32, y: f32| Point3::new(x, y, 0.01);
+        // a skin 2.8 cm onto the base and 3.2 cm onto the lid: the lid's part, folded, reaches past the base part's
+        // edge, so all of the base part is covered; the filling in its middle
+        let spot = filling_spot(p(mx - 0.03, hinge - 0.028), p(mx + 0.04, hinge + 0.032), p(mx + 0.005, hinge));
+        assert!((spot[0] - (mx + 0.005)).abs() < 1e-6 && (spot[1] - (hinge - 0.014)).abs() < 1e-6, "{spot:?}");
+        // a skin mostly on the base: the folded half reaches 1 cm, the filling half a cm from the hinge
+        let spot = filling_spot(p(mx - 0.03, hinge - 0.05), p(mx + 0.03, hinge + 0.01), p(mx, hinge - 0.02));
+        assert!((spot[1] - (hinge - 0.005)).abs() < 1e-6, "{spot:?}");
+        // a skin wholly off the lid: nothing folds over the base, the filling at the hinge
+        let spot = filling_spot(p(mx - 0.03, hinge - 0.06), p(mx + 0.03, hinge - 0.01), p(mx, hinge - 0.035));
+        assert!((spot[1] - hinge).abs() < 1e-6, "{spot:?}");
     }
 
     #[test]

@@ -639,13 +639,7 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/dumpling.toml");
         let shipped = DumplingConfig::load(Some(&path)).unwrap();
         let default = DumplingConfig::default();
-        // the filling's spot on the skin is a difference in the defaults: equal to f32 rounding
-        let mut planner = shipped.planner.clone();
-        for (x, y) in planner.filling_on_skin_xy.iter_mut().zip(default.planner.filling_on_skin_xy) {
-            assert!((*x - y).abs() < 1e-6, "{x} != {y}");
-            *x = y;
-        }
-        assert_eq!(planner, default.planner);
+        assert_eq!(shipped.planner, default.planner);
         assert_eq!(shipped.scene, DumplingConfig::default().scene);
         assert_eq!(shipped.success, DumplingConfig::default().success);
         let bad = tempfile::NamedTempFile::new().unwrap();
