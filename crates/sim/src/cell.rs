@@ -664,9 +664,10 @@ impl Cell {
         let mut keyframes = Vec::with_capacity(KEYFRAMES);
         // straight legs of the leading edge: (to, tip z, speed, keyframes)
         let under = start + dir * slide;
-        // the tilted blade lets the dough slide down until it rests across the edge, its centre within a few mm of
-        // it; pulling out drags the part still on the blade back by about a cm (measured at 6 mm cells, carries of 4
-        // cm three ways): the edge is carried that much beyond where the dough's centre goes
+        // the edge is carried beyond where the piece's centre goes by how far setting it down drags it back: off the
+        // tilted blade the filling slides down until it rests across the edge, its centre within a few mm of it, and
+        // pulling out drags the part still on the blade back by about a cm (measured at 6 mm cells, carries of 4 cm
+        // three ways); peeled, the dough comes back [`PEEL_DRAG_M`]
         let end = centre + way + dir * if carries_filling { PULL_OUT_DRAG_M } else { PEEL_DRAG_M };
         let lifted = low + SPATULA_LIFT_M;
         // over the open mold the edge comes down onto its rims, not the table
@@ -694,10 +695,10 @@ impl Cell {
                 keyframes.push(self.keyframe());
             }
         }
+        let level = self.rigid.tool_pose(tool);
         if carries_filling {
             // the tilt, about the leading edge, in steps of at most 3 degrees (straight legs between them stay near
             // the arc), the edge kept where it is
-            let level = self.rigid.tool_pose(tool);
             let edge = (level * nalgebra::Point3::new(lead, 0.0, blade.z_top_m + 2.0 * blade.half_thickness_m)).coords;
             let tilt_axis = nalgebra::Unit::new_normalize(Vector3::z().cross(&dir));
             let tilted = |a: f32| {
@@ -731,7 +732,6 @@ impl Cell {
             // a peel's way: the level blade pulls out from under the dough along its own plane, backwards, at
             // [`TRAVEL_SPEED`], and the dough comes down onto what is under it as it was on the blade (slid off a
             // tilted blade, a rolled skin crumpled into three layers as its front met the mold)
-            let level = self.rigid.tool_pose(tool);
             let pull = blade.side_m + PEEL_BEYOND_M;
             for k in 1..=3 {
                 let t = level.translation.vector - dir * (pull * k as f32 / 3.0);
