@@ -420,6 +420,11 @@ fn run_dumpling_over_ipc_goes_through_the_nine_stages_and_returns_every_tool() {
     // the success check's figures are measured whatever its verdict (the exit status follows the verdict)
     let s = &v["success"];
     assert!(s["skin_height_m"].as_f64().is_some_and(|h| h > 0.0 && h < 0.03), "{s}");
+    assert!(s["skin_particles_top_95_m"].as_f64().is_some_and(|h| h > 0.0 && h < 0.03), "{s}");
+    assert!(
+        s["skin_width_m"].as_array().is_some_and(|w| w.len() == 2 && w.iter().all(|w| w.as_f64() > Some(0.0))),
+        "{s}"
+    );
     assert!(s["filling_visible"].as_f64().is_some_and(|f| (0.0..=1.0).contains(&f)), "{s}");
     // exit 0 when the check passes, 2 when the run finished and the check failed (1 is for errors)
     assert_eq!(out.status.code(), Some(if v["passed"] == true { 0 } else { 2 }), "{stderr}");

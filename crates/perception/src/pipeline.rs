@@ -250,6 +250,45 @@ impl Perception {
         self.run(&Cropped(roi), tool, None, timer)
     }
 
+    /// The dough as the cameras see it, before any reconstruction: the frame's points (world, cropped to the
+    /// workspace), the dough-coloured ones, voxel down-sampled (the stages `depth_to_points` to `voxel` of the
+    /// pipeline, with the same parameters; not the outlier removal). Unlike the particles it is not closed, eroded
+    /// or resampled, so it carries the sensor's noise but no reconstruction's bias. Measured on flat discs rendered
+    /// by the simulated cameras (3 to 9 mm thick, 7.6 cm across, 3 and 4 mm cells): the median height of these
+    /// points over the middle is the true top within 0.2 mm, where the 300 particles' top reads 1.2 to 1.7 mm high,
+    /// and they span the disc within 3 mm, where the reference's repeated outlier removal takes about 5 mm off each
+    /// side of a thin disc (7.8 to 6.8 cm). Errors as the pipeline's.
+    pub fn dough_points(&self, frame: &FrameRef<'_>) -> Result<Vec<Point3<f32>>, PerceptionError> {
+        if frame.views.is_empty() {
+            return Err(PerceptionError::EmptyCloud { stage: "input" });
+        }
+        let mut timer = Timer { t: Instant::now(), out: Vec::new() };
+        let per_cam = frame
+            .views
+            .iter()
+            .map(|v| Ok((depth_to_points(v, self.params.max_depth_m)?, v.world_from_camera)))
+            .collect::<Result<Vec<_>, PerceptionError>>()?;
+        let Cropped(roi) = self.fuse_cropped(&per_cam, &mut timer)?;
+        self.dough_voxels(&roi, &mut timer)
+    }
+
+    /// Colour segmentation and voxel down-sampling of the cropped workspace cloud.
+    fn dough_voxels(&self, roi: &PointCloud, timer: &mut Timer) -> Result<Vec<Point3<f32>>, PerceptionError> {
+        let p = &self.params;
+        let dough = segment_by_color(roi, &p.color)?;
+        timer.lap("color_seg", dough.len());
+        self.need("color_seg", dough.len())?;
+        let (vox, _) = voxel_downsample(&dough.points, p.voxel_m);
+        timer.lap("voxel", vox.len());
+        Ok(vox)
+    }
+
+    /// Too few dough points after `stage` to go on is an error.
+    fn need(&self, stage: &'static str, found: usize) -> Result<(), PerceptionError> {
+        let needed = self.params.min_dough_points;
+        if found < needed { Err(PerceptionError::TooFewDoughPoints { stage, found, needed }) } else { Ok(()) }
+    }
+
     /// The pipeline from the cropped workspace cloud on.
     fn run(
         &mut self,
@@ -258,19 +297,8 @@ impl Perception {
         extra_tool: Option<&[robocook_core::TriMeshData]>,
         mut timer: Timer,
     ) -> Result<Perceived, PerceptionError> {
+        let vox = self.dough_voxels(roi, &mut timer)?;
         let p = &self.params;
-        let dough = segment_by_color(roi, &p.color)?;
-        timer.lap("color_seg", dough.len());
-        let need = |stage, n: usize| {
-            if n < p.min_dough_points {
-                Err(PerceptionError::TooFewDoughPoints { stage, found: n, needed: p.min_dough_points })
-            } else {
-                Ok(())
-            }
-        };
-        need("color_seg", dough.len())?;
-        let (vox, _) = voxel_downsample(&dough.points, p.voxel_m);
-        timer.lap("voxel", vox.len());
         let k_out = if p.outlier_density_adaptive {
             crate::outlier::density_adapted_neighbors(&vox, p.outlier_neighbors, p.voxel_m, p.outlier_min_neighbors)
         } else {
@@ -279,8 +307,7 @@ impl Perception {
         let observed =
             remove_outliers_repeated(&vox, k_out, p.outlier_std_ratio, p.outlier_std_step, p.outlier_max_passes);
         timer.lap("outlier", observed.len());
-        need("outlier", observed.len())?;
-
+        self.need("outlier", observed.len())?;
         let tool_particles = tool.map(|t| t.particles_in_world()).unwrap_or_default();
         if let (Some(t), Some(prev)) = (tool, self.previous.as_ref()) {
             let opening = t.tool.category() == ToolCategory::Gripper

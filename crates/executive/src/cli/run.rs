@@ -273,6 +273,9 @@ pub(super) struct Driven {
     pub(super) perceived: Vec<Perceived>,
     /// The last frame's camera images (the success checks look at them).
     pub(super) last_frame: Option<robocook_core::frame::CameraFrame>,
+    /// The frame perceived after each clearing of scraps, with the tool whose cut it was (the dumpling's skin check
+    /// looks at the one after the circle cutter).
+    pub(super) cleared_frames: Vec<(Option<ToolKind>, robocook_core::frame::CameraFrame)>,
 }
 
 /// Runs the closed loop on `cell` with `planner`: progress lines (or none with `json`), the recording, the pictures,
@@ -301,6 +304,7 @@ pub(super) fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOpt
     let last_event: RefCell<(&'static str, Option<ToolKind>)> = RefCell::new(("start", None));
     let perceived: RefCell<Vec<Perceived>> = Default::default();
     let last_frame: RefCell<Option<robocook_core::frame::CameraFrame>> = Default::default();
+    let cleared_frames: RefCell<Vec<(Option<ToolKind>, robocook_core::frame::CameraFrame)>> = Default::default();
     let mut stage = 0;
     let mut perceive_frame = perceive_with(&mut perception);
     let mut perceive = |frame: &robocook_core::frame::FrameRef<'_>| {
@@ -328,9 +332,12 @@ pub(super) fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOpt
                 0.5 * (lo.y + hi.y)
             );
         }
+        let (event, tool) = *last_event.borrow();
         if let Ok(points) = &p {
-            let (event, tool) = *last_event.borrow();
             perceived.borrow_mut().push((event, tool, points.clone()));
+        }
+        if event == "scraps_cleared" && cleared_frames.borrow().last().is_none_or(|(t, _)| *t != tool) {
+            cleared_frames.borrow_mut().push((tool, frame.to_frame()));
         }
         *last_frame.borrow_mut() = Some(frame.to_frame());
         if let Some(dir) = o.png {
@@ -421,7 +428,14 @@ pub(super) fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOpt
             write_close_up(&dir.join("final.png"), &frame.as_frame_ref(), &centre)?;
         }
     }
-    Ok(Driven { report, wall_s, transitions, perceived: perceived.into_inner(), last_frame: last_frame.into_inner() })
+    Ok(Driven {
+        report,
+        wall_s,
+        transitions,
+        perceived: perceived.into_inner(),
+        last_frame: last_frame.into_inner(),
+        cleared_frames: cleared_frames.into_inner(),
+    })
 }
 
 fn letter(a: LetterArgs) -> Result<()> {
@@ -590,8 +604,18 @@ fn dumpling(a: DumplingArgs) -> Result<()> {
         .find(|(event, tool, _)| *event == "scraps_cleared" && *tool == Some(ToolKind::CutterCircular))
         .map(|(_, _, p)| p.as_slice())
         .context("the run never perceived the skin after the circle cutter")?;
+    let skin_frame = driven
+        .cleared_frames
+        .iter()
+        .find(|(tool, _)| *tool == Some(ToolKind::CutterCircular))
+        .map(|(_, f)| f)
+        .context("the run kept no frame of the skin after the circle cutter")?;
+    let skin_seen = Perception::new(dumpling_perception())?
+        .dough_points(&skin_frame.as_frame_ref())
+        .context("the cameras' points of the skin after the circle cutter")?;
     let last = driven.last_frame.as_ref().context("the run perceived nothing")?;
-    let success = Success::check(skin, &last.as_frame_ref(), &config.success).context("no skin perceived")?;
+    let success = Success::check(skin, &skin_seen, &last.as_frame_ref(), &config.success)
+        .context("no skin perceived, or none of the cameras' points over its middle")?;
     if json {
         println!(
             "{}",
@@ -606,7 +630,8 @@ fn dumpling(a: DumplingArgs) -> Result<()> {
         let c = &config.success;
         println!(
             "dumpling: {} actions over the nine stages in the {} cell in {:.1} s wall; every tool back on the rack.\n\
-             skin after the circle cutter: {:.1} mm high (at most {:.1}), {:.1} x {:.1} cm (at least {:.1}): {}\n\
+             skin after the circle cutter: its top {:.1} mm high over its middle as the cameras see it (at most {:.1}; \
+             the perceived particles' 95th percentile {:.1} mm), {:.1} x {:.1} cm (at least {:.1}): {}\n\
              filling seen in the last frame: {:.2}% of the dough's and filling's pixels (at most {:.2}%): {}\n\
              success check: {}",
             report.actions,
@@ -614,6 +639,7 @@ fn dumpling(a: DumplingArgs) -> Result<()> {
             driven.wall_s,
             1e3 * success.skin_height_m,
             1e3 * c.skin_max_height_m,
+            1e3 * success.skin_particles_top_95_m,
             1e2 * success.skin_width_m[0],
             1e2 * success.skin_width_m[1],
             1e2 * c.skin_min_width_m,
