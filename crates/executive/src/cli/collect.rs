@@ -125,7 +125,7 @@ pub fn run(a: CollectArgs) -> Result<()> {
         episodes: a.episodes.unwrap_or(ref_episodes),
         sequences: a.sequences.unwrap_or(ref_sequences),
         material: a.sim.material.clone(),
-        dx_m: a.sim.dx,
+        dx_m: a.sim.dx(),
         seed: a.sim.seed,
         camera_size: [a.camera_size.0, a.camera_size.1],
         frame_step_m: a.frame_step_m.unwrap_or(default_frame_step(tool)),
@@ -139,7 +139,7 @@ pub fn run(a: CollectArgs) -> Result<()> {
     if a.jobs == 0 {
         bail!("--jobs: at least one");
     }
-    robocook_sim::cell::check_dx(a.sim.dx)?;
+    robocook_sim::cell::check_dx(a.sim.dx())?;
     let material = Material::named_or_file(&a.sim.material)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     check_settings(&a.out.join("collect.json"), &settings)?;

@@ -39,7 +39,7 @@ pub struct MpmPredictArgs {
 
 /// Runs the subcommand.
 pub fn run(a: MpmPredictArgs) -> Result<()> {
-    robocook_sim::cell::check_dx(a.sim.dx)?;
+    robocook_sim::cell::check_dx(a.sim.dx())?;
     for (what, v) in [("--youngs-scale", a.youngs_scale), ("--yield-scale", a.yield_scale)] {
         if !(v > 0.0 && v.is_finite()) {
             anyhow::bail!("{what} must be a positive number, got {v}");
@@ -59,7 +59,7 @@ pub fn run(a: MpmPredictArgs) -> Result<()> {
         for s in &samples {
             let predicted = (|| -> Result<Vec<nalgebra::Point3<f32>>> {
                 let cloud: Vec<_> = s.particles[0].iter().map(|p| p.coords).collect();
-                let dough = robocook_sim::scene::dough_from_surface(material.clone(), a.sim.dx, a.sim.seed, &cloud)?;
+                let dough = robocook_sim::scene::dough_from_surface(material.clone(), a.sim.dx(), a.sim.seed, &cloud)?;
                 let mut cell = replay_cell(dough, s.action.tool, a.sim.seed)?;
                 cell.act(&s.action.params, |_, _| ())?;
                 surface_particles(cell.dough.positions(), 300, a.sim.seed).map_err(anyhow::Error::msg)

@@ -38,7 +38,7 @@ pub struct RealCheckArgs {
 
 /// Runs the subcommand.
 pub fn run(a: RealCheckArgs) -> Result<()> {
-    robocook_sim::cell::check_dx(a.sim.dx)?;
+    robocook_sim::cell::check_dx(a.sim.dx())?;
     let material = Material::named_or_file(&a.sim.material)?;
     let root = a.data.clone().or_else(|| std::env::var_os("ROBOCOOK_REAL_DATA").map(PathBuf::from));
     let root = root.unwrap_or_else(|| PathBuf::from("../shared/data/robocook-real"));
@@ -54,7 +54,7 @@ pub fn run(a: RealCheckArgs) -> Result<()> {
     if let Some(dir) = &a.png {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let sim = SimPredictor { material: material.clone(), dx: a.sim.dx, seed: a.sim.seed };
+    let sim = SimPredictor { material: material.clone(), dx: a.sim.dx(), seed: a.sim.seed };
     let gnn = a.predictor == "gnn";
     if gnn && !cfg!(feature = "gnn") {
         anyhow::bail!("--predictor gnn: this robocook was built without the dynamics models (feature gnn)");
@@ -76,7 +76,7 @@ pub fn run(a: RealCheckArgs) -> Result<()> {
     #[cfg(feature = "gnn")]
     let gnn_predictor = robocook_executive::real_check::GnnPredictor {
         models: a.models.clone(),
-        sim: SimPredictor { material: material.clone(), dx: a.sim.dx, seed: a.sim.seed },
+        sim: SimPredictor { material: material.clone(), dx: a.sim.dx(), seed: a.sim.seed },
     };
     let mut png_error = None;
     let rows = robocook_executive::real_check::evaluate(&transitions, |t| {
@@ -113,7 +113,7 @@ pub fn run(a: RealCheckArgs) -> Result<()> {
         let out = serde_json::json!({
             "predictor": a.predictor,
             "material": material.name,
-            "dx_m": a.sim.dx,
+            "dx_m": a.sim.dx(),
             "seed": a.sim.seed,
             "rows": rows,
             "mean": {
@@ -131,7 +131,7 @@ pub fn run(a: RealCheckArgs) -> Result<()> {
         "real-data check, material {} at {} mm cells (mean distance from the real dough points to the nearest \
          predicted particle, mm; lower is better)",
         material.name,
-        a.sim.dx * 1e3
+        a.sim.dx() * 1e3
     );
     let label = if gnn { "our GNN" } else { "simulated cell" };
     println!("| transition | {label} | no-change guess | original GNN | floor | change between captures (CD) |");

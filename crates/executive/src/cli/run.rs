@@ -84,24 +84,34 @@ pub struct SimScene {
     /// The dough's material: a shipped name (dough, play_doh, air_dry_clay, model_foam) or a TOML file.
     #[arg(long, default_value = "dough")]
     pub material: String,
-    /// MPM grid spacing, m.
-    #[arg(long, default_value_t = 0.004)]
-    pub dx: f32,
+    /// MPM grid spacing, m [default: 0.004; the dumpling's is its settings' `[scene] dx_m`, 0.003].
+    #[arg(long)]
+    pub dx: Option<f32>,
     /// Seed of everything drawn at random: the particles, the camera noise, a perturbation, the surface sampling.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
 }
 
+/// The MPM grid spacing of a cell when `--dx` does not say (the dumpling's settings have their own), m.
+pub const DEFAULT_DX_M: f32 = 0.004;
+
+impl SimScene {
+    /// The grid spacing: `--dx`, else [`DEFAULT_DX_M`].
+    pub fn dx(&self) -> f32 {
+        self.dx.unwrap_or(DEFAULT_DX_M)
+    }
+}
+
 /// The simulated cell with the letter's real initial dough, its actions bounded by what the real robot can do
 /// (the recorded actions replay as recorded).
 pub fn letter_cell(scene: &LetterScene, sim: &SimScene, camera_size: (u32, u32)) -> Result<robocook_sim::cell::Cell> {
-    robocook_sim::cell::check_dx(sim.dx)?;
+    robocook_sim::cell::check_dx(sim.dx())?;
     let initial = scene.dir()?.join("initial/dense.npy");
     let cloud = robocook_core::io::read_npy_points(&initial)
         .with_context(|| format!("reading the initial dough {} (set --data)", initial.display()))?;
     let material = Material::named_or_file(&sim.material)?;
     let cloud: Vec<_> = cloud.iter().map(|p| p.coords).collect();
-    let dough = robocook_sim::scene::dough_from_cloud(material, sim.dx, sim.seed, &cloud)?;
+    let dough = robocook_sim::scene::dough_from_cloud(material, sim.dx(), sim.seed, &cloud)?;
     let mut cell = robocook_sim::cell::Cell::with_dough(dough, sim.seed, camera_size)?;
     // the real robot's recorded actions: what the robot can do, not the planner's narrower bounds
     cell.limits = robocook_sim::cell::ActionLimits::Robot;
@@ -516,7 +526,12 @@ pub struct DumplingConfig {
 #[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DumplingScene {
-    /// The ball of filling's diameter, m.
+    /// The MPM grid spacing of the dumpling's cell, m (`--dx` overrides it). 3 mm: at 4 mm the sheet stops
+    /// thinning at about 5.5 mm (its particles' 95th percentile), too thick to reach the circle cutter's 8 cm from
+    /// the skin's 27 cm^3, and the folded half, a cell or so thick, tears over the filling (1.2% of it seen).
+    pub dx_m: f32,
+    /// The ball of filling's diameter, m. 1.2 cm: the closed mold's cavity is 12 mm, the two halves of the skin
+    /// take 8 to 10 mm of it, and a 1.5 cm ball squeezed in tore the lid's half or came out beyond the skin's edge.
     pub filling_diameter_m: f32,
     /// Its material: a shipped name (filling) or a TOML file.
     pub filling_material: String,
@@ -524,7 +539,14 @@ pub struct DumplingScene {
 
 impl Default for DumplingScene {
     fn default() -> Self {
-        Self { filling_diameter_m: 0.015, filling_material: "filling".into() }
+        Self { dx_m: 0.003, filling_diameter_m: 0.012, filling_material: "filling".into() }
+    }
+}
+
+impl DumplingScene {
+    /// The grid spacing: `--dx`, else [`DumplingScene::dx_m`].
+    pub fn dx(&self, sim: &SimScene) -> f32 {
+        sim.dx.unwrap_or(self.dx_m)
     }
 }
 
@@ -545,7 +567,7 @@ pub fn dumpling_cell(
     camera_size: (u32, u32),
 ) -> Result<robocook_sim::cell::Cell> {
     let material = Material::named_or_file(&sim.material)?;
-    let mut cell = robocook_sim::cell::Cell::new(material, sim.dx, sim.seed, camera_size)?;
+    let mut cell = robocook_sim::cell::Cell::new(material, config.scene.dx(sim), sim.seed, camera_size)?;
     cell.rigid.place_mold()?;
     let filling = Material::named_or_file(&config.scene.filling_material)?;
     cell.add_filling(config.planner.filling_xy, config.scene.filling_diameter_m, filling)

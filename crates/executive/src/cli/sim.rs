@@ -180,7 +180,7 @@ pub fn run(a: SimArgs) -> Result<()> {
 fn perturb(a: PerturbArgs) -> Result<()> {
     let kind = robocook_sim::cell::Perturbation::from_name(&a.kind)?;
     let material = Material::named_or_file(&a.sim.material)?;
-    let mut cell = robocook_sim::cell::Cell::new(material, a.sim.dx, a.sim.seed, (64, 36))?;
+    let mut cell = robocook_sim::cell::Cell::new(material, a.sim.dx(), a.sim.seed, (64, 36))?;
     let points = |c: &robocook_sim::cell::Cell| -> Vec<Point3<f32>> {
         c.dough.positions().iter().map(|p| Point3::from(*p)).collect()
     };

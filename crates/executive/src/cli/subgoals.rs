@@ -107,7 +107,7 @@ fn dumpling(a: DumplingSubgoals) -> Result<()> {
         }));
     }
     let path = a.out.join("subgoals.json");
-    let json = serde_json::json!({"task": "dumpling", "dx": a.sim.dx, "material": a.sim.material, "runs": index});
+    let json = serde_json::json!({"task": "dumpling", "dx": config.scene.dx(&a.sim), "material": a.sim.material, "runs": index});
     std::fs::write(&path, serde_json::to_string_pretty(&json)?)
         .with_context(|| format!("writing {}", path.display()))?;
     println!("{} runs, {} failed; the subgoals in {}", a.runs, failed, a.out.display());
