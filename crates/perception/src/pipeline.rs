@@ -162,17 +162,23 @@ impl Perception {
         views: &[ViewRef<'_>],
         tool: Option<&ToolState>,
     ) -> Result<Perceived, PerceptionError> {
+        let mut timer = Timer { t: Instant::now(), out: Vec::new() };
+        let roi = self.views_cropped(views, &mut timer)?;
+        self.run(&roi, tool, None, timer)
+    }
+
+    /// The cameras' depth images as points in the world, cropped to the workspace (the stages `depth_to_points`
+    /// and `fuse_crop`).
+    fn views_cropped(&self, views: &[ViewRef<'_>], timer: &mut Timer) -> Result<Cropped, PerceptionError> {
         if views.is_empty() {
             return Err(PerceptionError::EmptyCloud { stage: "input" });
         }
-        let mut timer = Timer { t: Instant::now(), out: Vec::new() };
         let mut per_cam = Vec::with_capacity(views.len());
         for v in views {
             per_cam.push((depth_to_points(v, self.params.max_depth_m)?, v.world_from_camera));
         }
         timer.lap("depth_to_points", per_cam.iter().map(|c| c.0.len()).sum());
-        let roi = self.fuse_cropped(&per_cam, &mut timer)?;
-        self.run(&roi, tool, None, timer)
+        self.fuse_cropped(&per_cam, timer)
     }
 
     /// Perceives from clouds already in each camera's frame with their `world_from_camera` (as the Open3D peer's
@@ -259,16 +265,8 @@ impl Perception {
     /// and they span the disc within 3 mm, where the reference's repeated outlier removal takes about 5 mm off each
     /// side of a thin disc (7.8 to 6.8 cm). Errors as the pipeline's.
     pub fn dough_points(&self, frame: &FrameRef<'_>) -> Result<Vec<Point3<f32>>, PerceptionError> {
-        if frame.views.is_empty() {
-            return Err(PerceptionError::EmptyCloud { stage: "input" });
-        }
         let mut timer = Timer { t: Instant::now(), out: Vec::new() };
-        let per_cam = frame
-            .views
-            .iter()
-            .map(|v| Ok((depth_to_points(v, self.params.max_depth_m)?, v.world_from_camera)))
-            .collect::<Result<Vec<_>, PerceptionError>>()?;
-        let Cropped(roi) = self.fuse_cropped(&per_cam, &mut timer)?;
+        let Cropped(roi) = self.views_cropped(&frame.views, &mut timer)?;
         self.dough_voxels(&roi, &mut timer)
     }
 

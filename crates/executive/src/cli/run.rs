@@ -346,7 +346,7 @@ pub(super) fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOpt
         if let Ok(points) = &p {
             perceived.borrow_mut().push((event, tool, points.clone()));
         }
-        if event == "scraps_cleared" && cleared_frames.borrow().last().is_none_or(|(t, _)| *t != tool) {
+        if event == "scraps_cleared" {
             cleared_frames.borrow_mut().push((tool, frame.to_frame()));
         }
         *last_frame.borrow_mut() = Some(frame.to_frame());
