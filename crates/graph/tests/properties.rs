@@ -4,8 +4,14 @@ use proptest::prelude::*;
 use robocook_graph::metrics::{chamfer, emd};
 use robocook_graph::{GraphError, GraphParams, Scene, radius_graph};
 
+/// Uniform f32 in `lo..hi`, drawn as an integer: proptest's own f32 range sampler (1.10-1.12) trips a debug
+/// assertion (`self.low - result < initial.step`, float_samplers.rs) on some seeds.
+fn uniform(lo: f32, hi: f32) -> impl Strategy<Value = f32> {
+    (0u32..1 << 20).prop_map(move |u| lo + (hi - lo) * u as f32 / (1u32 << 20) as f32)
+}
+
 fn cloud(max: usize, extent: f32) -> impl Strategy<Value = Vec<Point3<f32>>> {
-    prop::collection::vec((-extent..extent, -extent..extent, -extent..extent), 1..max)
+    prop::collection::vec((uniform(-extent, extent), uniform(-extent, extent), uniform(-extent, extent)), 1..max)
         .prop_map(|v| v.into_iter().map(|(x, y, z)| Point3::new(x, y, z)).collect())
 }
 
@@ -17,8 +23,8 @@ proptest! {
         dough in cloud(200, 0.03),
         tool in cloud(120, 0.04),
         floor in cloud(10, 0.05),
-        dough_r in 0.002f32..0.02,
-        tool_r in 0.002f32..0.02,
+        dough_r in uniform(0.002, 0.02),
+        tool_r in uniform(0.002, 0.02),
         k in 0usize..6,
         self_loops: bool,
     ) {
@@ -67,7 +73,7 @@ proptest! {
     }
 
     #[test]
-    fn emd_invariants(a in cloud(60, 0.05), shift in -0.01f32..0.01) {
+    fn emd_invariants(a in cloud(60, 0.05), shift in uniform(-0.01, 0.01)) {
         let b: Vec<Point3<f32>> = a.iter().rev().map(|p| Point3::new(p.y + shift, p.x, p.z * 0.5)).collect();
         let ab = emd(&a, &b).unwrap();
         let ba = emd(&b, &a).unwrap();

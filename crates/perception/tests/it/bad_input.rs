@@ -83,12 +83,18 @@ fn bad_parameters() {
     assert!(Perception::new(p).is_err());
 }
 
+/// Uniform f32 in `lo..hi`, drawn as an integer: proptest's own f32 range sampler (1.10-1.12) trips a debug
+/// assertion (`self.low - result < initial.step`, float_samplers.rs) on some seeds, which failed CI once.
+fn uniform(lo: f32, hi: f32) -> impl Strategy<Value = f32> {
+    (0u32..1 << 20).prop_map(move |u| lo + (hi - lo) * u as f32 / (1u32 << 20) as f32)
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
     /// Random clouds in and around the workspace, with random colours and the odd bad value: never a panic.
     #[test]
     fn random_clouds_never_panic(
-        pts in prop::collection::vec((0.28f32..0.52, -0.22f32..0.02, -0.01f32..0.08), 0..600),
+        pts in prop::collection::vec((uniform(0.28, 0.52), uniform(-0.22, 0.02), uniform(-0.01, 0.08)), 0..600),
         hue_dough in prop::collection::vec(any::<bool>(), 600),
         bad in prop::option::of(0usize..600),
     ) {
