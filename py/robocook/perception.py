@@ -1,7 +1,9 @@
 """Perception: four RGB-D views (a frame directory) or one coloured cloud to 300 dough surface particles.
 
-Every function releases the GIL while the Rust pipeline runs. Parameters default to the reference RoboCook values;
-override any of them with ``params={...}`` using the field names of ``default_params()``.
+Every function releases the GIL while the Rust pipeline runs. Parameters default to the reference RoboCook values
+except three that measured closer to the true dough without them (``reference_params()`` restores the reference's;
+see ``robocook_perception::PerceptionParams``); override any of them with ``params={...}`` using the field names of
+``default_params()``.
 """
 from __future__ import annotations
 
@@ -35,8 +37,15 @@ class Perceived:
 
 
 def default_params() -> dict[str, Any]:
-    """The reference parameters of the pipeline, as a dict (see ``robocook_perception::PerceptionParams``)."""
+    """The default parameters of the pipeline, as a dict (see ``robocook_perception::PerceptionParams``)."""
     return json.loads(_native.default_perception_params_json())
+
+
+def reference_params() -> dict[str, Any]:
+    """The original RoboCook's values throughout: the defaults, with two passes of outlier removal replaced by
+    repeating until none is removed, the second outlier pass over the inside samples, and the particles left on the
+    samples' alpha shape. Pass as ``params=reference_params()``."""
+    return json.loads(_native.reference_perception_params_json())
 
 
 def _params_json(params: Mapping[str, Any] | None) -> str | None:

@@ -29,6 +29,20 @@ def test_press_stage_with_alpha_shape(real_data):
     assert metrics.emd(out.particles, np.load(stage / "surface_300.npy").astype(np.float32)) <= 0.0055
 
 
+def test_the_reference_settings_stay_as_close(real_data):
+    ref_params = perception.reference_params()
+    assert ref_params["outlier_max_passes"] == 20 and ref_params["second_outlier_pass"]
+    assert ref_params["surface_projection_m"] == 0.0 and perception.default_params()["surface_projection_m"] > 0.0
+    stage = real_data / "dumpling/002_gripper_sym_plane"
+    pts, cols = perception.read_ply(stage / "raw_4096_rgb.ply")
+    ref = np.load(stage / "surface_300.npy").astype(np.float32)
+    ours = perception.perceive_cloud(pts, cols, tool="gripper_sym_plane")
+    orig = perception.perceive_cloud(pts, cols, tool="gripper_sym_plane", params=ref_params)
+    assert "outlier2" in orig.timings_s and "outlier2" not in ours.timings_s
+    assert not np.array_equal(ours.particles, orig.particles)
+    assert metrics.emd(orig.particles, ref) <= 0.0055
+
+
 def test_seeded_and_deterministic(real_data):
     pts, cols = perception.read_ply(real_data / "dumpling/000/raw_4096_rgb.ply")
     a = perception.perceive_cloud(pts, cols)

@@ -20,19 +20,24 @@ pub fn statistical_inliers(points: &[Point3<f32>], k: usize, std_ratio: f32) -> 
 /// reach far beyond the reference's neighbourhood and the repeated passes erode thin parts (a rolled sheet's rim).
 /// Keeps the neighbourhood's area: `k * (voxel_m / s)^2`, at least `min_k`, at most `k`.
 pub fn density_adapted_neighbors(points: &[Point3<f32>], k: usize, voxel_m: f32, min_k: usize) -> usize {
+    match median_spacing(points) {
+        Some(s) if s > voxel_m => ((k as f32 * (voxel_m / s).powi(2)).round() as usize).clamp(min_k.min(k), k),
+        _ => k,
+    }
+}
+
+/// The median distance from a point to its nearest neighbour, over up to 512 points spread through the cloud; None
+/// for fewer than two points.
+pub fn median_spacing(points: &[Point3<f32>]) -> Option<f32> {
     if points.len() < 2 {
-        return k;
+        return None;
     }
     let tree = robocook_graph::PointIndex::new(points);
     let step = (points.len() / 256).max(1);
     let mut d: Vec<f32> =
         points.iter().step_by(step).map(|p| tree.knn(p, 2).get(1).map_or(0.0, |x| x.1.sqrt())).collect();
     d.sort_by(f32::total_cmp);
-    let s = d[d.len() / 2];
-    if !(s > voxel_m) {
-        return k;
-    }
-    ((k as f32 * (voxel_m / s).powi(2)).round() as usize).clamp(min_k.min(k), k)
+    Some(d[d.len() / 2])
 }
 
 fn threshold_mask(mean_d: &[f64], std_ratio: f32) -> Vec<bool> {

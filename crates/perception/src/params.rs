@@ -1,4 +1,5 @@
-//! Perception parameters, with the reference's values as defaults.
+//! Perception parameters: the reference's values as defaults, except three departures that each field's doc
+//! states with its measurement; [`PerceptionParams::reference`] restores them.
 use crate::PerceptionError;
 use crate::consistency::ConsistencyParams;
 use crate::poisson::PoissonParams;
@@ -30,7 +31,11 @@ impl Reconstruction {
     }
 }
 
-/// Every parameter of the pipeline. `Default` is the reference's value for each, stated in the field's doc.
+/// Every parameter of the pipeline. `Default` is the reference's value for each, stated in the field's doc, except
+/// `outlier_max_passes`, `second_outlier_pass` and `surface_projection_m`: there the reference's choice pulls the
+/// particles away from the dough (measured against the true surface of the Open3D peer's synthetic scene, and still
+/// within the original's own run-to-run spread on the real captures; see each field). [`PerceptionParams::reference`]
+/// gives the reference's values for those three.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PerceptionParams {
@@ -56,8 +61,19 @@ pub struct PerceptionParams {
     pub outlier_std_ratio: f32,
     /// Added to the std ratio after each pass that removed something. Default 0.5.
     pub outlier_std_step: f32,
-    /// Upper bound on repeated passes. Default 20.
+    /// Most passes of the repeated removal. Default 2. The reference repeats until a pass removes nothing (20 here
+    /// bounds it; `reference()`). On a cloud whose density falls off towards its rim the later passes do not remove
+    /// outliers but the sparse rim, a band at a time: on the peer's synthetic scene (Open3D gives the same counts)
+    /// 20 passes took 2,100 points and the lowest observation from 3.3 to 10.3 mm above the table, 2 passes 820
+    /// points and 5.3 mm. The particles' Chamfer distance to the true surface goes 0.0066 -> 0.0043 m (with the
+    /// other two defaults below); on the real captures the distance to the original's output stays within the
+    /// original's own run-to-run spread (the real-data test).
     pub outlier_max_passes: usize,
+    /// The reference's second outlier pass (its `outlier_neighbors`, `outlier_std_ratio`) over the inside samples,
+    /// before the surface. Default false. The samples are uniform in the solid, so the pass finds no outliers; it
+    /// takes the skin of the sample set instead (a sample on the surface has half a neighbourhood, a larger mean
+    /// distance): 9% of the samples on the synthetic scene, moving their outer layer 0.9 to 1.0 mm inward.
+    pub second_outlier_pass: bool,
     /// Frame-consistency rule.
     pub consistency: ConsistencyParams,
     /// Uniform candidates in the dough's box for inside sampling. Default 15000.
@@ -68,12 +84,18 @@ pub struct PerceptionParams {
     pub alpha_recon_m: f32,
     /// Poisson reconstruction. Default depth 6.
     pub poisson: PoissonParams,
-    /// Close the unseen bottom for Poisson with the observed points' shadows on the plane of the lowest observation.
-    /// Default true. The original's Poisson (Open3D's, screened) anchors the surface at the points; our unscreened
-    /// solve leaks through the open bottom and loses the dough's lower part (the synthetic peer scene lost 1.2 cm).
-    /// The dough rests on the table, which closes it. On the real captures it brings the EMD to the original's
-    /// output from 0.0040-0.0049 m to 0.0029-0.0035 m.
+    /// Close the unseen bottom for Poisson with the dough's contact patch (see `bottom_band_m`). Default true. The
+    /// original's Poisson (Open3D's, screened) anchors the surface at the points; our unscreened solve leaks
+    /// through the open bottom and loses the dough's lower part (the synthetic peer scene lost 1.2 cm). The dough
+    /// rests on the table, which closes it.
     pub poisson_close_bottom: bool,
+    /// The contact patch that closes the bottom: the convex hull, in plan, of the observations within this height
+    /// of the lowest, filled at the observations' own spacing on the plane of the lowest (`poisson::contact_patch`).
+    /// Default 0.008 m. Earlier the shadows of every observation closed it, the dough's whole plan outline: on a
+    /// dough that narrows towards the table (the synthetic ellipsoid) that grew walls straight down from its widest
+    /// part. Bands of 2, 4 and 8 mm gave Chamfer distances to the synthetic true surface of 0.0053, 0.0051 and
+    /// 0.0050 m (2 mm fill, one outlier pass); the real-data test held with 4 and 8 mm.
+    pub bottom_band_m: f32,
     /// Neighbours for the normals Poisson needs. Default 30 (Open3D's KNN default in the original).
     pub normal_neighbors: usize,
     /// Column size of the concavity filter, m. Default 0.001.
@@ -84,6 +106,13 @@ pub struct PerceptionParams {
     pub surface_alpha_m: f32,
     /// Grid cells per alpha of the small-alpha shape. Default 4.
     pub surface_cells_per_alpha: f32,
+    /// Moves each surface particle along its normal onto the reconstruction's surface (the Poisson field's zero
+    /// level), when one lies within this distance. Default 0.006 m; 0 turns it off, as the reference (`reference()`).
+    /// The particles lie on the alpha shape of the inside samples, whose outermost samples sit up to a sample
+    /// spacing (2.5 mm at 15,000 candidates) inside the surface and whose facets cut chords between them: on the
+    /// synthetic scene the particles over the dough's upper half were 2.2 mm inside the true surface on average,
+    /// 0.0 mm after. The alpha-shape reconstruction (rollers, presses: a convex hull) has no field and is left as is.
+    pub surface_projection_m: f32,
     /// Surface particles. Default 300.
     pub n_particles: usize,
     /// Poisson-disk candidates per particle. Default 5 (Open3D's init factor).
@@ -107,18 +136,21 @@ impl Default for PerceptionParams {
             outlier_min_neighbors: 12,
             outlier_std_ratio: 1.5,
             outlier_std_step: 0.5,
-            outlier_max_passes: 20,
+            outlier_max_passes: 2,
+            second_outlier_pass: false,
             consistency: ConsistencyParams::default(),
             volume_samples: 15000,
             reconstruction: Reconstruction::Auto,
             alpha_recon_m: 0.2,
             poisson: PoissonParams::default(),
             poisson_close_bottom: true,
+            bottom_band_m: 0.008,
             normal_neighbors: 30,
             concavity_voxel_m: 0.001,
             concavity_tolerance_m: 0.001,
             surface_alpha_m: 0.005,
             surface_cells_per_alpha: 4.0,
+            surface_projection_m: 0.006,
             n_particles: 300,
             poisson_disk_init_factor: 5,
             min_dough_points: 50,
@@ -128,6 +160,12 @@ impl Default for PerceptionParams {
 }
 
 impl PerceptionParams {
+    /// The reference's values where the defaults depart from them: outlier passes until none is removed (at most
+    /// 20), the second outlier pass, particles left on the samples' alpha shape. The rest as `default()`.
+    pub fn reference() -> Self {
+        Self { outlier_max_passes: 20, second_outlier_pass: true, surface_projection_m: 0.0, ..Self::default() }
+    }
+
     /// Checks every range; the pipeline calls this before any work.
     pub fn validate(&self) -> Result<(), PerceptionError> {
         let pos = |name: &'static str, v: f32| {
@@ -144,6 +182,14 @@ impl PerceptionParams {
         pos("max_depth_m", self.max_depth_m)?;
         pos("outlier_std_ratio", self.outlier_std_ratio)?;
         pos("consistency.tool_voxel_m", self.consistency.tool_voxel_m)?;
+        pos("bottom_band_m", self.bottom_band_m)?;
+        if !(self.surface_projection_m >= 0.0 && self.surface_projection_m.is_finite()) {
+            return Err(PerceptionError::BadParameter {
+                name: "surface_projection_m",
+                value: self.surface_projection_m as f64,
+                why: "must be >= 0 and finite",
+            });
+        }
         if self.n_particles == 0 {
             return Err(PerceptionError::BadParameter { name: "n_particles", value: 0.0, why: "must be >= 1" });
         }

@@ -337,13 +337,14 @@ impl Perception {
                 let mut normals = crate::normals::pca_normals(&observed, p.normal_neighbors, &center);
                 timer.lap("normals", observed.len());
                 // The cameras never see the bottom and an unscreened Poisson solve leaks through an open side; the
-                // dough rests on the table, so each observed point adds its shadow on the plane of the lowest
-                // observation, facing down (see `PerceptionParams::poisson_close_bottom`).
+                // dough rests on the table, so its contact patch closes it, facing down (see
+                // `PerceptionParams::poisson_close_bottom`).
                 let mut oriented = observed.clone();
                 if p.poisson_close_bottom {
-                    let zmin = observed.iter().map(|q| q.z).fold(f32::INFINITY, f32::min);
-                    oriented.extend(observed.iter().map(|q| Point3::new(q.x, q.y, zmin)));
-                    normals.extend(std::iter::repeat_n(-Vector3::z(), observed.len()));
+                    let spacing = crate::outlier::median_spacing(&observed).unwrap_or(p.voxel_m).max(p.voxel_m);
+                    let patch = crate::poisson::contact_patch(&observed, p.bottom_band_m, spacing);
+                    normals.extend(std::iter::repeat_n(-Vector3::z(), patch.len()));
+                    oriented.extend(patch);
                 }
                 let sol = poisson_reconstruct(&oriented, &normals, &p.poisson)?;
                 timer.lap("poisson", observed.len());
@@ -384,9 +385,11 @@ impl Perception {
                 needed: p.n_particles,
             });
         }
-        let keep = statistical_inliers(&samples, p.outlier_neighbors, p.outlier_std_ratio);
-        samples = samples.iter().zip(&keep).filter(|(_, k)| **k).map(|(s, _)| *s).collect();
-        timer.lap("outlier2", samples.len());
+        if p.second_outlier_pass {
+            let keep = statistical_inliers(&samples, p.outlier_neighbors, p.outlier_std_ratio);
+            samples = samples.iter().zip(&keep).filter(|(_, k)| **k).map(|(s, _)| *s).collect();
+            timer.lap("outlier2", samples.len());
+        }
 
         let (particles, normals) = match alpha_shape(&samples, p.surface_alpha_m, p.surface_cells_per_alpha) {
             Ok((mesh, _)) if !mesh.indices.is_empty() => {
@@ -405,6 +408,13 @@ impl Perception {
             let c = robocook_core::point_cloud::centroid(&pts).expect("non-empty");
             let n = crate::normals::pca_normals(&pts, 10, &c);
             (pts, n)
+        };
+        // onto the reconstruction's own surface from the samples' hull, which lies inside it
+        let particles = match &solid {
+            Solid::Field(field) if p.surface_projection_m > 0.0 => {
+                crate::surface::project_onto_zero_level(&particles, &normals, field, p.surface_projection_m)
+            }
+            _ => particles,
         };
         // The surface's alpha shape rounds the dough's concave edges with a radius of alpha, which can reach into
         // a tool pressed into the dough by up to alpha: such particles are moved onto the tool's surface.

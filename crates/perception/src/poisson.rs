@@ -136,6 +136,74 @@ pub fn poisson_reconstruct(
 /// the axis' stride), each line updated with the previous row kept aside, so that the inner loop runs over `s`
 /// contiguous values (vectorised; x, the contiguous axis, line by line). The copy of the whole field per pass it
 /// replaced, with a division and a modulo per node, made splatting and smoothing a fifth of the reconstruction.
+/// The bottom that closes a dough resting on the table for the unscreened solve: points on the plane of the lowest
+/// observation, `spacing_m` apart on a square lattice, inside the convex hull (in plan) of the observations within
+/// `band_m` of the lowest. Their normals face down. Filled at the observations' own spacing, the patch weighs in the
+/// solve as much as a seen surface (a 2 mm fill on the synthetic 1 mm cloud: Chamfer 0.0052 m to its true
+/// surface, against 0.0043 m).
+pub fn contact_patch(observed: &[Point3<f32>], band_m: f32, spacing_m: f32) -> Vec<Point3<f32>> {
+    let zmin = observed.iter().map(|q| q.z).fold(f32::INFINITY, f32::min);
+    let low: Vec<[f32; 2]> = observed.iter().filter(|q| q.z <= zmin + band_m).map(|q| [q.x, q.y]).collect();
+    let hull = convex_hull_2d(&low);
+    if hull.len() < 3 || !(spacing_m > 0.0) {
+        return Vec::new();
+    }
+    let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+    for h in &hull {
+        for a in 0..2 {
+            lo[a] = lo[a].min(h[a]);
+            hi[a] = hi[a].max(h[a]);
+        }
+    }
+    let n = [0, 1].map(|a| ((hi[a] - lo[a]) / spacing_m).floor() as usize + 1);
+    let mut patch = Vec::with_capacity(n[0] * n[1]);
+    for j in 0..n[1] {
+        for i in 0..n[0] {
+            let q = [lo[0] + i as f32 * spacing_m, lo[1] + j as f32 * spacing_m];
+            if in_convex_ccw(&hull, q) {
+                patch.push(Point3::new(q[0], q[1], zmin));
+            }
+        }
+    }
+    patch
+}
+
+/// Andrew's monotone chain: the hull's corners counter-clockwise, collinear points dropped. (parry3d's 2D hull is
+/// built only for parry2d.)
+fn convex_hull_2d(points: &[[f32; 2]]) -> Vec<[f32; 2]> {
+    let mut v: Vec<[f32; 2]> = points.iter().copied().filter(|p| p[0].is_finite() && p[1].is_finite()).collect();
+    v.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    v.dedup();
+    if v.len() < 3 {
+        return v;
+    }
+    let mut hull: Vec<[f32; 2]> = Vec::with_capacity(v.len() + 1);
+    for pass in 0..2 {
+        let start = hull.len();
+        let push = |q: [f32; 2], hull: &mut Vec<[f32; 2]>| {
+            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0 {
+                hull.pop();
+            }
+            hull.push(q);
+        };
+        if pass == 0 {
+            v.iter().for_each(|&q| push(q, &mut hull));
+        } else {
+            v.iter().rev().for_each(|&q| push(q, &mut hull));
+        }
+        hull.pop(); // the last point of each chain starts the other
+    }
+    hull
+}
+
+fn cross(o: [f32; 2], a: [f32; 2], b: [f32; 2]) -> f32 {
+    (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+}
+
+fn in_convex_ccw(hull: &[[f32; 2]], q: [f32; 2]) -> bool {
+    (0..hull.len()).all(|i| cross(hull[i], hull[(i + 1) % hull.len()], q) >= 0.0)
+}
+
 fn smooth_121(v: &mut [f32], dims: [usize; 3], axis: usize) {
     let s = [1, dims[0], dims[0] * dims[1]][axis];
     let len = dims[axis];
@@ -408,6 +476,28 @@ fn prolong_add(uc: &[f32], cd: [usize; 3], uf: &mut [f32], fd: [usize; 3]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_contact_patch_fills_the_lowest_bands_outline() {
+        // a cone-like dough: rings narrowing towards the table, the lowest (radius 2 cm) 3 mm up
+        let mut obs = Vec::new();
+        for ring in 0..10 {
+            let (z, r) = (0.003 + 0.004 * ring as f32, 0.02 + 0.002 * ring as f32);
+            for k in 0..120 {
+                let a = k as f32 / 120.0 * std::f32::consts::TAU;
+                obs.push(Point3::new(r * a.cos(), r * a.sin(), z));
+            }
+        }
+        let patch = contact_patch(&obs, 0.002, 0.001);
+        assert!(patch.iter().all(|p| p.z == 0.003));
+        // the lowest ring's disc (radius 2 cm, 1 mm lattice): pi r^2 / 1 mm^2 ~ 1257 points, none beyond the ring
+        assert!((1150..=1300).contains(&patch.len()), "{} points", patch.len());
+        assert!(patch.iter().all(|p| p.coords.xy().norm() <= 0.02 + 1e-6));
+        // a band taking in the second ring too widens it to that ring
+        let wider = contact_patch(&obs, 0.005, 0.001);
+        assert!(wider.iter().any(|p| p.coords.xy().norm() > 0.021));
+        assert!(contact_patch(&obs[..2], 0.002, 0.001).is_empty(), "two points have no outline");
+    }
 
     /// The transfers as stencils over every node (the implementation before the separable passes): the oracles.
     fn restrict_stencil(r: &[f32], fd: [usize; 3], cd: [usize; 3]) -> Vec<f32> {

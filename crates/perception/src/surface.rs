@@ -22,10 +22,79 @@ pub fn poisson_disk_on_mesh(
     keep.into_iter().map(|i| cand[i]).collect()
 }
 
+/// Moves each point along its normal onto the field's zero level (negative inside) where it crosses within `reach_m`
+/// (outward from a point inside, inward from one outside; the nearer crossing by bisection to 1e-6 of the reach).
+/// Points with no crossing in reach stay where they are.
+pub fn project_onto_zero_level(
+    points: &[Point3<f32>],
+    normals: &[Vector3<f32>],
+    field: &crate::grid::ScalarGrid,
+    reach_m: f32,
+) -> Vec<Point3<f32>> {
+    points
+        .iter()
+        .zip(normals)
+        .map(|(q, n)| {
+            let at = |t: f32| field.sample(&(q + n * t));
+            let v0 = at(0.0);
+            if v0 == 0.0 || !(reach_m > 0.0) {
+                return *q;
+            }
+            // from the inside outward, from the outside inward
+            let end = if v0 < 0.0 { reach_m } else { -reach_m };
+            if (at(end) < 0.0) == (v0 < 0.0) {
+                return *q;
+            }
+            let (mut a, mut b) = (0.0f32, end); // sign of a as v0, of b opposite
+            for _ in 0..20 {
+                let m = 0.5 * (a + b);
+                if (at(m) < 0.0) == (v0 < 0.0) {
+                    a = m;
+                } else {
+                    b = m;
+                }
+            }
+            q + n * (0.5 * (a + b))
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use robocook_graph::PointIndex;
+
+    #[test]
+    fn projection_lands_points_on_a_spheres_surface() {
+        // the signed distance of a 2 cm sphere on a 1 mm grid
+        let mut g = crate::grid::ScalarGrid::covering(
+            Point3::new(-0.03, -0.03, -0.03),
+            Point3::new(0.03, 0.03, 0.03),
+            0.001,
+            1,
+            0.0,
+        );
+        for k in 0..g.dims[2] {
+            for j in 0..g.dims[1] {
+                for i in 0..g.dims[0] {
+                    let id = g.idx(i, j, k);
+                    g.values[id] = g.node(i, j, k).coords.norm() - 0.02;
+                }
+            }
+        }
+        let dirs: Vec<Vector3<f32>> = (0..50)
+            .map(|i| Vector3::new((i as f32 * 0.7).cos(), (i as f32 * 1.3).sin(), 0.4 - i as f32 * 0.016).normalize())
+            .collect();
+        // 3 mm inside, 2 mm outside, and one 9 mm inside, beyond a 6 mm reach
+        let pts: Vec<Point3<f32>> =
+            dirs.iter().enumerate().map(|(i, d)| Point3::from(d * if i % 2 == 0 { 0.017 } else { 0.022 })).collect();
+        let out = project_onto_zero_level(&pts, &dirs, &g, 0.006);
+        for (p, q) in pts.iter().zip(&out) {
+            assert!((q.coords.norm() - 0.02).abs() < 1e-4, "{} -> {}", p.coords.norm(), q.coords.norm());
+        }
+        let deep = Point3::from(dirs[0] * 0.011);
+        assert_eq!(project_onto_zero_level(&[deep], &dirs[..1], &g, 0.006), vec![deep]);
+    }
 
     #[test]
     fn spreads_points_more_evenly_than_uniform() {

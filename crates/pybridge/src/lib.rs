@@ -248,6 +248,12 @@ fn default_perception_params_json() -> String {
     serde_json::to_string(&PerceptionParams::default()).expect("parameters serialise")
 }
 
+/// The reference's values where the defaults depart from them (`PerceptionParams::reference`), as JSON.
+#[pyfunction]
+fn reference_perception_params_json() -> String {
+    serde_json::to_string(&PerceptionParams::reference()).expect("parameters serialise")
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -263,6 +269,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tool_names, m)?)?;
     m.add_function(wrap_pyfunction!(tool_info, m)?)?;
     m.add_function(wrap_pyfunction!(default_perception_params_json, m)?)?;
+    m.add_function(wrap_pyfunction!(reference_perception_params_json, m)?)?;
     graph::register(m)?;
     sim::register(m)?;
     data::register(m)?;

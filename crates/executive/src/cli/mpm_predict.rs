@@ -50,7 +50,7 @@ pub fn run(a: MpmPredictArgs) -> Result<()> {
     material.yield_stress *= a.yield_scale;
     material.name = format!("{} (E x{}, yield x{})", material.name, a.youngs_scale, a.yield_scale);
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let params = PerceptionParams::default();
+    let params = PerceptionParams::reference(); // as the reference perceived its episodes
     for path in &a.episodes {
         let t0 = Instant::now();
         let samples = episode_samples(path, 16, &params).with_context(|| format!("reading {}", path.display()))?;

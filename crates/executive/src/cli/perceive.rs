@@ -169,3 +169,16 @@ pub fn run(a: PerceiveArgs) -> Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_reference_config_is_the_reference() {
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs/perception_reference.toml");
+        let params = load_params(Some(&path)).unwrap();
+        assert_eq!(params, PerceptionParams::reference());
+        assert_ne!(params, PerceptionParams::default());
+    }
+}

@@ -47,7 +47,8 @@ pub fn run(a: RealCheckArgs) -> Result<()> {
         anyhow::bail!("--only: no transition '{bad}' (the transitions are {})", known.join(", "));
     }
     let t0 = Instant::now();
-    let mut transitions = load(&root, &PerceptionParams::default()).context("the real-data check")?;
+    // the reference's perception settings: the check reproduces the reference's figures on its captures
+    let mut transitions = load(&root, &PerceptionParams::reference()).context("the real-data check")?;
     if !a.only.is_empty() {
         transitions.retain(|t| a.only.iter().any(|n| n == t.name));
     }

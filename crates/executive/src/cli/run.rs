@@ -462,8 +462,7 @@ fn letter(a: LetterArgs) -> Result<()> {
     let mut perturbed = None;
     let cell = opened.as_cell(d, &mut perturbed);
     let json = d.report.json;
-    let options =
-        d.options(&target, &[], PerceptionParams::default(), Point3::new(DOUGH_CENTRE[0], DOUGH_CENTRE[1], 0.0));
+    let options = d.options(&target, &[], letter_perception(), Point3::new(DOUGH_CENTRE[0], DOUGH_CENTRE[1], 0.0));
     let driven = drive(cell, &mut planner, &options)?;
     let (report, wall) = (&driven.report, driven.wall_s);
     let on_rack = cell.robot().tool.is_none();
@@ -584,10 +583,20 @@ struct DumplingArgs {
     drive: DriveArgs,
 }
 
-/// The perception's settings for the dumpling: the reference's, the crop box reaching over the mold (the skin is
-/// perceived on it after the small spatula).
+/// The perception's settings for the letters: the reference's throughout (`PerceptionParams::reference`), as the
+/// original's perception made the targets the dough is scored against. With our defaults (which move the particles
+/// onto the true surface and keep the dough's lower rim) the distance to a target carrying the original's shrinkage
+/// and eroded rim measures those: R's replay went 0.0080 -> 0.0081 m of Chamfer with them, 0.0083 -> 0.0077 m with
+/// the reference's settings (4 mm cells).
+pub fn letter_perception() -> PerceptionParams {
+    PerceptionParams::reference()
+}
+
+/// The perception's settings for the dumpling: the reference's throughout (`PerceptionParams::reference`; the
+/// precoded planners' heights were set against it), the crop box reaching over the mold (the skin is perceived on it
+/// after the small spatula).
 pub fn dumpling_perception() -> PerceptionParams {
-    let mut p = PerceptionParams::default();
+    let mut p = PerceptionParams::reference();
     let mold = robocook_core::tool::mold_spec();
     p.crop_max[1] = p.crop_max[1].max(mold.world_from_mold.translation.y + mold.radius_m + 0.01);
     p

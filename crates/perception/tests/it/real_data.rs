@@ -28,6 +28,16 @@ const STAGES: [(&str, Option<ToolKind>, f64, f64); 7] = [
 
 #[test]
 fn matches_the_original_perception_on_real_captures() {
+    check_real_captures(PerceptionParams::default());
+}
+
+/// The reference's own values where the defaults depart from them (`PerceptionParams::reference`) stay as close.
+#[test]
+fn the_reference_settings_match_it_too() {
+    check_real_captures(PerceptionParams::reference());
+}
+
+fn check_real_captures(params: PerceptionParams) {
     let root = real_data_dir();
     assert!(root.is_dir(), "real data not found at {} (set ROBOCOOK_REAL_DATA)", root.display());
     let mut report = Vec::new();
@@ -36,7 +46,7 @@ fn matches_the_original_perception_on_real_captures() {
         let dir = root.join(stage);
         let cloud = read_ply(&dir.join("raw_4096_rgb.ply")).expect("real capture reads");
         let reference = read_npy_points(&dir.join("surface_300.npy")).expect("reference reads");
-        let mut perception = Perception::new(PerceptionParams::default()).unwrap();
+        let mut perception = Perception::new(params.clone()).unwrap();
         perception.set_tool_hint(tool);
         let out = perception.perceive_cloud(&cloud, None).expect("perceives");
         assert_eq!(out.particles.len(), 300, "{stage}");
