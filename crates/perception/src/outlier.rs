@@ -20,7 +20,12 @@ pub fn statistical_inliers(points: &[Point3<f32>], k: usize, std_ratio: f32) -> 
 /// reach far beyond the reference's neighbourhood and the repeated passes erode thin parts (a rolled sheet's rim).
 /// Keeps the neighbourhood's area: `k * (voxel_m / s)^2`, at least `min_k`, at most `k`.
 pub fn density_adapted_neighbors(points: &[Point3<f32>], k: usize, voxel_m: f32, min_k: usize) -> usize {
-    match median_spacing(points) {
+    neighbors_for_spacing(median_spacing(points), k, voxel_m, min_k)
+}
+
+/// [`density_adapted_neighbors`] for a cloud whose [`median_spacing`] is known.
+pub fn neighbors_for_spacing(spacing: Option<f32>, k: usize, voxel_m: f32, min_k: usize) -> usize {
+    match spacing {
         Some(s) if s > voxel_m => ((k as f32 * (voxel_m / s).powi(2)).round() as usize).clamp(min_k.min(k), k),
         _ => k,
     }

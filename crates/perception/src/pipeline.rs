@@ -297,8 +297,10 @@ impl Perception {
     ) -> Result<Perceived, PerceptionError> {
         let vox = self.dough_voxels(roi, &mut timer)?;
         let p = &self.params;
+        // the cloud's spacing: for the outlier removal's neighbours and the fill of Poisson's closing bottom
+        let spacing = crate::outlier::median_spacing(&vox);
         let k_out = if p.outlier_density_adaptive {
-            crate::outlier::density_adapted_neighbors(&vox, p.outlier_neighbors, p.voxel_m, p.outlier_min_neighbors)
+            crate::outlier::neighbors_for_spacing(spacing, p.outlier_neighbors, p.voxel_m, p.outlier_min_neighbors)
         } else {
             p.outlier_neighbors
         };
@@ -341,7 +343,7 @@ impl Perception {
                 // `PerceptionParams::poisson_close_bottom`).
                 let mut oriented = observed.clone();
                 if p.poisson_close_bottom {
-                    let spacing = crate::outlier::median_spacing(&observed).unwrap_or(p.voxel_m).max(p.voxel_m);
+                    let spacing = spacing.unwrap_or(p.voxel_m).max(p.voxel_m);
                     let patch = crate::poisson::contact_patch(&observed, p.bottom_band_m, spacing);
                     normals.extend(std::iter::repeat_n(-Vector3::z(), patch.len()));
                     oriented.extend(patch);

@@ -22,13 +22,16 @@ pub struct PoissonParams {
     pub depth: u32,
     /// Box scale (Open3D's default 1.1).
     pub scale: f32,
-    /// Multigrid V-cycles after the full-multigrid start (which is one V-cycle per level).
+    /// Multigrid V-cycles after the full-multigrid start (which is one V-cycle per level). Default 0: one more
+    /// took a third of the reconstruction's time (4 of 12 ms on the peer's synthetic scene) and moved neither the
+    /// Chamfer distance to its true surface (0.00443 / 0.00426 m over two seeds, against 0.00435 / 0.00428) nor the real
+    /// captures' distances to the original's output by more than 0.0002 m.
     pub v_cycles: u32,
 }
 
 impl Default for PoissonParams {
     fn default() -> Self {
-        Self { depth: 6, scale: 1.1, v_cycles: 1 }
+        Self { depth: 6, scale: 1.1, v_cycles: 0 }
     }
 }
 
@@ -104,18 +107,21 @@ pub fn poisson_reconstruct(
     // right-hand side: divergence (central differences) on interior nodes
     let mut rhs = vec![0f32; n];
     let s = [1, dims[0], dims[0] * dims[1]];
-    for k in 1..dims[2] - 1 {
+    rhs.par_chunks_mut(s[2]).enumerate().for_each(|(k, plane)| {
+        if k == 0 || k == dims[2] - 1 {
+            return;
+        }
         for j in 1..dims[1] - 1 {
             for i in 1..dims[0] - 1 {
-                let id = grid.idx(i, j, k);
+                let id = i + s[1] * j + s[2] * k;
                 let mut d = 0.0;
                 for a in 0..3 {
                     d += vf[a][id + s[a]] - vf[a][id - s[a]];
                 }
-                rhs[id] = d / (2.0 * h);
+                plane[i + s[1] * j] = d / (2.0 * h);
             }
         }
-    }
+    });
     let mut mg = Multigrid::new(dims, h);
     mg.levels[0].f = rhs;
     mg.full_multigrid();
