@@ -5,8 +5,9 @@
 //! faces, which makes the answer exact. Otherwise it widens the block, and after three rings falls back to the k-d
 //! tree. On perception's clouds (15-40k points, k = 30-50) this is several times faster than the tree.
 use crate::knn::PointIndex;
+use crate::normals::unoriented_normal;
 use crate::simd::{Columns, Isa};
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 use std::mem::MaybeUninit;
 
@@ -392,6 +393,93 @@ impl<'a> StatsIndex<'a> {
                     .and_then(|g| g.knn_sum(q, kk, gone, sc))
                     .unwrap_or_else(|| self.tree_sum(q, kk, gone));
                 NeighborStats { mean_m: sum / others, kth_d2 }
+            })
+            .collect()
+    }
+
+    /// [`Self::stats`] of the `members` (nothing gone), and with them each one's unoriented PCA normal over its `kn`
+    /// nearest points, itself among them (the neighbourhoods of [`knn_map`]; `crate::normals::orient_normal` orients
+    /// them): both from one gathering of candidates, which holds the `k + 1` nearest. The statistics are those of
+    /// `stats` exactly, the normals `pca_normals`' up to the order of the moments' sums. `None` for a normal where
+    /// `kn` exceeds `k + 1` or the grid could not answer ([`Self::normals`] then).
+    pub fn stats_and_normals(&self, members: &[usize], kn: usize) -> Vec<(NeighborStats, Option<Vector3<f32>>)> {
+        let kk = self.kk;
+        if kk <= 1 {
+            return vec![(NeighborStats { mean_m: 0.0, kth_d2: 0.0 }, None); members.len()];
+        }
+        let others = (kk - 1) as f64;
+        members
+            .par_iter()
+            .map_init(Scratch::default, |sc, &i| {
+                let q = &self.points[i];
+                let found = self
+                    .grid
+                    .as_ref()
+                    .filter(|_| (1..=kk).contains(&kn))
+                    .and_then(|g| g.gather_certified(q, kk, None, sc));
+                let Some(found) = found else {
+                    let (sum, kth_d2) = self.tree_sum(q, kk, None);
+                    return (NeighborStats { mean_m: sum / others, kth_d2 }, None);
+                };
+                sc.keys.clear();
+                // SAFETY: `gather` wrote the first `found` ids and distances.
+                sc.keys.extend((0..found).map(|j| unsafe {
+                    ((sc.d2[j].assume_init().to_bits() as u64) << 32) | sc.ids[j].assume_init() as u64
+                }));
+                if kk < found {
+                    sc.keys.select_nth_unstable(kk - 1);
+                }
+                let top = &mut sc.keys[..kk];
+                // the sum as `sum_of_smallest`'s: each root in f32, summed in f64, exact in any order
+                let sum: f64 = top.iter().map(|&key| f32::from_bits((key >> 32) as u32).sqrt() as f64).sum();
+                let kth_d2 = top.iter().map(|&key| (key >> 32) as u32).max().map_or(0.0, f32::from_bits);
+                if kn < kk {
+                    top.select_nth_unstable(kn - 1);
+                }
+                let nn = top[..kn].iter().map(|&key| (key & 0xffff_ffff) as usize);
+                (NeighborStats { mean_m: sum / others, kth_d2 }, Some(unoriented_normal(self.points, nn, q)))
+            })
+            .collect()
+    }
+
+    /// The unoriented PCA normal of each of the `members` over its `kn` nearest points not flagged in `gone`, itself
+    /// among them (as [`Self::stats_and_normals`]).
+    pub fn normals(&self, members: &[usize], gone: Option<&[bool]>, kn: usize) -> Vec<Vector3<f32>> {
+        let left = gone.map_or(self.points.len(), |g| g.iter().filter(|x| !**x).count());
+        let kn = kn.min(left);
+        if kn == 0 {
+            return vec![Vector3::zeros(); members.len()];
+        }
+        members
+            .par_iter()
+            .map_init(Scratch::default, |sc, &i| {
+                let q = &self.points[i];
+                match self.grid.as_ref().and_then(|g| g.gather_certified(q, kn, gone, sc)) {
+                    Some(found) => {
+                        sc.keys.clear();
+                        // SAFETY: `gather` wrote the first `found` ids and distances.
+                        sc.keys.extend((0..found).map(|j| unsafe {
+                            ((sc.d2[j].assume_init().to_bits() as u64) << 32) | sc.ids[j].assume_init() as u64
+                        }));
+                        if kn < found {
+                            sc.keys.select_nth_unstable(kn - 1);
+                        }
+                        let nn = sc.keys[..kn].iter().map(|&key| (key & 0xffff_ffff) as usize);
+                        unoriented_normal(self.points, nn, q)
+                    }
+                    None => {
+                        let mut want = kn;
+                        loop {
+                            let l = self.tree.knn(q, want.min(self.points.len()));
+                            let ids: Vec<usize> =
+                                l.iter().filter(|x| gone.is_none_or(|g| !g[x.0])).map(|x| x.0).take(kn).collect();
+                            if ids.len() == kn || want >= self.points.len() {
+                                return unoriented_normal(self.points, ids.into_iter(), q);
+                            }
+                            want *= 2;
+                        }
+                    }
+                }
             })
             .collect()
     }

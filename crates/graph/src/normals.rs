@@ -141,6 +141,12 @@ fn normal_of(
     p: &Point3<f32>,
     center: &Point3<f32>,
 ) -> Vector3<f32> {
+    orient_normal(unoriented_normal(points, nn, p), p, center)
+}
+
+/// The eigenvector of the smallest eigenvalue of the covariance of the neighbours `nn` of `p`, either sign; zero
+/// where it is not defined. [`orient_normal`] makes it a normal.
+pub fn unoriented_normal(points: &[Point3<f32>], nn: impl Iterator<Item = usize>, p: &Point3<f32>) -> Vector3<f32> {
     // one pass: the moments of the offsets from `p` (all within a neighbourhood's reach of it, so the covariance
     // does not come from the difference of two large sums), in f64
     let (mut count, mut sum, mut outer) = (0usize, Vector3::<f64>::zeros(), Matrix3::<f64>::zeros());
@@ -151,8 +157,15 @@ fn normal_of(
         outer += d * d.transpose();
     }
     let cov = outer - sum * sum.transpose() / count.max(1) as f64;
-    let mut n: Vector3<f32> = smallest_eigenvector(&cov).cast::<f32>();
-    if n.norm() < 1e-6 || !n.iter().all(|c| c.is_finite()) {
+    let n: Vector3<f32> = smallest_eigenvector(&cov).cast::<f32>();
+    if n.norm() < 1e-6 || !n.iter().all(|c| c.is_finite()) { Vector3::zeros() } else { n }
+}
+
+/// An [`unoriented_normal`] of `p` as a unit normal pointing away from `center`; the direction from `center` where
+/// it is zero.
+pub fn orient_normal(n: Vector3<f32>, p: &Point3<f32>, center: &Point3<f32>) -> Vector3<f32> {
+    let mut n = n;
+    if n == Vector3::zeros() {
         n = (p - center).try_normalize(1e-9).unwrap_or_else(Vector3::z);
     }
     if n.dot(&(p - center)) < 0.0 {

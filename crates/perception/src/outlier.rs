@@ -1,5 +1,5 @@
 //! Statistical outlier removal (as Open3D's `remove_statistical_outlier`).
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 use robocook_graph::grid_index::{NeighborStats, Scratch, StatsIndex, neighbor_stats};
 
@@ -67,12 +67,49 @@ pub fn remove_outliers_repeated(
     step: f32,
     max_passes: usize,
 ) -> Vec<Point3<f32>> {
+    repeated(points, k, std_ratio, step, max_passes, None).0
+}
+
+/// [`remove_outliers_repeated`], and the unoriented PCA normal of each kept point over its `kn` nearest kept points
+/// (itself among them): what `normals::pca_normals` of the kept points gives before orienting
+/// (`robocook_graph::normals::orient_normal`), without a search of its own. The first pass's search finds the
+/// `k + 1` nearest of every point, which hold its `kn` nearest when `kn <= k + 1`; only the points that lost a
+/// neighbour within their `k`-th distance in a later pass are searched again.
+pub fn remove_outliers_repeated_with_normals(
+    points: &[Point3<f32>],
+    k: usize,
+    std_ratio: f32,
+    step: f32,
+    max_passes: usize,
+    kn: usize,
+) -> (Vec<Point3<f32>>, Vec<Vector3<f32>>) {
+    let (kept, normals) = repeated(points, k, std_ratio, step, max_passes, Some(kn));
+    (kept, normals.expect("asked for"))
+}
+
+fn repeated(
+    points: &[Point3<f32>],
+    k: usize,
+    std_ratio: f32,
+    step: f32,
+    max_passes: usize,
+    kn: Option<usize>,
+) -> (Vec<Point3<f32>>, Option<Vec<Vector3<f32>>>) {
     if points.len() <= k || k == 0 {
-        return points.to_vec();
+        let normals = kn.map(|kn| {
+            robocook_graph::grid_index::knn_map(points, points, kn, |i, nn| {
+                robocook_graph::normals::unoriented_normal(points, nn.iter().map(|&j| j as usize), &points[i])
+            })
+        });
+        return (points.to_vec(), normals);
     }
     let mut alive: Vec<usize> = (0..points.len()).collect(); // indices into `points`
     let index = StatsIndex::new(points, k, points.len());
-    let mut stats: Vec<NeighborStats> = index.stats(&alive, None); // by index into `points`
+    // by index into `points`; a normal to be found again where it is None
+    let (mut stats, mut normals): (Vec<NeighborStats>, Vec<Option<Vector3<f32>>>) = match kn {
+        Some(kn) => index.stats_and_normals(&alive, kn).into_iter().unzip(),
+        None => (index.stats(&alive, None), Vec::new()),
+    };
     let mut gone = vec![false; points.len()];
     let mut ratio = std_ratio;
     for _ in 0..max_passes {
@@ -108,6 +145,9 @@ pub fn remove_outliers_repeated(
         let mut affected = vec![false; points.len()];
         for i in hits.into_iter().flatten() {
             affected[i] = true;
+            if let Some(n) = normals.get_mut(i) {
+                *n = None; // a neighbour within its k-th distance, so perhaps within its kn-th, is gone
+            }
         }
         // searched again among the points left
         let members: Vec<usize> = alive.iter().copied().filter(|&i| affected[i]).collect();
@@ -116,7 +156,14 @@ pub fn remove_outliers_repeated(
         }
         ratio += step;
     }
-    alive.into_iter().map(|i| points[i]).collect()
+    let normals = kn.map(|kn| {
+        let again: Vec<usize> = alive.iter().copied().filter(|&i| normals[i].is_none()).collect();
+        for (n, &i) in index.normals(&again, Some(&gone), kn).into_iter().zip(&again) {
+            normals[i] = Some(n);
+        }
+        alive.iter().map(|&i| normals[i].expect("found above")).collect()
+    });
+    (alive.into_iter().map(|i| points[i]).collect(), normals)
 }
 
 #[cfg(test)]
@@ -133,6 +180,33 @@ mod tests {
         // the repeated passes erode the grid's rim a little, as in the reference
         assert!(kept.len() >= 350, "kept {}", kept.len());
         assert!(kept.iter().all(|p| p.z == 0.0));
+    }
+
+    #[test]
+    fn the_normals_found_on_the_way_are_those_of_the_kept_points() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        // a wavy sheet, sparser towards one edge (the passes take that edge a band at a time), and far outliers
+        let mut pts: Vec<Point3<f32>> = (0..6000)
+            .map(|_| {
+                let u: f32 = rng.random::<f32>().sqrt();
+                let v: f32 = rng.random();
+                Point3::new(0.06 * u, 0.05 * v, 0.005 * (60.0 * u).sin() + 0.0003 * rng.random::<f32>())
+            })
+            .collect();
+        pts.extend((0..30).map(|i| Point3::new(0.2 + 0.01 * i as f32, -0.1, 0.1)));
+        for (k, passes) in [(50, 20), (50, 1), (12, 20)] {
+            let (kept, normals) = remove_outliers_repeated_with_normals(&pts, k, 1.5, 0.5, passes, 30);
+            assert_eq!(kept, remove_outliers_repeated(&pts, k, 1.5, 0.5, passes));
+            assert!(kept.iter().all(|p| p.x < 0.1), "the outliers went ({k}, {passes})");
+            assert!(passes == 1 || kept.len() < pts.len() - 100, "and some of the sparse edge ({k}, {passes})");
+            let c = robocook_core::point_cloud::centroid(&kept).unwrap();
+            let fresh = robocook_graph::normals::pca_normals(&kept, 30, &c);
+            for ((n, f), p) in normals.iter().zip(&fresh).zip(&kept) {
+                let n = robocook_graph::normals::orient_normal(*n, p, &c);
+                assert!((n - f).norm() < 1e-4, "{n:?} vs {f:?} ({k}, {passes})");
+            }
+        }
     }
 
     #[test]

@@ -304,8 +304,32 @@ impl Perception {
         } else {
             p.outlier_neighbors
         };
-        let observed =
-            remove_outliers_repeated(&vox, k_out, p.outlier_std_ratio, p.outlier_std_step, p.outlier_max_passes);
+        let acting = tool.map(|t| t.tool).or(self.tool_hint);
+        let method = p.reconstruction.for_tool(acting);
+        // Poisson's normals come out of the outlier removal's own neighbour search, oriented below
+        let (observed, unoriented) = match method {
+            Reconstruction::Poisson | Reconstruction::Auto => {
+                let (kept, n) = crate::outlier::remove_outliers_repeated_with_normals(
+                    &vox,
+                    k_out,
+                    p.outlier_std_ratio,
+                    p.outlier_std_step,
+                    p.outlier_max_passes,
+                    p.normal_neighbors.max(3),
+                );
+                (kept, Some(n))
+            }
+            Reconstruction::Alpha => {
+                let kept = remove_outliers_repeated(
+                    &vox,
+                    k_out,
+                    p.outlier_std_ratio,
+                    p.outlier_std_step,
+                    p.outlier_max_passes,
+                );
+                (kept, None)
+            }
+        };
         timer.lap("outlier", observed.len());
         self.need("outlier", observed.len())?;
         let tool_particles = tool.map(|t| t.particles_in_world()).unwrap_or_default();
@@ -331,12 +355,16 @@ impl Perception {
             }
         }
 
-        let acting = tool.map(|t| t.tool).or(self.tool_hint);
-        let method = p.reconstruction.for_tool(acting);
         let solid: Solid = match method {
             Reconstruction::Poisson | Reconstruction::Auto => {
+                // PCA normals of `normal_neighbors` neighbours, oriented away from the centroid (as `pca_normals`)
                 let center = robocook_core::point_cloud::centroid(&observed).expect("non-empty");
-                let mut normals = crate::normals::pca_normals(&observed, p.normal_neighbors, &center);
+                let mut normals: Vec<Vector3<f32>> = unoriented
+                    .expect("found with the outliers")
+                    .iter()
+                    .zip(&observed)
+                    .map(|(n, q)| robocook_graph::normals::orient_normal(*n, q, &center))
+                    .collect();
                 timer.lap("normals", observed.len());
                 // The cameras never see the bottom and an unscreened Poisson solve leaks through an open side; the
                 // dough rests on the table, so its contact patch closes it, facing down (see
