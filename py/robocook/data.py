@@ -72,7 +72,8 @@ def episode_samples(path: str | os.PathLike, keyframes: int = 16,
     ``keyframes`` keyframes (spaced by equal tool travel, the action's start and end included), ``tool_particles`` (a
     list of K (M, 3) arrays), ``end_again`` (300, 3) the end perceived from its second frame (other camera noise:
     the floor of the accuracy table) and ``true_end`` (the simulator's particles at the end, for evaluation only, or
-    None). ``params`` overrides perception parameters by name. Raises ``OSError`` for a missing file,
+    None). The dough is perceived with the reference's settings, as the tasks perceive it
+    (``robocook.perception.reference_params()``); ``params`` overrides any of them by name. Raises ``OSError`` for a missing file,
     :class:`robocook.DataError` for one that is not an episode and :class:`robocook.PerceptionFailed` for a frame
     perception cannot read."""
     return _native.episode_samples(os.fspath(path), int(keyframes),

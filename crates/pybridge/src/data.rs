@@ -1,7 +1,7 @@
 //! Bindings of the executive's recordings (`robocook-executive::record`): read a run's MCAP file, or write one from
 //! Python (particles, robot states and actions on the same topics and schemas, so Foxglove and `robocook inspect`
 //! show it alike).
-use crate::{DataError, params_arg, perception_err, points_arg, to_numpy};
+use crate::{DataError, perception_err, points_arg, to_numpy};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::{PyOSError, PyValueError};
@@ -75,7 +75,7 @@ pub fn episode_samples<'py>(
     if keyframes < 2 {
         return Err(PyValueError::new_err(format!("keyframes: at least 2 (the start and the end), got {keyframes}")));
     }
-    let params = params_arg(params_json)?;
+    let params = crate::reference_params_with(params_json)?;
     let got = py.detach(|| samples(std::path::Path::new(path), keyframes, &params)).map_err(|e| match e {
         DatasetError::Record(e) => record_err(e),
         DatasetError::Perception { source, .. } => perception_err(source),

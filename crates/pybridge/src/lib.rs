@@ -84,6 +84,22 @@ fn params_arg(params_json: Option<&str>) -> PyResult<PerceptionParams> {
     }
 }
 
+/// Perception parameters for the data the learned models train on: the reference's settings
+/// (`PerceptionParams::reference`, those the tasks perceive with), each field of the JSON object `params_json`
+/// replacing the one of its name.
+pub(crate) fn reference_params_with(params_json: Option<&str>) -> PyResult<PerceptionParams> {
+    let bad = |e: String| PyValueError::new_err(format!("perception parameters: {e}"));
+    let mut v = serde_json::to_value(PerceptionParams::reference()).expect("parameters serialise");
+    if let Some(s) = params_json {
+        let patch: serde_json::Value = serde_json::from_str(s).map_err(|e| bad(e.to_string()))?;
+        let fields = patch.as_object().ok_or_else(|| bad("expected a JSON object".into()))?;
+        for (k, x) in fields {
+            v[k] = x.clone();
+        }
+    }
+    serde_json::from_value(v).map_err(|e| bad(e.to_string()))
+}
+
 /// The posed tool, and the tool kind that selects the per-tool variants (a tool named without a pose).
 fn tool_arg(
     tool: Option<&str>,
