@@ -63,11 +63,12 @@ pub struct PerceptionParams {
     pub outlier_std_step: f32,
     /// Most passes of the repeated removal. Default 2. The reference repeats until a pass removes nothing (20 here
     /// bounds it; `reference()`). On a cloud whose density falls off towards its rim the later passes do not remove
-    /// outliers but the sparse rim, a band at a time: on the peer's synthetic scene (Open3D gives the same counts)
-    /// 20 passes took 2,100 points and the lowest observation from 3.3 to 10.3 mm above the table, 2 passes 820
-    /// points and 5.3 mm. The particles' Chamfer distance to the true surface goes 0.0066 -> 0.0043 m (with the
-    /// other two defaults below); on the real captures the distance to the original's output stays within the
-    /// original's own run-to-run spread (the real-data test).
+    /// outliers but the sparse rim, a band at a time: on the peer's synthetic scene 20 passes took 2,100 points and
+    /// the lowest observation from 3.3 to 10.3 mm above the table, 2 passes 820 points and 5.3 mm (Open3D's own
+    /// removal, repeated so, erodes it alike: 2,245 points over 13 passes, the lowest from 2.6 to 10.6 mm). The
+    /// particles' Chamfer distance to the true surface goes 0.0066 -> 0.0043 m (with the other two defaults below);
+    /// on the real captures the distance to the original's output stays within the original's own run-to-run spread
+    /// (the real-data test).
     pub outlier_max_passes: usize,
     /// The reference's second outlier pass (its `outlier_neighbors`, `outlier_std_ratio`) over the inside samples,
     /// before the surface. Default false. The samples are uniform in the solid, so the pass finds no outliers; it
