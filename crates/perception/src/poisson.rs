@@ -24,8 +24,8 @@ pub struct PoissonParams {
     pub scale: f32,
     /// Multigrid V-cycles after the full-multigrid start (which is one V-cycle per level). Default 0: one more
     /// took a third of the reconstruction's time (4 of 12 ms on the peer's synthetic scene) and moved neither the
-    /// Chamfer distance to its true surface (0.00443 / 0.00426 m over two seeds, against 0.00435 / 0.00428) nor the real
-    /// captures' distances to the original's output by more than 0.0002 m.
+    /// Chamfer distance to its true surface (0.00435 / 0.00428 m over two seeds with it, 0.00443 / 0.00426 without)
+    /// nor the real captures' distances to the original's output by more than 0.0002 m.
     pub v_cycles: u32,
 }
 
