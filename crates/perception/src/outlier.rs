@@ -112,7 +112,7 @@ fn repeated(
     };
     let mut gone = vec![false; points.len()];
     let mut ratio = std_ratio;
-    for _ in 0..max_passes {
+    for pass in 0..max_passes {
         if alive.len() <= k {
             break;
         }
@@ -126,7 +126,8 @@ fn repeated(
         for &r in &removed {
             gone[r] = true;
         }
-        if alive.len() <= k {
+        let last = pass + 1 == max_passes;
+        if alive.len() <= k || (last && kn.is_none()) {
             break;
         }
         // The points that lost a neighbour: a removed point within their k-th distance (a little slack for the
@@ -148,6 +149,9 @@ fn repeated(
             if let Some(n) = normals.get_mut(i) {
                 *n = None; // a neighbour within its k-th distance, so perhaps within its kn-th, is gone
             }
+        }
+        if last {
+            break; // no pass reads the statistics again; the normals above are searched again below
         }
         // searched again among the points left
         let members: Vec<usize> = alive.iter().copied().filter(|&i| affected[i]).collect();
