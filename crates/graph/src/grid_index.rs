@@ -85,7 +85,7 @@ impl GridIndex {
         if k == 0 {
             return Some(Vec::new());
         }
-        self.knn_keys(q, k, sc)?;
+        self.knn_keys(q, k, None, sc)?;
         let top = &mut sc.keys[..k];
         if sorted {
             top.sort_unstable();
@@ -93,10 +93,10 @@ impl GridIndex {
         Some(top.iter().map(|&key| ((key & 0xffff_ffff) as usize, f32::from_bits((key >> 32) as u32))).collect())
     }
 
-    /// The `k` nearest of `q` at the front of `sc.keys`, in no order, as `(squared distance bits << 32) | index`;
-    /// `None` as [`Self::knn`].
-    fn knn_keys(&self, q: &Point3<f32>, k: usize, sc: &mut Scratch) -> Option<()> {
-        let found = self.gather_certified(q, k, None, sc)?;
+    /// The `k` nearest of `q` not flagged in `gone` at the front of `sc.keys`, in no order, as
+    /// `(squared distance bits << 32) | index`; `None` as [`Self::knn`].
+    fn knn_keys(&self, q: &Point3<f32>, k: usize, gone: Option<&[bool]>, sc: &mut Scratch) -> Option<()> {
+        let found = self.gather_certified(q, k, gone, sc)?;
         // (squared distance, index) as one integer: a non-negative float's bits order like its value
         sc.keys.clear();
         // SAFETY: `gather` wrote the first `found` ids and distances.
@@ -328,7 +328,7 @@ pub fn knn_map<T: Send>(
             || (Scratch::default(), Vec::with_capacity(k)),
             |(sc, ids), (i, q)| {
                 ids.clear();
-                match grid.as_ref().and_then(|g| g.knn_keys(q, k, sc)) {
+                match grid.as_ref().and_then(|g| g.knn_keys(q, k, None, sc)) {
                     Some(()) => ids.extend(sc.keys[..k].iter().map(|&key| key as u32)),
                     None => ids.extend(tree.knn(q, k).into_iter().map(|x| x.0 as u32)),
                 }
@@ -412,22 +412,11 @@ impl<'a> StatsIndex<'a> {
             .par_iter()
             .map_init(Scratch::default, |sc, &i| {
                 let q = &self.points[i];
-                let found = self
-                    .grid
-                    .as_ref()
-                    .filter(|_| (1..=kk).contains(&kn))
-                    .and_then(|g| g.gather_certified(q, kk, None, sc));
-                let Some(found) = found else {
+                let found =
+                    self.grid.as_ref().filter(|_| (1..=kk).contains(&kn)).and_then(|g| g.knn_keys(q, kk, None, sc));
+                if found.is_none() {
                     let (sum, kth_d2) = self.tree_sum(q, kk, None);
                     return (NeighborStats { mean_m: sum / others, kth_d2 }, None);
-                };
-                sc.keys.clear();
-                // SAFETY: `gather` wrote the first `found` ids and distances.
-                sc.keys.extend((0..found).map(|j| unsafe {
-                    ((sc.d2[j].assume_init().to_bits() as u64) << 32) | sc.ids[j].assume_init() as u64
-                }));
-                if kk < found {
-                    sc.keys.select_nth_unstable(kk - 1);
                 }
                 let top = &mut sc.keys[..kk];
                 // the sum as `sum_of_smallest`'s: each root in f32, summed in f64, exact in any order
@@ -454,45 +443,33 @@ impl<'a> StatsIndex<'a> {
             .par_iter()
             .map_init(Scratch::default, |sc, &i| {
                 let q = &self.points[i];
-                match self.grid.as_ref().and_then(|g| g.gather_certified(q, kn, gone, sc)) {
-                    Some(found) => {
-                        sc.keys.clear();
-                        // SAFETY: `gather` wrote the first `found` ids and distances.
-                        sc.keys.extend((0..found).map(|j| unsafe {
-                            ((sc.d2[j].assume_init().to_bits() as u64) << 32) | sc.ids[j].assume_init() as u64
-                        }));
-                        if kn < found {
-                            sc.keys.select_nth_unstable(kn - 1);
-                        }
+                match self.grid.as_ref().and_then(|g| g.knn_keys(q, kn, gone, sc)) {
+                    Some(()) => {
                         let nn = sc.keys[..kn].iter().map(|&key| (key & 0xffff_ffff) as usize);
                         unoriented_normal(self.points, nn, q)
                     }
-                    None => {
-                        let mut want = kn;
-                        loop {
-                            let l = self.tree.knn(q, want.min(self.points.len()));
-                            let ids: Vec<usize> =
-                                l.iter().filter(|x| gone.is_none_or(|g| !g[x.0])).map(|x| x.0).take(kn).collect();
-                            if ids.len() == kn || want >= self.points.len() {
-                                return unoriented_normal(self.points, ids.into_iter(), q);
-                            }
-                            want *= 2;
-                        }
-                    }
+                    None => unoriented_normal(self.points, self.tree_left(q, kn, gone).iter().map(|x| x.0), q),
                 }
             })
             .collect()
     }
 
-    /// The tree's answer, where the grid cannot give one: more neighbours asked for until `kk` are not gone.
+    /// The tree's answer, where the grid cannot give one: the sum and the last of [`Self::tree_left`]'s distances.
     fn tree_sum(&self, q: &Point3<f32>, kk: usize, gone: Option<&[bool]>) -> (f64, f32) {
+        let left = self.tree_left(q, kk, gone);
+        let sum = left.iter().map(|x| x.1.sqrt() as f64).sum();
+        (sum, left.last().map_or(0.0, |x| x.1))
+    }
+
+    /// The tree's `kk` nearest of `q` not flagged in `gone`, closest first, as (index, squared distance): more
+    /// neighbours asked for until `kk` are not gone (or all points were asked for).
+    fn tree_left(&self, q: &Point3<f32>, kk: usize, gone: Option<&[bool]>) -> Vec<(usize, f32)> {
         let mut want = kk;
         loop {
             let l = self.tree.knn(q, want.min(self.points.len()));
-            let left: Vec<f32> = l.iter().filter(|x| gone.is_none_or(|g| !g[x.0])).map(|x| x.1).take(kk).collect();
+            let left: Vec<(usize, f32)> = l.into_iter().filter(|x| gone.is_none_or(|g| !g[x.0])).take(kk).collect();
             if left.len() == kk || want >= self.points.len() {
-                let sum = left.iter().map(|d2| d2.sqrt() as f64).sum();
-                return (sum, left.last().copied().unwrap_or(0.0));
+                return left;
             }
             want *= 2;
         }
