@@ -138,10 +138,6 @@ pub fn poisson_reconstruct(
     Ok(PoissonSolution { field: grid })
 }
 
-/// One [1, 2, 1] / 4 pass along `axis`, zero beyond the ends, in place: the array seen as `[outer][len][s]` (`s`
-/// the axis' stride), each line updated with the previous row kept aside, so that the inner loop runs over `s`
-/// contiguous values (vectorised; x, the contiguous axis, line by line). The copy of the whole field per pass it
-/// replaced, with a division and a modulo per node, made splatting and smoothing a fifth of the reconstruction.
 /// The bottom that closes a dough resting on the table for the unscreened solve: points on the plane of the lowest
 /// observation, `spacing_m` apart on a square lattice, inside the convex hull (in plan) of the observations within
 /// `band_m` of the lowest. Their normals face down. Filled at the observations' own spacing, the patch weighs in the
@@ -210,6 +206,10 @@ fn in_convex_ccw(hull: &[[f32; 2]], q: [f32; 2]) -> bool {
     (0..hull.len()).all(|i| cross(hull[i], hull[(i + 1) % hull.len()], q) >= 0.0)
 }
 
+/// One [1, 2, 1] / 4 pass along `axis`, zero beyond the ends, in place: the array seen as `[outer][len][s]` (`s`
+/// the axis' stride), each line updated with the previous row kept aside, so that the inner loop runs over `s`
+/// contiguous values (vectorised; x, the contiguous axis, line by line). The copy of the whole field per pass it
+/// replaced, with a division and a modulo per node, made splatting and smoothing a fifth of the reconstruction.
 fn smooth_121(v: &mut [f32], dims: [usize; 3], axis: usize) {
     let s = [1, dims[0], dims[0] * dims[1]][axis];
     let len = dims[axis];
