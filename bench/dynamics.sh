@@ -10,7 +10,7 @@ WIDTH="${WIDTH:-64}"
 DIR=target/bench-dynamics
 rm -rf "$DIR" && mkdir -p "$DIR"
 PYRES=$(python bench/dynamics_python.py "$DIR" "$WIDTH" "${REPEATS:-30}")
-ROBOCOOK_BENCH_DYNAMICS="$(pwd)/$DIR" cargo bench -q -p robocook-planner --bench dynamics 2>&1 | tee "$DIR/criterion.log" \
+ROBOCOOK_BENCH_DYNAMICS="$(pwd)/$DIR" cargo bench -q -p robocook-models --bench dynamics 2>&1 | tee "$DIR/criterion.log" \
   | grep -E "graphs \+ normals|time:" || true
 python - "$PYRES" <<'PYEOF'
 import json, sys

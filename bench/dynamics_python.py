@@ -17,7 +17,7 @@ import torch
 from robocook.models.card import export
 from robocook.models.dynamics import DynamicsConfig, DynamicsGNN, rollout
 
-FIXTURES = Path(__file__).resolve().parents[1] / "crates/planner/tests/fixtures/dynamics"
+FIXTURES = Path(__file__).resolve().parents[1] / "crates/models/tests/fixtures/dynamics"
 
 
 def timed(fn, repeats):

@@ -4,6 +4,6 @@
 #   bash bench/ipc.sh [FRAMES]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release -q -p robocook-executive --example bench_ipc
+cargo build --release -q -p robocook-cell --example bench_ipc
 echo "# load $(cut -d' ' -f1-3 /proc/loadavg)" >&2
 ./target/release/examples/bench_ipc "${1:-30}"

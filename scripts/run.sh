@@ -9,7 +9,7 @@
 # as the run itself did (see README, "The closed loop on a task", for where the check stands).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-DATA="${ROBOCOOK_REAL_DATA:-../shared/data/robocook-real}"
+DATA="${ROBOCOOK_REAL_DATA:-assets/robocook-real}"
 STAGE="${1:-dumpling/000}"
 source scripts/env.sh
 cargo build --release -q -p robocook-executive

@@ -53,6 +53,12 @@ class Run:
         return self.transitions[-1]["to"] if self.transitions else None
 
 
+def real_data_dir() -> str:
+    """The real RoboCook data's folder: ``$ROBOCOOK_REAL_DATA``, else the repository's ``assets/robocook-real``
+    (the same helper the Rust side uses)."""
+    return _native.real_data_dir()
+
+
 def read_run(path: str | os.PathLike) -> Run:
     """Reads a recording, to its end or to where it was cut short. Raises ``OSError`` for a missing file and
     :class:`robocook.DataError` for one that is not a readable MCAP recording."""

@@ -1,9 +1,10 @@
-import os
 from pathlib import Path
 
 import pytest
 
-REAL = Path(os.environ.get("ROBOCOOK_REAL_DATA", Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "robocook-real"))
+from robocook.data import real_data_dir
+
+REAL = Path(real_data_dir())
 
 
 @pytest.fixture(scope="session")

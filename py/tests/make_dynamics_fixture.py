@@ -1,4 +1,4 @@
-"""Writes the dynamics parity fixtures (crates/planner/tests/fixtures/dynamics/{t3_rigid,t1}/): a small randomly
+"""Writes the dynamics parity fixtures (crates/models/tests/fixtures/dynamics/{t3_rigid,t1}/): a small randomly
 initialised network (width 16, seed 0) exported as TorchScript with its card, an input (dough.npy (300, 3), tool.npy
 (16, M, 3): a perceived rod-gripper action) and expected.npy, the rollout computed by PyTorch eager. The Rust test
 (crates/planner/tests/gnn.rs) and the Python test (test_models.py) both hold their rollouts against it.
@@ -14,7 +14,7 @@ import torch
 from robocook.models.card import export
 from robocook.models.dynamics import DynamicsConfig, DynamicsGNN, rollout
 
-OUT = Path(__file__).resolve().parents[2] / "crates/planner/tests/fixtures/dynamics"
+OUT = Path(__file__).resolve().parents[2] / "crates/models/tests/fixtures/dynamics"
 
 
 def main(sample: str) -> None:

@@ -13,7 +13,7 @@ from robocook import RobocookError  # noqa: E402
 from robocook.models import ModelError, load_dynamics  # noqa: E402
 from robocook.models.dynamics import DynamicsConfig, DynamicsGNN, rollout  # noqa: E402
 
-FIXTURES = Path(__file__).resolve().parents[2] / "crates/planner/tests/fixtures/dynamics"
+FIXTURES = Path(__file__).resolve().parents[2] / "crates/models/tests/fixtures/dynamics"
 CASES = ["t3_rigid", "t1"]
 
 

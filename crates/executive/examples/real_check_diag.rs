@@ -15,9 +15,7 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let material = Material::named_or_file(args.get(1).map(String::as_str).unwrap_or("dough")).unwrap();
     let dx: f32 = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(0.004);
-    let root = std::env::var_os("ROBOCOOK_REAL_DATA")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| std::path::PathBuf::from("../shared/data/robocook-real"));
+    let root = robocook_core::data::real_data_dir();
     let transitions = load(&root, &PerceptionParams::default()).unwrap();
     let sim = SimPredictor { material: material.clone(), dx, seed: 0 };
     for t in &transitions {

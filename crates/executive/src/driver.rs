@@ -1,7 +1,7 @@
 //! The closed loop: the state machine ([`crate::state`]) driven by a [`Cell`], perception and a [`Planner`].
-use crate::cell::Cell;
 use crate::state::{Event, Failure, State, next};
 use nalgebra::Point3;
+use robocook_cell::Cell;
 use robocook_core::frame::FrameRef;
 use robocook_perception::Perception;
 use robocook_planner::{Planner, Step};
@@ -18,6 +18,27 @@ pub struct Transition {
     pub event: Event,
     /// The state after.
     pub to: State,
+}
+
+impl Transition {
+    /// As the recording writes it (`robocook_record::Recorder::transition`).
+    pub fn record(&self) -> robocook_record::TransitionRecord<'_> {
+        let failure = match &self.to {
+            State::Failed { failure, .. } => Some(failure.to_string()),
+            _ => None,
+        };
+        let planned = match &self.event {
+            Event::Planned(a) => Some(a),
+            _ => None,
+        };
+        robocook_record::TransitionRecord {
+            from: self.from.name(),
+            event: self.event.name(),
+            to: self.to.name(),
+            failure,
+            planned,
+        }
+    }
 }
 
 /// How a run ended.
@@ -179,7 +200,7 @@ mod tests {
         fn act(&mut self, action: &Action) -> Result<(), Failure> {
             assert_eq!(self.held, Some(action.tool), "acting without the tool");
             if self.fail_act {
-                return Err(Failure::ActionFailed { tool: action.tool, reason: "told to".into() });
+                return Err(Failure::ActionFailed { tool: Some(action.tool), reason: "told to".into() });
             }
             self.acted += 1;
             Ok(())

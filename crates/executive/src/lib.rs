@@ -1,17 +1,23 @@
-//! `robocook-executive`: what drives a cell through a task: the tool-switching state machine ([`state`]), the
-//! [`cell::Cell`] trait (implemented by the simulated cell, by [`cell::Perturbed`], the simulated cell with its dough
-//! perturbed between actions, and by [`ipc::IpcCell`], a cell in another process), the
-//! IPC contract over iceoryx2 and its server ([`ipc`]), the closed loop that drives a cell with perception and a
-//! planner ([`driver`]), the MCAP recording of a run ([`record`]), and the real-data check of a predictor against
-//! the real captures ([`real_check`]), the dumpling's success check ([`dumpling`]), and the training samples of a
-//! dynamics model from a data-collection episode ([`dataset`]).
+//! `robocook-executive`: what drives a cell through a task, and the `robocook` command line over it.
+//! - [`state`]: the tool-switching state machine; [`driver`]: the closed loop of state machine, [`Cell`]
+//!   (`robocook-cell`), perception and planner; [`drive`]: that loop as a run shows it (progress, recording,
+//!   pictures, Ctrl-C);
+//! - [`tasks`]: the tasks `robocook run` drives, each in one module with its configuration;
+//! - [`real_check`]: a predictor held against the real captures; [`collect`]: helpers of the data collection;
+//! - [`render`]: pictures of particle clouds and camera frames;
+//! - [`cli`]: the `robocook` program's subcommands, one file each; they parse arguments and print.
+//!
+//! The learned models run through `robocook_planner::model::ModelRuntime`, which the `robocook-torch` binary
+//! (`robocook-models`) hands to [`cli::main`]; this crate never links libtorch.
+//!
+//! [`Cell`]: robocook_cell::Cell
 #![warn(missing_docs)]
 
-pub mod cell;
-pub mod dataset;
+pub mod cli;
+pub mod collect;
+pub mod drive;
 pub mod driver;
-pub mod dumpling;
-pub mod ipc;
 pub mod real_check;
-pub mod record;
+pub mod render;
 pub mod state;
+pub mod tasks;

@@ -1,4 +1,4 @@
-//! The real-data check of `shared/reference/real-data-check.md`: how well a predictor (the simulated cell here, a
+//! The real-data check (`docs/real-check.md`): how well a predictor (the simulated cell here, a
 //! learned model later) foresees real dough. Four transitions of the real letters, R1 = R 000 -> 001 (rod gripper),
 //! R2 = R 001 -> 002 (circle punch), O1 = O 000 -> 001 (plane gripper, two actions), O2 = O 001 -> 002 (circle
 //! punch): the predictor starts from the real dough, applies the actions the real robot executed, and its 300 surface
@@ -133,7 +133,7 @@ pub fn real_dough_points(
     Ok(remove_outliers_repeated(&vox, REAL_OUTLIER_NEIGHBORS, REAL_OUTLIER_STD_RATIO, REAL_OUTLIER_STD_STEP, 100))
 }
 
-/// Loads the four transitions from the real data's root (`shared/data/robocook-real`), perceiving the captures
+/// Loads the four transitions from the real data's root (`assets/robocook-real`), perceiving the captures
 /// with `params` (the default perception: see the floor).
 pub fn load(root: &Path, params: &PerceptionParams) -> Result<Vec<Transition>, RealCheckError> {
     let points = |path: PathBuf| {
@@ -283,28 +283,28 @@ pub fn replay_cell(dough: robocook_sim::Mpm, tool: ToolKind, seed: u64) -> Resul
 }
 
 /// A learned dynamics model as the predictor: from the start's 300 surface particles, each action rolled out by the
-/// tool's GNN (`models/dynamics/<tool>`), its tool motion (16 keyframes) taken from the same action run in the
-/// simulated cell on the start's dense points (the cell places an action from the dough as it is).
-#[cfg(feature = "gnn")]
-pub struct GnnPredictor {
+/// tool's GNN (`models/dynamics/<tool>`, loaded by `runtime`), its tool motion (16 keyframes) taken from the same
+/// action run in the simulated cell on the start's dense points (the cell places an action from the dough as it is).
+pub struct GnnPredictor<'a> {
+    /// What loads the models (libtorch's, in `robocook-torch`).
+    pub runtime: &'a dyn robocook_planner::model::ModelRuntime,
     /// Where the models are (`<tool>.json` and its weights).
     pub models: PathBuf,
     /// The simulated cell that gives the tool's motion.
     pub sim: SimPredictor,
 }
 
-#[cfg(feature = "gnn")]
-impl GnnPredictor {
+impl GnnPredictor<'_> {
     /// The prediction of `t`: the last rollout step of its last action.
     pub fn predict(&self, t: &Transition) -> Result<Vec<Point3<f32>>, RealCheckError> {
         let fail = |reason: String| RealCheckError::Predictor { transition: t.name, reason };
-        let model = robocook_planner::gnn::Dynamics::load(&self.models, t.tool).map_err(|e| fail(e.to_string()))?;
+        let model = self.runtime.dynamics(&self.models, t.tool).map_err(|e| fail(e.to_string()))?;
         let run = || -> Result<Vec<Point3<f32>>, String> {
             let mut cell = self.sim.start_cell(t).map_err(|e| e.to_string())?;
             let mut dough = t.start_surface.clone();
             for a in &t.actions {
                 let tool =
-                    crate::dataset::act_with_tool_keyframes(&mut cell, &a.params, 16).map_err(|e| e.to_string())?;
+                    crate::collect::act_with_tool_keyframes(&mut cell, &a.params, 16).map_err(|e| e.to_string())?;
                 let steps = model.rollout(&dough, &tool).map_err(|e| e.to_string())?;
                 dough = steps.last().cloned().ok_or("an empty rollout")?;
             }

@@ -7,9 +7,9 @@
 //! perceive again. The tool accounting is the machine's own: at most one tool is held, a tool is fetched only with
 //! the gripper empty, and [`State::Done`] is reached only with every tool back on the rack. A failure ends the run in
 //! [`State::Failed`], which says why and what the gripper may still hold (the driver's clean-up returns it).
+pub use robocook_cell::Failure;
 pub use robocook_core::Action;
 use robocook_core::ToolKind;
-use std::fmt;
 
 /// What to do once the held tool is back on the rack.
 #[derive(Clone, Debug, PartialEq)]
@@ -18,75 +18,6 @@ pub enum AfterReturn {
     Fetch(Action),
     /// The goal is reached: the run is done.
     Finish,
-}
-
-/// Why a run stopped before its goal.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Failure {
-    /// Perception found no dough (or too little) in the frame.
-    NoDough {
-        /// The perception error.
-        reason: String,
-    },
-    /// The wanted tool is not in its rack slot.
-    ToolMissing {
-        /// The tool.
-        tool: ToolKind,
-    },
-    /// The gripper did not get hold of the tool (or could not let go of it at its slot).
-    GraspFailed {
-        /// The tool.
-        tool: ToolKind,
-        /// What the cell reported.
-        reason: String,
-    },
-    /// A pose on the way is out of the arm's reach.
-    Unreachable {
-        /// What the cell reported.
-        reason: String,
-    },
-    /// The cell refused or failed the action.
-    ActionFailed {
-        /// The action.
-        tool: ToolKind,
-        /// What the cell reported.
-        reason: String,
-    },
-    /// The cell stopped answering.
-    CellTimeout {
-        /// How long the executive waited, ms.
-        waited_ms: u64,
-    },
-    /// The cell's process is gone (it crashed or was killed).
-    CellGone {
-        /// How long into the command the executive noticed, ms.
-        noticed_ms: u64,
-    },
-    /// The planner could not plan.
-    PlanFailed {
-        /// The planner's error.
-        reason: String,
-    },
-    /// Stopped on request (Ctrl-C).
-    Stopped,
-}
-
-impl fmt::Display for Failure {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Failure::NoDough { reason } => write!(f, "no dough perceived: {reason}"),
-            Failure::ToolMissing { tool } => write!(f, "{} is not in its rack slot", tool.name()),
-            Failure::GraspFailed { tool, reason } => write!(f, "grasping {} failed: {reason}", tool.name()),
-            Failure::Unreachable { reason } => write!(f, "out of the arm's reach: {reason}"),
-            Failure::ActionFailed { tool, reason } => write!(f, "the {} action failed: {reason}", tool.name()),
-            Failure::CellTimeout { waited_ms } => write!(f, "the cell stopped answering (waited {waited_ms} ms)"),
-            Failure::CellGone { noticed_ms } => {
-                write!(f, "the cell's process is gone (noticed {noticed_ms} ms into the command)")
-            }
-            Failure::PlanFailed { reason } => write!(f, "the planner failed: {reason}"),
-            Failure::Stopped => write!(f, "stopped on request"),
-        }
-    }
 }
 
 /// Where a run is. `held` is the tool in the gripper.
@@ -385,7 +316,7 @@ mod tests {
             State::Perceiving { held: Some(ToolKind::CutterPlanar) }
         );
         // the cell that cannot clear them ends the run with the knife still held
-        let failure = Failure::ActionFailed { tool: ToolKind::CutterPlanar, reason: "nothing was cut".into() };
+        let failure = Failure::ActionFailed { tool: Some(ToolKind::CutterPlanar), reason: "nothing was cut".into() };
         assert_eq!(
             next(&clearing, &Event::CellFailed(failure.clone())).unwrap(),
             State::Failed { failure, held: Some(ToolKind::CutterPlanar) }

@@ -3,10 +3,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn real(stage: &str) -> PathBuf {
-    let root = std::env::var("ROBOCOOK_REAL_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/robocook-real"));
-    root.join(stage)
+    robocook_core::data::real_data_dir().join(stage)
 }
 
 fn robocook(args: &[&str]) -> std::process::Output {
@@ -472,7 +469,7 @@ fn collect_writes_one_episode_file_each_and_resumes_an_interrupted_collection() 
     assert_eq!((j["episodes_written"].as_u64(), j["episodes_kept"].as_u64()), (Some(2), Some(0)));
     assert_eq!(j["actions"], 4);
     for e in 0..2 {
-        let run = robocook_executive::record::read_run(&out.join(format!("episode_{e:04}.mcap"))).unwrap();
+        let run = robocook_record::read_run(&out.join(format!("episode_{e:04}.mcap"))).unwrap();
         assert!(run.cut_short.is_none());
         assert_eq!(run.actions.len(), 2);
         assert!(run.actions.iter().all(|a| a["tool"] == "press_square"));
@@ -498,7 +495,7 @@ fn collect_writes_one_episode_file_each_and_resumes_an_interrupted_collection() 
             assert!(travel.windows(2).all(|w| w[1] > w[0]) && travel[0] > 0.0, "{travel:?}");
         }
         // the frames read back whole, each after its mark, the press held
-        let frames = robocook_executive::record::read_frames(&out.join(format!("episode_{e:04}.mcap"))).unwrap();
+        let frames = robocook_record::read_frames(&out.join(format!("episode_{e:04}.mcap"))).unwrap();
         assert_eq!(frames.len(), phases.len());
         for (f, m) in frames.iter().zip(&run.marks) {
             assert_eq!(f.mark.as_ref(), Some(m));
@@ -511,7 +508,7 @@ fn collect_writes_one_episode_file_each_and_resumes_an_interrupted_collection() 
         assert_ne!(depth_of(n - 2), depth_of(n - 1));
     }
     // the two episodes start from different pieces and take different actions
-    let first = |e: usize| robocook_executive::record::read_run(&out.join(format!("episode_{e:04}.mcap"))).unwrap();
+    let first = |e: usize| robocook_record::read_run(&out.join(format!("episode_{e:04}.mcap"))).unwrap();
     let (a, b) = (first(0), first(1));
     assert_ne!(a.actions[0]["params"], b.actions[0]["params"]);
     assert_ne!(a.true_particles[0].1, b.true_particles[0].1);
@@ -559,8 +556,8 @@ fn a_collected_episode_gives_one_sample_an_action_of_sixteen_perceived_keyframes
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let episode = out.join("episode_0000.mcap");
     let params = robocook_perception::PerceptionParams::default();
-    let samples = robocook_executive::dataset::episode_samples(&episode, 16, &params).unwrap();
-    let run = robocook_executive::record::read_run(&episode).unwrap();
+    let samples = robocook_record::episode_samples(&episode, 16, &params).unwrap();
+    let run = robocook_record::read_run(&episode).unwrap();
     assert_eq!(samples.len(), 2);
     for (k, s) in samples.iter().enumerate() {
         assert_eq!(s.sequence, k);

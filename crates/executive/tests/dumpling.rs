@@ -2,8 +2,8 @@
 //! gives its 300 particles, the knife's precoded planner finds the cut for the skin's volume, the knife cuts there,
 //! and the piece beyond the cut holds about that volume.
 use robocook_core::ToolKind;
+use robocook_executive::tasks::dumpling::plan::{SKIN_VOLUME_M3, knife_cut};
 use robocook_perception::{Perception, PerceptionParams};
-use robocook_planner::dumpling::{SKIN_VOLUME_M3, knife_cut};
 use robocook_sim::Material;
 use robocook_sim::cell::Cell;
 
@@ -16,7 +16,7 @@ fn the_knife_cuts_off_the_skins_volume_where_the_planner_plans_it_from_the_perce
     let particles = perception.perceive_frame(&frame).unwrap().particles;
     assert_eq!(particles.len(), 300);
     let x = knife_cut(&particles, SKIN_VOLUME_M3).unwrap();
-    let hull = robocook_planner::dumpling::volume_beyond(&particles, f32::MIN).unwrap();
+    let hull = robocook_executive::tasks::dumpling::plan::volume_beyond(&particles, f32::MIN).unwrap();
     let lo = particles.iter().fold(nalgebra::Vector3::repeat(f32::MAX), |m, p| m.inf(&p.coords));
     let hi = particles.iter().fold(nalgebra::Vector3::repeat(f32::MIN), |m, p| m.sup(&p.coords));
     println!("perceived: hull {hull:.3e} m^3, box {lo:?} .. {hi:?}, the dough's {:.3e}", cell.dough.volume());

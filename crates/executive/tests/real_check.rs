@@ -6,9 +6,7 @@ use robocook_perception::PerceptionParams;
 use std::path::PathBuf;
 
 fn real_data_dir() -> PathBuf {
-    std::env::var_os("ROBOCOOK_REAL_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/robocook-real"))
+    robocook_core::data::real_data_dir()
 }
 
 #[test]
@@ -53,34 +51,4 @@ fn the_check_reproduces_the_reference_figures_and_the_cell_predicts_on_it() {
     assert_eq!(predicted.len(), 300);
     let score = robocook_executive::real_check::score(&r2.real, &predicted);
     assert!(score < 0.008, "the simulated R2 is {:.2} mm from the real points", mm(score));
-}
-
-/// A dynamics model as the predictor (the parity fixture's small rod-gripper network): the tool's 16 keyframes come
-/// from the simulated cell, spaced by its travel, and the rollout moves the start's particles.
-#[cfg(feature = "gnn")]
-#[test]
-fn a_dynamics_model_predicts_on_the_check_from_the_cells_tool_motion() {
-    let transitions = load(&real_data_dir(), &PerceptionParams::default()).unwrap();
-    let r1 = transitions.iter().find(|t| t.name == "R1").unwrap();
-    assert_eq!(r1.tool, robocook_core::ToolKind::GripperSymRod);
-    let sim = SimPredictor { material: robocook_sim::Material::builtin("dough").unwrap(), dx: 0.008, seed: 0 };
-    // the tool's motion alone
-    let mut cell = sim.start_cell(r1).unwrap();
-    let keys = robocook_executive::dataset::act_with_tool_keyframes(&mut cell, &r1.actions[0].params, 16).unwrap();
-    let n = robocook_core::tool::tool_spec(r1.tool).parts.iter().map(|p| p.particles.len()).sum::<usize>();
-    assert_eq!(keys.len(), 16);
-    assert!(keys.iter().all(|k| k.len() == n));
-    let moved = robocook_executive::dataset::mean_travel;
-    let steps: Vec<f32> = keys.windows(2).map(|w| moved(&w[0], &w[1])).collect();
-    let total: f32 = steps.iter().sum();
-    assert!(total > 0.01, "the tool hardly moved: {steps:?}");
-    assert!(steps.iter().all(|s| *s < 0.25 * total), "uneven keyframes: {steps:?}");
-    // the rollout from the start's particles
-    let models = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../planner/tests/fixtures/dynamics/t3_rigid");
-    let gnn = robocook_executive::real_check::GnnPredictor { models, sim };
-    let predicted = gnn.predict(r1).unwrap();
-    assert_eq!(predicted.len(), 300);
-    assert!(predicted.iter().all(|p| p.iter().all(|v| v.is_finite())));
-    let shift = moved(&predicted, &r1.start_surface);
-    assert!(shift > 1e-4, "the rollout did not move the dough ({shift} m)");
 }

@@ -1,5 +1,5 @@
 //! criterion bench of the whole pipeline on real captures (the merged 4096-point clouds of
-//! `../shared/data/robocook-real`, or `ROBOCOOK_REAL_DATA`): `cargo bench -p robocook-perception`. The four-view
+//! `assets/robocook-real`, or `ROBOCOOK_REAL_DATA`): `cargo bench -p robocook-perception`. The four-view
 //! synthetic comparison with the Open3D peer is `bench/perception.sh`.
 use criterion::{Criterion, criterion_group, criterion_main};
 use robocook_core::ToolKind;
@@ -8,9 +8,7 @@ use robocook_perception::{Perception, PerceptionParams};
 use std::path::PathBuf;
 
 fn real_data_dir() -> PathBuf {
-    std::env::var_os("ROBOCOOK_REAL_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/robocook-real"))
+    robocook_core::data::real_data_dir()
 }
 
 fn bench_real(c: &mut Criterion) {

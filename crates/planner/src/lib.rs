@@ -1,12 +1,10 @@
 //! `robocook-planner`: given the dough as perceived and the goal, the next tool and its action. The executive calls a
-//! [`Planner`] each time it has perceived the dough; the learned planners (tool classifier, policy network, GNN
-//! rollouts) will implement the same trait. So far: [`Replay`], which plays back a recorded action sequence (the real
-//! letters' stages, `shared/data/robocook-real/letters/X/stages`), and the first of the dumpling's precoded planners
-//! ([`dumpling`]: the knife's cut for the skin's volume).
+//! [`Planner`] each time it has perceived the dough; [`Replay`] plays back a recorded action sequence (the real
+//! letters' stages, `assets/robocook-real/letters/X/stages`), and a task's scripted planner (the dumpling's,
+//! `robocook_executive::tasks::dumpling`) implements the same trait. The learned models are seen through [`model`]'s
+//! traits, so that nothing here links libtorch.
 #![warn(missing_docs)]
-pub mod dumpling;
-#[cfg(feature = "gnn")]
-pub mod gnn;
+pub mod model;
 
 use nalgebra::Point3;
 use robocook_core::{Action, ToolKind};
@@ -170,9 +168,7 @@ mod tests {
 
     #[test]
     fn replays_the_real_letter_r() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/robocook-real/letters/R/stages");
-        let dir =
-            std::env::var_os("ROBOCOOK_REAL_DATA").map(|d| PathBuf::from(d).join("letters/R/stages")).unwrap_or(dir);
+        let dir = robocook_core::data::real_data_dir().join("letters/R/stages");
         let r = Replay::from_stages(&dir).unwrap();
         let got: Vec<(ToolKind, usize)> = r.remaining().map(|a| (a.tool, a.params.len())).collect();
         assert_eq!(got, [(ToolKind::GripperSymRod, 3), (ToolKind::PunchCircle, 3)]);

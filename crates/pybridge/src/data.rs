@@ -1,4 +1,4 @@
-//! Bindings of the executive's recordings (`robocook-executive::record`): read a run's MCAP file, or write one from
+//! Bindings of the recordings (`robocook-record`): read a run's MCAP file, or write one from
 //! Python (particles, robot states and actions on the same topics and schemas, so Foxglove and `robocook inspect`
 //! show it alike).
 use crate::{DataError, perception_err, points_arg, to_numpy};
@@ -8,7 +8,7 @@ use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use robocook_core::frame::RobotSnapshot;
 use robocook_core::{Action, ToolKind};
-use robocook_executive::record::{RecordError, Recorder, read_run as read};
+use robocook_record::{RecordError, Recorder, read_run as read};
 
 /// What `read_run` hands Python: metadata JSON, perceived cloud times and clouds, the simulator's cloud times and
 /// clouds, the camera images.
@@ -56,7 +56,7 @@ pub fn read_run<'py>(py: Python<'py>, path: &str) -> PyResult<ReadRun<'py>> {
     Ok((meta.to_string(), times, clouds, true_times, true_clouds, images))
 }
 
-/// A collection episode's training samples (`robocook_executive::dataset::episode_samples`), one dict an action:
+/// A collection episode's training samples (`robocook_record::episode_samples`), one dict an action:
 /// `sequence`, `tool`, `params`, `travel_m` (K,), `frames` (K,), `particles` (K, N, 3), `tool_particles` (a list of K
 /// (M, 3) arrays), `end_again` (N, 3) and `true_end` ((P, 3) or None). The GIL is released while it perceives.
 #[pyfunction]
@@ -68,7 +68,7 @@ pub fn episode_samples<'py>(
     params_json: Option<&str>,
 ) -> PyResult<Vec<Bound<'py, pyo3::types::PyDict>>> {
     use pyo3::types::PyDictMethods;
-    use robocook_executive::dataset::{DatasetError, episode_samples as samples};
+    use robocook_record::{DatasetError, episode_samples as samples};
     if !std::path::Path::new(path).is_file() {
         return Err(PyOSError::new_err(format!("{path}: no such file")));
     }
@@ -192,7 +192,15 @@ impl PyRecorder {
     }
 }
 
+/// The real RoboCook data's folder: `$ROBOCOOK_REAL_DATA`, else the repository's `assets/robocook-real`
+/// (`robocook_core::data::real_data_dir`).
+#[pyfunction]
+pub fn real_data_dir() -> String {
+    robocook_core::data::real_data_dir().to_string_lossy().into_owned()
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(real_data_dir, m)?)?;
     m.add_function(wrap_pyfunction!(read_run, m)?)?;
     m.add_function(wrap_pyfunction!(episode_samples, m)?)?;
     m.add("Recorder", m.py().get_type::<PyRecorder>())?;

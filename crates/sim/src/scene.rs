@@ -3,7 +3,7 @@
 use crate::{Grid, Material, Mpm, MpmParams, RigidBoundary, SimError, Table, dough};
 use nalgebra::Vector3;
 
-/// Centre of the real dough on the table (see `shared/data/robocook-real/README.md`).
+/// Centre of the real dough on the table (see `assets/robocook-real/README.md`).
 pub const DOUGH_CENTRE: [f32; 2] = [0.39, -0.06];
 /// The real initial block, m: about 6 x 5.5 x 2.4 cm.
 pub const BLOCK_SIZE: [f32; 3] = [0.06, 0.055, 0.024];

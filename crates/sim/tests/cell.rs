@@ -361,12 +361,7 @@ fn the_pusher_pushes_the_dough_along_the_table_and_none_passes_through_it() {
 
 #[test]
 fn the_real_doughs_300_surface_particles_fill_about_the_volume_of_its_dense_cloud() {
-    let dir = std::env::var_os("ROBOCOOK_REAL_DATA")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| {
-            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/robocook-real")
-        })
-        .join("letters/R/stages/000");
+    let dir = robocook_core::data::real_data_dir().join("letters/R/stages/000");
     let read = |name: &str| -> Vec<nalgebra::Vector3<f32>> {
         let path = dir.join(name);
         let pts = robocook_core::io::read_npy_points(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

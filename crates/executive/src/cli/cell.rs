@@ -1,9 +1,11 @@
 //! `robocook cell serve`: the simulated cell as a process of its own, serving the IPC contract (`docs/ipc.md`) that
 //! `robocook run ... --cell ipc` (or any client of the contract) drives.
-use super::run::{DumplingConfig, LetterScene, SimScene, dumpling_cell, letter_cell};
+use super::args::{SimScene, parse_size};
+use crate::tasks::dumpling::{self, DumplingConfig};
+use crate::tasks::letter::Letter;
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use robocook_executive::ipc::{Names, ServeOptions, serve};
+use robocook_cell::ipc::{Names, ServeOptions, serve};
 
 /// `robocook cell`.
 #[derive(Args, Debug)]
@@ -31,13 +33,13 @@ struct ServeArgs {
     /// The dumpling's settings (TOML, as `robocook run dumpling --config`; the scene's table is used here).
     #[arg(long, requires = "dumpling")]
     config: Option<std::path::PathBuf>,
-    /// The real RoboCook data (default: $ROBOCOOK_REAL_DATA, else ../shared/data/robocook-real).
+    /// The real RoboCook data (default: $ROBOCOOK_REAL_DATA, else the shipped assets/robocook-real).
     #[arg(long)]
     data: Option<std::path::PathBuf>,
     #[command(flatten)]
     sim: SimScene,
     /// Size of the camera images, WIDTHxHEIGHT.
-    #[arg(long, default_value = "640x360", value_parser = super::sim::parse_size)]
+    #[arg(long, default_value = "640x360", value_parser = parse_size)]
     camera_size: (u32, u32),
     /// Prefix of the IPC service names (another prefix runs a second cell beside the first).
     #[arg(long, default_value = "robocook")]
@@ -57,10 +59,8 @@ pub fn run(a: CellArgs) -> Result<()> {
 fn serve_cmd(a: ServeArgs) -> Result<()> {
     let names = Names::with_prefix(&a.ipc_prefix)?;
     let mut cell = match &a.letter {
-        Some(letter) => {
-            letter_cell(&LetterScene { letter: letter.clone(), data: a.data.clone() }, &a.sim, a.camera_size)?
-        }
-        None if a.dumpling => dumpling_cell(&a.sim, &DumplingConfig::load(a.config.as_deref())?, a.camera_size)?,
+        Some(letter) => Letter::new(letter, a.data.as_deref())?.cell(&a.sim, a.camera_size)?,
+        None if a.dumpling => dumpling::cell(&a.sim, &DumplingConfig::load(a.config.as_deref())?, a.camera_size)?,
         None => {
             let material = robocook_sim::Material::builtin(&a.sim.material)?;
             robocook_sim::cell::Cell::new(material, a.sim.dx(), a.sim.seed, a.camera_size)?

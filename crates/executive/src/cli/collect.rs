@@ -18,15 +18,15 @@
 //! resumes where it stopped: complete episodes are kept, partial ones are done again. `DIR/collect.json` holds the
 //! settings; a resumed collection must use the same ones (more episodes extend it). Episodes run `--jobs` at a time, each on its share of the
 //! cores; episode `e`'s dough, actions and camera noise come from the seed `seed * 1_000_003 + e` whatever the order.
-use super::run::SimScene;
+use super::args::{SimScene, parse_size};
+use crate::collect::{held_tool_particles, mean_travel};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use nalgebra::{Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
 use robocook_core::tool::tool_spec;
 use robocook_core::{ToolCategory, ToolKind};
-use robocook_executive::dataset::{held_tool_particles, mean_travel};
-use robocook_executive::record::Recorder;
+use robocook_record::Recorder;
 use robocook_sim::Material;
 use robocook_sim::cell::{Cell, frame_of};
 use robocook_sim::mpm::Mpm;
@@ -53,7 +53,7 @@ pub struct CollectArgs {
     #[command(flatten)]
     sim: SimScene,
     /// Size of the camera images, WIDTHxHEIGHT.
-    #[arg(long, default_value = "320x180", value_parser = super::sim::parse_size)]
+    #[arg(long, default_value = "320x180", value_parser = parse_size)]
     camera_size: (u32, u32),
     /// During an action a frame is recorded each time the held tool (the mean of its particles) has moved this far
     /// since the last one, m. Default: 0.0035 for grippers, 0.0015 for presses and punches, 0.0045 for rollers

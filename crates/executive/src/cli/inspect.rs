@@ -15,7 +15,7 @@ pub struct InspectArgs {
 
 /// Runs the subcommand.
 pub fn run(a: InspectArgs) -> Result<()> {
-    let run = robocook_executive::record::read_run(&a.file).with_context(|| format!("reading {}", a.file.display()))?;
+    let run = robocook_record::read_run(&a.file).with_context(|| format!("reading {}", a.file.display()))?;
     let end = run.transitions.last().and_then(|t| t["to"].as_str()).unwrap_or("(no transitions)").to_string();
     if a.json {
         println!(
@@ -67,7 +67,7 @@ pub fn run(a: InspectArgs) -> Result<()> {
 }
 
 /// A collection episode's frames by phase (`robocook collect`).
-fn phases(run: &robocook_executive::record::Run) -> std::collections::BTreeMap<String, usize> {
+fn phases(run: &robocook_record::Run) -> std::collections::BTreeMap<String, usize> {
     let mut out = std::collections::BTreeMap::new();
     for m in &run.marks {
         *out.entry(m["phase"].as_str().unwrap_or("?").to_string()).or_default() += 1;

@@ -6,11 +6,11 @@
 //! as the real-data check does (`real_check::surface_particles`). Writes `DIR/episode_NNNN.npy` (through a `.partial`
 //! file, renamed once whole), (A, 300, 3) float32, one prediction an action in order; an action the simulated arm
 //! cannot replay is NaN, and said so.
+use crate::real_check::{replay_cell, surface_particles};
 use anyhow::{Context, Result};
 use clap::Args;
-use robocook_executive::dataset::episode_samples;
-use robocook_executive::real_check::{replay_cell, surface_particles};
 use robocook_perception::PerceptionParams;
+use robocook_record::episode_samples;
 use robocook_sim::Material;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -31,7 +31,7 @@ pub struct MpmPredictArgs {
     #[arg(long, default_value_t = 1.0)]
     yield_scale: f32,
     #[command(flatten)]
-    sim: super::run::SimScene,
+    sim: super::args::SimScene,
     /// Print one JSON line per episode instead of progress lines.
     #[arg(long)]
     json: bool,

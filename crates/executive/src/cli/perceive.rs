@@ -53,6 +53,7 @@ pub fn load_params(path: Option<&PathBuf>) -> Result<PerceptionParams> {
     }
 }
 
+/// Runs the subcommand.
 pub fn run(a: PerceiveArgs) -> Result<()> {
     let mut params = load_params(a.config.as_ref())?;
     if let Some(r) = &a.reconstruction {
@@ -112,13 +113,13 @@ pub fn run(a: PerceiveArgs) -> Result<()> {
     if let Some(png) = &a.png {
         let mut layers = Vec::new();
         if let Some(r) = &reference {
-            layers.push(super::render::Layer { points: r, color: [170, 170, 170] });
+            layers.push(crate::render::Layer { points: r, color: [170, 170, 170] });
         }
-        layers.push(super::render::Layer { points: &result.particles, color: [214, 140, 40] });
+        layers.push(crate::render::Layer { points: &result.particles, color: [214, 140, 40] });
         if !result.tool_particles.is_empty() {
-            layers.push(super::render::Layer { points: &result.tool_particles, color: [40, 120, 70] });
+            layers.push(crate::render::Layer { points: &result.tool_particles, color: [40, 120, 70] });
         }
-        super::render::write_views(png, &layers)?;
+        crate::render::write_views(png, &layers)?;
     }
     let metrics = match &reference {
         None => None,

@@ -1,10 +1,11 @@
-//! `robocook real-check`: the real-data check of `shared/reference/real-data-check.md` with the simulated cell as the
-//! predictor (see `robocook_executive::real_check`).
-use super::render::{Layer, write_views};
+//! `robocook real-check`: the real-data check (`docs/real-check.md`, `crate::real_check`) with the simulated cell
+//! or a dynamics model as the predictor.
+use crate::real_check::{GnnPredictor, Row, SimPredictor, load};
+use crate::render::{Layer, write_views};
 use anyhow::{Context, Result};
 use clap::Args;
-use robocook_executive::real_check::{Row, SimPredictor, load};
 use robocook_perception::PerceptionParams;
+use robocook_planner::model::ModelRuntime;
 use robocook_sim::Material;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -12,11 +13,11 @@ use std::time::Instant;
 /// Arguments of `robocook real-check`.
 #[derive(Args, Debug)]
 pub struct RealCheckArgs {
-    /// The real RoboCook data (default: $ROBOCOOK_REAL_DATA, else ../shared/data/robocook-real).
+    /// The real RoboCook data (default: $ROBOCOOK_REAL_DATA, else the shipped assets/robocook-real).
     #[arg(long)]
     data: Option<PathBuf>,
     #[command(flatten)]
-    sim: super::run::SimScene,
+    sim: crate::tasks::SimScene,
     /// Only these transitions (comma-separated, of R1, R2, O1, O2).
     #[arg(long, value_delimiter = ',')]
     only: Vec<String>,
@@ -37,12 +38,11 @@ pub struct RealCheckArgs {
 }
 
 /// Runs the subcommand.
-pub fn run(a: RealCheckArgs) -> Result<()> {
+pub fn run(a: RealCheckArgs, runtime: Option<&dyn ModelRuntime>) -> Result<()> {
     robocook_sim::cell::check_dx(a.sim.dx())?;
     let material = Material::named_or_file(&a.sim.material)?;
-    let root = a.data.clone().or_else(|| std::env::var_os("ROBOCOOK_REAL_DATA").map(PathBuf::from));
-    let root = root.unwrap_or_else(|| PathBuf::from("../shared/data/robocook-real"));
-    let known = robocook_executive::real_check::TRANSITIONS.map(|t| t.0);
+    let root = a.data.clone().unwrap_or_else(robocook_core::data::real_data_dir);
+    let known = crate::real_check::TRANSITIONS.map(|t| t.0);
     if let Some(bad) = a.only.iter().find(|n| !known.contains(&n.as_str())) {
         anyhow::bail!("--only: no transition '{bad}' (the transitions are {})", known.join(", "));
     }
@@ -57,9 +57,8 @@ pub fn run(a: RealCheckArgs) -> Result<()> {
     }
     let sim = SimPredictor { material: material.clone(), dx: a.sim.dx(), seed: a.sim.seed };
     let gnn = a.predictor == "gnn";
-    if gnn && !cfg!(feature = "gnn") {
-        anyhow::bail!("--predictor gnn: this robocook was built without the dynamics models (feature gnn)");
-    }
+    // `robocook` re-runs itself as `robocook-torch` here: no return unless it is that program
+    let runtime = if gnn { Some(super::args::model_runtime(runtime, "real-check --predictor gnn")?) } else { None };
     if gnn {
         let before = transitions.len();
         transitions.retain(|t| a.models.join(format!("{}.json", t.tool.name())).is_file());
@@ -74,18 +73,18 @@ pub fn run(a: RealCheckArgs) -> Result<()> {
             );
         }
     }
-    #[cfg(feature = "gnn")]
-    let gnn_predictor = robocook_executive::real_check::GnnPredictor {
+    let gnn_predictor = runtime.map(|runtime| GnnPredictor {
+        runtime,
         models: a.models.clone(),
         sim: SimPredictor { material: material.clone(), dx: a.sim.dx(), seed: a.sim.seed },
-    };
+    });
     let mut png_error = None;
-    let rows = robocook_executive::real_check::evaluate(&transitions, |t| {
+    let rows = crate::real_check::evaluate(&transitions, |t| {
         let t1 = Instant::now();
-        #[cfg(feature = "gnn")]
-        let predicted = if gnn { gnn_predictor.predict(t)? } else { sim.predict(t)? };
-        #[cfg(not(feature = "gnn"))]
-        let predicted = sim.predict(t)?;
+        let predicted = match &gnn_predictor {
+            Some(model) => model.predict(t)?,
+            None => sim.predict(t)?,
+        };
         if !a.json {
             eprintln!(
                 "{}: {} x {} simulated in {:.1} s",

@@ -1,4 +1,5 @@
 //! `robocook sim press|pinch|roll`: the simulated dough under a tool, with pictures of before and after.
+use super::args::Report;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use nalgebra::Point3;
@@ -13,7 +14,7 @@ use std::time::Instant;
 #[derive(Args, Debug)]
 pub struct SimArgs {
     #[command(subcommand)]
-    pub action: SimAction,
+    pub(crate) action: SimAction,
 }
 
 /// The simulated actions.
@@ -40,7 +41,7 @@ pub struct PerturbArgs {
     /// fold, add_piece or blob.
     pub kind: String,
     #[command(flatten)]
-    pub sim: super::run::SimScene,
+    pub(crate) sim: crate::tasks::SimScene,
     /// Picture of the dough before (grey) and after (orange), top and side views, as PNG.
     #[arg(long)]
     pub png: Option<PathBuf>,
@@ -86,7 +87,7 @@ pub struct ActArgs {
     #[arg(long)]
     pub png: Option<PathBuf>,
     #[command(flatten)]
-    pub report: Report,
+    pub(crate) report: Report,
 }
 
 /// Arguments of `robocook sim press` and `robocook sim pinch`.
@@ -124,29 +125,7 @@ pub struct ActionArgs {
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
     #[command(flatten)]
-    pub report: Report,
-}
-
-/// The camera size and the output format, shared by the `sim` subcommands.
-#[derive(Args, Debug)]
-pub struct Report {
-    /// Size of the camera images, WIDTHxHEIGHT (the real cell's D415s: 1280x720).
-    #[arg(long, default_value = "640x360", value_parser = parse_size)]
-    pub camera_size: (u32, u32),
-    /// Print one JSON object instead of text.
-    #[arg(long)]
-    pub json: bool,
-}
-
-pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let bad = || format!("expected WIDTHxHEIGHT, e.g. 640x360, got '{s}'");
-    let (w, h) = s.split_once('x').ok_or_else(bad)?;
-    let (w, h): (u32, u32) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
-    let sides = robocook_sim::cell::CAMERA_SIDE_RANGE;
-    if !sides.contains(&w) || !sides.contains(&h) {
-        return Err(format!("camera size {w}x{h}: each side must be {} to {} pixels", sides.start(), sides.end()));
-    }
-    Ok((w, h))
+    pub(crate) report: Report,
 }
 
 /// The cameras' frame of the dough alone (the tool lifted clear) into `dir`, with the ground truth beside it.
@@ -157,7 +136,7 @@ fn write_frames(dir: &std::path::Path, rig: &Rig, sim: &robocook_sim::Mpm, frame
     let frame = rig.render(&view, &DepthSensor::d415(seed.wrapping_add(frame_id)), sim.time(), frame_id, None);
     let render_s = t.elapsed().as_secs_f64();
     robocook_core::frame::write_frame(dir, &frame).with_context(|| format!("writing the frame {}", dir.display()))?;
-    super::render::write_contact_sheet(&dir.join("cameras.png"), &frame)?;
+    crate::render::write_contact_sheet(&dir.join("cameras.png"), &frame)?;
     let particles: Vec<Point3<f32>> = sim.positions().iter().map(|p| Point3::from(*p)).collect();
     let surface = &view.meshes[0].mesh.vertices;
     for (name, pts) in [("truth_particles.npy", &particles), ("truth_surface.npy", surface)] {
@@ -167,6 +146,7 @@ fn write_frames(dir: &std::path::Path, rig: &Rig, sim: &robocook_sim::Mpm, frame
     Ok(render_s)
 }
 
+/// Runs the subcommand.
 pub fn run(a: SimArgs) -> Result<()> {
     match a.action {
         SimAction::Press(p) => act(p, Kind::Press),
@@ -191,10 +171,10 @@ fn perturb(a: PerturbArgs) -> Result<()> {
     let after = points(&cell);
     if let Some(png) = &a.png {
         let layers = [
-            super::render::Layer { points: &before, color: [170, 170, 170] },
-            super::render::Layer { points: &after, color: [214, 140, 40] },
+            crate::render::Layer { points: &before, color: [170, 170, 170] },
+            crate::render::Layer { points: &after, color: [214, 140, 40] },
         ];
-        super::render::write_views(png, &layers)?;
+        crate::render::write_views(png, &layers)?;
     }
     if let Some(out) = &a.out {
         robocook_core::io::write_npy_points(out, &after).with_context(|| format!("writing {}", out.display()))?;
@@ -309,10 +289,10 @@ fn act(a: ActionArgs, kind: Kind) -> Result<()> {
     };
     if let Some(png) = &a.png {
         let layers = [
-            super::render::Layer { points: &before, color: [170, 170, 170] },
-            super::render::Layer { points: &after, color: [214, 140, 40] },
+            crate::render::Layer { points: &before, color: [170, 170, 170] },
+            crate::render::Layer { points: &after, color: [214, 140, 40] },
         ];
-        super::render::write_views(png, &layers)?;
+        crate::render::write_views(png, &layers)?;
     }
     if let (Some(dir), Some(rig)) = (&a.frames, &rig) {
         render_s.push(write_frames(&dir.join("after"), rig, &sim, 1, a.seed)?);
@@ -396,7 +376,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
             let frame = cell.observe();
             let d = dir.join(name);
             robocook_core::frame::write_frame(&d, &frame).with_context(|| format!("writing {}", d.display()))?;
-            super::render::write_contact_sheet(&d.join("cameras.png"), &frame)?;
+            crate::render::write_contact_sheet(&d.join("cameras.png"), &frame)?;
         }
         Ok(())
     };
@@ -509,7 +489,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
         if let Some(frame) = &during {
             let d = dir.join("during");
             robocook_core::frame::write_frame(&d, frame).with_context(|| format!("writing {}", d.display()))?;
-            super::render::write_contact_sheet(&d.join("cameras.png"), frame)?;
+            crate::render::write_contact_sheet(&d.join("cameras.png"), frame)?;
         }
         let flat: Vec<f32> =
             record.keyframes.iter().flat_map(|k| k.particles.iter().flat_map(|p| [p.x, p.y, p.z])).collect();
@@ -522,14 +502,14 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     if let Some(png) = &a.png {
         let after: Vec<Point3<f32>> = cell.dough.positions().iter().map(|p| Point3::from(*p)).collect();
         let layers = [
-            super::render::Layer { points: &before, color: [170, 170, 170] },
-            super::render::Layer { points: &after[..cell.dough.filling_start()], color: [214, 140, 40] },
-            super::render::Layer {
+            crate::render::Layer { points: &before, color: [170, 170, 170] },
+            crate::render::Layer { points: &after[..cell.dough.filling_start()], color: [214, 140, 40] },
+            crate::render::Layer {
                 points: &after[cell.dough.filling_start()..],
                 color: robocook_sim::camera::colors::FILLING,
             },
         ];
-        super::render::write_views(png, &layers)?;
+        crate::render::write_views(png, &layers)?;
     }
     let wall = t.elapsed().as_secs_f64();
     let h1 = measure(&cell);

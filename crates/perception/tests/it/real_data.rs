@@ -1,7 +1,7 @@
 //! The real-data check: on each real capture that has the original perception's output beside it, our 300 particles
 //! are as close to the original's as two runs of the original are to each other (Chamfer <= 0.008 m, exact EMD
-//! <= 0.0055 m). The data lives in `../shared/data/robocook-real` beside the checkout; the test fails loudly if it
-//! is missing (set ROBOCOOK_REAL_DATA to point elsewhere).
+//! <= 0.0055 m). The data ships in `assets/robocook-real` (`robocook_core::data::real_data_dir`; ROBOCOOK_REAL_DATA points
+//! elsewhere); the test fails loudly if it is missing.
 use robocook_core::ToolKind;
 use robocook_core::io::{read_npy_points, read_ply};
 use robocook_graph::metrics::{chamfer, emd};
@@ -9,10 +9,7 @@ use robocook_perception::{Perception, PerceptionParams};
 use std::path::PathBuf;
 
 pub fn real_data_dir() -> PathBuf {
-    if let Ok(p) = std::env::var("ROBOCOOK_REAL_DATA") {
-        return PathBuf::from(p);
-    }
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/robocook-real")
+    robocook_core::data::real_data_dir()
 }
 
 /// (stage, the tool that acted before the capture (it selects the original's variants), Chamfer bound, EMD bound)

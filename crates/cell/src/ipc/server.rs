@@ -1,0 +1,143 @@
+//! The cell's end: [`serve`] answers the executive's requests with any [`Cell`] and publishes its frames and state.
+use super::frame::publish_frame;
+use super::{
+    FramePublisher, IpcError, MAX_PARAMS, Names, Request, RequestKind, Response, RobotState, STATE_PERIOD,
+    frames_service, ice, node, prepare, service_name, tool_at,
+};
+use crate::{Action, Cell, Failure};
+use iceoryx2::port::server::Server;
+use iceoryx2::prelude::*;
+use std::time::{Duration, Instant};
+
+/// Options of [`serve`].
+#[derive(Clone, Debug)]
+pub struct ServeOptions {
+    /// Bytes of the first frames' shared memory (it grows by powers of two when a frame is bigger).
+    pub initial_frame_bytes: usize,
+    /// Print each command and how it ended, as it is answered.
+    pub verbose: bool,
+}
+
+impl Default for ServeOptions {
+    fn default() -> Self {
+        Self { initial_frame_bytes: 4 * 640 * 360 * 5, verbose: false }
+    }
+}
+
+/// What [`serve`] did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ServeReport {
+    /// Requests answered.
+    pub requests: u64,
+    /// Frames published.
+    pub frames: u64,
+    /// True when a stop request ended serving (else a termination signal).
+    pub stopped_by_request: bool,
+}
+
+/// Serves `cell` over the IPC contract until a stop request or a termination signal (Ctrl-C, SIGTERM).
+pub fn serve(cell: &mut dyn Cell, names: &Names, opts: &ServeOptions) -> Result<ServeReport, IpcError> {
+    prepare();
+    let node = node(&names.cell_node())?;
+    let frames = frames_service(&node, names)?.open_or_create().map_err(ice("the frames service"))?;
+    let frame_pub: FramePublisher = frames
+        .publisher_builder()
+        .initial_max_slice_len(opts.initial_frame_bytes)
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .create()
+        .map_err(ice("the frames publisher"))?;
+    let state = node
+        .service_builder(&service_name(&names.state())?)
+        .publish_subscribe::<RobotState>()
+        .open_or_create()
+        .map_err(ice("the state service"))?;
+    let state_pub = state.publisher_builder().create().map_err(ice("the state publisher"))?;
+    let command = node
+        .service_builder(&service_name(&names.command())?)
+        .request_response::<Request, Response>()
+        .open_or_create()
+        .map_err(ice("the command service"))?;
+    let server: Server<ipc::Service, Request, (), Response, ()> =
+        command.server_builder().create().map_err(ice("the command server"))?;
+
+    let mut report = ServeReport::default();
+    let mut seq = 0u64;
+    let mut publish_state = |cell: &dyn Cell| -> RobotState {
+        seq += 1;
+        let s = RobotState::from_snapshot(&cell.robot(), seq);
+        let _ = state_pub.send_copy(s);
+        s
+    };
+    let mut last_state = Instant::now() - STATE_PERIOD;
+    loop {
+        if node.wait(Duration::from_millis(1)).is_err() {
+            return Ok(report); // termination request
+        }
+        if last_state.elapsed() >= STATE_PERIOD {
+            publish_state(cell);
+            last_state = Instant::now();
+        }
+        while let Some(req) = server.receive().map_err(ice("receiving a request"))? {
+            let r = *req.payload();
+            let t_cmd = Instant::now();
+            let mut busy = Duration::MAX; // unless the command measures its own part
+            let outcome = execute(cell, &r, &frame_pub, &mut report, &mut busy);
+            let busy_us = busy.min(t_cmd.elapsed()).as_micros() as u64;
+            let robot = publish_state(cell);
+            last_state = Instant::now();
+            let response = match &outcome {
+                Ok(frame_id) => Response { frame_id: *frame_id, busy_us, ..Response::done(robot) },
+                Err(f) => Response { busy_us, ..Response::failed(f, robot) },
+            };
+            if opts.verbose {
+                match &outcome {
+                    Ok(_) => eprintln!("cell: {:?} done", RequestKind::from_code(r.kind)),
+                    Err(f) => eprintln!("cell: {:?} failed: {f}", RequestKind::from_code(r.kind)),
+                }
+            }
+            req.send_copy(response).map_err(ice("sending a response"))?;
+            report.requests += 1;
+            if r.kind == RequestKind::Stop as u32 {
+                report.stopped_by_request = true;
+                return Ok(report);
+            }
+        }
+    }
+}
+
+/// Runs one request on the cell; for an observe request, the id of the frame published, and in `busy` how long the
+/// cell took to render it (without publishing it).
+fn execute(
+    cell: &mut dyn Cell,
+    r: &Request,
+    frames: &FramePublisher,
+    report: &mut ServeReport,
+    busy: &mut Duration,
+) -> Result<u64, Failure> {
+    let bad = |what: String| Failure::Refused { reason: format!("the cell refused the request: {what}") };
+    let tool = || tool_at(r.tool).ok_or_else(|| bad(format!("no tool has index {}", r.tool)));
+    match RequestKind::from_code(r.kind) {
+        Some(RequestKind::Observe) => {
+            let t = Instant::now();
+            let frame = cell.observe();
+            *busy = t.elapsed();
+            let frame = frame?;
+            publish_frame(frames, &frame).map_err(|e| bad(e.to_string()))?;
+            report.frames += 1;
+            Ok(frame.frame_id)
+        }
+        Some(RequestKind::Fetch) => cell.fetch(tool()?).map(|_| 0),
+        Some(RequestKind::PutBack) => cell.put_back().map(|_| 0),
+        Some(RequestKind::Act) => {
+            let n = r.n_params as usize;
+            if n > MAX_PARAMS {
+                return Err(bad(format!("{n} parameters, at most {MAX_PARAMS}")));
+            }
+            cell.act(&Action { tool: tool()?, params: r.params[..n].to_vec() }).map(|_| 0)
+        }
+        Some(RequestKind::Lift) => cell.lift().map(|_| 0),
+        Some(RequestKind::ClearScraps) => cell.clear_scraps().map(|_| 0),
+        Some(RequestKind::Stop) => Ok(0),
+        None => Err(bad(format!("unknown request kind {}", r.kind))),
+    }
+}

@@ -1,0 +1,118 @@
+//! `robocook run letter X`: a letter from the real initial dough, the real robot's recorded actions replayed in the
+//! cell (`letters/X/stages/NNN_tool/actions.npy`), the final shape scored against the letter's target
+//! (`letters/X/target/target_300.npy`).
+use super::SimScene;
+use crate::drive::{Driven, Outputs, drive};
+use crate::state::State;
+use anyhow::{Context, Result, bail};
+use nalgebra::Point3;
+use robocook_cell::Cell;
+use robocook_graph::metrics::{chamfer, emd};
+use robocook_perception::PerceptionParams;
+use robocook_planner::Replay;
+use robocook_sim::Material;
+use robocook_sim::scene::DOUGH_CENTRE;
+use std::path::{Path, PathBuf};
+
+/// The letters of the real data.
+pub const LETTERS: [&str; 5] = ["R", "O", "B", "C", "K"];
+
+/// A letter of the real data: which, and its folder (`letters/X`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Letter {
+    /// The letter, upper case.
+    pub name: String,
+    /// Its folder of the real data.
+    pub dir: PathBuf,
+}
+
+impl Letter {
+    /// `letter` (any case) in the real data at `data` (default: `robocook_core::data::real_data_dir`).
+    pub fn new(letter: &str, data: Option<&Path>) -> Result<Self> {
+        let name = letter.to_uppercase();
+        if !LETTERS.contains(&name.as_str()) {
+            bail!("the letters are R, O, B, C and K, got '{letter}'");
+        }
+        let data = data.map(Path::to_path_buf).unwrap_or_else(robocook_core::data::real_data_dir);
+        Ok(Self { dir: data.join("letters").join(&name), name })
+    }
+
+    /// The target shape, 300 particles.
+    pub fn target(&self) -> Result<Vec<Point3<f32>>> {
+        let file = self.dir.join("target/target_300.npy");
+        robocook_core::io::read_npy_points(&file).with_context(|| format!("reading the target {}", file.display()))
+    }
+
+    /// The planner that replays the letter's recorded actions.
+    pub fn replay(&self) -> Result<Replay> {
+        Replay::from_stages(&self.dir.join("stages"))
+            .with_context(|| format!("letter {}: no recorded action sequence to replay", self.name))
+    }
+
+    /// The simulated cell with the letter's real initial dough, its actions bounded by what the real robot can do
+    /// (the recorded actions replay as recorded).
+    pub fn cell(&self, sim: &SimScene, camera_size: (u32, u32)) -> Result<robocook_sim::cell::Cell> {
+        robocook_sim::cell::check_dx(sim.dx())?;
+        let initial = self.dir.join("initial/dense.npy");
+        let cloud = robocook_core::io::read_npy_points(&initial)
+            .with_context(|| format!("reading the initial dough {} (set --data)", initial.display()))?;
+        let material = Material::named_or_file(&sim.material)?;
+        let cloud: Vec<_> = cloud.iter().map(|p| p.coords).collect();
+        let dough = robocook_sim::scene::dough_from_cloud(material, sim.dx(), sim.seed, &cloud)?;
+        let mut cell = robocook_sim::cell::Cell::with_dough(dough, sim.seed, camera_size)?;
+        // the real robot's recorded actions: what the robot can do, not the planner's narrower bounds
+        cell.limits = robocook_sim::cell::ActionLimits::Robot;
+        Ok(cell)
+    }
+}
+
+/// The perception's settings for the letters: the reference's throughout (`PerceptionParams::reference`), as the
+/// original's perception made the targets the dough is scored against (with our defaults the distance to a target
+/// carrying the original's shrinkage and eroded rim would measure those).
+pub fn perception() -> PerceptionParams {
+    PerceptionParams::reference()
+}
+
+/// Chamfer distance and exact EMD (mean matched distance) to the target, m.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Score {
+    /// Chamfer distance, m.
+    pub chamfer_m: f64,
+    /// Exact EMD, m.
+    pub emd_m: f64,
+}
+
+/// A letter's run.
+pub struct LetterRun {
+    /// The loop's outcome.
+    pub driven: Driven,
+    /// The recorded actions there were to replay.
+    pub recorded_actions: usize,
+    /// The perceived dough before any action, to the target.
+    pub initial: Score,
+    /// The perceived dough at the end, to the target.
+    pub last: Score,
+}
+
+/// Drives `cell` through the letter's replay and scores the perceived dough before and after against the target.
+pub fn run(letter: &Letter, cell: &mut dyn Cell, outputs: Outputs<'_>) -> Result<LetterRun> {
+    let target = letter.target()?;
+    let mut planner = letter.replay()?;
+    let recorded_actions = planner.remaining().count();
+    let focus = Point3::new(DOUGH_CENTRE[0], DOUGH_CENTRE[1], 0.0);
+    let driven = drive(cell, &mut planner, &outputs.options(&target, &[], perception(), focus))?;
+    let report = &driven.report;
+    if let State::Failed { failure, held } = &report.end {
+        bail!(
+            "letter {} failed after {} actions: {failure} (holding {:?})",
+            letter.name,
+            report.actions,
+            held.map(|t| t.name())
+        );
+    }
+    let score = |p: &[Point3<f32>]| -> Result<Score> {
+        Ok(Score { chamfer_m: chamfer(p, &target)?, emd_m: emd(p, &target)?.mean_distance_m })
+    };
+    let (initial, last) = (score(&report.first_particles)?, score(&report.last_particles)?);
+    Ok(LetterRun { driven, recorded_actions, initial, last })
+}
