@@ -22,9 +22,7 @@ def emd_assignment(a: np.ndarray, b: np.ndarray) -> tuple[float, np.ndarray]:
     """Exact EMD and its matching: (mean distance, assignment (N,) int64 with a[i] matched to b[assignment[i]]).
     Use the assignment to build a differentiable loss: ((a - b[assignment]) ** 2).sum(-1).sqrt().mean()."""
     a, b = points3("a", a), points3("b", b)
-    if len(a) != len(b):
-        raise ValueError(f"exact EMD needs equal sizes, got {len(a)} and {len(b)}")
-    return _native.emd(a, b)
+    return _native.emd(a, b)  # of unequal sizes: robocook.SizeMismatch, a ValueError
 
 
 def normal_chamfer(a: np.ndarray, b: np.ndarray) -> float:

@@ -117,6 +117,23 @@ def perceive_frames(
     return _wrap(d)
 
 
+def perceive_views(
+    views: Sequence[Mapping[str, Any]],
+    *,
+    tool: str | None = None,
+    ee_pose: Sequence[float] | None = None,
+    gripper_width: float = 0.04,
+    params: Mapping[str, Any] | None = None,
+) -> Perceived:
+    """Perceives camera views as :meth:`robocook.sim.Cell.observe` returns them: dicts of ``name``, ``depth_mm``
+    (H, W) uint16, ``color`` (H, W, 3) uint8, ``intrinsics`` (fx, fy, cx, cy) and ``world_from_camera`` (4, 4)
+    float32. ``tool`` and ``ee_pose`` as for :func:`perceive_cloud`."""
+    views = [dict(v) for v in views]
+    d = _native.perceive_views(views, tool=tool, ee_pose=_pose(ee_pose), gripper_width=float(gripper_width),
+                               params_json=_params_json(params))
+    return _wrap(d)
+
+
 def read_ply(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray | None]:
     """Reads a .ply cloud: (points (N, 3) float32, colours (N, 3) float32 in [0, 1] or None)."""
     return _native.read_ply(os.fspath(path))

@@ -91,3 +91,20 @@ def test_missing_and_malformed_frames(tmp_path):
 
 def test_tools_catalogue():
     assert len(robocook.TOOLS) == 15 and "gripper_sym_rod" in robocook.TOOLS and "hook" in robocook.TOOLS
+
+
+def test_the_views_a_simulated_cell_observes_are_perceived_directly():
+    from robocook import metrics, sim
+    cell = sim.Cell(seed=0, dx=0.006, camera_size=(320, 180))
+    out = perception.perceive_views(cell.observe())
+    assert out.particles.shape == (300, 3) and out.particles.dtype == np.float32
+    # the particles lie on the dough the cameras saw: near the simulator's own particles
+    truth = cell.particles()
+    near = metrics.chamfer(out.particles, truth[np.random.default_rng(0).choice(len(truth), 300, replace=False)])
+    assert near < 0.012, near
+    views = cell.observe()
+    views[0] = {**views[0], "depth_mm": views[0]["depth_mm"].astype(np.float32)}
+    with pytest.raises(ValueError, match="uint16"):
+        perception.perceive_views(views)
+    with pytest.raises(ValueError, match="at least one"):
+        perception.perceive_views([])

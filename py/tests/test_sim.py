@@ -45,13 +45,15 @@ def test_the_cameras_see_four_views(pressed):
 
 def test_bad_input_is_a_clear_error():
     cell = sim.Cell(seed=1, dx=0.008, camera_size=(32, 18))
-    with pytest.raises(ValueError):
+    with pytest.raises(robocook.UnknownTool):
         cell.apply("knife", [0.0])
-    with pytest.raises(ValueError):
+    with pytest.raises(robocook.ParameterCountError, match="takes 3 parameters"):
+        cell.apply("press_square", [0.0])
+    with pytest.raises(robocook.ParameterOutOfBounds):
         cell.apply("press_square", [0.0, 0.0, 0.5])
-    with pytest.raises(ValueError):
+    with pytest.raises(robocook.ParameterOutOfBounds):
         cell.apply("press_square", [0.0, float("nan"), 0.01])
-    with pytest.raises(ValueError, match="no mold"):
+    with pytest.raises(robocook.NoMold, match="no mold"):
         cell.apply("hook", [])
     with pytest.raises(ValueError):
         sim.Cell(material="cheese")

@@ -21,6 +21,9 @@ use std::sync::OnceLock;
 pub const FINGERTIP_OFFSET_M: f32 = 0.1034;
 /// Turn of the hand about the flange's z axis, rad (Franka's hand is mounted at -45 degrees).
 pub const HAND_YAW_RAD: f32 = -std::f32::consts::FRAC_PI_4;
+/// How much the inner gap between the original gripper fingers' meshes exceeds the distance of the finger frames, m
+/// (the reference's `d`; 2 x 10.8 mm on the fingers' particles, taken as 2.1 cm where the cell opens the gripper).
+pub const FINGER_INNER_OFFSET_M: f32 = 0.021;
 /// Voxel size of the tool particle sampling, m.
 pub const TOOL_PARTICLE_VOXEL_M: f32 = 0.006;
 
@@ -743,8 +746,8 @@ mod tests {
             let r = pts.iter().filter(|(_, k)| *k == 1).map(|(p, _)| p.x).fold(f32::MIN, f32::max);
             l - r
         };
-        // inner gap = width + 2 * 10.8 mm with the real finger particles
-        assert!((x(0.02) - (0.02 + 0.0216)).abs() < 1e-3);
+        // inner gap = width + FINGER_INNER_OFFSET_M with the real finger particles (2 x 10.8 mm)
+        assert!((x(0.02) - (0.02 + FINGER_INNER_OFFSET_M)).abs() < 1e-3);
         assert!((x(0.04) - x(0.02) - 0.02).abs() < 1e-5);
     }
 

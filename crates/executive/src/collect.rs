@@ -27,7 +27,7 @@ pub fn act_with_tool_keyframes(
     k: usize,
 ) -> Result<Vec<Vec<Point3<f32>>>, robocook_sim::SimError> {
     let Some(tool) = cell.rigid.held() else {
-        return Err(robocook_sim::SimError::BadInput { what: "tool keyframes", reason: "no tool is held".into() });
+        return Err(robocook_sim::SimError::NoToolHeld { doing: "tool keyframes", wants: "one" });
     };
     let mut steps: Vec<Vec<Point3<f32>>> = Vec::new();
     let mut travel: Vec<f32> = Vec::new();

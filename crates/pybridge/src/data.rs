@@ -1,7 +1,8 @@
 //! Bindings of the recordings (`robocook-record`): read a run's MCAP file, or write one from
 //! Python (particles, robot states and actions on the same topics and schemas, so Foxglove and `robocook inspect`
 //! show it alike).
-use crate::{DataError, perception_err, points_arg, to_numpy};
+use crate::errors::{dataset_err, record_err};
+use crate::{points_arg, to_numpy};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::{PyOSError, PyValueError};
@@ -23,10 +24,6 @@ type ReadRun<'py> = (
 
 /// A camera image: time s, camera, `color` or `depth`, the PNG file's bytes.
 type Image<'py> = (f64, String, String, Bound<'py, pyo3::types::PyBytes>);
-
-fn record_err(e: RecordError) -> PyErr {
-    DataError::new_err(e.to_string())
-}
 
 /// A recording read back: (JSON of {counts, transitions, actions, robot, marks, cut_short}, perceived particle
 /// cloud times (K,) float64 s, the K clouds (N, 3) float32, the same two for the simulator's particles
@@ -68,7 +65,7 @@ pub fn episode_samples<'py>(
     params_json: Option<&str>,
 ) -> PyResult<Vec<Bound<'py, pyo3::types::PyDict>>> {
     use pyo3::types::PyDictMethods;
-    use robocook_record::{DatasetError, episode_samples as samples};
+    use robocook_record::episode_samples as samples;
     if !std::path::Path::new(path).is_file() {
         return Err(PyOSError::new_err(format!("{path}: no such file")));
     }
@@ -76,11 +73,7 @@ pub fn episode_samples<'py>(
         return Err(PyValueError::new_err(format!("keyframes: at least 2 (the start and the end), got {keyframes}")));
     }
     let params = crate::reference_params_with(params_json)?;
-    let got = py.detach(|| samples(std::path::Path::new(path), keyframes, &params)).map_err(|e| match e {
-        DatasetError::Record(e) => record_err(e),
-        DatasetError::Perception { source, .. } => perception_err(source),
-        other => DataError::new_err(other.to_string()),
-    })?;
+    let got = py.detach(|| samples(std::path::Path::new(path), keyframes, &params)).map_err(dataset_err)?;
     got.iter()
         .map(|s| {
             let d = pyo3::types::PyDict::new(py);
@@ -156,7 +149,7 @@ impl PyRecorder {
                 "robot: the position, quaternion and width must be finite, the quaternion non-zero",
             ));
         }
-        let tool = tool.map(ToolKind::from_name).transpose().map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let tool = tool.map(ToolKind::from_name).transpose().map_err(crate::core_err)?;
         let pose = Isometry3::from_parts(Translation3::from(ee_position), UnitQuaternion::from_quaternion(q));
         let r = RobotSnapshot { ee_pose: pose, gripper_width_m, tool };
         let t = time_arg(t_s)?;
@@ -165,7 +158,7 @@ impl PyRecorder {
 
     /// Records a planned action: the tool and its parameters.
     fn action(&mut self, tool: &str, params: Vec<f32>, t_s: f64) -> PyResult<()> {
-        let tool = ToolKind::from_name(tool).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let tool = ToolKind::from_name(tool).map_err(crate::core_err)?;
         let t = time_arg(t_s)?;
         self.record(|r| r.action(&Action { tool, params }, t))
     }

@@ -86,8 +86,7 @@ pub fn radius_graph<'py>(
     let pos: Vec<Point3<f32>> = d.iter().chain(&f).chain(&t).cloned().collect();
     let nrm: Option<Vec<Vector3<f32>>> =
         normals.map(|n| points_arg("normals", n)).transpose()?.map(|v| v.into_iter().map(|p| p.coords).collect());
-    let (flat, dim) =
-        g.edge_features(&pos, nrm.as_deref(), &groups, n_groups).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let (flat, dim) = g.edge_features(&pos, nrm.as_deref(), &groups, n_groups).map_err(crate::metric_err)?;
     let attr = PyArray1::from_vec(py, flat).reshape([g.len(), dim])?;
     let ei = g.senders.iter().chain(&g.receivers).map(|&x| x as i64).collect();
     let ei = EdgeIndex { data: ei, ptr: vec![0, g.len()], n_dough_edges: vec![g.n_dough_edges] };

@@ -1,18 +1,22 @@
 //! `robocook._native`: the Rust core seen from Python. Conversion, validation and GIL release only; no algorithms.
 //!
 //! Arrays come in as C-contiguous `(N, 3) float32` (wrong shape or dtype: `ValueError` before any work) and go out
-//! as new numpy arrays. Errors map to `robocook.RobocookError` subclasses; IO errors to the built-in `OSError`s.
+//! as new numpy arrays. Errors map to one `robocook.RobocookError` subclass per kind ([`errors`]); IO errors to the
+//! built-in `OSError`s.
 use nalgebra::Point3;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use robocook_core::{CoreError, PointCloud, ToolKind};
-use robocook_perception::{Perceived, Perception, PerceptionError, PerceptionParams, ToolState};
+use robocook_core::{PointCloud, ToolKind};
+use robocook_perception::{Perceived, Perception, PerceptionParams, ToolState};
 
 mod data;
+mod errors;
 mod graph;
 mod sim;
+
+pub(crate) use errors::{core_err, metric_err, perception_err};
 
 /// The module's own Rust allocations (scratch buffers, the arrays handed to numpy) come from mimalloc, which keeps
 /// freed memory for reuse: under glibc's allocator, each call's ~0.2 MB of buffers went back to the system when freed
@@ -20,40 +24,6 @@ mod sim;
 /// time from Python; measured with `perf stat -e page-faults`). Python's and numpy's own allocations are unaffected.
 #[global_allocator]
 static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
-pyo3::create_exception!(
-    _native,
-    RobocookError,
-    pyo3::exceptions::PyException,
-    "Base class of every RoboCook-rs error."
-);
-pyo3::create_exception!(
-    _native,
-    PerceptionFailed,
-    RobocookError,
-    "Perception could not produce the dough's particles."
-);
-pyo3::create_exception!(_native, MetricError, RobocookError, "A metric's inputs are unusable.");
-pyo3::create_exception!(_native, DataError, RobocookError, "A file or frame is malformed.");
-
-fn core_err(e: CoreError) -> PyErr {
-    match e {
-        CoreError::Io { path, source } => PyOSError::new_err(format!("{}: {source}", path.display())),
-        CoreError::UnknownTool { .. } | CoreError::Pose { .. } | CoreError::Shape { .. } => {
-            PyValueError::new_err(e.to_string())
-        }
-        other => DataError::new_err(other.to_string()),
-    }
-}
-
-fn perception_err(e: PerceptionError) -> PyErr {
-    match e {
-        PerceptionError::BadParameter { .. } | PerceptionError::LengthMismatch { .. } => {
-            PyValueError::new_err(e.to_string())
-        }
-        other => PerceptionFailed::new_err(other.to_string()),
-    }
-}
 
 /// Reads an `(N, 3)` float32 array into points, with a clear `ValueError` otherwise.
 fn points_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Point3<f32>>> {
@@ -191,6 +161,78 @@ fn perceive_frame_dir<'py>(
     result_dict(py, r.map_err(perception_err)?)
 }
 
+/// One camera view as `robocook.sim.Cell.observe()` gives it: a dict of `name`, `depth_mm` (H, W) uint16, `color`
+/// (H, W, 3) uint8, `intrinsics` (fx, fy, cx, cy) and `world_from_camera` (4, 4) float32.
+fn view_arg(i: usize, d: &Bound<'_, PyDict>) -> PyResult<robocook_core::frame::CameraView> {
+    use numpy::{PyReadonlyArray2, PyReadonlyArray3};
+    let bad = |what: &str| PyValueError::new_err(format!("views[{i}]: {what}"));
+    let item = |k: &str| d.get_item(k)?.ok_or_else(|| bad(&format!("no '{k}'")));
+    let name: String = item("name")?.extract().map_err(|_| bad("'name' must be a string"))?;
+    let depth: PyReadonlyArray2<'_, u16> =
+        item("depth_mm")?.extract().map_err(|_| bad("'depth_mm' must be an (H, W) uint16 array"))?;
+    let color: PyReadonlyArray3<'_, u8> =
+        item("color")?.extract().map_err(|_| bad("'color' must be an (H, W, 3) uint8 array"))?;
+    let (fx, fy, cx, cy): (f32, f32, f32, f32) =
+        item("intrinsics")?.extract().map_err(|_| bad("'intrinsics' must be (fx, fy, cx, cy)"))?;
+    let pose: PyReadonlyArray2<'_, f32> =
+        item("world_from_camera")?.extract().map_err(|_| bad("'world_from_camera' must be a (4, 4) float32 array"))?;
+    let (h, w) = (depth.shape()[0], depth.shape()[1]);
+    if color.shape() != [h, w, 3] || pose.shape() != [4, 4] {
+        return Err(bad(&format!(
+            "depth {:?}, colour {:?} and pose {:?}: expected (H, W), (H, W, 3) and (4, 4)",
+            depth.shape(),
+            color.shape(),
+            pose.shape()
+        )));
+    }
+    let m = pose.as_array();
+    let rot = nalgebra::Matrix3::from_fn(|r, c| m[[r, c]]);
+    if !m.iter().all(|v| v.is_finite()) || (rot.transpose() * rot - nalgebra::Matrix3::identity()).norm() > 1e-3 {
+        return Err(bad("'world_from_camera' is not a rigid transform"));
+    }
+    let rotation = nalgebra::UnitQuaternion::from_matrix(&rot);
+    let translation = nalgebra::Translation3::new(m[[0, 3]], m[[1, 3]], m[[2, 3]]);
+    Ok(robocook_core::frame::CameraView {
+        name,
+        intrinsics: robocook_core::frame::CameraIntrinsics { width: w as u32, height: h as u32, fx, fy, cx, cy },
+        world_from_camera: nalgebra::Isometry3::from_parts(translation, rotation),
+        depth_mm: depth.as_array().iter().copied().collect(),
+        color: color
+            .as_array()
+            .as_standard_layout()
+            .as_slice()
+            .expect("standard layout")
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect(),
+    })
+}
+
+/// Perceives camera views given as Python dicts (those `robocook.sim.Cell.observe()` returns).
+#[pyfunction]
+#[pyo3(signature = (views, *, tool=None, ee_pose=None, gripper_width=0.04, params_json=None))]
+fn perceive_views<'py>(
+    py: Python<'py>,
+    views: Vec<Bound<'py, PyDict>>,
+    tool: Option<&str>,
+    ee_pose: Option<Vec<f32>>,
+    gripper_width: f32,
+    params_json: Option<&str>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let params = params_arg(params_json)?;
+    let (tool, hint) = tool_arg(tool, ee_pose, gripper_width)?;
+    if views.is_empty() {
+        return Err(PyValueError::new_err("views: at least one camera view"));
+    }
+    let views = views.iter().enumerate().map(|(i, d)| view_arg(i, d)).collect::<PyResult<Vec<_>>>()?;
+    let r = py.detach(|| {
+        let mut p = Perception::new(params)?;
+        p.set_tool_hint(hint);
+        p.perceive_views(&views, tool.as_ref())
+    });
+    result_dict(py, r.map_err(perception_err)?)
+}
+
 /// Reads a `.ply` cloud: (points (N, 3) float32, colours (N, 3) float32 in [0, 1] or None).
 /// (points, colours or None) as numpy arrays.
 type PlyArrays<'py> = (Bound<'py, PyArray2<f32>>, Option<Bound<'py, PyArray2<f32>>>);
@@ -203,16 +245,6 @@ fn read_ply<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<PlyArray
         None => None,
     };
     Ok((to_numpy(py, &c.points)?, cols))
-}
-
-fn metric_err(e: robocook_graph::GraphError) -> PyErr {
-    match e {
-        robocook_graph::GraphError::SizeMismatch { .. }
-        | robocook_graph::GraphError::NotPositive { .. }
-        | robocook_graph::GraphError::LengthMismatch { .. }
-        | robocook_graph::GraphError::OutOfRange { .. } => PyValueError::new_err(e.to_string()),
-        other => MetricError::new_err(other.to_string()),
-    }
 }
 
 /// Chamfer distance (mean nearest distance both ways, summed), m.
@@ -272,13 +304,11 @@ fn reference_perception_params_json() -> String {
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    let py = m.py();
-    m.add("RobocookError", py.get_type::<RobocookError>())?;
-    m.add("PerceptionFailed", py.get_type::<PerceptionFailed>())?;
-    m.add("MetricError", py.get_type::<MetricError>())?;
-    m.add("DataError", py.get_type::<DataError>())?;
+    errors::register(m)?;
+    m.add_function(wrap_pyfunction!(errors::_error_example, m)?)?;
     m.add_function(wrap_pyfunction!(perceive_cloud, m)?)?;
     m.add_function(wrap_pyfunction!(perceive_frame_dir, m)?)?;
+    m.add_function(wrap_pyfunction!(perceive_views, m)?)?;
     m.add_function(wrap_pyfunction!(read_ply, m)?)?;
     m.add_function(wrap_pyfunction!(chamfer, m)?)?;
     m.add_function(wrap_pyfunction!(emd, m)?)?;

@@ -3,22 +3,12 @@
 use crate::to_numpy;
 use nalgebra::Point3;
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use robocook_core::ToolKind;
 use robocook_sim::{Material, SimError};
 
-pyo3::create_exception!(_native, SimFailed, crate::RobocookError, "The simulated cell refused or failed an action.");
-
-fn sim_err(e: SimError) -> PyErr {
-    match e {
-        SimError::BadInput { .. } | SimError::UnknownMaterial(_) | SimError::BadMaterial { .. } => {
-            PyValueError::new_err(e.to_string())
-        }
-        other => SimFailed::new_err(other.to_string()),
-    }
-}
+use crate::errors::sim_err;
 
 /// The simulated cell: the Panda, the tool rack, the dough (MPM) and the four cameras.
 #[pyclass(module = "robocook._native")]
@@ -124,9 +114,9 @@ impl SimCell {
     /// parameterises the tool's action, and keeps holding it. Returns the 15 keyframes' particles, (15, N, 3)
     /// float32. The GIL is released while the cell steps.
     fn apply<'py>(&mut self, py: Python<'py>, tool: &str, params: Vec<f32>) -> PyResult<Bound<'py, PyArray3<f32>>> {
-        let kind = ToolKind::from_name(tool).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let kind = ToolKind::from_name(tool).map_err(crate::core_err)?;
         if !robocook_sim::cell::is_simulated(kind) {
-            return Err(SimFailed::new_err(robocook_sim::cell::not_simulated(kind)));
+            return Err(sim_err(SimError::NotSimulated { tool: kind }));
         }
         // everything checkable before the arm moves: nothing is fetched for an action that cannot run
         self.cell.can_act(kind, &params).map_err(sim_err)?;
@@ -177,7 +167,6 @@ impl SimCell {
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add("SimFailed", m.py().get_type::<SimFailed>())?;
     m.add_class::<SimCell>()?;
     Ok(())
 }

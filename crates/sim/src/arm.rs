@@ -93,7 +93,7 @@ pub struct Panda {
 }
 
 fn urdf_err(reason: impl Into<String>) -> SimError {
-    SimError::BadInput { what: "robot description", reason: reason.into() }
+    SimError::Asset { what: "robot description", reason: reason.into() }
 }
 
 fn pose_of(o: &urdf_rs::Pose) -> Isometry3<f64> {

@@ -38,8 +38,6 @@ pub const GRIP_TIP_M: f32 = 0.002;
 /// particle (mean) from the slower one's, a Chamfer distance of 0.5 mm, and the real-data check's R1 / O1 moved
 /// from 4.77 / 6.77 mm to 4.73 / 6.65 mm.
 pub const GRIP_SPEED: f32 = 0.1;
-/// The inner gap between the original finger meshes exceeds the finger frames' distance by about this, m.
-const FINGER_INNER_OFFSET_M: f32 = 0.021;
 /// How near the dough a collider must come for the dough to be simulated, m.
 pub const CONTACT_MARGIN_M: f32 = 0.005;
 /// The MPM cell sizes a [`Cell`] accepts, m.
@@ -240,13 +238,12 @@ impl Cell {
         check_dx(dough.grid().dx)?;
         let (w, h) = camera_size;
         if !CAMERA_SIDE_RANGE.contains(&w) || !CAMERA_SIDE_RANGE.contains(&h) {
-            return Err(SimError::BadInput {
-                what: "cell",
-                reason: format!(
-                    "camera size {w}x{h}: each side must be {} to {} px",
-                    CAMERA_SIDE_RANGE.start(),
-                    CAMERA_SIDE_RANGE.end()
-                ),
+            let side = if CAMERA_SIDE_RANGE.contains(&w) { h } else { w };
+            return Err(SimError::SettingOutOfRange {
+                what: "camera side (px)",
+                value: side as f32,
+                lo: *CAMERA_SIDE_RANGE.start() as f32,
+                hi: *CAMERA_SIDE_RANGE.end() as f32,
             });
         }
         dough.bodies.clear();
@@ -397,10 +394,7 @@ impl Cell {
         match self.rigid.held() {
             Some(t) if t == tool => return Ok(()),
             Some(t) => {
-                return Err(SimError::BadInput {
-                    what: "fetch",
-                    reason: format!("holding {}: return it before fetching {}", t.name(), tool.name()),
-                });
+                return Err(SimError::AlreadyHolding { doing: "fetch", held: t });
             }
             None => {}
         }
@@ -468,7 +462,7 @@ impl Cell {
         let yaw = match tool {
             ToolKind::CutterPlanar => std::f32::consts::FRAC_PI_2,
             ToolKind::CutterCircular => 0.0,
-            _ => return Err(SimError::BadInput { what: "cut", reason: not_simulated(tool) }),
+            _ => return Err(SimError::NotSimulated { tool }),
         };
         let at = [centre.x + params[0], centre.y + params[1]];
         let record = self.plunge(tool, params, at, KNIFE_EDGE_CLEARANCE_M, yaw, each)?;
@@ -487,15 +481,12 @@ impl Cell {
     /// Clears away the scraps of the last cut ([`CutMark`]): the dough on the knife's near side, or outside the
     /// circle cutter's ring, and any crumb not joined to the piece. In the real cell a person does this between the
     /// robot's stages (the real dumpling's cloud after the knife holds the cut piece alone:
-    /// `shared/data/robocook-real/dumpling/001_cutter_planar`).
+    /// `assets/robocook-real/dumpling/001_cutter_planar`).
     /// The piece is left as it lies. Refused: no cut since the last clearing, or nothing left of the dough. Returns
     /// how many particles went.
     pub fn clear_scraps(&mut self) -> Result<usize, SimError> {
         let Some(cut) = self.last_cut else {
-            return Err(SimError::BadInput {
-                what: "clear scraps",
-                reason: "nothing was cut since the last clearing".into(),
-            });
+            return Err(SimError::NothingCut);
         };
         // the scraps beyond the cut, and the crumbs the blade threw about (what is not joined to the piece)
         let link = 1.5 * self.dough.particle_volume().cbrt();
@@ -555,11 +546,11 @@ impl Cell {
     pub fn push(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
         let (tool, centre, bottom) = self.ready_for("push", &[ToolCategory::Planar], "the pusher", params)?;
         if tool != ToolKind::Pusher {
-            return Err(SimError::BadInput { what: "push", reason: format!("{} is not the pusher", tool.name()) });
+            return Err(SimError::WrongTool { doing: "push", held: tool, wants: "the pusher" });
         }
         let way = Vector3::new(params[0], params[1], 0.0);
         let Some(dir) = way.try_normalize(0.5 * MIN_PUSH_M) else {
-            return Err(SimError::BadInput { what: "push", reason: format!("a push shorter than {MIN_PUSH_M} m") });
+            return Err(SimError::PushTooShort { length_m: way.norm(), min_m: MIN_PUSH_M });
         };
         // the plate's normal (tool y, world (sin yaw, -cos yaw) once the tool points down) along the way; the plate
         // is the same either side, so the turn nearer the arm's comfortable wrist angle
@@ -611,7 +602,7 @@ impl Cell {
     pub fn carry(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
         let (tool, _, _) = self.ready_for("carry", &[ToolCategory::Planar], "a spatula", params)?;
         let Some(blade) = spatula_blade(tool) else {
-            return Err(SimError::BadInput { what: "carry", reason: format!("{} is not a spatula", tool.name()) });
+            return Err(SimError::WrongTool { doing: "carry", held: tool, wants: "a spatula" });
         };
         // what it carries: the reference's large spatula the filling, when there is one; else the dough
         let start = self.dough.filling_start();
@@ -766,8 +757,10 @@ impl Cell {
     /// [`MOLD_PRESS_S`] (the rims press the skin's edge), opens it again twice as fast, lets go and lifts. The dough
     /// feels both halves throughout. 15 keyframes: 8 closing, 1 pressed, 6 opening.
     pub fn close_mold(&mut self, mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
-        if self.rigid.held() != Some(ToolKind::Hook) {
-            return Err(SimError::BadInput { what: "hook", reason: "the hook is not held: fetch it first".into() });
+        match self.rigid.held() {
+            Some(ToolKind::Hook) => {}
+            Some(held) => return Err(SimError::WrongTool { doing: "hook", held, wants: "the hook" }),
+            None => return Err(SimError::NoToolHeld { doing: "hook", wants: "the hook" }),
         }
         self.can_act(ToolKind::Hook, &[])?;
         // the tool frame, pointing down, its hooked end along world x, with its grip point at `grip`
@@ -815,22 +808,12 @@ impl Cell {
         let (extent, _, _) = self.dough_extent();
         self.check(tool, params, extent)?;
         if !is_simulated(tool) {
-            return Err(SimError::BadInput { what: "act", reason: not_simulated(tool) });
+            return Err(SimError::NotSimulated { tool });
         }
         if tool == ToolKind::Hook {
             match self.rigid.mold_angle() {
-                None => {
-                    return Err(SimError::BadInput {
-                        what: "hook",
-                        reason: "there is no mold on the table (place it first)".into(),
-                    });
-                }
-                Some(a) if a > 1e-3 => {
-                    return Err(SimError::BadInput {
-                        what: "hook",
-                        reason: format!("the mold is not open (its lid is turned {a:.3} rad)"),
-                    });
-                }
+                None => return Err(SimError::NoMold { doing: "hook" }),
+                Some(a) if a > 1e-3 => return Err(SimError::MoldNotOpen { angle_rad: a }),
                 _ => {}
             }
         }
@@ -910,7 +893,8 @@ impl Cell {
         // open wide enough to clear the dough along the closing direction (the inner gap is about width + 2.1 cm)
         let axis = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
         let reach = self.dough.dough_positions().iter().map(|p| ((p - c).dot(&axis)).abs()).fold(0.0f32, f32::max);
-        let open = (2.0 * (reach + APPROACH_M) - FINGER_INNER_OFFSET_M).clamp(d, crate::rigid::OPEN_WIDTH_M);
+        let open = (2.0 * (reach + APPROACH_M) - robocook_core::tool::FINGER_INNER_OFFSET_M)
+            .clamp(d, crate::rigid::OPEN_WIDTH_M);
         let top = self.dough.dough_positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
         self.travel(&at(SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
         self.squeeze(open, TRAVEL_SPEED, |_, _| ())?;
@@ -993,10 +977,7 @@ impl Cell {
     /// Other tools are refused
     /// ([`is_simulated`]).
     pub fn act(&mut self, params: &[f32], each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
-        let tool = self
-            .rigid
-            .held()
-            .ok_or_else(|| SimError::BadInput { what: "act", reason: "no tool is held: fetch one first".into() })?;
+        let tool = self.rigid.held().ok_or(SimError::NoToolHeld { doing: "act", wants: "one" })?;
         match tool.category() {
             ToolCategory::Press | ToolCategory::Punch => self.press(params, each),
             ToolCategory::Gripper => self.grip(params, each),
@@ -1008,7 +989,7 @@ impl Cell {
                 check_count(tool, params)?;
                 self.close_mold(each)
             }
-            _ => Err(SimError::BadInput { what: "act", reason: not_simulated(tool) }),
+            _ => Err(SimError::NotSimulated { tool }),
         }
     }
 
@@ -1018,15 +999,12 @@ impl Cell {
         &self,
         what: &'static str,
         categories: &[ToolCategory],
-        kind: &str,
+        kind: &'static str,
         params: &[f32],
     ) -> Result<(ToolKind, Vector3<f32>, f32), SimError> {
-        let tool = self
-            .rigid
-            .held()
-            .ok_or_else(|| SimError::BadInput { what, reason: format!("no tool is held: fetch {kind} first") })?;
+        let tool = self.rigid.held().ok_or(SimError::NoToolHeld { doing: what, wants: kind })?;
         if !categories.contains(&tool.category()) {
-            return Err(SimError::BadInput { what, reason: format!("{} is not {kind}", tool.name()) });
+            return Err(SimError::WrongTool { doing: what, held: tool, wants: kind });
         }
         let (extent, centre, bottom) = self.dough_extent();
         self.check(tool, params, extent)?;
@@ -1195,7 +1173,6 @@ pub const PERCEPTION_TOLERANCE_M: f32 = 0.002;
 pub fn check_params(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Result<(), SimError> {
     use robocook_core::tool::ParamBound;
     let space = &tool_spec(tool).action_space;
-    let bad = |reason: String| SimError::BadInput { what: "action parameters", reason };
     check_count(tool, params)?;
     let t = PERCEPTION_TOLERANCE_M;
     let bounds = space.bounds(dough).into_iter().zip(&space.params).map(|([lo, hi], spec)| match spec.bound {
@@ -1208,16 +1185,18 @@ pub fn check_params(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Resul
     });
     for ((v, spec), [lo, hi]) in params.iter().zip(&space.params).zip(bounds) {
         if !v.is_finite() || *v < lo - 1e-6 || *v > hi + 1e-6 {
-            return Err(bad(format!(
-                "{} = {v} {} is outside [{lo:.4}, {hi:.4}] for {}",
-                spec.name,
-                spec.unit,
-                tool.name()
-            )));
+            return Err(SimError::ParamOutOfBounds {
+                tool,
+                name: spec.name,
+                value: *v,
+                lo,
+                hi,
+                bounds: crate::Bounds::Planner,
+            });
         }
     }
     if tool == ToolKind::Pusher && params[0].hypot(params[1]) < MIN_PUSH_M {
-        return Err(bad(format!("a push of ({}, {}) m moves nothing: at least {MIN_PUSH_M} m", params[0], params[1])));
+        return Err(SimError::PushTooShort { length_m: params[0].hypot(params[1]), min_m: MIN_PUSH_M });
     }
     Ok(())
 }
@@ -1248,11 +1227,7 @@ pub fn is_simulated(tool: ToolKind) -> bool {
 
 /// Why `tool`'s action cannot run in the cell.
 pub fn not_simulated(tool: ToolKind) -> String {
-    format!(
-        "{} is not simulated in the cell yet (so far: grippers, presses, punches, rollers, the knife, the circle cutter, \
-         the pusher, the spatulas, the hook)",
-        tool.name()
-    )
+    SimError::NotSimulated { tool }.to_string()
 }
 
 /// The parameter count of `tool`'s action.
@@ -1261,9 +1236,8 @@ fn check_count(tool: ToolKind, params: &[f32]) -> Result<(), SimError> {
     if params.len() == space.params.len() {
         return Ok(());
     }
-    let names: Vec<&str> = space.params.iter().map(|p| p.name).collect();
-    let reason = format!("{} takes {} parameters {names:?}, got {}", tool.name(), names.len(), params.len());
-    Err(SimError::BadInput { what: "action parameters", reason })
+    let names = space.params.iter().map(|p| p.name).collect();
+    Err(SimError::ParamCount { tool, names, got: params.len() })
 }
 
 /// `yaw` plus a whole number of half turns, in [-pi/2, pi/2): for tools that look the same turned by half a turn,
@@ -1321,8 +1295,7 @@ pub fn check_dx(dx: f32) -> Result<(), SimError> {
     if DX_RANGE_M.contains(&dx) {
         return Ok(());
     }
-    let reason = format!("dx must be between {} and {} m, got {dx}", DX_RANGE_M.start(), DX_RANGE_M.end());
-    Err(SimError::BadInput { what: "cell", reason })
+    Err(SimError::SettingOutOfRange { what: "dx (m)", value: dx, lo: *DX_RANGE_M.start(), hi: *DX_RANGE_M.end() })
 }
 
 /// A roller's radius and a point of its axis in the tool frame: its mesh is a cylinder along the tool's x, its lowest
@@ -1340,17 +1313,21 @@ fn roller_axis(tool: ToolKind) -> (f32, nalgebra::Point3<f32>) {
 /// distance from 0 (closed) to fully open; a press's, punch's or roller's tip from the dough's lowest point up to
 /// its top.
 pub fn check_robot_limits(tool: ToolKind, params: &[f32], dough: DoughExtent) -> Result<(), SimError> {
-    let bad = |reason: String| SimError::BadInput { what: "action parameters", reason };
     check_count(tool, params)?;
-    if let Some(v) = params.iter().find(|v| !v.is_finite()) {
-        return Err(bad(format!("a parameter of {} is {v}", tool.name())));
+    let space = &tool_spec(tool).action_space;
+    let out = |name: &'static str, value: f32, lo: f32, hi: f32| SimError::ParamOutOfBounds {
+        tool,
+        name,
+        value,
+        lo,
+        hi,
+        bounds: crate::Bounds::Robot,
+    };
+    if let Some((v, spec)) = params.iter().zip(&space.params).find(|(v, _)| !v.is_finite()) {
+        return Err(out(spec.name, *v, f32::NEG_INFINITY, f32::INFINITY));
     }
-    let within = |name: &str, v: f32, lo: f32, hi: f32| {
-        if v < lo - 1e-6 || v > hi + 1e-6 {
-            Err(bad(format!("{name} = {v} is outside what {} can do: [{lo:.4}, {hi:.4}]", tool.name())))
-        } else {
-            Ok(())
-        }
+    let within = |name: &'static str, v: f32, lo: f32, hi: f32| {
+        if v < lo - 1e-6 || v > hi + 1e-6 { Err(out(name, v, lo, hi)) } else { Ok(()) }
     };
     let reach = 0.05;
     match tool.category() {
@@ -1500,28 +1477,51 @@ impl WithZ for Isometry3<f32> {
 mod tests {
     use super::*;
 
+    /// The refusal of the parameter `$name` by the planner's bounds, or by the robot's.
+    macro_rules! out_of_bounds {
+        ($name:literal) => {
+            SimError::ParamOutOfBounds { name: $name, bounds: crate::Bounds::Planner, .. }
+        };
+    }
+    macro_rules! robot_bound {
+        ($name:literal) => {
+            SimError::ParamOutOfBounds { name: $name, bounds: crate::Bounds::Robot, .. }
+        };
+    }
+
     #[test]
     fn bad_actions_are_refused_before_anything_moves() {
         let mut cell = Cell::new(Material::builtin("dough").unwrap(), 0.008, 0, (64, 36)).unwrap();
         let q0 = cell.configuration();
-        assert!(cell.press(&[0.0, 0.0, 0.01], |_, _| ()).is_err(), "no tool held");
+        assert!(matches!(cell.press(&[0.0, 0.0, 0.01], |_, _| ()), Err(SimError::NoToolHeld { .. })), "no tool held");
         cell.rigid = RigidCell::new().unwrap();
         let (ext, _, _) = cell.dough_extent();
-        assert!(check_params(ToolKind::PressSquare, &[0.0, 0.0], ext).is_err(), "too few");
-        assert!(check_params(ToolKind::PressSquare, &[0.5, 0.0, 0.01], ext).is_err(), "x out of bounds");
-        assert!(check_params(ToolKind::PressSquare, &[0.0, f32::NAN, 0.01], ext).is_err());
+        assert!(
+            matches!(check_params(ToolKind::PressSquare, &[0.0, 0.0], ext), Err(SimError::ParamCount { got: 2, .. })),
+            "too few"
+        );
+        assert!(matches!(check_params(ToolKind::PressSquare, &[0.5, 0.0, 0.01], ext), Err(out_of_bounds!("x"))));
+        assert!(matches!(check_params(ToolKind::PressSquare, &[0.0, f32::NAN, 0.01], ext), Err(out_of_bounds!("y"))));
         assert!(check_params(ToolKind::PressSquare, &[0.0, 0.0, 0.01], ext).is_ok());
-        assert!(check_params(ToolKind::PressSquare, &[0.0, 0.0, -0.001], ext).is_err(), "into the table");
+        assert!(matches!(check_params(ToolKind::PressSquare, &[0.0, 0.0, -0.001], ext), Err(out_of_bounds!("z"))));
         // the bounds that depend on the dough's size take what a planner may perceive off it, no more
         let t = PERCEPTION_TOLERANCE_M;
         let roll = |z: f32| check_params(ToolKind::RollerLarge, &[0.0, 0.0, z, 0.0], ext);
-        assert!(roll(0.5 * ext.height_m - 0.5 * t).is_ok() && roll(0.5 * ext.height_m - 1.5 * t).is_err());
-        assert!(roll(ext.height_m + 0.5 * t).is_ok() && roll(ext.height_m + 1.5 * t).is_err());
+        assert!(
+            roll(0.5 * ext.height_m - 0.5 * t).is_ok()
+                && matches!(roll(0.5 * ext.height_m - 1.5 * t), Err(out_of_bounds!("z")))
+        );
+        assert!(
+            roll(ext.height_m + 0.5 * t).is_ok() && matches!(roll(ext.height_m + 1.5 * t), Err(out_of_bounds!("z")))
+        );
         let r = |r: f32| check_params(ToolKind::GripperSymPlane, &[r, 0.0, 0.01], ext);
-        assert!(r(ext.half_min_xy_m + 0.5 * t).is_ok() && r(ext.half_min_xy_m + 1.5 * t).is_err());
+        assert!(
+            r(ext.half_min_xy_m + 0.5 * t).is_ok()
+                && matches!(r(ext.half_min_xy_m + 1.5 * t), Err(out_of_bounds!("r")))
+        );
         // a fixed bound is held exactly: the press's x, the gripper's widest
-        assert!(check_params(ToolKind::PressSquare, &[0.0301, 0.0, 0.01], ext).is_err());
-        assert!(check_params(ToolKind::GripperSymPlane, &[0.0, 0.0, 0.0401], ext).is_err());
+        assert!(matches!(check_params(ToolKind::PressSquare, &[0.0301, 0.0, 0.01], ext), Err(out_of_bounds!("x"))));
+        assert!(matches!(check_params(ToolKind::GripperSymPlane, &[0.0, 0.0, 0.0401], ext), Err(out_of_bounds!("d"))));
         assert_eq!(cell.configuration(), q0);
     }
 
@@ -1571,14 +1571,26 @@ mod tests {
         for (tool, p) in
             [(ToolKind::GripperSymRod, [0.017, -0.15, 0.0]), (ToolKind::GripperSymPlane, [0.0, 0.0, 0.036])]
         {
-            assert!(check_params(tool, &p, ext).is_err(), "outside the planner's bounds");
+            assert!(
+                matches!(
+                    check_params(tool, &p, ext),
+                    Err(SimError::ParamOutOfBounds { bounds: crate::Bounds::Planner, .. })
+                ),
+                "outside the planner's bounds"
+            );
             assert!(check_robot_limits(tool, &p, ext).is_ok());
         }
-        assert!(check_robot_limits(ToolKind::GripperSymRod, &[0.0, 0.0, 0.2], ext).is_err(), "wider than open");
-        assert!(check_robot_limits(ToolKind::GripperSymRod, &[0.0, 0.0, -0.01], ext).is_err());
-        assert!(check_robot_limits(ToolKind::PunchCircle, &[0.0, 0.0, -0.001], ext).is_err(), "into the table");
-        assert!(check_robot_limits(ToolKind::PunchCircle, &[0.3, 0.0, 0.005], ext).is_err(), "off the dough");
-        assert!(check_robot_limits(ToolKind::PunchCircle, &[0.0, f32::INFINITY, 0.005], ext).is_err());
-        assert!(check_robot_limits(ToolKind::PunchCircle, &[0.0, 0.0], ext).is_err());
+        assert!(matches!(check_robot_limits(ToolKind::GripperSymRod, &[0.0, 0.0, 0.2], ext), Err(robot_bound!("d"))));
+        assert!(matches!(check_robot_limits(ToolKind::GripperSymRod, &[0.0, 0.0, -0.01], ext), Err(robot_bound!("d"))));
+        assert!(matches!(check_robot_limits(ToolKind::PunchCircle, &[0.0, 0.0, -0.001], ext), Err(robot_bound!("z"))));
+        assert!(matches!(check_robot_limits(ToolKind::PunchCircle, &[0.3, 0.0, 0.005], ext), Err(robot_bound!("x"))));
+        assert!(matches!(
+            check_robot_limits(ToolKind::PunchCircle, &[0.0, f32::INFINITY, 0.005], ext),
+            Err(robot_bound!("y"))
+        ));
+        assert!(matches!(
+            check_robot_limits(ToolKind::PunchCircle, &[0.0, 0.0], ext),
+            Err(SimError::ParamCount { .. })
+        ));
     }
 }

@@ -18,6 +18,7 @@ pub mod boundary;
 pub mod camera;
 pub mod cell;
 pub mod dough;
+pub mod error;
 pub mod material;
 pub mod mpm;
 pub mod rigid;
@@ -26,5 +27,6 @@ pub mod surface;
 pub mod svd3;
 
 pub use boundary::{RigidBoundary, Table};
+pub use error::{Bounds, SimError};
 pub use material::Material;
-pub use mpm::{Blade, BladeShape, Grid, Mpm, MpmParams, SimError};
+pub use mpm::{Blade, BladeShape, Grid, Mpm, MpmParams};

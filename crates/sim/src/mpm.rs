@@ -12,57 +12,10 @@
 //! 3. grid: momentum to velocity, gravity, the table, the bodies, the walls, over the box the particles occupy only;
 //! 4. grid to particle: new velocities, affine matrices and positions.
 use crate::boundary::{RigidBoundary, Table};
+use crate::error::SimError;
 use crate::material::Material;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
-
-/// What can go wrong in the simulation.
-#[derive(Debug, thiserror::Error)]
-pub enum SimError {
-    /// A material file that cannot be read or parsed (an unknown key included).
-    #[error("material file {path}: {reason}")]
-    MaterialFile {
-        /// The file.
-        path: String,
-        /// Why.
-        reason: String,
-    },
-    /// A material value out of range.
-    #[error("material {name}: {what} = {value} is out of range ({range})")]
-    BadMaterial {
-        /// The material.
-        name: String,
-        /// The key.
-        what: &'static str,
-        /// Its value.
-        value: f32,
-        /// The allowed range.
-        range: &'static str,
-    },
-    /// A material name that is not shipped.
-    #[error("unknown material {0:?} (shipped: dough, play_doh, air_dry_clay, model_foam; or the path of a TOML file)")]
-    UnknownMaterial(String),
-    /// A pose the arm cannot reach within its joint limits.
-    #[error(
-        "unreachable pose: the flange at {target} is out of the arm's reach within its joint limits (best try off by {position_error_m} m, {rotation_error_rad} rad)"
-    )]
-    Unreachable {
-        /// The target's position.
-        target: String,
-        /// The best attempt's position error, m.
-        position_error_m: f32,
-        /// The best attempt's rotation error, rad.
-        rotation_error_rad: f32,
-    },
-    /// Other bad input: empty or non-finite particles, bad settings.
-    #[error("{what}: {reason}")]
-    BadInput {
-        /// What was wrong.
-        what: &'static str,
-        /// Why.
-        reason: String,
-    },
-}
 
 fn bad(what: &'static str, reason: impl Into<String>) -> SimError {
     SimError::BadInput { what, reason: reason.into() }

@@ -123,7 +123,7 @@ impl RigidCell {
             -0.02,
         )));
         let robot = urdf_rs::read_from_string(arm::PANDA_URDF)
-            .map_err(|e| SimError::BadInput { what: "robot description", reason: e.to_string() })?;
+            .map_err(|e| SimError::Asset { what: "robot description", reason: e.to_string() })?;
         let options = rapier3d_urdf::UrdfLoaderOptions {
             rigid_body_blueprint: RigidBodyBuilder::kinematic_position_based(),
             squeeze_empty_fixed_links: false,
@@ -145,7 +145,7 @@ impl RigidCell {
             .links
             .iter()
             .map(|l| {
-                by_name.iter().find(|(n, _)| *n == l.name).map(|(_, h)| *h).ok_or_else(|| SimError::BadInput {
+                by_name.iter().find(|(n, _)| *n == l.name).map(|(_, h)| *h).ok_or_else(|| SimError::Asset {
                     what: "robot description",
                     reason: format!("rapier has no body for {}", l.name),
                 })
@@ -167,7 +167,7 @@ impl RigidCell {
                 )
                 .ok()
                 .or_else(|| ColliderBuilder::convex_hull(&vertices))
-                .ok_or_else(|| SimError::BadInput {
+                .ok_or_else(|| SimError::Asset {
                     what: "tool mesh",
                     reason: format!("{}: part {} has no usable mesh", kind.name(), part.name),
                 })?;
@@ -431,7 +431,7 @@ impl RigidCell {
                 mesh.indices.clone(),
                 TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES,
             )
-            .map_err(|e| SimError::BadInput { what: "mold mesh", reason: format!("{name}: {e}") })?;
+            .map_err(|e| SimError::Asset { what: "mold mesh", reason: format!("{name}: {e}") })?;
             self.world.colliders.insert_with_parent(collider.density(0.0), handle, &mut self.world.bodies);
             Ok(handle)
         };
@@ -475,8 +475,13 @@ impl RigidCell {
     /// without the hook held, or with the hook's grip point more than [`HOOK_TOLERANCE_M`] from the handle.
     pub fn hook_mold(&mut self) -> Result<(), SimError> {
         let bad = |reason: String| SimError::BadInput { what: "hook", reason };
-        let Some(mold) = self.mold else { return Err(bad("there is no mold on the table".into())) };
-        let Some(grip) = self.hook_grip() else { return Err(bad("the hook is not held".into())) };
+        let Some(mold) = self.mold else { return Err(SimError::NoMold { doing: "hook" }) };
+        let Some(grip) = self.hook_grip() else {
+            return Err(match self.held() {
+                Some(held) => SimError::WrongTool { doing: "hook", held, wants: "the hook" },
+                None => SimError::NoToolHeld { doing: "hook", wants: "the hook" },
+            });
+        };
         let handle = Self::handle_at(mold.angle);
         let off = (grip - handle).norm();
         if off > HOOK_TOLERANCE_M {
@@ -518,8 +523,8 @@ impl RigidCell {
     /// no tool's connector is at the fingertip.
     pub fn grasp(&mut self) -> Result<ToolKind, SimError> {
         let bad = |reason: String| SimError::BadInput { what: "grasp", reason };
-        if let Some(t) = self.held() {
-            return Err(bad(format!("already holding {}", t.name())));
+        if let Some(held) = self.held() {
+            return Err(SimError::AlreadyHolding { doing: "grasp", held });
         }
         let Some(i) = self.tool_at_fingertip() else {
             let p = self.fingertip().translation.vector;
@@ -543,7 +548,9 @@ impl RigidCell {
     /// is held or the tool is not at its slot (it would fall).
     pub fn release(&mut self) -> Result<ToolKind, SimError> {
         let bad = |reason: String| SimError::BadInput { what: "release", reason };
-        let Some(i) = self.held else { return Err(bad("nothing is held".into())) };
+        let Some(i) = self.held else {
+            return Err(SimError::NoToolHeld { doing: "release", wants: "the tool to release" });
+        };
         if self.mold_hooked() {
             return Err(bad("the hook still has the mold's handle".into()));
         }
@@ -675,8 +682,8 @@ mod tests {
         let t = cell.tool_pose(kind);
         assert!((t.translation.vector - over.translation.vector).norm() < 2e-4, "{}", t.translation.vector);
         // another tool cannot be taken, and this one cannot be left here
-        assert!(cell.grasp().is_err());
-        assert!(cell.release().is_err());
+        assert!(matches!(cell.grasp(), Err(SimError::AlreadyHolding { held, .. }) if held == kind));
+        assert!(matches!(cell.release(), Err(SimError::BadInput { what: "release", .. })), "not at its slot");
         assert_eq!(cell.held(), Some(kind));
         // back to its slot and released there
         cell.move_flange_along(&above(&flange_for(&slot), 0.1), speed, dt, |_| ()).unwrap();
@@ -684,7 +691,7 @@ mod tests {
         assert_eq!(cell.release().unwrap(), kind);
         assert_eq!(cell.held(), None);
         assert_eq!(cell.tool_pose(kind), slot);
-        assert!(cell.release().is_err());
+        assert!(matches!(cell.release(), Err(SimError::NoToolHeld { .. })));
     }
 
     #[test]
@@ -693,13 +700,20 @@ mod tests {
         let q0 = cell.configuration();
         let mut fast = q0;
         fast[0] += 0.5;
-        assert!(cell.move_arm(fast, OPEN_WIDTH_M, 0.01).is_err(), "50 rad/s");
+        let motion = |r: Result<(), SimError>| matches!(r, Err(SimError::BadInput { what: "arm motion", .. }));
+        assert!(motion(cell.move_arm(fast, OPEN_WIDTH_M, 0.01)), "50 rad/s");
         let mut out = q0;
         out[3] = 0.5; // joint 4 must stay negative
-        assert!(cell.move_arm(out, OPEN_WIDTH_M, 10.0).is_err());
-        assert!(cell.move_arm(q0, 0.2, 0.01).is_err(), "wider than the gripper");
-        assert!(cell.move_flange(&Isometry3::translation(2.0, 0.0, 0.5), 1.0).is_err());
-        assert!(cell.grasp().is_err(), "no tool at the fingertip in the ready pose");
+        assert!(motion(cell.move_arm(out, OPEN_WIDTH_M, 10.0)));
+        assert!(motion(cell.move_arm(q0, 0.2, 0.01)), "wider than the gripper");
+        assert!(matches!(
+            cell.move_flange(&Isometry3::translation(2.0, 0.0, 0.5), 1.0),
+            Err(SimError::Unreachable { .. })
+        ));
+        assert!(
+            matches!(cell.grasp(), Err(SimError::BadInput { what: "grasp", .. })),
+            "no tool at the fingertip in the ready pose"
+        );
         assert_eq!(cell.configuration(), q0);
         assert_eq!(cell.held(), None);
     }

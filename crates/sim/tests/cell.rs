@@ -20,11 +20,26 @@ fn the_arm_fetches_a_press_presses_the_dough_and_puts_the_press_back() {
             .fold(f32::MIN, f32::max)
     };
     let top0 = centre(&cell);
-    assert!(cell.press(&[0.0, 0.0, 0.01], |_, _| ()).is_err(), "no press held yet");
+    assert!(
+        matches!(cell.press(&[0.0, 0.0, 0.01], |_, _| ()), Err(robocook_sim::SimError::NoToolHeld { .. })),
+        "no press held yet"
+    );
     cell.fetch(ToolKind::PressSquare).unwrap();
     assert_eq!(cell.rigid.held(), Some(ToolKind::PressSquare));
-    assert!(cell.fetch(ToolKind::RollerLarge).is_err(), "one tool at a time");
-    assert!(cell.press(&[0.0, 0.0, 0.5], |_, _| ()).is_err(), "z above the dough's height");
+    assert!(
+        matches!(
+            cell.fetch(ToolKind::RollerLarge),
+            Err(robocook_sim::SimError::AlreadyHolding { held: ToolKind::PressSquare, .. })
+        ),
+        "one tool at a time"
+    );
+    assert!(
+        matches!(
+            cell.press(&[0.0, 0.0, 0.5], |_, _| ()),
+            Err(robocook_sim::SimError::ParamOutOfBounds { name: "z", .. })
+        ),
+        "z above the dough's height"
+    );
     let mut lowest_tip = f32::MAX;
     let record = cell
         .press(&[0.0, 0.0, 0.012], |rigid, _| {
@@ -80,7 +95,13 @@ fn the_arm_fetches_a_gripper_pinches_the_dough_and_puts_the_gripper_back() {
     let m0 = cell.dough.total_mass();
     let w0 = width_across(&cell);
     cell.fetch(ToolKind::GripperSymRod).unwrap();
-    assert!(cell.grip(&[0.0, 0.0, 0.5], |_, _| ()).is_err(), "d beyond the fingers' range");
+    assert!(
+        matches!(
+            cell.grip(&[0.0, 0.0, 0.5], |_, _| ()),
+            Err(robocook_sim::SimError::ParamOutOfBounds { name: "d", .. })
+        ),
+        "d beyond the fingers' range"
+    );
     // theta = pi/4 closes the fingers along (-sin(theta + pi/4), cos(theta + pi/4)) = (-1, 0): along x; the finger
     // frames end 1 cm apart (an inner gap of about 3 cm)
     let mut narrowest = f32::MAX;
@@ -108,8 +129,20 @@ fn the_arm_fetches_a_roller_presses_and_rolls_the_dough_flatter_and_longer() {
     };
     let x0 = span(&cell);
     cell.fetch(ToolKind::RollerLarge).unwrap();
-    assert!(cell.press(&[0.0, 0.0, 0.01], |_, _| ()).is_err(), "a roller does not press");
-    assert!(cell.roll(&[0.0, 0.0, 0.1 * ext0.height_m, 0.0], |_, _| ()).is_err(), "z under half the height");
+    assert!(
+        matches!(
+            cell.press(&[0.0, 0.0, 0.01], |_, _| ()),
+            Err(robocook_sim::SimError::WrongTool { held: ToolKind::RollerLarge, .. })
+        ),
+        "a roller does not press"
+    );
+    assert!(
+        matches!(
+            cell.roll(&[0.0, 0.0, 0.1 * ext0.height_m, 0.0], |_, _| ()),
+            Err(robocook_sim::SimError::ParamOutOfBounds { name: "z", .. })
+        ),
+        "z under half the height"
+    );
     // press to 60% of the height over the centre, then roll 12 cm along +x (theta = 0)
     let z = 0.6 * ext0.height_m;
     let mut lowest_tip = f32::MAX;
@@ -222,8 +255,11 @@ fn knife_cut(dx: f32) {
     assert_eq!(components(left, 1.5 * spacing).len(), 1, "crumbs left");
     let share = left.len() as f32 / n as f32;
     assert!((share / right - 1.0).abs() < 0.05, "{share} of the dough left, {right} lay beyond the cut");
-    assert!(cell.clear_scraps().is_err(), "nothing was cut since");
-    assert!(cell.cut(&[0.2, 0.0], |_, _| ()).is_err(), "off the dough");
+    assert!(matches!(cell.clear_scraps(), Err(robocook_sim::SimError::NothingCut)), "nothing was cut since");
+    assert!(
+        matches!(cell.cut(&[0.2, 0.0], |_, _| ()), Err(robocook_sim::SimError::ParamOutOfBounds { name: "x", .. })),
+        "off the dough"
+    );
     cell.put_back().unwrap();
 }
 
@@ -288,7 +324,10 @@ fn perturbations_fold_the_dough_add_a_piece_or_replace_it_by_a_blob() {
     let top = |c: &Cell| c.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
     let at_rest = |c: &Cell| c.dough.velocities().iter().all(|v| v.norm() < 0.002);
     let on_table = |c: &Cell| c.dough.positions().iter().all(|p| p.z > -0.003);
-    assert!(Perturbation::from_name("squash").is_err());
+    assert!(matches!(
+        Perturbation::from_name("squash"),
+        Err(robocook_sim::SimError::BadInput { what: "perturbation", .. })
+    ));
     for (name, kind) in Perturbation::ALL {
         assert_eq!(Perturbation::from_name(name).unwrap(), kind);
         assert_eq!(kind.name(), name);
@@ -343,9 +382,15 @@ fn the_pusher_pushes_the_dough_along_the_table_and_none_passes_through_it() {
     let m0 = cell.dough.total_mass();
     let (_, c0, _) = cell.dough_extent();
     let rear0 = cell.dough.positions().iter().map(|p| p.x).fold(f32::MAX, f32::min);
-    assert!(cell.push(&[0.03, 0.0], |_, _| ()).is_err(), "no pusher held yet");
+    assert!(
+        matches!(cell.push(&[0.03, 0.0], |_, _| ()), Err(robocook_sim::SimError::NoToolHeld { .. })),
+        "no pusher held yet"
+    );
     cell.fetch(ToolKind::Pusher).unwrap();
-    assert!(cell.act(&[0.0, 0.0], |_, _| ()).is_err(), "a push of nothing is refused");
+    assert!(
+        matches!(cell.act(&[0.0, 0.0], |_, _| ()), Err(robocook_sim::SimError::PushTooShort { .. })),
+        "a push of nothing is refused"
+    );
     let record = cell.act(&[0.03, 0.0], |_, _| ()).unwrap();
     assert_eq!(record.keyframes.len(), KEYFRAMES);
     let (_, c1, _) = cell.dough_extent();
@@ -396,7 +441,10 @@ fn a_spatula_lifts_the_dough_off_the_table_carries_it_and_sets_it_down_elsewhere
     let m0 = cell.dough.total_mass();
     let (e0, c0, _) = cell.dough_extent();
     cell.fetch(ToolKind::SpatulaLarge).unwrap();
-    assert!(cell.act(&[0.25, 0.0], |_, _| ()).is_err(), "a carry beyond the bounds is refused");
+    assert!(
+        matches!(cell.act(&[0.25, 0.0], |_, _| ()), Err(robocook_sim::SimError::ParamOutOfBounds { .. })),
+        "a carry beyond the bounds is refused"
+    );
     // the blade's underside at its lowest, over the whole action, and the dough's lowest point while it is highest
     let blade = robocook_core::tool::SPATULA_LARGE_BLADE;
     let (mut lowest_blade, mut dough_high) = (f32::MAX, f32::MIN);
@@ -448,7 +496,7 @@ fn the_hook_closes_the_mold_folding_the_skin_on_it_and_opens_it_again() {
     let dx = 0.006;
     let mut cell = Cell::new(Material::builtin("dough").unwrap(), dx, 0, (64, 36)).unwrap();
     cell.fetch(ToolKind::Hook).unwrap();
-    assert!(cell.act(&[], |_, _| ()).is_err(), "no mold on the table yet");
+    assert!(matches!(cell.act(&[], |_, _| ()), Err(robocook_sim::SimError::NoMold { .. })), "no mold on the table yet");
     cell.put_back().unwrap();
     cell.rigid.place_mold().unwrap();
     // a 4.8 x 4.8 cm skin, 4 mm thick, on the open mold's floors across the hinge
@@ -498,9 +546,21 @@ fn the_mold_closes_the_skin_over_a_filling_a_second_material() {
     cell.dough.reshape(robocook_sim::scene::skin_on_mold(0.054, 0.003, dx / 2.0, 0)).unwrap();
     let m_skin = cell.dough.total_mass();
     let filling = Material::builtin("filling").unwrap();
-    assert!(cell.add_filling([c.x, c.y - 0.013], 0.05, filling.clone()).is_err(), "too big a ball");
+    assert!(
+        matches!(
+            cell.add_filling([c.x, c.y - 0.013], 0.05, filling.clone()),
+            Err(robocook_sim::SimError::BadInput { what: "filling", .. })
+        ),
+        "too big a ball"
+    );
     assert!(cell.add_filling([c.x, c.y - 0.013], 0.02, Material::builtin("play_doh").unwrap()).is_ok());
-    assert!(cell.add_filling([c.x, c.y - 0.013], 0.02, filling.clone()).is_err(), "a second filling material");
+    assert!(
+        matches!(
+            cell.add_filling([c.x, c.y - 0.013], 0.02, filling.clone()),
+            Err(robocook_sim::SimError::BadInput { what: "filling", .. })
+        ),
+        "a second filling material"
+    );
     // start again with the filling alone
     cell.dough.reshape(robocook_sim::scene::skin_on_mold(0.054, 0.003, dx / 2.0, 0)).unwrap();
     cell.add_filling([c.x, c.y - 0.015], 0.012, filling.clone()).unwrap();
@@ -547,7 +607,10 @@ fn the_mold_closes_the_skin_over_a_filling_a_second_material() {
     assert!(fc.y < c.y, "the filling stays on the base's half");
     // taking dough away keeps the filling, and refuses to take all of the dough
     let fill_before = cell.dough.positions()[start..].to_vec();
-    assert!(cell.dough.remove_dough(|_| true).is_err(), "all of the dough");
+    assert!(
+        matches!(cell.dough.remove_dough(|_| true), Err(robocook_sim::SimError::BadInput { what: "particles", .. })),
+        "all of the dough"
+    );
     assert_eq!(cell.dough.positions().len(), start + n_fill, "a refused removal changed nothing");
     let beyond = cell.dough.dough_positions().iter().filter(|p| p.y > c.y).count();
     assert!(beyond > 0);
