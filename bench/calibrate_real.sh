@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Calibrates the dough material on the real-data check (shared/reference/real-data-check.md): runs
+# Calibrates the dough material on the real-data check (docs/real-check.md): runs
 # `robocook real-check` for each material of a grid around the shipped dough (Young's modulus, yield stress, the
 # friction of the tools and the table) and prints one table row per material, best mean first.
 # Usage: bench/calibrate_real.sh [DX] (default 0.004). Each material takes ~20-60 s on 2 cores.

@@ -1,5 +1,5 @@
 //! The real-data check reproduces the reference's own figures where they need no predictor of ours (the no-change
-//! guess and the change between the captures on R1 and O1, `shared/reference/real-data-check.md`), and the simulated cell runs as a
+//! guess and the change between the captures on R1 and O1, `docs/real-check.md`), and the simulated cell runs as a
 //! predictor on it.
 use robocook_executive::real_check::{SimPredictor, evaluate, load};
 use robocook_perception::PerceptionParams;
