@@ -18,7 +18,7 @@ if [ ${#TOOLS[@]} -eq 0 ]; then
   TOOLS=(gripper_sym_rod punch_circle gripper_sym_plane gripper_asym press_square roller_large roller_small \
          punch_square=punch_circle press_circle=press_square)
 fi
-WORK="${WORK:-data}"
+export WORK="${WORK:-data}"   # the data root: model cards record paths under it as $WORK/...
 # Tools trained on whole actions after the 2-step windows (robocook.train.dynamics explains why: the rollers), and
 # tools whose only training is that, started from another tool's (the small roller from the large one's)
 WHOLE_ACTIONS=(roller_large roller_small)

@@ -147,6 +147,21 @@ def test_a_small_training_run_exports_a_loadable_model_with_its_accuracy_table(t
     with pytest.raises(SystemExit, match="do not fit"):
         train.main(["--data", str(data), "--tool", "gripper_sym_rod", "--out", str(out), "--width", "16",
                     "--epochs", "1", "--init", str(ckpt), "--checkpoint", str(tmp_path / "other.ckpt")])
+    # the library raises what the command line prints; the settings are checked when made, and kept
+    with pytest.raises(train.TrainingError, match="do not fit"):
+        train.train(train.TrainConfig(data=str(data), tool="gripper_sym_rod", out=str(out), width=16, epochs=1,
+                                      init=str(ckpt), checkpoint=str(tmp_path / "other.ckpt")))
+    with pytest.raises(train.TrainingError, match="no gripper_asym samples"):
+        train.train(train.TrainConfig(data=str(data), tool="gripper_asym", out=str(out), width=8, epochs=1))
+    with pytest.raises(ValueError, match="width"):
+        train.TrainConfig(data=str(data), tool="gripper_sym_rod", width=0)
+    with pytest.raises(ValueError, match="not one of the 15"):
+        train.TrainConfig(data=str(data), tool="knife")
+    with pytest.raises(ValueError, match="span more than"):
+        train.TrainConfig(data=str(data), tool="gripper_sym_rod", steps=6)
+    import torch
+    assert torch.load(ckpt, weights_only=False)["config"]["width"] == 8
+    assert whole.card["training"]["config"]["steps"] == 5
 
 
 def test_the_small_training_example_runs_the_whole_loop(tmp_path, monkeypatch):

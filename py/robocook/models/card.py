@@ -53,6 +53,28 @@ def sha256(path: str | os.PathLike) -> str:
     return h.hexdigest()
 
 
+REPOSITORY = Path(__file__).resolve().parents[3]
+"""The repository's root, which the paths a card records are written relative to."""
+
+
+def portable(text: str | None) -> str | None:
+    """A path (or a command naming paths) as a model card records it: relative to the repository when inside it,
+    under ``$WORK`` when inside the training data's root (the ``WORK`` folder ``scripts/train_dynamics.sh`` uses,
+    from the environment), so that no card holds one machine's absolute paths."""
+    if text is None:
+        return None
+    roots = []
+    work = os.environ.get("WORK")
+    if work:
+        roots.append((Path(work).resolve(), "$WORK"))
+    roots.append((REPOSITORY, "."))
+    out = text
+    for root, name in roots:
+        out = out.replace(os.fspath(root) + os.sep, "" if name == "." else name + "/")
+        out = out.replace(os.fspath(root), name)
+    return out
+
+
 def export(model, config, out_dir: str | os.PathLike, **card_fields) -> Path:
     """Write ``model`` (a :class:`~robocook.models.dynamics.DynamicsGNN`) as TorchScript ``OUT_DIR/<tool>.pt`` and
     its card ``OUT_DIR/<tool>.json`` (``card_fields`` added: data, training, metrics...). Returns the card's path."""
@@ -151,7 +173,7 @@ def load_dynamics(tool: str, directory: str | os.PathLike | None = None) -> Dyna
     if sha256(weights) != card["sha256"]:
         raise ModelError(f"{weights}: does not match its card (SHA-256 differs): retrain or re-export the pair")
     try:
-        config = DynamicsConfig(**card["config"])
+        config = DynamicsConfig(**{k: v for k, v in card["config"].items() if k != "extra"})
     except TypeError as e:
         raise ModelError(f"{directory / (tool + '.json')}: bad config: {e}") from None
     try:

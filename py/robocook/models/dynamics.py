@@ -14,7 +14,7 @@ Parameters follow ``shared/reference/robocook-parameters.md`` ("Dynamics GNN"); 
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import torch
 from torch import Tensor, nn
@@ -55,7 +55,6 @@ class DynamicsConfig:
     max_tool_neighbors: int = 4
     normal_radius_m: float = 0.01
     normal_k: int = 8
-    extra: dict = field(default_factory=dict)
 
     @property
     def n_tool(self) -> int:

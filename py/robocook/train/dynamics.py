@@ -20,6 +20,7 @@ may name another tool's checkpoint of the same network shape (the small roller s
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import glob
 import json
 import os
@@ -32,10 +33,63 @@ import numpy as np
 import torch
 
 from robocook import metrics
-from robocook.models.card import export
+from robocook.models.card import export, portable
 from robocook.models.dynamics import DynamicsConfig, DynamicsGNN, rollout
 
 KEYFRAMES = 16
+
+
+class TrainingError(Exception):
+    """A training that cannot start or go on: no data, data of another tool, a checkpoint that does not fit. The
+    command line prints it as one line and exits 1."""
+
+
+@dataclasses.dataclass
+class TrainConfig:
+    """Everything a training run is made with; saved in its checkpoint and in the model card (``training.config``).
+    Checked when made: a bad value raises ``ValueError`` before any data is read."""
+
+    data: str
+    """A dataset of :func:`robocook.data.build_dataset`."""
+    tool: str
+    out: str = "models/dynamics"
+    """Where the TorchScript weights and the card go."""
+    checkpoint: str | None = None
+    """The checkpoint written each epoch (default ``OUT/TOOL.ckpt``); an existing one of the same settings resumes."""
+    width: int = 64
+    """Hidden width (the reference's: 150)."""
+    lr: float = 1e-3
+    batch: int = 4
+    windows: int = 4
+    """Random rollout windows per sequence per epoch."""
+    steps: int = 2
+    """Rollout steps per window (15 with one window: whole actions)."""
+    init: str | None = None
+    """Start from the best weights of this checkpoint (fine-tuning; this tool's or another's of the same shape)."""
+    epochs: int = 200
+    patience: int = 10
+    """Early stop after this many epochs without a validation gain."""
+    minutes: float = 45.0
+    """Wall-time budget of the training."""
+    threads: int = 2
+    seed: int = 0
+
+    def __post_init__(self):
+        from robocook import TOOLS
+        if self.tool not in TOOLS:
+            raise ValueError(f"tool: {self.tool!r} is not one of the 15 ({', '.join(TOOLS)})")
+        for name in ("width", "batch", "windows", "steps", "epochs", "patience", "threads"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ValueError(f"{name}: a whole number >= 1, got {getattr(self, name)!r}")
+        if not (self.lr > 0 and np.isfinite(self.lr)):
+            raise ValueError(f"lr: a finite number > 0, got {self.lr!r}")
+        if not (self.minutes > 0):
+            raise ValueError(f"minutes: > 0, got {self.minutes!r}")
+        if self.seed < 0:
+            raise ValueError(f"seed: >= 0, got {self.seed!r}")
+        if self.steps * DynamicsConfig.for_tool(self.tool).t > KEYFRAMES - 1:
+            raise ValueError(f"steps: {self.steps} steps of {self.tool}'s model span more than the "
+                             f"{KEYFRAMES} keyframes of an action")
 
 
 def load_part(data_dir: str | os.PathLike, part: str, tool: str) -> dict:
@@ -125,15 +179,15 @@ def evaluate(model, config, data: dict, per_sample: bool = False) -> dict:
 
 
 def read_init(path: str) -> dict:
-    """The checkpoint ``--init`` names, or a clear exit where it is missing or not a training checkpoint."""
+    """The checkpoint ``--init`` names; :class:`TrainingError` where it is missing or not a training checkpoint."""
     try:
         init = torch.load(path, weights_only=False)
     except (OSError, RuntimeError, EOFError, pickle.UnpicklingError) as e:
-        sys.exit(f"--init {path}: not a readable training checkpoint ({type(e).__name__}: {e})")
+        raise TrainingError(f"--init {path}: not a readable training checkpoint ({type(e).__name__}: {e})") from None
     if not (isinstance(init, dict) and isinstance(init.get("settings"), dict) and isinstance(init.get("state"), dict)
             and init["state"].get("best_state")):
-        sys.exit(f"--init {path}: not a readable training checkpoint (no settings and best weights of "
-                 "robocook.train.dynamics in it)")
+        raise TrainingError(f"--init {path}: not a readable training checkpoint (no settings and best weights of "
+                            "robocook.train.dynamics in it)")
     return init
 
 
@@ -141,12 +195,14 @@ def started_from(path: str, init: dict) -> dict:
     """What a fine-tuning started from (``init``, the checkpoint read from ``path``), for its model card: the earlier
     training's settings, cost and history."""
     st = init["state"]
-    return {"checkpoint": os.fspath(path), **init["settings"], "epochs_run": st["epoch"],
+    return {"checkpoint": portable(os.fspath(path)), **init["settings"], "epochs_run": st["epoch"],
             "best_epoch": st["best_epoch"], "best_valid_loss": st["best"], "minutes": st["seconds"] / 60,
             "history": st["history"]}
 
 
-def train(args) -> Path:
+def train(args: TrainConfig) -> Path:
+    """Trains, evaluates and exports ``args.tool``'s model as ``args`` says; the card's path. Raises
+    :class:`TrainingError` where the data or a checkpoint does not fit."""
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
     torch.set_num_threads(args.threads)
@@ -155,10 +211,11 @@ def train(args) -> Path:
     valid_d = load_part(args.data, "valid", args.tool)
     test_d = load_part(args.data, "test", args.tool)
     if not train_d["names"] or not valid_d["names"]:
-        sys.exit(f"{args.data}: no {args.tool} samples in train/ or valid/ (build_dataset first)")
+        raise TrainingError(f"{args.data}: no {args.tool} samples in train/ or valid/ (build_dataset first)")
     if train_d["tool"].shape[2] != config.n_tool or train_d["particles"].shape[2] != config.n_dough:
-        sys.exit(f"{args.data}: samples have {train_d['tool'].shape[2]} tool and {train_d['particles'].shape[2]} "
-                 f"dough particles; {args.tool}'s model takes {config.n_tool} and {config.n_dough}")
+        raise TrainingError(f"{args.data}: samples have {train_d['tool'].shape[2]} tool and "
+                            f"{train_d['particles'].shape[2]} dough particles; {args.tool}'s model takes "
+                            f"{config.n_tool} and {config.n_dough}")
     model = DynamicsGNN(config)
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.8, patience=3)
@@ -171,7 +228,7 @@ def train(args) -> Path:
     if ckpt_path.exists():
         ck = torch.load(ckpt_path, weights_only=False)
         if ck["settings"] != settings:
-            sys.exit(f"{ckpt_path}: a checkpoint of other settings {ck['settings']}; remove it or match them")
+            raise TrainingError(f"{ckpt_path}: a checkpoint of other settings {ck['settings']}; remove it or match them")
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["opt"])
         sched.load_state_dict(ck["sched"])
@@ -185,9 +242,9 @@ def train(args) -> Path:
         try:
             missing = model.load_state_dict(weights, strict=False).missing_keys
         except RuntimeError as e:
-            sys.exit(f"{args.init}: its weights do not fit {args.tool}'s network at width {args.width}: {e}")
+            raise TrainingError(f"{args.init}: its weights do not fit {args.tool}'s network at width {args.width}: {e}") from None
         if set(missing) - {"groups"}:
-            sys.exit(f"{args.init}: lacks {sorted(set(missing) - {'groups'})} of {args.tool}'s network")
+            raise TrainingError(f"{args.init}: lacks {sorted(set(missing) - {'groups'})} of {args.tool}'s network")
         print(f"started from {args.init}'s best weights ({init['settings']['tool']}, epoch "
               f"{init['state']['best_epoch']})", flush=True)
     n_params = sum(p.numel() for p in model.parameters())
@@ -231,7 +288,7 @@ def train(args) -> Path:
               f"lr {opt.param_groups[0]['lr']:.2e}  {state['seconds'] / 60:.1f} min", flush=True)
         tmp = ckpt_path.with_suffix(".partial")
         ckpt_path.parent.mkdir(parents=True, exist_ok=True)
-        torch.save({"settings": settings, "model": model.state_dict(), "opt": opt.state_dict(),
+        torch.save({"settings": settings, "config": dataclasses.asdict(args), "model": model.state_dict(), "opt": opt.state_dict(),
                     "sched": sched.state_dict(), "state": state}, tmp)
         os.replace(tmp, ckpt_path)
     stop = ("epochs" if state["epoch"] >= args.epochs else "early stop" if state["stale"] >= args.patience
@@ -244,7 +301,7 @@ def train(args) -> Path:
     with open(os.path.join(args.data, "dataset.json")) as f:
         ds = json.load(f)
     card = export(model, config, args.out,
-                  data={"dataset": os.fspath(args.data), "collect_dir": ds.get("collect_dir"),
+                  data={"dataset": portable(os.fspath(args.data)), "collect_dir": portable(ds.get("collect_dir")),
                         "episodes": {k: len(v) for k, v in ds["episodes"].items()},
                         "sequences": {"train": len(train_d["names"]), "valid": len(valid_d["names"]),
                                       "test": len(test_d["names"])}, "keyframes": KEYFRAMES,
@@ -252,7 +309,9 @@ def train(args) -> Path:
                   training={**settings, "epochs_run": state["epoch"], "best_epoch": state["best_epoch"],
                             "best_valid_loss": state["best"], "stopped_by": stop, "minutes": state["seconds"] / 60,
                             "threads": args.threads, "parameters": n_params, "loss": "0.5 chamfer + 0.5 emd",
-                            "command": " ".join(["python -m robocook.train.dynamics"] + sys.argv[1:]),
+                            "command": portable(" ".join(["python -m robocook.train.dynamics"] + sys.argv[1:])),
+                            "config": {k: portable(v) if isinstance(v, str) else v
+                                       for k, v in dataclasses.asdict(args).items()},
                             "torch": torch.__version__, "history": state["history"],
                             **({"started_from": started_from(args.init, init)} if init is not None else {})},
                   metrics={"whole_action": acc})
@@ -279,8 +338,11 @@ def main(argv=None) -> None:
     ap.add_argument("--minutes", type=float, default=45.0, help="wall-time budget of training")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args(argv)
-    train(args)
+    try:
+        config = TrainConfig(**vars(ap.parse_args(argv)))
+        train(config)
+    except (TrainingError, ValueError) as e:
+        sys.exit(f"error: {e}")
 
 
 if __name__ == "__main__":
