@@ -468,6 +468,12 @@ fn collect_writes_one_episode_file_each_and_resumes_an_interrupted_collection() 
     let j = collect(&args("2"));
     assert_eq!((j["episodes_written"].as_u64(), j["episodes_kept"].as_u64()), (Some(2), Some(0)));
     assert_eq!(j["actions"], 4);
+    // the seeded golden digest of episode 0's simulated dough (its actions drawn from the seed, the simulator's particles
+    // before and after each): a change of the solver's output or of the action sampling fails here until the commit
+    // that makes it updates the digest and says why (the cell's own digests: crates/sim/tests/golden.rs)
+    let first = robocook_record::read_run(&out.join("episode_0000.mcap")).unwrap();
+    let digest = episode_digest(&first);
+    assert_eq!(digest, COLLECT_DIGEST, "the collection's output changed: digest {digest:#018x}");
     for e in 0..2 {
         let run = robocook_record::read_run(&out.join(format!("episode_{e:04}.mcap"))).unwrap();
         assert!(run.cut_short.is_none());
@@ -620,4 +626,22 @@ fn a_collected_episode_gives_one_sample_an_action_of_sixteen_perceived_keyframes
     // the second action starts where the first ended
     assert_eq!(samples[1].frames[0], samples[0].frames[15]);
     assert_eq!(samples[1].particles[0].len(), 300);
+}
+
+/// The golden digest of `collect_writes_one_episode_file_each_and_resumes_an_interrupted_collection`'s episode 0.
+const COLLECT_DIGEST: u64 = 0x5366_c835_bd67_267e;
+
+/// FNV-1a over an episode's actions' parameters and its simulator's particles, bit for bit.
+fn episode_digest(run: &robocook_record::Run) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |v: f32| {
+        for b in v.to_bits().to_le_bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for a in &run.actions {
+        a["params"].as_array().unwrap().iter().for_each(|p| eat(p.as_f64().unwrap() as f32));
+    }
+    run.true_particles.iter().flat_map(|(_, p)| p).for_each(|p| [p.x, p.y, p.z].into_iter().for_each(&mut eat));
+    h
 }
