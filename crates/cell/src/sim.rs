@@ -1,4 +1,4 @@
-//! The simulated cell as a [`Cell`]: [`robocook_sim::cell::Cell`] in this process, and [`Perturbed`], the same
+//! The simulated cell as a [`Cell`]: [`robocook_sim::cell::SimCell`] in this process, and [`Perturbed`], the same
 //! with its dough perturbed between actions.
 use crate::{Action, Cell, Failure};
 use robocook_core::ToolKind;
@@ -6,23 +6,23 @@ use robocook_core::frame::{CameraFrame, RobotSnapshot};
 use robocook_sim::SimError;
 
 /// The simulated cell in this process: its actions end with the tool lifted to the travel height; [`Cell::lift`]
-/// then parks it over its rack slot, out of the cameras' view of the dough ([`robocook_sim::cell::Cell::park`]).
-impl Cell for robocook_sim::cell::Cell {
+/// then parks it over its rack slot, out of the cameras' view of the dough ([`robocook_sim::cell::SimCell::park`]).
+impl Cell for robocook_sim::cell::SimCell {
     fn observe(&mut self) -> Result<CameraFrame, Failure> {
-        Ok(robocook_sim::cell::Cell::observe(self))
+        Ok(robocook_sim::cell::SimCell::observe(self))
     }
 
     fn robot(&self) -> RobotSnapshot {
-        robocook_sim::cell::Cell::robot(self)
+        robocook_sim::cell::SimCell::robot(self)
     }
 
     fn fetch(&mut self, tool: ToolKind) -> Result<(), Failure> {
-        robocook_sim::cell::Cell::fetch(self, tool).map_err(|e| rack_failure(tool, e))
+        robocook_sim::cell::SimCell::fetch(self, tool).map_err(|e| rack_failure(tool, e))
     }
 
     fn put_back(&mut self) -> Result<(), Failure> {
         let Some(tool) = self.rigid.held() else { return Ok(()) };
-        robocook_sim::cell::Cell::put_back(self).map_err(|e| rack_failure(tool, e))
+        robocook_sim::cell::SimCell::put_back(self).map_err(|e| rack_failure(tool, e))
     }
 
     fn act(&mut self, action: &Action) -> Result<(), Failure> {
@@ -36,19 +36,19 @@ impl Cell for robocook_sim::cell::Cell {
                 reason: robocook_sim::cell::not_simulated(action.tool),
             });
         }
-        robocook_sim::cell::Cell::act(self, &action.params, |_, _| ()).map_err(fail)?;
+        robocook_sim::cell::SimCell::act(self, &action.params, |_, _| ()).map_err(fail)?;
         Ok(())
     }
 
     fn lift(&mut self) -> Result<(), Failure> {
         // nothing held: nothing to lift out of the way
         let Some(tool) = self.rigid.held() else { return Ok(()) };
-        robocook_sim::cell::Cell::park(self).map_err(|e| rack_failure(tool, e))
+        robocook_sim::cell::SimCell::park(self).map_err(|e| rack_failure(tool, e))
     }
 
     fn clear_scraps(&mut self) -> Result<(), Failure> {
         let tool = self.rigid.held();
-        robocook_sim::cell::Cell::clear_scraps(self)
+        robocook_sim::cell::SimCell::clear_scraps(self)
             .map(|_| ())
             .map_err(|e| Failure::ActionFailed { tool, reason: e.to_string() })
     }
@@ -61,12 +61,12 @@ fn rack_failure(tool: ToolKind, e: SimError) -> Failure {
     }
 }
 
-/// The simulated cell with its dough perturbed ([`robocook_sim::cell::Cell::perturb`]) after given actions, before
+/// The simulated cell with its dough perturbed ([`robocook_sim::cell::SimCell::perturb`]) after given actions, before
 /// the cameras look again: RoboCook's robustness test (`robocook run letter R --perturb 1:fold`). The executive
 /// does not know; it finds the dough changed at its next perception.
 pub struct Perturbed<'a> {
     /// The cell.
-    pub cell: &'a mut robocook_sim::cell::Cell,
+    pub cell: &'a mut robocook_sim::cell::SimCell,
     /// (after how many actions, what): each applied once.
     plan: Vec<(usize, robocook_sim::cell::Perturbation)>,
     seed: u64,
@@ -79,7 +79,7 @@ pub struct Perturbed<'a> {
 impl<'a> Perturbed<'a> {
     /// `cell`, perturbed as `plan` says (after how many actions, what), with `seed`.
     pub fn new(
-        cell: &'a mut robocook_sim::cell::Cell,
+        cell: &'a mut robocook_sim::cell::SimCell,
         plan: Vec<(usize, robocook_sim::cell::Perturbation)>,
         seed: u64,
     ) -> Self {
@@ -143,7 +143,7 @@ mod tests {
     #[test]
     fn the_dough_is_perturbed_after_the_planned_action_and_only_then() {
         let material = robocook_sim::Material::builtin("dough").unwrap();
-        let mut sim = robocook_sim::cell::Cell::new(material, 0.008, 0, (32, 18)).unwrap();
+        let mut sim = robocook_sim::cell::SimCell::new(material, 0.008, 0, (32, 18)).unwrap();
         let n0 = sim.dough.positions().len();
         let mut cell = Perturbed::new(&mut sim, vec![(1, Perturbation::AddPiece)], 3);
         cell.observe().unwrap();

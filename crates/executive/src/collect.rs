@@ -19,10 +19,11 @@ pub fn mean_travel(before: &[Point3<f32>], after: &[Point3<f32>]) -> f32 {
 /// Runs `params` with the cell's held tool and returns the tool's particles at `k` keyframes of it, spaced by equal
 /// travel of the tool's particles over the steps the cell simulates the dough (the tool within its reach), the first
 /// and last such steps included: the tool input a dynamics model takes for an action it has not seen performed (the
-/// collection's frames and `robocook_record::episode_samples`' keyframes are spaced the same way). The dough is simulated too (the
+/// collection's frames and `robocook_record::episode_samples`' keyframes are spaced the same way). The dough is
+/// simulated too (the
 /// cell places an action from the dough as it is), so this costs a whole simulated action.
 pub fn act_with_tool_keyframes(
-    cell: &mut robocook_sim::cell::Cell,
+    cell: &mut robocook_sim::cell::SimCell,
     params: &[f32],
     k: usize,
 ) -> Result<Vec<Vec<Point3<f32>>>, robocook_sim::SimError> {

@@ -16,7 +16,7 @@ use robocook_graph::metrics::{chamfer, one_way_mean_nearest};
 use robocook_perception::outlier::remove_outliers_repeated;
 use robocook_perception::rgbd::{crop, segment_by_color};
 use robocook_perception::{Perception, PerceptionParams};
-use robocook_sim::cell::Cell;
+use robocook_sim::cell::SimCell;
 use robocook_sim::{Material, SimError};
 use std::path::{Path, PathBuf};
 
@@ -258,7 +258,7 @@ impl SimPredictor {
     }
 
     /// The cell at `t`'s start: the dough filled from the start's dense points, the tool fetched.
-    pub fn start_cell(&self, t: &Transition) -> Result<Cell, SimError> {
+    pub fn start_cell(&self, t: &Transition) -> Result<SimCell, SimError> {
         let cloud: Vec<Vector3<f32>> = t.start_dense.iter().map(|p| p.coords).collect();
         let dough = robocook_sim::scene::dough_from_cloud(self.material.clone(), self.dx, self.seed, &cloud)?;
         replay_cell(dough, t.tool, self.seed)
@@ -275,8 +275,8 @@ impl SimPredictor {
 /// A cell to replay recorded actions in: `dough` on the table, the actions bounded by what the real robot can do
 /// (not re-checked against the tool's bounds for this dough: recorded actions replay as recorded), `tool` fetched
 /// from the rack. Small cameras: the predictors read the dough's particles, not its pictures.
-pub fn replay_cell(dough: robocook_sim::Mpm, tool: ToolKind, seed: u64) -> Result<Cell, SimError> {
-    let mut cell = Cell::with_dough(dough, seed, (64, 36))?;
+pub fn replay_cell(dough: robocook_sim::Mpm, tool: ToolKind, seed: u64) -> Result<SimCell, SimError> {
+    let mut cell = SimCell::with_dough(dough, seed, (64, 36))?;
     cell.limits = robocook_sim::cell::ActionLimits::Robot;
     cell.fetch(tool)?;
     Ok(cell)

@@ -5,12 +5,12 @@ use robocook_core::ToolKind;
 use robocook_executive::tasks::dumpling::plan::{SKIN_VOLUME_M3, knife_cut};
 use robocook_perception::{Perception, PerceptionParams};
 use robocook_sim::Material;
-use robocook_sim::cell::Cell;
+use robocook_sim::cell::SimCell;
 
 #[test]
 fn the_knife_cuts_off_the_skins_volume_where_the_planner_plans_it_from_the_perceived_dough() {
     let dx = 0.004;
-    let mut cell = Cell::new(Material::builtin("dough").unwrap(), dx, 0, (640, 360)).unwrap();
+    let mut cell = SimCell::new(Material::builtin("dough").unwrap(), dx, 0, (640, 360)).unwrap();
     let frame = cell.observe();
     let mut perception = Perception::new(PerceptionParams::default()).unwrap();
     let particles = perception.perceive_frame(&frame).unwrap().particles;

@@ -13,7 +13,7 @@ use crate::errors::sim_err;
 /// The simulated cell: the Panda, the tool rack, the dough (MPM) and the four cameras.
 #[pyclass(module = "robocook._native")]
 pub struct SimCell {
-    cell: robocook_sim::cell::Cell,
+    cell: robocook_sim::cell::SimCell,
 }
 
 #[pymethods]
@@ -24,7 +24,7 @@ impl SimCell {
     #[pyo3(signature = (material, dx, seed, camera_size))]
     fn new(py: Python<'_>, material: &str, dx: f32, seed: u64, camera_size: (u32, u32)) -> PyResult<Self> {
         let m = Material::named_or_file(material).map_err(sim_err)?;
-        let cell = py.detach(|| robocook_sim::cell::Cell::new(m, dx, seed, camera_size)).map_err(sim_err)?;
+        let cell = py.detach(|| robocook_sim::cell::SimCell::new(m, dx, seed, camera_size)).map_err(sim_err)?;
         Ok(Self { cell })
     }
 
@@ -52,7 +52,7 @@ impl SimCell {
                 } else {
                     robocook_sim::scene::dough_from_cloud(m, dx, seed, &cloud)?
                 };
-                robocook_sim::cell::Cell::with_dough(dough, seed, camera_size)
+                robocook_sim::cell::SimCell::with_dough(dough, seed, camera_size)
             })
             .map_err(sim_err)?;
         Ok(Self { cell })

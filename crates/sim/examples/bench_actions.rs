@@ -5,7 +5,7 @@
 //! grip, press, roll, cut, carry (all by default).
 use robocook_core::ToolKind;
 use robocook_sim::Material;
-use robocook_sim::cell::Cell;
+use robocook_sim::cell::SimCell;
 use std::time::Instant;
 
 fn main() {
@@ -23,7 +23,7 @@ fn main() {
         if !kinds.is_empty() && !kinds.iter().any(|k| k == kind) {
             continue;
         }
-        let mut cell = Cell::new(Material::builtin("dough").expect("shipped"), dx, 0, (64, 36)).expect("cell");
+        let mut cell = SimCell::new(Material::builtin("dough").expect("shipped"), dx, 0, (64, 36)).expect("cell");
         cell.fetch(tool).expect("fetch");
         let t = Instant::now();
         let record = cell.act(&params, |_, _| ()).expect("act");

@@ -4,13 +4,13 @@ use robocook_core::ToolKind;
 use robocook_core::tool::tool_spec;
 use robocook_sim::Material;
 use robocook_sim::camera::colors;
-use robocook_sim::cell::{Cell, KEYFRAMES, KNIFE_KERF_M, component_labels};
+use robocook_sim::cell::{KEYFRAMES, KNIFE_KERF_M, SimCell, component_labels};
 
 #[test]
 fn the_arm_fetches_a_press_presses_the_dough_and_puts_the_press_back() {
-    let mut cell = Cell::new(Material::builtin("dough").unwrap(), 0.008, 0, (160, 90)).unwrap();
+    let mut cell = SimCell::new(Material::builtin("dough").unwrap(), 0.008, 0, (160, 90)).unwrap();
     let (m0, v0) = (cell.dough.total_mass(), cell.dough.volume());
-    let centre = |c: &Cell| {
+    let centre = |c: &SimCell| {
         let (_, ctr, _) = c.dough_extent();
         c.dough
             .positions()
@@ -80,7 +80,7 @@ fn the_arm_fetches_a_press_presses_the_dough_and_puts_the_press_back() {
 
 /// The dough's width along x on the rods' line (|y - centre| < 3 mm, above 6 mm: the rods are round, the dough
 /// wraps around them off the line).
-fn width_across(cell: &Cell) -> f32 {
+fn width_across(cell: &SimCell) -> f32 {
     let (_, c, _) = cell.dough_extent();
     let xs: Vec<f32> =
         cell.dough.positions().iter().filter(|p| p.z > 0.006 && (p.y - c.y).abs() < 0.003).map(|p| p.x).collect();
@@ -91,7 +91,7 @@ fn width_across(cell: &Cell) -> f32 {
 fn the_arm_fetches_a_gripper_pinches_the_dough_and_puts_the_gripper_back() {
     // 6 mm cells: the rod fingers are 2.2 cm thick across their motion, under 3 cells of 8 mm (dough leaks through
     // bodies that thin)
-    let mut cell = Cell::new(Material::builtin("dough").unwrap(), 0.006, 1, (64, 36)).unwrap();
+    let mut cell = SimCell::new(Material::builtin("dough").unwrap(), 0.006, 1, (64, 36)).unwrap();
     let m0 = cell.dough.total_mass();
     let w0 = width_across(&cell);
     cell.fetch(ToolKind::GripperSymRod).unwrap();
@@ -119,10 +119,10 @@ fn the_arm_fetches_a_gripper_pinches_the_dough_and_puts_the_gripper_back() {
 
 #[test]
 fn the_arm_fetches_a_roller_presses_and_rolls_the_dough_flatter_and_longer() {
-    let mut cell = Cell::new(Material::builtin("dough").unwrap(), 0.008, 2, (64, 36)).unwrap();
+    let mut cell = SimCell::new(Material::builtin("dough").unwrap(), 0.008, 2, (64, 36)).unwrap();
     let m0 = cell.dough.total_mass();
     let (ext0, c0, _) = cell.dough_extent();
-    let span = |c: &Cell| {
+    let span = |c: &SimCell| {
         let xs = c.dough.positions().iter().map(|p| p.x);
         let (lo, hi) = xs.fold((f32::MAX, f32::MIN), |(lo, hi), x| (lo.min(x), hi.max(x)));
         hi - lo
@@ -206,7 +206,7 @@ fn the_knife_cuts_on_a_coarse_grid_too() {
 
 /// Cuts the real block a third of the way from its +x end on a grid of `dx`, and checks the two pieces.
 fn knife_cut(dx: f32) {
-    let mut cell = Cell::new(Material::builtin("dough").unwrap(), dx, 3, (64, 36)).unwrap();
+    let mut cell = SimCell::new(Material::builtin("dough").unwrap(), dx, 3, (64, 36)).unwrap();
     let m0 = cell.dough.total_mass();
     let spacing = cell.dough.particle_volume().cbrt();
     let xs = || cell.dough.positions().iter().map(|p| p.x).fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x), b.max(x)));
@@ -279,7 +279,7 @@ fn the_circle_cutter_cuts_a_disc_out_of_a_rolled_sheet() {
         .collect();
     let material = Material::builtin("dough").unwrap();
     let dough = robocook_sim::scene::dough_from_cloud(material, 0.004, 4, &cloud).unwrap();
-    let mut cell = Cell::with_dough(dough, 4, (64, 36)).unwrap();
+    let mut cell = SimCell::with_dough(dough, 4, (64, 36)).unwrap();
     let spacing = cell.dough.particle_volume().cbrt();
     assert_eq!(components(cell.dough.positions(), 1.5 * spacing).len(), 1, "one sheet to begin with");
     cell.fetch(ToolKind::CutterCircular).unwrap();
@@ -320,10 +320,10 @@ fn the_circle_cutter_cuts_a_disc_out_of_a_rolled_sheet() {
 #[test]
 fn perturbations_fold_the_dough_add_a_piece_or_replace_it_by_a_blob() {
     use robocook_sim::cell::{PIECE_SIZE_M, Perturbation};
-    let fresh = || Cell::new(Material::builtin("dough").unwrap(), 0.006, 2, (64, 36)).unwrap();
-    let top = |c: &Cell| c.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
-    let at_rest = |c: &Cell| c.dough.velocities().iter().all(|v| v.norm() < 0.002);
-    let on_table = |c: &Cell| c.dough.positions().iter().all(|p| p.z > -0.003);
+    let fresh = || SimCell::new(Material::builtin("dough").unwrap(), 0.006, 2, (64, 36)).unwrap();
+    let top = |c: &SimCell| c.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
+    let at_rest = |c: &SimCell| c.dough.velocities().iter().all(|v| v.norm() < 0.002);
+    let on_table = |c: &SimCell| c.dough.positions().iter().all(|p| p.z > -0.003);
     assert!(matches!(
         Perturbation::from_name("squash"),
         Err(robocook_sim::SimError::BadInput { what: "perturbation", .. })
@@ -334,7 +334,7 @@ fn perturbations_fold_the_dough_add_a_piece_or_replace_it_by_a_blob() {
     }
 
     // folded: as many particles, about half of them over the old top, on a smaller footprint (its 6 mm columns)
-    let footprint = |c: &Cell| {
+    let footprint = |c: &SimCell| {
         let mut cols: Vec<(i32, i32)> =
             c.dough.positions().iter().map(|p| ((p.x / 0.006).floor() as i32, (p.y / 0.006).floor() as i32)).collect();
         cols.sort_unstable();
@@ -378,7 +378,7 @@ fn perturbations_fold_the_dough_add_a_piece_or_replace_it_by_a_blob() {
 #[test]
 fn the_pusher_pushes_the_dough_along_the_table_and_none_passes_through_it() {
     let dx = 0.006;
-    let mut cell = Cell::new(Material::builtin("dough").unwrap(), dx, 5, (64, 36)).unwrap();
+    let mut cell = SimCell::new(Material::builtin("dough").unwrap(), dx, 5, (64, 36)).unwrap();
     let m0 = cell.dough.total_mass();
     let (_, c0, _) = cell.dough_extent();
     let rear0 = cell.dough.positions().iter().map(|p| p.x).fold(f32::MAX, f32::min);
@@ -437,7 +437,7 @@ fn the_real_doughs_300_surface_particles_fill_about_the_volume_of_its_dense_clou
 fn a_spatula_lifts_the_dough_off_the_table_carries_it_and_sets_it_down_elsewhere() {
     use robocook_sim::cell::SPATULA_LIFT_M;
     let dx = 0.006;
-    let mut cell = Cell::new(Material::builtin("dough").unwrap(), dx, 0, (64, 36)).unwrap();
+    let mut cell = SimCell::new(Material::builtin("dough").unwrap(), dx, 0, (64, 36)).unwrap();
     let m0 = cell.dough.total_mass();
     let (e0, c0, _) = cell.dough_extent();
     cell.fetch(ToolKind::SpatulaLarge).unwrap();
@@ -494,7 +494,7 @@ fn a_spatula_lifts_the_dough_off_the_table_carries_it_and_sets_it_down_elsewhere
 #[test]
 fn the_hook_closes_the_mold_folding_the_skin_on_it_and_opens_it_again() {
     let dx = 0.006;
-    let mut cell = Cell::new(Material::builtin("dough").unwrap(), dx, 0, (64, 36)).unwrap();
+    let mut cell = SimCell::new(Material::builtin("dough").unwrap(), dx, 0, (64, 36)).unwrap();
     cell.fetch(ToolKind::Hook).unwrap();
     assert!(matches!(cell.act(&[], |_, _| ()), Err(robocook_sim::SimError::NoMold { .. })), "no mold on the table yet");
     cell.put_back().unwrap();
@@ -540,7 +540,7 @@ fn the_hook_closes_the_mold_folding_the_skin_on_it_and_opens_it_again() {
 #[test]
 fn the_mold_closes_the_skin_over_a_filling_a_second_material() {
     let dx = 0.006;
-    let mut cell = Cell::new(Material::builtin("dough").unwrap(), dx, 0, (64, 36)).unwrap();
+    let mut cell = SimCell::new(Material::builtin("dough").unwrap(), dx, 0, (64, 36)).unwrap();
     cell.rigid.place_mold().unwrap();
     let c = robocook_core::tool::mold_spec().world_from_mold.translation.vector;
     cell.dough.reshape(robocook_sim::scene::skin_on_mold(0.054, 0.003, dx / 2.0, 0)).unwrap();

@@ -4,7 +4,7 @@
 //! changes it by accident fails here. (A collection episode's digest is in the executive's `tests/cli.rs`.)
 use robocook_core::ToolKind;
 use robocook_sim::Material;
-use robocook_sim::cell::Cell;
+use robocook_sim::cell::SimCell;
 
 /// FNV-1a over the particles' coordinates' bits.
 pub fn digest(points: &[nalgebra::Vector3<f32>]) -> u64 {
@@ -18,7 +18,7 @@ pub fn digest(points: &[nalgebra::Vector3<f32>]) -> u64 {
 }
 
 fn after(tool: ToolKind, params: &[f32]) -> u64 {
-    let mut cell = Cell::new(Material::builtin("dough").unwrap(), 0.008, 0, (16, 16)).unwrap();
+    let mut cell = SimCell::new(Material::builtin("dough").unwrap(), 0.008, 0, (16, 16)).unwrap();
     cell.fetch(tool).unwrap();
     cell.act(params, |_, _| ()).unwrap();
     digest(cell.dough.positions())

@@ -63,7 +63,7 @@ fn serve_cmd(a: ServeArgs) -> Result<()> {
         None if a.dumpling => dumpling::cell(&a.sim, &DumplingConfig::load(a.config.as_deref())?, a.camera_size)?,
         None => {
             let material = robocook_sim::Material::builtin(&a.sim.material)?;
-            robocook_sim::cell::Cell::new(material, a.sim.dx(), a.sim.seed, a.camera_size)?
+            robocook_sim::cell::SimCell::new(material, a.sim.dx(), a.sim.seed, a.camera_size)?
         }
     };
     let (w, h) = a.camera_size;

@@ -28,7 +28,7 @@ use robocook_core::tool::tool_spec;
 use robocook_core::{ToolCategory, ToolKind};
 use robocook_record::Recorder;
 use robocook_sim::Material;
-use robocook_sim::cell::{Cell, frame_of};
+use robocook_sim::cell::{SimCell, frame_of};
 use robocook_sim::mpm::Mpm;
 use robocook_sim::rigid::RigidCell;
 use std::path::{Path, PathBuf};
@@ -260,7 +260,7 @@ fn episode(
 ) -> Result<Written> {
     let seed = episode_seed(settings.seed, e);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let mut cell = Cell::new(material.clone(), settings.dx_m, seed, a.camera_size)?;
+    let mut cell = SimCell::new(material.clone(), settings.dx_m, seed, a.camera_size)?;
     // a fresh bulky piece: the real initial block turned about its centre and shifted by up to a cm
     let x = cell.dough.positions();
     let centre = x.iter().sum::<Vector3<f32>>() / x.len() as f32;
@@ -380,7 +380,7 @@ fn points(x: &[Vector3<f32>]) -> Vec<nalgebra::Point3<f32>> {
 
 /// Draws an action uniformly from the tool's bounds for the dough as it is, again while the cell refuses it (e.g. a
 /// pose out of the arm's reach), at most 100 times; counts the draws refused.
-fn draw_action(cell: &Cell, tool: ToolKind, rng: &mut impl Rng, redrawn: &mut usize) -> Result<Vec<f32>> {
+fn draw_action(cell: &SimCell, tool: ToolKind, rng: &mut impl Rng, redrawn: &mut usize) -> Result<Vec<f32>> {
     let (extent, _, _) = cell.dough_extent();
     let bounds = tool_spec(tool).action_space.bounds(extent);
     let mut last = None;

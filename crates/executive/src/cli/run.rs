@@ -78,14 +78,14 @@ struct DriveArgs {
 
 /// The cell a run drives, opened: the simulated one (its dough perturbed as `--perturb` asks) or a served one.
 enum RunCell {
-    Sim(Box<robocook_sim::cell::Cell>),
+    Sim(Box<robocook_sim::cell::SimCell>),
     Ipc(Box<IpcCell>),
 }
 
 impl DriveArgs {
     /// Opens the cell `--cell` names: `sim` makes the simulated one, `ipc` connects to a served one (refused with
     /// `--perturb`).
-    fn open(&self, sim: impl FnOnce() -> Result<robocook_sim::cell::Cell>) -> Result<RunCell> {
+    fn open(&self, sim: impl FnOnce() -> Result<robocook_sim::cell::SimCell>) -> Result<RunCell> {
         match self.cell {
             CellKind::Sim => Ok(RunCell::Sim(Box::new(sim()?))),
             CellKind::Ipc if !self.perturb.is_empty() => {

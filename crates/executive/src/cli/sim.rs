@@ -160,8 +160,8 @@ pub fn run(a: SimArgs) -> Result<()> {
 fn perturb(a: PerturbArgs) -> Result<()> {
     let kind = robocook_sim::cell::Perturbation::from_name(&a.kind)?;
     let material = Material::named_or_file(&a.sim.material)?;
-    let mut cell = robocook_sim::cell::Cell::new(material, a.sim.dx(), a.sim.seed, (64, 36))?;
-    let points = |c: &robocook_sim::cell::Cell| -> Vec<Point3<f32>> {
+    let mut cell = robocook_sim::cell::SimCell::new(material, a.sim.dx(), a.sim.seed, (64, 36))?;
+    let points = |c: &robocook_sim::cell::SimCell| -> Vec<Point3<f32>> {
         c.dough.positions().iter().map(|p| Point3::from(*p)).collect()
     };
     let before = points(&cell);
@@ -351,7 +351,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
         .map(|v| v.trim().parse::<f32>().with_context(|| format!("--params: '{v}' is not a number")))
         .collect::<Result<_>>()?;
     let material = Material::named_or_file(&a.material)?;
-    let mut cell = robocook_sim::cell::Cell::new(material, a.dx, a.seed, a.report.camera_size)?;
+    let mut cell = robocook_sim::cell::SimCell::new(material, a.dx, a.seed, a.report.camera_size)?;
     if tool == ToolKind::Hook {
         // the hook closes the dumpling mold: the mold on the table, open, and on it a skin for it to fold
         cell.rigid.place_mold()?;
@@ -371,7 +371,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     if !robocook_sim::cell::is_simulated(tool) {
         bail!("robocook sim act: {}", robocook_sim::cell::not_simulated(tool));
     }
-    let write = |cell: &mut robocook_sim::cell::Cell, name: &str| -> Result<()> {
+    let write = |cell: &mut robocook_sim::cell::SimCell, name: &str| -> Result<()> {
         if let Some(dir) = &a.frames {
             let frame = cell.observe();
             let d = dir.join(name);
@@ -398,7 +398,7 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     } else {
         (c0.xy(), nalgebra::Vector2::x())
     };
-    let measure = |cell: &robocook_sim::cell::Cell| {
+    let measure = |cell: &robocook_sim::cell::SimCell| {
         let x = cell.dough.positions();
         if gripper {
             let normal = nalgebra::Vector2::new(-axis.y, axis.x);

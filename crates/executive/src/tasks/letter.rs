@@ -51,7 +51,7 @@ impl Letter {
 
     /// The simulated cell with the letter's real initial dough, its actions bounded by what the real robot can do
     /// (the recorded actions replay as recorded).
-    pub fn cell(&self, sim: &SimScene, camera_size: (u32, u32)) -> Result<robocook_sim::cell::Cell> {
+    pub fn cell(&self, sim: &SimScene, camera_size: (u32, u32)) -> Result<robocook_sim::cell::SimCell> {
         robocook_sim::cell::check_dx(sim.dx())?;
         let initial = self.dir.join("initial/dense.npy");
         let cloud = robocook_core::io::read_npy_points(&initial)
@@ -59,7 +59,7 @@ impl Letter {
         let material = Material::named_or_file(&sim.material)?;
         let cloud: Vec<_> = cloud.iter().map(|p| p.coords).collect();
         let dough = robocook_sim::scene::dough_from_cloud(material, sim.dx(), sim.seed, &cloud)?;
-        let mut cell = robocook_sim::cell::Cell::with_dough(dough, sim.seed, camera_size)?;
+        let mut cell = robocook_sim::cell::SimCell::with_dough(dough, sim.seed, camera_size)?;
         // the real robot's recorded actions: what the robot can do, not the planner's narrower bounds
         cell.limits = robocook_sim::cell::ActionLimits::Robot;
         Ok(cell)

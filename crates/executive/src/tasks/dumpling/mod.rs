@@ -72,9 +72,9 @@ impl DumplingConfig {
 
 /// The simulated cell for a dumpling: the real initial block, the mold placed open, and the ball of filling at the
 /// planner's pick-up spot, at rest.
-pub fn cell(sim: &SimScene, config: &DumplingConfig, camera_size: (u32, u32)) -> Result<robocook_sim::cell::Cell> {
+pub fn cell(sim: &SimScene, config: &DumplingConfig, camera_size: (u32, u32)) -> Result<robocook_sim::cell::SimCell> {
     let material = Material::named_or_file(&sim.material)?;
-    let mut cell = robocook_sim::cell::Cell::new(material, config.scene.dx(sim), sim.seed, camera_size)?;
+    let mut cell = robocook_sim::cell::SimCell::new(material, config.scene.dx(sim), sim.seed, camera_size)?;
     cell.rigid.place_mold()?;
     let filling = Material::named_or_file(&config.scene.filling_material)?;
     cell.add_filling(config.planner.filling_xy, config.scene.filling_diameter_m, filling)

@@ -187,7 +187,7 @@ mod tests {
     fn the_cameras_points_read_a_flat_sheets_top() {
         // flat 7.6 cm discs of dough in the simulated cell, rendered by its four cameras with the sensor's noise:
         // the observed points' median over the middle is the true surface's top there
-        use robocook_sim::{Material, cell::Cell};
+        use robocook_sim::{Material, cell::SimCell};
         let (cx, cy) = (robocook_sim::scene::DOUGH_CENTRE[0], robocook_sim::scene::DOUGH_CENTRE[1]);
         let perception = robocook_perception::Perception::new(robocook_perception::PerceptionParams {
             crop_max: [0.5, 0.1, 0.07],
@@ -205,7 +205,7 @@ mod tests {
                 .collect();
             let material = Material::builtin("dough").unwrap();
             let dough = robocook_sim::scene::dough_from_cloud(material, 0.004, 4, &cloud).unwrap();
-            let mut cell = Cell::with_dough(dough, 4, (640, 360)).unwrap();
+            let mut cell = SimCell::with_dough(dough, 4, (640, 360)).unwrap();
             let spacing = cell.dough.particle_volume().cbrt();
             let truth = robocook_sim::surface::dough_surface(cell.dough.positions(), spacing);
             let mut top: Vec<f32> = truth
