@@ -32,14 +32,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from robocook import metrics
+from robocook import RobocookError, metrics
 from robocook.models.card import export, portable
 from robocook.models.dynamics import DynamicsConfig, DynamicsGNN, rollout
 
 KEYFRAMES = 16
 
 
-class TrainingError(Exception):
+class TrainingError(RobocookError):
     """A training that cannot start or go on: no data, data of another tool, a checkpoint that does not fit. The
     command line prints it as one line and exits 1."""
 
