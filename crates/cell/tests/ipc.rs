@@ -149,5 +149,5 @@ fn connecting_without_a_cell_says_so() {
     let names = Names::with_prefix(&format!("robocook-none-{}", std::process::id())).unwrap();
     let e = IpcCell::connect(&names, Duration::from_millis(200)).err().expect("nothing serves");
     assert!(e.to_string().contains("robocook cell serve"), "{e}");
-    assert!(Names::with_prefix("bad prefix/").is_err());
+    assert!(matches!(Names::with_prefix("bad prefix/"), Err(robocook_cell::ipc::IpcError::BadPrefix { .. })));
 }

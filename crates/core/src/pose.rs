@@ -88,8 +88,10 @@ mod tests {
         .unwrap();
         let v = pose_to_xyz_quat(&p);
         assert!((v[0] - 0.1).abs() < 1e-6 && (v[5] - std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-5);
-        assert!(pose_from_xyz_quat(&[0.0; 6]).is_err());
-        assert!(pose_from_xyz_quat(&[0.0; 7]).is_err());
+        assert!(matches!(pose_from_xyz_quat(&[0.0; 6]), Err(CoreError::Pose { .. })));
+        assert!(
+            matches!(pose_from_xyz_quat(&[0.0; 7]), Err(CoreError::Pose { reason }) if reason.contains("zero quaternion"))
+        );
     }
 
     #[test]
@@ -99,7 +101,7 @@ mod tests {
         assert!((p.translation.vector - q.translation.vector).norm() < 1e-6);
         let mut bad = pose_to_matrix(&p);
         bad[0][0] = 3.0;
-        assert!(pose_from_matrix(&bad).is_err());
+        assert!(matches!(pose_from_matrix(&bad), Err(CoreError::Pose { .. })));
     }
 
     #[test]

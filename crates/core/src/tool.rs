@@ -702,7 +702,7 @@ mod tests {
                 assert!(part.mesh.signed_volume() > 0.0, "{k}/{} is outward", part.name);
             }
         }
-        assert!(ToolKind::from_name("spoon").is_err());
+        assert!(matches!(ToolKind::from_name("spoon"), Err(crate::CoreError::UnknownTool { .. })));
     }
 
     #[test]

@@ -51,7 +51,7 @@ mod tests {
         assert_eq!(s[1], 99);
         assert!((s[2] as i32 - 49).abs() <= 1);
         assert_eq!(farthest_point_sampling(&pts, 200, 0).unwrap().len(), 100);
-        assert!(farthest_point_sampling(&[], 3, 0).is_err());
+        assert!(matches!(farthest_point_sampling(&[], 3, 0), Err(GraphError::Empty { .. })));
         let a = fps(&pts, 10, 7).unwrap();
         assert_eq!(a, fps(&pts, 10, 7).unwrap(), "seeded");
         assert!(a.contains(&0) || a.contains(&99), "spread to an end");

@@ -301,10 +301,22 @@ mod tests {
             }
         }
         // edges that are not these points' or not grouped by receiver are refused
-        assert!(particle_normals_on_edges(&a, 0.01, 8, &[0, 1], &[0], 0).is_err());
-        assert!(particle_normals_on_edges(&a, 0.01, 8, &[0], &[300], 0).is_err());
-        assert!(particle_normals_on_edges(&a, 0.01, 8, &[5], &[3], 10).is_err());
-        assert!(particle_normals_on_edges(&a, 0.01, 8, &[1, 2, 3], &[2, 1, 2], 0).is_err());
+        assert!(matches!(
+            particle_normals_on_edges(&a, 0.01, 8, &[0, 1], &[0], 0),
+            Err(GraphError::LengthMismatch { .. })
+        ));
+        assert!(matches!(
+            particle_normals_on_edges(&a, 0.01, 8, &[0], &[300], 0),
+            Err(GraphError::OutOfRange { what: "receiver", .. })
+        ));
+        assert!(matches!(
+            particle_normals_on_edges(&a, 0.01, 8, &[5], &[3], 10),
+            Err(GraphError::OutOfRange { what: "sender", .. })
+        ));
+        assert!(matches!(
+            particle_normals_on_edges(&a, 0.01, 8, &[1, 2, 3], &[2, 1, 2], 0),
+            Err(GraphError::OutOfRange { what: "receiver order", .. })
+        ));
         assert!(particle_normals_on_edges(&a, 0.01, 8, &[], &[], 0).is_ok());
     }
 
@@ -327,8 +339,8 @@ mod tests {
         let n = particle_normals(&small, 0.01, 8).unwrap();
         let good = small.iter().zip(&n).filter(|(p, n)| n.dot(&p.coords.normalize()) > 0.95).count();
         assert!(good as f32 >= 0.97 * small.len() as f32, "{good} of {}", small.len());
-        assert!(particle_normals(&small, 0.0, 8).is_err());
-        assert!(particle_normals(&small, 0.01, 2).is_err());
-        assert!(particle_normals(&[], 0.01, 8).is_err());
+        assert!(matches!(particle_normals(&small, 0.0, 8), Err(GraphError::NotPositive { .. })));
+        assert!(matches!(particle_normals(&small, 0.01, 2), Err(GraphError::OutOfRange { .. })));
+        assert!(matches!(particle_normals(&[], 0.01, 8), Err(GraphError::Empty { .. })));
     }
 }

@@ -271,8 +271,8 @@ mod tests {
         // 300 points on a 3 cm sphere are ~3 mm apart; uniform picks would leave pairs 0.1 mm apart
         assert!(min_gap > 1.5e-3, "min gap {min_gap}");
         assert_eq!(poisson_disk(&pts[..10], 300, None).unwrap().len(), 10);
-        assert!(poisson_disk(&pts, 0, None).is_err());
-        assert!(poisson_disk(&pts, 10, Some(-1.0)).is_err());
+        assert!(matches!(poisson_disk(&pts, 0, None), Err(GraphError::NotPositive { what: "sample count", .. })));
+        assert!(matches!(poisson_disk(&pts, 10, Some(-1.0)), Err(GraphError::NotPositive { what: "area", .. })));
     }
 
     #[test]
@@ -282,8 +282,8 @@ mod tests {
         assert_eq!(q, vec![0, 1, 0, 0, 9, 9, 9, 9]);
         let q = ball_query(&pts, &[Point3::new(0.045, 0.0, 0.0)], 0.03, 3).unwrap();
         assert_eq!(q, vec![2, 3, 4]);
-        assert!(ball_query(&pts, &pts, 0.0, 3).is_err());
-        assert!(ball_query(&pts, &pts, 0.01, 0).is_err());
-        assert!(ball_query(&[], &pts, 0.01, 1).is_err());
+        assert!(matches!(ball_query(&pts, &pts, 0.0, 3), Err(GraphError::NotPositive { what: "ball radius", .. })));
+        assert!(matches!(ball_query(&pts, &pts, 0.01, 0), Err(GraphError::NotPositive { what: "ball size", .. })));
+        assert!(matches!(ball_query(&[], &pts, 0.01, 1), Err(GraphError::Empty { .. })));
     }
 }

@@ -151,7 +151,7 @@ mod tests {
         assert!((v - 6e-6).abs() / 6e-6 < 0.15, "volume {v}");
         assert!(solid.contains(&Point3::new(0.015, 0.01, 0.005)));
         assert!(!solid.contains(&Point3::new(0.015, 0.01, 0.015)));
-        assert!(alpha_shape(&pts, 0.0, 4.0).is_err());
-        assert!(alpha_shape(&pts[..3], 0.01, 4.0).is_err());
+        assert!(matches!(alpha_shape(&pts, 0.0, 4.0), Err(PerceptionError::BadParameter { name: "alpha", .. })));
+        assert!(matches!(alpha_shape(&pts[..3], 0.01, 4.0), Err(PerceptionError::Reconstruction { .. })));
     }
 }

@@ -156,14 +156,14 @@ mod tests {
     #[test]
     fn bad_recordings_are_clear_errors() {
         let dir = tempfile::tempdir().unwrap();
-        assert!(Replay::from_stages(dir.path()).is_err(), "no stages");
-        assert!(Replay::from_stages(&dir.path().join("missing")).is_err());
+        assert!(matches!(Replay::from_stages(dir.path()), Err(PlanError::Recording { .. })), "no stages");
+        assert!(matches!(Replay::from_stages(&dir.path().join("missing")), Err(PlanError::Recording { .. })));
         write_actions(dir.path(), "001_press_square", [1, 2], &[0.0, 0.0]);
         let e = Replay::from_stages(dir.path()).unwrap_err().to_string();
         assert!(e.contains("expected (k, 3)"), "{e}");
         let dir = tempfile::tempdir().unwrap();
         write_actions(dir.path(), "001_spoon", [1, 2], &[0.0, 0.0]);
-        assert!(Replay::from_stages(dir.path()).is_err(), "unknown tool");
+        assert!(matches!(Replay::from_stages(dir.path()), Err(PlanError::Recording { .. })), "unknown tool");
     }
 
     #[test]

@@ -699,7 +699,7 @@ mod tests {
         assert!(run.cut_short.is_some(), "the reader says the file was cut short");
         assert_eq!(run.transitions.len(), 3);
         assert_eq!(run.actions.len(), 1);
-        assert!(read_run(&dir.path().join("missing.mcap")).is_err());
+        assert!(matches!(read_run(&dir.path().join("missing.mcap")), Err(RecordError::Io { .. })));
         for not_mcap in [&b""[..], b"# a README\n"] {
             std::fs::write(&cut, not_mcap).unwrap();
             assert!(read_run(&cut).unwrap_err().to_string().contains("not an MCAP file"));

@@ -80,7 +80,7 @@ fn bad_parameters() {
     let p = PerceptionParams { voxel_m: 0.0, ..PerceptionParams::default() };
     assert!(matches!(Perception::new(p), Err(PerceptionError::BadParameter { name: "voxel_m", .. })));
     let p = PerceptionParams { crop_min: [1.0, 0.0, 0.0], ..PerceptionParams::default() };
-    assert!(Perception::new(p).is_err());
+    assert!(matches!(Perception::new(p), Err(PerceptionError::BadParameter { name: "crop_min/crop_max", .. })));
 }
 
 /// Uniform f32 in `lo..hi`, drawn as an integer: proptest's own f32 range sampler (1.10-1.12) trips a debug

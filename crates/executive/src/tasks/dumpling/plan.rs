@@ -407,13 +407,16 @@ mod tests {
     #[test]
     fn impossible_cuts_are_clear_errors() {
         let pts = box_surface([0.0, 0.0, 0.0], [0.01, 0.01, 0.01]);
-        assert!(knife_cut(&pts, SKIN_VOLUME_M3).is_err(), "a 1 cm cube holds less than the skin");
-        assert!(knife_cut(&pts[..3], 1e-7).is_err());
+        assert!(
+            matches!(knife_cut(&pts, SKIN_VOLUME_M3), Err(PlanError::Plan { tool: "cutter_planar", .. })),
+            "a 1 cm cube holds less than the skin"
+        );
+        assert!(matches!(knife_cut(&pts[..3], 1e-7), Err(PlanError::Plan { .. })));
         let flat: Vec<_> = pts.iter().map(|p| Point3::new(p.x, p.y, 0.0)).collect();
-        assert!(knife_cut(&flat, 1e-7).is_err());
+        assert!(matches!(knife_cut(&flat, 1e-7), Err(PlanError::Plan { .. })));
         let mut nan = pts.clone();
         nan[0].x = f32::NAN;
-        assert!(knife_cut(&nan, 1e-7).is_err());
+        assert!(matches!(knife_cut(&nan, 1e-7), Err(PlanError::Plan { .. })));
     }
 
     /// Plans one step for a box of dough, the action's tool and parameters (or the other step).
@@ -491,7 +494,7 @@ mod tests {
         }
         let a = act(&mut planner, lump, "the circle cutter");
         assert_eq!(a.tool, ToolKind::CutterCircular);
-        assert!(planner.plan(&[], None).is_err());
+        assert!(matches!(planner.plan(&[], None), Err(PlanError::Plan { .. })));
     }
 
     #[test]
@@ -500,6 +503,6 @@ mod tests {
         let text = toml::to_string(&p).unwrap();
         assert_eq!(toml::from_str::<DumplingParams>(&text).unwrap(), p);
         assert_eq!(toml::from_str::<DumplingParams>("max_rolls = 4").unwrap().max_rolls, 4);
-        assert!(toml::from_str::<DumplingParams>("max_roll = 4").is_err());
+        assert!(toml::from_str::<DumplingParams>("max_roll = 4").unwrap_err().to_string().contains("max_roll"));
     }
 }
