@@ -411,14 +411,17 @@ mod tests {
         let far = Isometry3::translation(1.5, 0.0, 0.3);
         assert!(matches!(p.inverse_kinematics(&far, &READY), Err(SimError::Unreachable { .. })));
         let nan = Isometry3::translation(f32::NAN, 0.0, 0.3);
-        assert!(p.inverse_kinematics(&nan, &READY).is_err());
+        assert!(matches!(p.inverse_kinematics(&nan, &READY), Err(SimError::BadInput { what: "target pose", .. })));
     }
 
     #[test]
     fn a_bad_description_is_an_error() {
-        assert!(Panda::from_urdf("<robot name='x'></robot>").is_err());
-        assert!(Panda::from_urdf("not xml").is_err());
+        assert!(matches!(
+            Panda::from_urdf("<robot name='x'></robot>"),
+            Err(SimError::Asset { what: "robot description", .. })
+        ));
+        assert!(matches!(Panda::from_urdf("not xml"), Err(SimError::Asset { what: "robot description", .. })));
         let no_limits = PANDA_URDF.replace("lower=\"-3.0718\" upper=\"-0.0698\"", "lower=\"1\" upper=\"-1\"");
-        assert!(Panda::from_urdf(&no_limits).is_err());
+        assert!(matches!(Panda::from_urdf(&no_limits), Err(SimError::Asset { what: "robot description", .. })));
     }
 }

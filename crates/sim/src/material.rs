@@ -133,7 +133,7 @@ mod tests {
         let bad = good.replace("poisson_ratio = 0.45", "poisson_ratio = 0.7");
         assert!(matches!(Material::from_toml(&bad, "x"), Err(crate::SimError::BadMaterial { .. })));
         assert!(matches!(Material::builtin("cheese"), Err(crate::SimError::UnknownMaterial(_))));
-        assert!(Material::load(Path::new("/nonexistent.toml")).is_err());
+        assert!(matches!(Material::load(Path::new("/nonexistent.toml")), Err(crate::SimError::MaterialFile { .. })));
         // a name or a file: an unknown name that is no file either stays an unknown material
         assert!(matches!(Material::named_or_file("cheese"), Err(crate::SimError::UnknownMaterial(_))));
         let dir = std::env::temp_dir().join(format!("robocook-material-{}", std::process::id()));

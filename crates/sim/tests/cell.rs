@@ -425,12 +425,16 @@ fn the_real_doughs_300_surface_particles_fill_about_the_volume_of_its_dense_clou
     // and it lies where the surface is: its top within a few mm of the surface particles' top
     let top = |p: &[nalgebra::Vector3<f32>]| p.iter().map(|p| p.z).fold(f32::MIN, f32::max);
     assert!((top(from_surface.positions()) - top(&surface)).abs() < 0.004);
-    assert!(
-        robocook_sim::scene::dough_from_surface(Material::builtin("dough").unwrap(), 0.004, 0, &surface[..3]).is_err()
-    );
+    assert!(matches!(
+        robocook_sim::scene::dough_from_surface(Material::builtin("dough").unwrap(), 0.004, 0, &surface[..3]),
+        Err(robocook_sim::SimError::BadInput { .. })
+    ));
     // a cloud ten times as large is refused before a lattice over it is made (it would take gigabytes)
     let wide: Vec<_> = surface.iter().map(|p| p * 10.0).collect();
-    assert!(robocook_sim::scene::dough_from_surface(Material::builtin("dough").unwrap(), 0.004, 0, &wide).is_err());
+    assert!(matches!(
+        robocook_sim::scene::dough_from_surface(Material::builtin("dough").unwrap(), 0.004, 0, &wide),
+        Err(robocook_sim::SimError::BadInput { .. })
+    ));
 }
 
 #[test]

@@ -98,23 +98,38 @@ fn bad_input_is_an_error() {
     let p = MpmParams::for_grid(&m, DX);
     let ok = vec![Vector3::repeat(0.05)];
     assert!(matches!(Mpm::new(grid, p, m.clone(), vec![], 1e-9), Err(SimError::BadInput { .. })));
-    assert!(Mpm::new(grid, p, m.clone(), vec![Vector3::new(f32::NAN, 0.05, 0.05)], 1e-9).is_err());
-    assert!(Mpm::new(grid, p, m.clone(), vec![Vector3::repeat(5.0)], 1e-9).is_err());
-    assert!(Mpm::new(grid, p, m.clone(), ok.clone(), 0.0).is_err());
-    assert!(Mpm::new(grid, MpmParams { dt: f32::NAN, ..p }, m.clone(), ok.clone(), 1e-9).is_err());
+    assert!(matches!(
+        Mpm::new(grid, p, m.clone(), vec![Vector3::new(f32::NAN, 0.05, 0.05)], 1e-9),
+        Err(robocook_sim::SimError::BadInput { .. })
+    ));
+    assert!(matches!(
+        Mpm::new(grid, p, m.clone(), vec![Vector3::repeat(5.0)], 1e-9),
+        Err(robocook_sim::SimError::BadInput { .. })
+    ));
+    assert!(matches!(Mpm::new(grid, p, m.clone(), ok.clone(), 0.0), Err(robocook_sim::SimError::BadInput { .. })));
+    assert!(matches!(
+        Mpm::new(grid, MpmParams { dt: f32::NAN, ..p }, m.clone(), ok.clone(), 1e-9),
+        Err(robocook_sim::SimError::BadInput { .. })
+    ));
     let mut bad = m.clone();
     bad.density = -1.0;
     assert!(matches!(Mpm::new(grid, p, bad, ok.clone(), 1e-9), Err(SimError::BadMaterial { .. })));
-    assert!(Grid::covering(Vector3::zeros(), Vector3::zeros(), DX).is_err());
+    assert!(matches!(
+        Grid::covering(Vector3::zeros(), Vector3::zeros(), DX),
+        Err(robocook_sim::SimError::BadInput { .. })
+    ));
     // actions that could never end, or lack their bodies: errors before any substep, the scene as it was
     let mut sim = press_scene(1);
     sim.bodies[0].linear_velocity = Vector3::zeros();
     let before = sim.positions().to_vec();
-    assert!(scene::lower_to(&mut sim, 0.0, |_| {}).is_err());
-    assert!(scene::pinch(&mut sim, 0.03, 10, |_| {}).is_err());
-    assert!(scene::roll_along(&mut sim, f32::NAN, 0.05, |_| {}).is_err());
+    assert!(matches!(scene::lower_to(&mut sim, 0.0, |_| {}), Err(robocook_sim::SimError::BadInput { .. })));
+    assert!(matches!(scene::pinch(&mut sim, 0.03, 10, |_| {}), Err(robocook_sim::SimError::BadInput { .. })));
+    assert!(matches!(
+        scene::roll_along(&mut sim, f32::NAN, 0.05, |_| {}),
+        Err(robocook_sim::SimError::BadInput { .. })
+    ));
     sim.bodies.clear();
-    assert!(scene::roll_along(&mut sim, 0.1, 0.05, |_| {}).is_err());
+    assert!(matches!(scene::roll_along(&mut sim, 0.1, 0.05, |_| {}), Err(robocook_sim::SimError::BadInput { .. })));
     assert_eq!(sim.positions(), &before[..]);
     assert_eq!(sim.time(), 0.0);
     assert!(Mpm::new(grid, p, m, ok, 1e-9).is_ok());
