@@ -35,23 +35,19 @@ impl<'a> Outputs<'a> {
         perception: PerceptionParams,
         focus: Point3<f32>,
     ) -> DriveOptions<'a> {
-        DriveOptions { record: self.record, png: self.png, backdrop, stages, json: self.json, perception, focus }
+        DriveOptions { outputs: self, backdrop, stages, perception, focus }
     }
 }
 
 /// How [`drive`] reports and records a run.
 pub struct DriveOptions<'a> {
-    /// The MCAP file to record into.
-    pub record: Option<&'a Path>,
-    /// The folder for a picture of the perceived dough after each action (`stage_NN.png`) and the camera summary
-    /// (`summary.png`).
-    pub png: Option<&'a Path>,
+    /// What to keep: the recording, the pictures (`stage_NN.png` after each action, the camera summary
+    /// `summary.png`), one JSON object instead of progress lines.
+    pub outputs: Outputs<'a>,
     /// Drawn grey under each stage's picture (a letter's target).
     pub backdrop: &'a [Point3<f32>],
     /// The task's stages (the dumpling's nine tools), for the progress lines: "stage k/n".
     pub stages: &'a [ToolKind],
-    /// One JSON object at the end instead of progress lines.
-    pub json: bool,
     /// The perception's settings (the dumpling's crop box takes in the mold).
     pub perception: PerceptionParams,
     /// What the summary's camera windows centre on, world, m.
@@ -87,7 +83,7 @@ pub fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOptions<'_
     let mut perception = Perception::new(o.perception.clone())?;
     let t0 = Instant::now();
     let mut transitions = Vec::new();
-    let recorder = match o.record {
+    let recorder = match o.outputs.record {
         Some(p) => Some(Recorder::create(p)?),
         None => None,
     };
@@ -98,7 +94,7 @@ pub fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOptions<'_
             record_error.borrow_mut().get_or_insert(e.into());
         }
     };
-    if let Some(dir) = o.png {
+    if let Some(dir) = o.outputs.png {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let png_error: RefCell<Option<anyhow::Error>> = Default::default();
@@ -121,7 +117,7 @@ pub fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOptions<'_
                 keep(r.robot(robot, t));
             }
         }
-        if let (Ok(points), false) = (&p, o.json)
+        if let (Ok(points), false) = (&p, o.outputs.json)
             && let Some((lo, hi)) = robocook_core::point_cloud::bounds(points)
         {
             let e = hi - lo;
@@ -142,7 +138,7 @@ pub fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOptions<'_
             cleared_frames.borrow_mut().push((tool, frame.to_frame()));
         }
         *last_frame.borrow_mut() = Some(frame.to_frame());
-        if let Some(dir) = o.png {
+        if let Some(dir) = o.outputs.png {
             if let Ok(points) = &p {
                 // the dough after each action (orange) over the backdrop (grey), top and side views
                 let path = dir.join(format!("stage_{stage:02}.png"));
@@ -188,7 +184,7 @@ pub fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOptions<'_
                 (Event::ScrapsCleared, _) => last_event.borrow_mut().0 = "scraps_cleared",
                 _ => {}
             }
-            if !o.json {
+            if !o.outputs.json {
                 let stage_of = |tool: ToolKind| match o.stages.iter().position(|s| *s == tool) {
                     Some(k) => format!(" (stage {}/{})", k + 1, o.stages.len()),
                     None => String::new(),
@@ -222,7 +218,7 @@ pub fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOptions<'_
     if let Some(e) = png_error.into_inner() {
         bail!("writing the pictures failed: {e:#}");
     }
-    if let Some(dir) = o.png {
+    if let Some(dir) = o.outputs.png {
         write_summary(&dir.join("summary.png"), &tiles.into_inner())?;
         // the end close up, around the last perceived dough
         let last = perceived.borrow().last().and_then(|(_, _, p)| robocook_core::point_cloud::centroid(p));

@@ -7,6 +7,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Point3;
 use robocook_core::ToolKind;
 use robocook_models::Dynamics;
+use robocook_planner::model::DynamicsModel;
 use std::path::{Path, PathBuf};
 
 #[path = "../tests/common/mod.rs"]

@@ -330,15 +330,6 @@ impl Dynamics {
         profile.steps = steps;
         Ok((out, profile))
     }
-
-    /// One candidate's rollout (see [`Dynamics::rollout_batch`]).
-    pub fn rollout(
-        &self,
-        dough: &[Point3<f32>],
-        tool: &[Vec<Point3<f32>>],
-    ) -> Result<Vec<Vec<Point3<f32>>>, ModelError> {
-        Ok(self.rollout_batch(&[dough.to_vec()], &[tool.to_vec()])?.remove(0))
-    }
 }
 
 impl DynamicsModel for Dynamics {

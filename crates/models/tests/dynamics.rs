@@ -7,7 +7,7 @@ use common::{inputs, read_npy};
 use nalgebra::Point3;
 use robocook_core::ToolKind;
 use robocook_models::Dynamics;
-use robocook_planner::model::ModelError;
+use robocook_planner::model::{DynamicsModel, ModelError};
 use std::path::{Path, PathBuf};
 
 fn fixtures() -> PathBuf {

@@ -108,6 +108,22 @@ fn result_dict<'py>(py: Python<'py>, r: Perceived) -> PyResult<Bound<'py, PyDict
     Ok(d)
 }
 
+/// Runs `perceive` on a fresh pipeline with `params` and the held tool's `hint`, the GIL released: what every
+/// `perceive_*` entry point does once its input is read; the result as a dict.
+fn perceive_off_gil<'py>(
+    py: Python<'py>,
+    params: PerceptionParams,
+    hint: Option<ToolKind>,
+    perceive: impl FnOnce(&mut Perception) -> Result<Perceived, robocook_perception::PerceptionError> + Send,
+) -> PyResult<Bound<'py, PyDict>> {
+    let r = py.detach(|| {
+        let mut p = Perception::new(params)?;
+        p.set_tool_hint(hint);
+        perceive(&mut p)
+    });
+    result_dict(py, r.map_err(perception_err)?)
+}
+
 /// Perceives one coloured world-frame cloud. Returns a dict of particles, normals, tool_particles, timings_s.
 #[pyfunction]
 #[pyo3(signature = (points, colors, *, tool=None, ee_pose=None, gripper_width=0.04, params_json=None))]
@@ -128,12 +144,7 @@ fn perceive_cloud<'py>(
     let params = params_arg(params_json)?;
     let (tool, hint) = tool_arg(tool, ee_pose, gripper_width)?;
     let cloud = PointCloud::with_colors(pts, cols.iter().map(|c| [c.x, c.y, c.z]).collect());
-    let r = py.detach(|| {
-        let mut p = Perception::new(params)?;
-        p.set_tool_hint(hint);
-        p.perceive_cloud(&cloud, tool.as_ref())
-    });
-    result_dict(py, r.map_err(perception_err)?)
+    perceive_off_gil(py, params, hint, |p| p.perceive_cloud(&cloud, tool.as_ref()))
 }
 
 /// Perceives a camera frame directory (see the frame format in docs/frame-format.md).
@@ -150,15 +161,10 @@ fn perceive_frame_dir<'py>(
     let params = params_arg(params_json)?;
     let (tool, hint) = tool_arg(tool, ee_pose, gripper_width)?;
     let frame = py.detach(|| robocook_core::frame::read_frame(&frame_dir)).map_err(core_err)?;
-    let r = py.detach(|| {
-        let mut p = Perception::new(params)?;
-        p.set_tool_hint(hint);
-        match tool {
-            Some(t) => p.perceive_views(&frame.views, Some(&t)),
-            None => p.perceive_frame(&frame),
-        }
-    });
-    result_dict(py, r.map_err(perception_err)?)
+    perceive_off_gil(py, params, hint, |p| match tool {
+        Some(t) => p.perceive_views(&frame.views, Some(&t)),
+        None => p.perceive_frame(&frame),
+    })
 }
 
 /// One camera view as `robocook.sim.Cell.observe()` gives it: a dict of `name`, `depth_mm` (H, W) uint16, `color`
@@ -186,16 +192,13 @@ fn view_arg(i: usize, d: &Bound<'_, PyDict>) -> PyResult<robocook_core::frame::C
         )));
     }
     let m = pose.as_array();
-    let rot = nalgebra::Matrix3::from_fn(|r, c| m[[r, c]]);
-    if !m.iter().all(|v| v.is_finite()) || (rot.transpose() * rot - nalgebra::Matrix3::identity()).norm() > 1e-3 {
-        return Err(bad("'world_from_camera' is not a rigid transform"));
-    }
-    let rotation = nalgebra::UnitQuaternion::from_matrix(&rot);
-    let translation = nalgebra::Translation3::new(m[[0, 3]], m[[1, 3]], m[[2, 3]]);
+    let rows: [[f32; 4]; 4] = std::array::from_fn(|r| std::array::from_fn(|c| m[[r, c]]));
+    let world_from_camera = robocook_core::pose::pose_from_matrix(&rows)
+        .map_err(|e| bad(&format!("'world_from_camera' is not a rigid transform: {e}")))?;
     Ok(robocook_core::frame::CameraView {
         name,
         intrinsics: robocook_core::frame::CameraIntrinsics { width: w as u32, height: h as u32, fx, fy, cx, cy },
-        world_from_camera: nalgebra::Isometry3::from_parts(translation, rotation),
+        world_from_camera,
         depth_mm: depth.as_array().iter().copied().collect(),
         color: color
             .as_array()
@@ -225,12 +228,7 @@ fn perceive_views<'py>(
         return Err(PyValueError::new_err("views: at least one camera view"));
     }
     let views = views.iter().enumerate().map(|(i, d)| view_arg(i, d)).collect::<PyResult<Vec<_>>>()?;
-    let r = py.detach(|| {
-        let mut p = Perception::new(params)?;
-        p.set_tool_hint(hint);
-        p.perceive_views(&views, tool.as_ref())
-    });
-    result_dict(py, r.map_err(perception_err)?)
+    perceive_off_gil(py, params, hint, |p| p.perceive_views(&views, tool.as_ref()))
 }
 
 /// Reads a `.ply` cloud: (points (N, 3) float32, colours (N, 3) float32 in [0, 1] or None).

@@ -115,9 +115,6 @@ impl SimCell {
     /// float32. The GIL is released while the cell steps.
     fn apply<'py>(&mut self, py: Python<'py>, tool: &str, params: Vec<f32>) -> PyResult<Bound<'py, PyArray3<f32>>> {
         let kind = ToolKind::from_name(tool).map_err(crate::core_err)?;
-        if !robocook_sim::cell::is_simulated(kind) {
-            return Err(sim_err(SimError::NotSimulated { tool: kind }));
-        }
         // everything checkable before the arm moves: nothing is fetched for an action that cannot run
         self.cell.can_act(kind, &params).map_err(sim_err)?;
         let cell = &mut self.cell;

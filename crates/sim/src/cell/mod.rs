@@ -325,11 +325,11 @@ impl SimCell {
     /// the tool): the parameters against the tool's bounds for the dough as it is ([`SimCell::limits`]), the tool
     /// simulated, and for the hook the mold on the table and open.
     pub fn can_act(&self, tool: ToolKind, params: &[f32]) -> Result<(), SimError> {
-        let (extent, _, _) = self.dough_extent();
-        self.check(tool, params, extent)?;
         if !is_simulated(tool) {
             return Err(SimError::NotSimulated { tool });
         }
+        let (extent, _, _) = self.dough_extent();
+        self.check(tool, params, extent)?;
         if tool == ToolKind::Hook {
             match self.rigid.mold_angle() {
                 None => return Err(SimError::NoMold { doing: "hook" }),
