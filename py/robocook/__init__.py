@@ -51,6 +51,7 @@ from robocook._native import (  # noqa: F401
     PushTooShort,
     SettingOutOfRange,
     MaterialError,
+    CellConfigError,
     SimInputError,
     __version__,
     tool_names,
@@ -103,6 +104,7 @@ ERRORS = (
     "PushTooShort",
     "SettingOutOfRange",
     "MaterialError",
+    "CellConfigError",
     "SimInputError",
 )
 """Every exception class of the package, by name (each is ``robocook.<name>``)."""

@@ -11,6 +11,8 @@ The GIL is released while the cell steps.
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from robocook import _native
@@ -19,11 +21,14 @@ SimFailed = _native.SimFailed
 
 
 class Cell:
-    """A simulated cell. ``dx`` is the MPM grid spacing (m), ``camera_size`` the cameras' (width, height)."""
+    """A simulated cell. ``dx`` is the MPM grid spacing (m), ``camera_size`` the cameras' (width, height), ``config``
+    a cell configuration file (TOML; ``crates/sim/cells/default.toml`` lists its keys and defaults) that changes how
+    the actions are carried out (speeds, clearances, the spatulas' set-down)."""
 
     def __init__(self, seed: int = 0, material: str = "dough", *, dx: float = 0.004,
-                 camera_size: tuple[int, int] = (640, 360)) -> None:
+                 camera_size: tuple[int, int] = (640, 360), config=None) -> None:
         self._dx = float(dx)
+        self._config = None if config is None else os.fspath(config)
         self._camera_size = (int(camera_size[0]), int(camera_size[1]))
         self.reset(seed, material)
 
@@ -39,13 +44,13 @@ class Cell:
         if isinstance(dough, str):
             if dough not in ("block", "blob"):
                 raise ValueError(f"dough: 'block', 'blob' or an (N, 3) array of points, got {dough!r}")
-            self._cell = _native.SimCell(material, self._dx, int(seed), self._camera_size)
+            self._cell = _native.SimCell(material, self._dx, int(seed), self._camera_size, self._config)
             if dough == "blob":
                 self._cell.perturb("blob", int(seed))
         else:
             dense = np.ascontiguousarray(dough, dtype=np.float32)
             self._cell = _native.SimCell.from_cloud(material, self._dx, int(seed), self._camera_size, dense,
-                                                    bool(surface))
+                                                    bool(surface), self._config)
 
     def perturb(self, kind: str, seed: int = 0) -> int:
         """Changes the dough behind the planner's back and lets it come to rest: ``"fold"`` (the half beyond a

@@ -17,12 +17,13 @@ GROUP = {
     "DataError": {"NpyError", "PlyError", "StlError", "FrameError", "BadShape", "RecordingError", "EpisodeMalformed"},
     "SimFailed": {"NoToolHeld", "WrongTool", "AlreadyHolding", "NotSimulated", "NothingCut", "NoMold", "MoldNotOpen",
                   "Unreachable", "AssetError", "ParameterCountError", "ParameterOutOfBounds", "PushTooShort",
-                  "SettingOutOfRange", "MaterialError", "SimInputError"},
+                  "SettingOutOfRange", "MaterialError", "CellConfigError", "SimInputError"},
 }
 VALUE_ERRORS = {"UnknownTool", "BadPose", "NonFinitePoint", "MissingColors", "PerceptionLengthMismatch",
                 "BadPerceptionParameter", "BadCamera", "EmptyInput", "NonFiniteInput", "SizeMismatch",
                 "MetricLengthMismatch", "MetricOutOfRange", "NotPositive", "BadShape", "ParameterCountError",
-                "ParameterOutOfBounds", "PushTooShort", "SettingOutOfRange", "MaterialError", "SimInputError"}
+                "ParameterOutOfBounds", "PushTooShort", "SettingOutOfRange", "MaterialError", "CellConfigError",
+                "SimInputError"}
 LEAVES = sorted(set(robocook.ERRORS) - BASES)
 
 
@@ -65,9 +66,9 @@ def _nan(points):
     return bad
 
 
-def _text_file(tmp_path, name):
+def _text_file(tmp_path, name, text="not what it claims to be"):
     path = tmp_path / name
-    path.write_text("not what it claims to be")
+    path.write_text(text)
     return path
 
 
@@ -100,6 +101,7 @@ CALLS = {
     "NoMold": lambda c, s, t: s.apply("hook", []),
     "SettingOutOfRange": lambda c, s, t: sim.Cell(dx=0.5),
     "MaterialError": lambda c, s, t: sim.Cell(material="cheese"),
+    "CellConfigError": lambda c, s, t: sim.Cell(config=_text_file(t, "cell.toml", "[grip]\nsped = 0.1\n")),
     "SimInputError": lambda c, s, t: s.perturb("squash"),
 }
 

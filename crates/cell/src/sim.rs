@@ -21,7 +21,7 @@ impl Cell for robocook_sim::cell::SimCell {
     }
 
     fn put_back(&mut self) -> Result<(), Failure> {
-        let Some(tool) = self.rigid.held() else { return Ok(()) };
+        let Some(tool) = self.rigid().held() else { return Ok(()) };
         robocook_sim::cell::SimCell::put_back(self).map_err(|e| rack_failure(tool, e))
     }
 
@@ -42,12 +42,12 @@ impl Cell for robocook_sim::cell::SimCell {
 
     fn lift(&mut self) -> Result<(), Failure> {
         // nothing held: nothing to lift out of the way
-        let Some(tool) = self.rigid.held() else { return Ok(()) };
+        let Some(tool) = self.rigid().held() else { return Ok(()) };
         robocook_sim::cell::SimCell::park(self).map_err(|e| rack_failure(tool, e))
     }
 
     fn clear_scraps(&mut self) -> Result<(), Failure> {
-        let tool = self.rigid.held();
+        let tool = self.rigid().held();
         robocook_sim::cell::SimCell::clear_scraps(self)
             .map(|_| ())
             .map_err(|e| Failure::ActionFailed { tool, reason: e.to_string() })
@@ -144,19 +144,19 @@ mod tests {
     fn the_dough_is_perturbed_after_the_planned_action_and_only_then() {
         let material = robocook_sim::Material::builtin("dough").unwrap();
         let mut sim = robocook_sim::cell::SimCell::new(material, 0.008, 0, (32, 18)).unwrap();
-        let n0 = sim.dough.positions().len();
+        let n0 = sim.dough().positions().len();
         let mut cell = Perturbed::new(&mut sim, vec![(1, Perturbation::AddPiece)], 3);
         cell.observe().unwrap();
         assert!(cell.applied.is_empty(), "nothing before the first action");
         let press = Action { tool: ToolKind::PressSquare, params: vec![0.0, 0.0, 0.015] };
         cell.fetch(ToolKind::PressSquare).unwrap();
         cell.act(&press).unwrap();
-        assert_eq!(cell.cell.dough.positions().len(), n0, "not yet: the cameras have not looked");
+        assert_eq!(cell.cell.dough().positions().len(), n0, "not yet: the cameras have not looked");
         cell.observe().unwrap();
         assert_eq!(cell.applied.len(), 1);
-        assert!(cell.cell.dough.positions().len() > n0, "a piece was added");
-        let n1 = cell.cell.dough.positions().len();
+        assert!(cell.cell.dough().positions().len() > n0, "a piece was added");
+        let n1 = cell.cell.dough().positions().len();
         cell.observe().unwrap();
-        assert_eq!(cell.cell.dough.positions().len(), n1, "once only");
+        assert_eq!(cell.cell.dough().positions().len(), n1, "once only");
     }
 }

@@ -168,6 +168,25 @@ impl TriMeshData {
     }
 }
 
+/// The closed surface where the scalar field `values` crosses zero (negative inside), outward-oriented, by surface
+/// nets: the field is sampled on the nodes of a grid of `dims` (x fastest) with its first node at `origin` and `cell`
+/// between nodes. The boundary nodes must be positive for the surface to be closed (pad the grid). Perception's
+/// reconstruction and the simulated cameras' dough surface both mesh their fields with it.
+pub fn zero_surface(values: &[f32], dims: [usize; 3], origin: Point3<f32>, cell: f32) -> TriMeshData {
+    use fast_surface_nets::ndshape::RuntimeShape;
+    let shape = RuntimeShape::<u32, 3>::new(dims.map(|d| d as u32));
+    let mut buf = fast_surface_nets::SurfaceNetsBuffer::default();
+    fast_surface_nets::surface_nets(values, &shape, [0; 3], dims.map(|d| d as u32 - 1), &mut buf);
+    let vertices = buf.positions.iter().map(|q| origin + Vector3::new(q[0], q[1], q[2]) * cell).collect();
+    let mut mesh = TriMeshData { vertices, indices: buf.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect() };
+    if mesh.signed_volume() < 0.0 {
+        for t in &mut mesh.indices {
+            t.swap(1, 2);
+        }
+    }
+    mesh
+}
+
 /// Area of a triangle.
 pub fn tri_area(t: &[Point3<f32>; 3]) -> f32 {
     0.5 * (t[1] - t[0]).cross(&(t[2] - t[0])).norm()

@@ -13,6 +13,7 @@
 //! [`Cell`]: robocook_cell::Cell
 #![warn(missing_docs)]
 
+pub mod act;
 pub mod cli;
 pub mod collect;
 pub mod drive;

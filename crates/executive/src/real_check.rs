@@ -254,7 +254,7 @@ impl SimPredictor {
         for a in &t.actions {
             cell.act(&a.params, |_, _| ())?;
         }
-        Ok((cell.dough.positions().to_vec(), cell.dough.particle_volume()))
+        Ok((cell.dough().positions().to_vec(), cell.dough().particle_volume()))
     }
 
     /// The cell at `t`'s start: the dough filled from the start's dense points, the tool fetched.
@@ -277,7 +277,7 @@ impl SimPredictor {
 /// from the rack. Small cameras: the predictors read the dough's particles, not its pictures.
 pub fn replay_cell(dough: robocook_sim::Mpm, tool: ToolKind, seed: u64) -> Result<SimCell, SimError> {
     let mut cell = SimCell::with_dough(dough, seed, (64, 36))?;
-    cell.limits = robocook_sim::cell::ActionLimits::Robot;
+    cell.set_limits(robocook_sim::cell::ActionLimits::Robot);
     cell.fetch(tool)?;
     Ok(cell)
 }

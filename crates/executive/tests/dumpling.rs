@@ -19,13 +19,13 @@ fn the_knife_cuts_off_the_skins_volume_where_the_planner_plans_it_from_the_perce
     let hull = robocook_executive::tasks::dumpling::plan::volume_beyond(&particles, f32::MIN).unwrap();
     let lo = particles.iter().fold(nalgebra::Vector3::repeat(f32::MAX), |m, p| m.inf(&p.coords));
     let hi = particles.iter().fold(nalgebra::Vector3::repeat(f32::MIN), |m, p| m.sup(&p.coords));
-    println!("perceived: hull {hull:.3e} m^3, box {lo:?} .. {hi:?}, the dough's {:.3e}", cell.dough.volume());
+    println!("perceived: hull {hull:.3e} m^3, box {lo:?} .. {hi:?}, the dough's {:.3e}", cell.dough().volume());
     let (_, c0, _) = cell.dough_extent();
     cell.fetch(ToolKind::CutterPlanar).unwrap();
     cell.act(&[x, 0.0], |_, _| ()).unwrap();
     // the piece beyond the blade's plane: its particles' rest volumes
-    let beyond = cell.dough.positions().iter().filter(|p| p.x > c0.x + x).count();
-    let volume = beyond as f32 * cell.dough.particle_volume();
+    let beyond = cell.dough().positions().iter().filter(|p| p.x > c0.x + x).count();
+    let volume = beyond as f32 * cell.dough().particle_volume();
     println!(
         "knife: cut at the dough's centre + {x:.4} m; the piece beyond holds {volume:.3e} m^3 ({beyond} particles), \
          the target {SKIN_VOLUME_M3:.1e}"

@@ -6,6 +6,7 @@
 // `!(x > 0.0)` is deliberate: it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod components;
 pub mod error;
 pub mod fps;
 pub mod grid_index;

@@ -72,22 +72,7 @@ impl ScalarGrid {
     /// The closed surface where the field crosses zero (negative inside), outward-oriented, in world coordinates.
     /// The boundary nodes must be positive for the surface to be closed; callers pad their grids.
     pub fn zero_surface(&self) -> TriMeshData {
-        use fast_surface_nets::ndshape::RuntimeShape;
-        let shape = RuntimeShape::<u32, 3>::new(self.dims.map(|d| d as u32));
-        let mut buf = fast_surface_nets::SurfaceNetsBuffer::default();
-        let max = self.dims.map(|d| d as u32 - 1);
-        fast_surface_nets::surface_nets(&self.values, &shape, [0; 3], max, &mut buf);
-        let vertices: Vec<Point3<f32>> =
-            buf.positions.iter().map(|q| self.origin + Vector3::new(q[0], q[1], q[2]) * self.cell_m).collect();
-        let mut indices: Vec<[u32; 3]> = buf.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
-        let mut mesh = TriMeshData { vertices, indices: Vec::new() };
-        std::mem::swap(&mut mesh.indices, &mut indices);
-        if mesh.signed_volume() < 0.0 {
-            for t in &mut mesh.indices {
-                t.swap(1, 2);
-            }
-        }
-        mesh
+        robocook_core::mesh::zero_surface(&self.values, self.dims, self.origin, self.cell_m)
     }
 }
 

@@ -60,6 +60,11 @@ pub const CLASSES: &[(&str, &[&str], &str)] = &[
     ("PushTooShort", &["SimFailed", "ValueError"], "A push too short to move anything."),
     ("SettingOutOfRange", &["SimFailed", "ValueError"], "A cell setting (grid spacing, camera size) out of range."),
     ("MaterialError", &["SimFailed", "ValueError"], "A material that is not shipped, unreadable or non-physical."),
+    (
+        "CellConfigError",
+        &["SimFailed", "ValueError"],
+        "A cell configuration file that is unreadable, has an unknown key or a value out of range.",
+    ),
     ("SimInputError", &["SimFailed", "ValueError"], "Unusable input to the simulation (particles, a dough cloud)."),
 ];
 
@@ -162,6 +167,7 @@ pub fn dataset_err(e: DatasetError) -> PyErr {
 pub fn sim_err(e: SimError) -> PyErr {
     let kind = match &e {
         SimError::MaterialFile { .. } | SimError::BadMaterial { .. } | SimError::UnknownMaterial(_) => "MaterialError",
+        SimError::CellConfigFile { .. } | SimError::BadCellConfig { .. } => "CellConfigError",
         SimError::Unreachable { .. } => "Unreachable",
         SimError::NoToolHeld { .. } => "NoToolHeld",
         SimError::WrongTool { .. } => "WrongTool",
@@ -246,6 +252,7 @@ pub fn _error_example(kind: &str) -> PyResult<()> {
         "PushTooShort" => sim_err(SimError::PushTooShort { length_m: 0.0001, min_m: 0.001 }),
         "SettingOutOfRange" => sim_err(SimError::SettingOutOfRange { what: "dx (m)", value: 0.5, lo: 0.002, hi: 0.01 }),
         "MaterialError" => sim_err(SimError::UnknownMaterial("cheese".into())),
+        "CellConfigError" => sim_err(SimError::BadCellConfig { what: "grip.speed", value: -1.0, range: "> 0" }),
         "SimInputError" => sim_err(SimError::BadInput { what: "particles", reason: reason() }),
         other => return Err(pyo3::exceptions::PyValueError::new_err(format!("no example of {other:?}"))),
     })

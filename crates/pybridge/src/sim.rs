@@ -10,6 +10,11 @@ use robocook_sim::{Material, SimError};
 
 use crate::errors::sim_err;
 
+/// The cell configuration at `path`, or the defaults.
+fn cell_config(path: Option<std::path::PathBuf>) -> PyResult<robocook_sim::cell::CellConfig> {
+    path.map_or(Ok(Default::default()), |p| robocook_sim::cell::CellConfig::load(&p)).map_err(sim_err)
+}
+
 /// The simulated cell: the Panda, the tool rack, the dough (MPM) and the four cameras.
 #[pyclass(module = "robocook._native")]
 pub struct SimCell {
@@ -19,12 +24,23 @@ pub struct SimCell {
 #[pymethods]
 impl SimCell {
     /// A cell with the real initial block of `material` on a grid of `dx` m, sampled from `seed`, the arm ready,
-    /// every tool on its rack, and cameras of `camera_size` (width, height).
+    /// every tool on its rack, and cameras of `camera_size` (width, height); `config`, a cell configuration file
+    /// (`crates/sim/cells/default.toml` lists its keys), changes how the actions are carried out.
     #[new]
-    #[pyo3(signature = (material, dx, seed, camera_size))]
-    fn new(py: Python<'_>, material: &str, dx: f32, seed: u64, camera_size: (u32, u32)) -> PyResult<Self> {
+    #[pyo3(signature = (material, dx, seed, camera_size, config=None))]
+    fn new(
+        py: Python<'_>,
+        material: &str,
+        dx: f32,
+        seed: u64,
+        camera_size: (u32, u32),
+        config: Option<std::path::PathBuf>,
+    ) -> PyResult<Self> {
         let m = Material::named_or_file(material).map_err(sim_err)?;
-        let cell = py.detach(|| robocook_sim::cell::SimCell::new(m, dx, seed, camera_size)).map_err(sim_err)?;
+        let config = cell_config(config)?;
+        let cell = py
+            .detach(|| robocook_sim::cell::SimCell::new(m, dx, seed, camera_size)?.with_config(config))
+            .map_err(sim_err)?;
         Ok(Self { cell })
     }
 
@@ -32,7 +48,8 @@ impl SimCell {
     /// e.g. the real `dense.npy`) or encloses (`surface` true: points on its surface, e.g. 300 perceived particles),
     /// resting on the table, otherwise as `SimCell(...)`.
     #[staticmethod]
-    #[pyo3(signature = (material, dx, seed, camera_size, points, surface))]
+    #[pyo3(signature = (material, dx, seed, camera_size, points, surface, config=None))]
+    #[allow(clippy::too_many_arguments)]
     fn from_cloud(
         py: Python<'_>,
         material: &str,
@@ -41,8 +58,10 @@ impl SimCell {
         camera_size: (u32, u32),
         points: &Bound<'_, PyAny>,
         surface: bool,
+        config: Option<std::path::PathBuf>,
     ) -> PyResult<Self> {
         let m = Material::named_or_file(material).map_err(sim_err)?;
+        let config = cell_config(config)?;
         let cloud: Vec<nalgebra::Vector3<f32>> = crate::points_arg("dough", points)?.iter().map(|p| p.coords).collect();
         let cell = py
             .detach(|| -> Result<_, SimError> {
@@ -52,7 +71,7 @@ impl SimCell {
                 } else {
                     robocook_sim::scene::dough_from_cloud(m, dx, seed, &cloud)?
                 };
-                robocook_sim::cell::SimCell::with_dough(dough, seed, camera_size)
+                robocook_sim::cell::SimCell::with_dough(dough, seed, camera_size)?.with_config(config)
             })
             .map_err(sim_err)?;
         Ok(Self { cell })
@@ -68,7 +87,7 @@ impl SimCell {
 
     /// Puts the dumpling mold on the table, open (a no-op when it is there): the hook's action closes it.
     fn place_mold(&mut self) -> PyResult<()> {
-        self.cell.rigid.place_mold().map_err(sim_err)
+        self.cell.place_mold().map_err(sim_err)
     }
 
     /// Drops a ball of the dumpling's filling (`material`: a shipped name or a TOML file) of `diameter` (m) over
@@ -81,33 +100,33 @@ impl SimCell {
 
     /// Where the filling's particles start in `particles()` (the dough's come first): their count without one.
     fn filling_start(&self) -> usize {
-        self.cell.dough.filling_start()
+        self.cell.dough().filling_start()
     }
 
     /// The mold's lid's turn from open (0) towards closed (pi), rad; None without a mold.
     fn mold_angle(&self) -> Option<f32> {
-        self.cell.rigid.mold_angle()
+        self.cell.rigid().mold_angle()
     }
 
     /// The held tool's name, or None.
     fn held(&self) -> Option<&'static str> {
-        self.cell.rigid.held().map(|t| t.name())
+        self.cell.rigid().held().map(|t| t.name())
     }
 
     /// The MPM particles, (N, 3) float32, m.
     fn particles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let pts: Vec<Point3<f32>> = self.cell.dough.positions().iter().map(|p| Point3::from(*p)).collect();
+        let pts: Vec<Point3<f32>> = self.cell.dough().positions().iter().map(|p| Point3::from(*p)).collect();
         to_numpy(py, &pts)
     }
 
     /// Simulated time, s.
     fn time(&self) -> f64 {
-        self.cell.rigid.time()
+        self.cell.rigid().time()
     }
 
     /// The arm's joint angles (7,), rad, and the gripper's opening, m.
     fn robot_state<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f32>>, f32) {
-        (PyArray1::from_vec(py, self.cell.configuration().to_vec()), self.cell.rigid.gripper_width())
+        (PyArray1::from_vec(py, self.cell.configuration().to_vec()), self.cell.rigid().gripper_width())
     }
 
     /// Fetches the tool from its rack slot (returning the held one first), acts with `params` as the reference
@@ -120,14 +139,14 @@ impl SimCell {
         let cell = &mut self.cell;
         let record = py
             .detach(|| -> Result<_, SimError> {
-                if cell.rigid.held() != Some(kind) {
+                if cell.rigid().held() != Some(kind) {
                     cell.put_back()?;
                     cell.fetch(kind)?;
                 }
                 cell.act(&params, |_, _| ())
             })
             .map_err(sim_err)?;
-        let n = self.cell.dough.positions().len();
+        let n = self.cell.dough().positions().len();
         let flat: Vec<f32> =
             record.keyframes.iter().flat_map(|k| k.particles.iter().flat_map(|p| [p.x, p.y, p.z])).collect();
         PyArray1::from_vec(py, flat).reshape([record.keyframes.len(), n, 3])

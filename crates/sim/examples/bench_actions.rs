@@ -33,12 +33,12 @@ fn main() {
             tool.name(),
             record.substeps,
             1e3 * wall / record.substeps.max(1) as f64,
-            cell.dough.positions().len()
+            cell.dough().positions().len()
         );
         // DUMP=PREFIX writes the final particles to PREFIX_KIND.f32 (N x 3 little-endian f32), to compare settings
         if let Ok(prefix) = std::env::var("DUMP") {
             let bytes: Vec<u8> =
-                cell.dough.positions().iter().flat_map(|p| p.iter().flat_map(|v| v.to_le_bytes())).collect();
+                cell.dough().positions().iter().flat_map(|p| p.iter().flat_map(|v| v.to_le_bytes())).collect();
             std::fs::write(format!("{prefix}_{kind}.f32"), bytes).expect("write the particles");
         }
     }

@@ -30,6 +30,24 @@ pub enum SimError {
         /// Why.
         reason: String,
     },
+    /// A cell configuration file that cannot be read or parsed (an unknown section or key included).
+    #[error("cell configuration {path}: {reason}")]
+    CellConfigFile {
+        /// The file.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+    /// A cell configuration value out of range.
+    #[error("cell configuration: {what} = {value} is out of range ({range})")]
+    BadCellConfig {
+        /// The key, as `section.key`.
+        what: &'static str,
+        /// Its value.
+        value: f32,
+        /// The allowed range.
+        range: &'static str,
+    },
     /// A material value out of range.
     #[error("material {name}: {what} = {value} is out of range ({range})")]
     BadMaterial {

@@ -267,6 +267,68 @@ pub fn roll_along(sim: &mut Mpm, speed: f32, distance: f32, mut each: impl FnMut
     Ok(())
 }
 
+/// One of the bare scene's probes of the dough ([`probe`]): no arm, the tool a boundary of the grid moving at a set
+/// speed from 2 mm off the real initial block.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Probe {
+    /// The plate of [`press_plate`] down to the block's height times (1 - depth).
+    Press,
+    /// The rods of [`rod_fingers`] in to an inner gap of the block's length times depth, and open again.
+    Pinch,
+    /// The pin of [`roller`] down as the press goes, then [`PROBE_ROLL_M`] along +x.
+    Roll,
+}
+
+/// How far [`Probe::Roll`] rolls, m.
+pub const PROBE_ROLL_M: f32 = 0.05;
+/// Substeps [`Probe::Pinch`]'s rods open for after closing.
+pub const PROBE_RELEASE: usize = 100;
+/// How far a probe's tool starts off the block, m.
+const PROBE_GAP_M: f32 = 0.002;
+
+impl Probe {
+    /// About how many substeps of `dt` the probe takes to `depth` at `speed` (for a progress bar).
+    pub fn substeps(self, dt: f32, depth: f32, speed: f32) -> u64 {
+        // how far the tool travels: down to the target height, or in to the target gap (each rod half the way)
+        let travel = match self {
+            Probe::Press => PROBE_GAP_M + BLOCK_SIZE[2] * depth,
+            Probe::Pinch => PROBE_GAP_M + BLOCK_SIZE[0] * (1.0 - depth) / 2.0,
+            Probe::Roll => PROBE_GAP_M + BLOCK_SIZE[2] * depth + PROBE_ROLL_M,
+        };
+        let release = if self == Probe::Pinch { PROBE_RELEASE as u64 } else { 0 };
+        (travel / (speed * dt)).ceil() as u64 + release
+    }
+}
+
+/// Runs `probe` to `depth` at `speed` on the dough of `sim` (the real initial block, [`dough_block`]); `each` sees the
+/// scene after every substep. Refused: a depth outside 0 ..= 0.9, a speed outside (0, 1] m/s.
+pub fn probe(sim: &mut Mpm, probe: Probe, depth: f32, speed: f32, mut each: impl FnMut(&Mpm)) -> Result<(), SimError> {
+    if !(0.0..=0.9).contains(&depth) {
+        return Err(SimError::SettingOutOfRange { what: "probe depth", value: depth, lo: 0.0, hi: 0.9 });
+    }
+    if !(speed > 0.0 && speed <= 1.0) {
+        return Err(SimError::SettingOutOfRange { what: "probe speed (m/s)", value: speed, lo: 0.0, hi: 1.0 });
+    }
+    match probe {
+        Probe::Press => sim.bodies.push(press_plate(PROBE_GAP_M, speed)),
+        Probe::Pinch => sim.bodies.extend(rod_fingers(PROBE_GAP_M, speed)),
+        Probe::Roll => {
+            let mut pin = roller(PROBE_GAP_M);
+            pin.linear_velocity.z = -speed;
+            sim.bodies.push(pin);
+        }
+    }
+    let (press_to, pinch_to) = (BLOCK_SIZE[2] * (1.0 - depth), BLOCK_SIZE[0] * depth);
+    match probe {
+        Probe::Press => lower_to(sim, press_to, each),
+        Probe::Roll => {
+            lower_to(sim, press_to, &mut each)?;
+            roll_along(sim, speed, PROBE_ROLL_M, &mut each)
+        }
+        Probe::Pinch => self::pinch(sim, pinch_to, PROBE_RELEASE, each),
+    }
+}
+
 fn bad_action(reason: &str) -> SimError {
     SimError::BadInput { what: "action", reason: reason.into() }
 }

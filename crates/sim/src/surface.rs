@@ -80,18 +80,7 @@ pub fn dough_surface(positions: &[Vector3<f32>], spacing: f32) -> TriMeshData {
     // the kernel's sum over a lattice of spacing `spacing`, per unit of the density field
     let half = 0.5 * lattice_density();
     let sdf: Vec<f32> = density.iter().map(|&d| (half - d) / half).collect();
-    use fast_surface_nets::ndshape::RuntimeShape;
-    let shape = RuntimeShape::<u32, 3>::new(dims.map(|d| d as u32));
-    let mut buf = fast_surface_nets::SurfaceNetsBuffer::default();
-    fast_surface_nets::surface_nets(&sdf, &shape, [0; 3], dims.map(|d| d as u32 - 1), &mut buf);
-    let vertices = buf.positions.iter().map(|q| Point3::from(origin + Vector3::new(q[0], q[1], q[2]) * cell)).collect();
-    let mut mesh = TriMeshData { vertices, indices: buf.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect() };
-    if mesh.signed_volume() < 0.0 {
-        for t in &mut mesh.indices {
-            t.swap(1, 2);
-        }
-    }
-    mesh
+    robocook_core::mesh::zero_surface(&sdf, dims, Point3::from(origin), cell)
 }
 
 #[cfg(test)]

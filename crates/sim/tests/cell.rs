@@ -2,17 +2,18 @@
 //! the MPM feels the real tool mesh, puts the press back; the cameras see the arm and the tool.
 use robocook_core::ToolKind;
 use robocook_core::tool::tool_spec;
+use robocook_graph::components::component_labels;
 use robocook_sim::Material;
 use robocook_sim::camera::colors;
-use robocook_sim::cell::{KEYFRAMES, KNIFE_KERF_M, SimCell, component_labels};
+use robocook_sim::cell::{KEYFRAMES, SimCell};
 
 #[test]
 fn the_arm_fetches_a_press_presses_the_dough_and_puts_the_press_back() {
     let mut cell = SimCell::new(Material::builtin("dough").unwrap(), 0.008, 0, (160, 90)).unwrap();
-    let (m0, v0) = (cell.dough.total_mass(), cell.dough.volume());
+    let (m0, v0) = (cell.dough().total_mass(), cell.dough().volume());
     let centre = |c: &SimCell| {
         let (_, ctr, _) = c.dough_extent();
-        c.dough
+        c.dough()
             .positions()
             .iter()
             .filter(|p| (p.x - ctr.x).abs() < 0.01 && (p.y - ctr.y).abs() < 0.01)
@@ -25,7 +26,7 @@ fn the_arm_fetches_a_press_presses_the_dough_and_puts_the_press_back() {
         "no press held yet"
     );
     cell.fetch(ToolKind::PressSquare).unwrap();
-    assert_eq!(cell.rigid.held(), Some(ToolKind::PressSquare));
+    assert_eq!(cell.rigid().held(), Some(ToolKind::PressSquare));
     assert!(
         matches!(
             cell.fetch(ToolKind::RollerLarge),
@@ -53,8 +54,8 @@ fn the_arm_fetches_a_press_presses_the_dough_and_puts_the_press_back() {
     // the dough under the press came down and stays lower (some elastic spring-back), mass and volume kept
     let top1 = centre(&cell);
     assert!(top1 < top0 - 0.005, "top under the press {top0} -> {top1}");
-    assert_eq!(cell.dough.total_mass(), m0);
-    assert!((cell.dough.volume() / v0 - 1.0).abs() < 0.05);
+    assert_eq!(cell.dough().total_mass(), m0);
+    assert!((cell.dough().volume() / v0 - 1.0).abs() < 0.05);
     // the cameras see the dough, the arm and the tool
     let frame = cell.observe();
     let seen = |c: [u8; 3]| {
@@ -69,13 +70,13 @@ fn the_arm_fetches_a_press_presses_the_dough_and_puts_the_press_back() {
     assert_eq!(frame.robot.as_ref().unwrap().tool, Some(ToolKind::PressSquare));
     // parked out of the cameras' way: over its rack slot, still held
     cell.park().unwrap();
-    assert_eq!(cell.rigid.held(), Some(ToolKind::PressSquare));
-    let (slot, tip) = (tool_spec(ToolKind::PressSquare).rack_pose.translation, cell.rigid.fingertip().translation);
+    assert_eq!(cell.rigid().held(), Some(ToolKind::PressSquare));
+    let (slot, tip) = (tool_spec(ToolKind::PressSquare).rack_pose.translation, cell.rigid().fingertip().translation);
     assert!((tip.x - slot.x).hypot(tip.y - slot.y) < 0.005, "parked at {tip:?}, the slot at {slot:?}");
     assert!(tip.z > slot.z + 0.05, "parked at {} m, the slot at {} m", tip.z, slot.z);
     cell.put_back().unwrap();
-    assert_eq!(cell.rigid.held(), None);
-    assert_eq!(cell.rigid.tool_pose(ToolKind::PressSquare), tool_spec(ToolKind::PressSquare).rack_pose);
+    assert_eq!(cell.rigid().held(), None);
+    assert_eq!(cell.rigid().tool_pose(ToolKind::PressSquare), tool_spec(ToolKind::PressSquare).rack_pose);
 }
 
 /// The dough's width along x on the rods' line (|y - centre| < 3 mm, above 6 mm: the rods are round, the dough
@@ -83,7 +84,7 @@ fn the_arm_fetches_a_press_presses_the_dough_and_puts_the_press_back() {
 fn width_across(cell: &SimCell) -> f32 {
     let (_, c, _) = cell.dough_extent();
     let xs: Vec<f32> =
-        cell.dough.positions().iter().filter(|p| p.z > 0.006 && (p.y - c.y).abs() < 0.003).map(|p| p.x).collect();
+        cell.dough().positions().iter().filter(|p| p.z > 0.006 && (p.y - c.y).abs() < 0.003).map(|p| p.x).collect();
     xs.iter().cloned().fold(f32::MIN, f32::max) - xs.iter().cloned().fold(f32::MAX, f32::min)
 }
 
@@ -92,7 +93,7 @@ fn the_arm_fetches_a_gripper_pinches_the_dough_and_puts_the_gripper_back() {
     // 6 mm cells: the rod fingers are 2.2 cm thick across their motion, under 3 cells of 8 mm (dough leaks through
     // bodies that thin)
     let mut cell = SimCell::new(Material::builtin("dough").unwrap(), 0.006, 1, (64, 36)).unwrap();
-    let m0 = cell.dough.total_mass();
+    let m0 = cell.dough().total_mass();
     let w0 = width_across(&cell);
     cell.fetch(ToolKind::GripperSymRod).unwrap();
     assert!(
@@ -112,18 +113,18 @@ fn the_arm_fetches_a_gripper_pinches_the_dough_and_puts_the_gripper_back() {
     assert!((narrowest - 0.01).abs() < 1e-4, "the fingers closed to {narrowest}");
     let w1 = width_across(&cell);
     assert!(w1 < w0 - 0.01, "width across the fingers' line {w0} -> {w1}");
-    assert_eq!(cell.dough.total_mass(), m0);
+    assert_eq!(cell.dough().total_mass(), m0);
     cell.put_back().unwrap();
-    assert_eq!(cell.rigid.tool_pose(ToolKind::GripperSymRod), tool_spec(ToolKind::GripperSymRod).rack_pose);
+    assert_eq!(cell.rigid().tool_pose(ToolKind::GripperSymRod), tool_spec(ToolKind::GripperSymRod).rack_pose);
 }
 
 #[test]
 fn the_arm_fetches_a_roller_presses_and_rolls_the_dough_flatter_and_longer() {
     let mut cell = SimCell::new(Material::builtin("dough").unwrap(), 0.008, 2, (64, 36)).unwrap();
-    let m0 = cell.dough.total_mass();
+    let m0 = cell.dough().total_mass();
     let (ext0, c0, _) = cell.dough_extent();
     let span = |c: &SimCell| {
-        let xs = c.dough.positions().iter().map(|p| p.x);
+        let xs = c.dough().positions().iter().map(|p| p.x);
         let (lo, hi) = xs.fold((f32::MAX, f32::MIN), |(lo, hi), x| (lo.min(x), hi.max(x)));
         hi - lo
     };
@@ -172,13 +173,14 @@ fn the_arm_fetches_a_roller_presses_and_rolls_the_dough_flatter_and_longer() {
     assert!((furthest - (c0.x + 0.12)).abs() < 2e-3, "rolled to x = {furthest}");
     // the half it rolled over is lower, the dough is longer along the roll; mass kept
     let (ext1, _, _) = cell.dough_extent();
-    let ahead_top = cell.dough.positions().iter().filter(|p| p.x > c0.x + 0.005).map(|p| p.z).fold(f32::MIN, f32::max);
+    let ahead_top =
+        cell.dough().positions().iter().filter(|p| p.x > c0.x + 0.005).map(|p| p.z).fold(f32::MIN, f32::max);
     assert!(ahead_top < ext0.height_m - 0.004, "top of the rolled half {ahead_top} (height was {})", ext0.height_m);
     assert!(span(&cell) > x0 + 0.005, "length along the roll {x0} -> {}", span(&cell));
     assert!(ext1.height_m <= ext0.height_m + 1e-3);
-    assert_eq!(cell.dough.total_mass(), m0);
+    assert_eq!(cell.dough().total_mass(), m0);
     cell.put_back().unwrap();
-    assert_eq!(cell.rigid.held(), None);
+    assert_eq!(cell.rigid().held(), None);
 }
 
 /// The connected components of the particles, two particles joined when closer than `r`: each component's size,
@@ -207,18 +209,19 @@ fn the_knife_cuts_on_a_coarse_grid_too() {
 /// Cuts the real block a third of the way from its +x end on a grid of `dx`, and checks the two pieces.
 fn knife_cut(dx: f32) {
     let mut cell = SimCell::new(Material::builtin("dough").unwrap(), dx, 3, (64, 36)).unwrap();
-    let m0 = cell.dough.total_mass();
-    let spacing = cell.dough.particle_volume().cbrt();
-    let xs = || cell.dough.positions().iter().map(|p| p.x).fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x), b.max(x)));
+    let m0 = cell.dough().total_mass();
+    let spacing = cell.dough().particle_volume().cbrt();
+    let xs =
+        || cell.dough().positions().iter().map(|p| p.x).fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x), b.max(x)));
     let (x0, x1) = xs();
-    assert_eq!(components(cell.dough.positions(), 1.5 * spacing).len(), 1, "one piece to begin with");
+    assert_eq!(components(cell.dough().positions(), 1.5 * spacing).len(), 1, "one piece to begin with");
     cell.fetch(ToolKind::CutterPlanar).unwrap();
     let (_, centre, _) = cell.dough_extent();
     // a third of the way from the +x end
     let cut_x = x1 - (x1 - x0) / 3.0;
     let record = cell.cut(&[cut_x - centre.x, 0.0], |_, _| ()).unwrap();
     assert_eq!(record.keyframes.len(), KEYFRAMES);
-    assert_eq!(cell.dough.total_mass(), m0);
+    assert_eq!(cell.dough().total_mass(), m0);
     // the gap between the last particle left of the cut and the first right of it
     let gap = |ps: &[nalgebra::Vector3<f32>]| {
         let left = ps.iter().filter(|p| p.x < cut_x).map(|p| p.x).fold(f32::MIN, f32::max);
@@ -226,22 +229,26 @@ fn knife_cut(dx: f32) {
         right - left
     };
     let at_the_table = &record.keyframes[KEYFRAMES.div_ceil(2) - 1].particles;
-    assert!(gap(at_the_table) > 0.9 * KNIFE_KERF_M, "the blade at the table leaves a gap of {}", gap(at_the_table));
-    let parts = components(cell.dough.positions(), 1.5 * spacing);
-    let n = cell.dough.positions().len();
+    assert!(
+        gap(at_the_table) > 0.9 * cell.config().cut.kerf_m,
+        "the blade at the table leaves a gap of {}",
+        gap(at_the_table)
+    );
+    let parts = components(cell.dough().positions(), 1.5 * spacing);
+    let n = cell.dough().positions().len();
     eprintln!(
         "knife at x {cut_x:.4} ({x0:.4} .. {x1:.4}): pieces {:?} of {n}, the gap {:.4} m after it lifted",
         &parts[..parts.len().min(5)],
-        gap(cell.dough.positions())
+        gap(cell.dough().positions())
     );
-    let after = gap(cell.dough.positions());
-    assert!(after > 0.75 * KNIFE_KERF_M, "the gap closed to {after} once the blade lifted");
+    let after = gap(cell.dough().positions());
+    assert!(after > 0.75 * cell.config().cut.kerf_m, "the gap closed to {after} once the blade lifted");
     // the share right of the cut, a third
-    let right = cell.dough.positions().iter().filter(|p| p.x >= cut_x).count() as f32 / n as f32;
+    let right = cell.dough().positions().iter().filter(|p| p.x >= cut_x).count() as f32 / n as f32;
     assert!((right / (1.0 / 3.0) - 1.0).abs() < 0.1, "{right} of the dough lies right of the cut, a third of the way");
     // two pieces, where the kerf is wider than the particles' spacing and jitter (not on a coarse grid, whose
     // particles stand as far apart as the kerf is wide)
-    if 1.5 * spacing < 0.9 * KNIFE_KERF_M {
+    if 1.5 * spacing < 0.9 * cell.config().cut.kerf_m {
         assert!(parts.len() >= 2, "still one piece");
         // the two largest pieces hold nearly all the dough, in the proportion of the cut
         assert!(parts[0] + parts[1] > n * 98 / 100, "pieces {parts:?}");
@@ -250,7 +257,7 @@ fn knife_cut(dx: f32) {
     }
     // the scraps cleared: the piece beyond the cut is left, in one piece, and a second clearing has nothing to clear
     assert!(cell.clear_scraps().is_ok());
-    let left = cell.dough.positions();
+    let left = cell.dough().positions();
     assert!(left.iter().all(|p| p.x >= cut_x), "dough left on the knife's near side");
     assert_eq!(components(left, 1.5 * spacing).len(), 1, "crumbs left");
     let share = left.len() as f32 / n as f32;
@@ -280,12 +287,12 @@ fn the_circle_cutter_cuts_a_disc_out_of_a_rolled_sheet() {
     let material = Material::builtin("dough").unwrap();
     let dough = robocook_sim::scene::dough_from_cloud(material, 0.004, 4, &cloud).unwrap();
     let mut cell = SimCell::with_dough(dough, 4, (64, 36)).unwrap();
-    let spacing = cell.dough.particle_volume().cbrt();
-    assert_eq!(components(cell.dough.positions(), 1.5 * spacing).len(), 1, "one sheet to begin with");
+    let spacing = cell.dough().particle_volume().cbrt();
+    assert_eq!(components(cell.dough().positions(), 1.5 * spacing).len(), 1, "one sheet to begin with");
     cell.fetch(ToolKind::CutterCircular).unwrap();
     let (_, centre, _) = cell.dough_extent();
     cell.cut(&[0.0, 0.0], |_, _| ()).unwrap();
-    let ps = cell.dough.positions();
+    let ps = cell.dough().positions();
     let labels = component_labels(ps, 1.5 * spacing);
     let middle = (0..ps.len())
         .min_by(|&a, &b| {
@@ -306,11 +313,14 @@ fn the_circle_cutter_cuts_a_disc_out_of_a_rolled_sheet() {
     );
     // the disc's rim stood half the kerf inside the ring's middle while the wall was there; it may relax outward by no
     // more than that once the wall is gone
-    assert!(farthest < radius + 0.5 * KNIFE_KERF_M, "the disc reaches {farthest} m out, past the ring at {radius}");
+    assert!(
+        farthest < radius + 0.5 * cell.config().cut.kerf_m,
+        "the disc reaches {farthest} m out, past the ring at {radius}"
+    );
     assert!((share / expected - 1.0).abs() < 0.1, "the disc holds {share} of the sheet, the ring encloses {expected}");
     // the ring's scraps cleared: the disc is left
     let removed = cell.clear_scraps().unwrap();
-    let ps = cell.dough.positions();
+    let ps = cell.dough().positions();
     assert_eq!(removed + ps.len(), labels.len());
     assert!(ps.iter().all(|p| (p.xy() - centre.xy()).norm() < wall.inner_radius), "scraps left outside the ring");
     assert!((ps.len() as f32 / disc.len() as f32 - 1.0).abs() < 0.02, "{} left of the disc's {}", ps.len(), disc.len());
@@ -319,11 +329,11 @@ fn the_circle_cutter_cuts_a_disc_out_of_a_rolled_sheet() {
 
 #[test]
 fn perturbations_fold_the_dough_add_a_piece_or_replace_it_by_a_blob() {
-    use robocook_sim::cell::{PIECE_SIZE_M, Perturbation};
+    use robocook_sim::cell::Perturbation;
     let fresh = || SimCell::new(Material::builtin("dough").unwrap(), 0.006, 2, (64, 36)).unwrap();
-    let top = |c: &SimCell| c.dough.positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
-    let at_rest = |c: &SimCell| c.dough.velocities().iter().all(|v| v.norm() < 0.002);
-    let on_table = |c: &SimCell| c.dough.positions().iter().all(|p| p.z > -0.003);
+    let top = |c: &SimCell| c.dough().positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
+    let at_rest = |c: &SimCell| c.dough().velocities().iter().all(|v| v.norm() < 0.002);
+    let on_table = |c: &SimCell| c.dough().positions().iter().all(|p| p.z > -0.003);
     assert!(matches!(
         Perturbation::from_name("squash"),
         Err(robocook_sim::SimError::BadInput { what: "perturbation", .. })
@@ -335,43 +345,55 @@ fn perturbations_fold_the_dough_add_a_piece_or_replace_it_by_a_blob() {
 
     // folded: as many particles, about half of them over the old top, on a smaller footprint (its 6 mm columns)
     let footprint = |c: &SimCell| {
-        let mut cols: Vec<(i32, i32)> =
-            c.dough.positions().iter().map(|p| ((p.x / 0.006).floor() as i32, (p.y / 0.006).floor() as i32)).collect();
+        let mut cols: Vec<(i32, i32)> = c
+            .dough()
+            .positions()
+            .iter()
+            .map(|p| ((p.x / 0.006).floor() as i32, (p.y / 0.006).floor() as i32))
+            .collect();
         cols.sort_unstable();
         cols.dedup();
         cols.len()
     };
     let mut cell = fresh();
-    let (n0, top0, area0) = (cell.dough.positions().len(), top(&cell), footprint(&cell));
+    let (n0, top0, area0) = (cell.dough().positions().len(), top(&cell), footprint(&cell));
     cell.perturb(Perturbation::Fold, 7).unwrap();
-    assert_eq!(cell.dough.positions().len(), n0);
+    assert_eq!(cell.dough().positions().len(), n0);
     assert!(top(&cell) > 1.7 * top0, "folded top {} from {top0}", top(&cell));
     let area1 = footprint(&cell);
     // a fold along a line that is no axis of the block's symmetry leaves the flap overhanging: not quite half
     assert!(area1 < 85 * area0 / 100, "footprint {area0} -> {area1} columns");
-    let over = cell.dough.positions().iter().filter(|p| p.z > top0).count();
+    let over = cell.dough().positions().iter().filter(|p| p.z > top0).count();
     assert!((0.35..0.6).contains(&(over as f32 / n0 as f32)), "{over} of {n0} particles over the old top");
     assert!(at_rest(&cell) && on_table(&cell));
 
     // a piece dropped on top: its particles more, lying on the dough (not floating, not sunk through)
     let mut cell = fresh();
     cell.perturb(Perturbation::AddPiece, 7).unwrap();
-    let spacing = cell.dough.particle_volume().cbrt();
-    let added = cell.dough.positions().len() - n0;
-    let expected = PIECE_SIZE_M.iter().map(|s| (s / spacing).round()).product::<f32>() as usize;
+    let spacing = cell.dough().particle_volume().cbrt();
+    let added = cell.dough().positions().len() - n0;
+    let expected = robocook_sim::cell::CellConfig::default()
+        .perturb
+        .piece_size_m
+        .iter()
+        .map(|s| (s / spacing).round())
+        .product::<f32>() as usize;
     assert_eq!(added, expected);
     let piece_top = top(&cell);
-    assert!((piece_top - (top0 + PIECE_SIZE_M[2])).abs() < 0.005, "piece top {piece_top}, dough top {top0}");
+    assert!(
+        (piece_top - (top0 + robocook_sim::cell::CellConfig::default().perturb.piece_size_m[2])).abs() < 0.005,
+        "piece top {piece_top}, dough top {top0}"
+    );
     assert!(at_rest(&cell) && on_table(&cell));
 
     // a blob: another shape of about the same volume, different for another seed
     let mut a = fresh();
-    let v0 = a.dough.volume();
+    let v0 = a.dough().volume();
     a.perturb(Perturbation::Blob, 1).unwrap();
     let mut b = fresh();
     b.perturb(Perturbation::Blob, 2).unwrap();
-    assert!((a.dough.volume() / v0 - 1.0).abs() < 0.25, "blob volume {} from {v0}", a.dough.volume());
-    assert_ne!(a.dough.positions().len(), b.dough.positions().len());
+    assert!((a.dough().volume() / v0 - 1.0).abs() < 0.25, "blob volume {} from {v0}", a.dough().volume());
+    assert_ne!(a.dough().positions().len(), b.dough().positions().len());
     assert!(at_rest(&a) && on_table(&a));
 }
 
@@ -379,9 +401,9 @@ fn perturbations_fold_the_dough_add_a_piece_or_replace_it_by_a_blob() {
 fn the_pusher_pushes_the_dough_along_the_table_and_none_passes_through_it() {
     let dx = 0.006;
     let mut cell = SimCell::new(Material::builtin("dough").unwrap(), dx, 5, (64, 36)).unwrap();
-    let m0 = cell.dough.total_mass();
+    let m0 = cell.dough().total_mass();
     let (_, c0, _) = cell.dough_extent();
-    let rear0 = cell.dough.positions().iter().map(|p| p.x).fold(f32::MAX, f32::min);
+    let rear0 = cell.dough().positions().iter().map(|p| p.x).fold(f32::MAX, f32::min);
     assert!(
         matches!(cell.push(&[0.03, 0.0], |_, _| ()), Err(robocook_sim::SimError::NoToolHeld { .. })),
         "no pusher held yet"
@@ -396,12 +418,12 @@ fn the_pusher_pushes_the_dough_along_the_table_and_none_passes_through_it() {
     let (_, c1, _) = cell.dough_extent();
     assert!(c1.x - c0.x > 0.015, "the centre moved {:.4} m along the push", c1.x - c0.x);
     assert!((c1.y - c0.y).abs() < 0.003, "and {:.4} m across it", c1.y - c0.y);
-    assert_eq!(cell.dough.total_mass(), m0);
+    assert_eq!(cell.dough().total_mass(), m0);
     // the plate's face went 3 cm past the dough's rear: nothing is left behind it by more than a cell
-    let rear1 = cell.dough.positions().iter().map(|p| p.x).fold(f32::MAX, f32::min);
+    let rear1 = cell.dough().positions().iter().map(|p| p.x).fold(f32::MAX, f32::min);
     assert!(rear1 > rear0 + 0.03 - dx, "rear {rear0:.4} -> {rear1:.4} m");
     cell.put_back().unwrap();
-    assert_eq!(cell.rigid.held(), None);
+    assert_eq!(cell.rigid().held(), None);
 }
 
 #[test]
@@ -439,10 +461,9 @@ fn the_real_doughs_300_surface_particles_fill_about_the_volume_of_its_dense_clou
 
 #[test]
 fn a_spatula_lifts_the_dough_off_the_table_carries_it_and_sets_it_down_elsewhere() {
-    use robocook_sim::cell::SPATULA_LIFT_M;
     let dx = 0.006;
     let mut cell = SimCell::new(Material::builtin("dough").unwrap(), dx, 0, (64, 36)).unwrap();
-    let m0 = cell.dough.total_mass();
+    let m0 = cell.dough().total_mass();
     let (e0, c0, _) = cell.dough_extent();
     cell.fetch(ToolKind::SpatulaLarge).unwrap();
     assert!(
@@ -477,7 +498,7 @@ fn a_spatula_lifts_the_dough_off_the_table_carries_it_and_sets_it_down_elsewhere
     assert_eq!(record.keyframes.len(), KEYFRAMES);
     assert!(lowest_blade < 0.004, "the blade came down to {lowest_blade} m over the table");
     // lifted: at its highest the whole dough was well off the table
-    assert!(dough_high > 0.5 * SPATULA_LIFT_M, "the dough's lowest point rose to {dough_high} m at most");
+    assert!(dough_high > 0.5 * cell.config().carry.lift_m, "the dough's lowest point rose to {dough_high} m at most");
     assert_eq!(through, 0, "particles under the lifted blade (tool z beyond its top by more than a cell)");
     // set down: on the table again, where it was carried to, about as tall as before
     let (e1, c1, lo1) = cell.dough_extent();
@@ -490,9 +511,9 @@ fn a_spatula_lifts_the_dough_off_the_table_carries_it_and_sets_it_down_elsewhere
     );
     assert!((moved - nalgebra::Vector2::new(0.0, -0.04)).norm() < 0.01, "carried by (0, -0.04) m, moved {moved:?}");
     assert!(e1.height_m > 0.7 * e0.height_m, "height {} -> {} m", e0.height_m, e1.height_m);
-    assert_eq!(cell.dough.total_mass(), m0);
+    assert_eq!(cell.dough().total_mass(), m0);
     cell.put_back().unwrap();
-    assert_eq!(cell.rigid.held(), None);
+    assert_eq!(cell.rigid().held(), None);
 }
 
 #[test]
@@ -502,21 +523,21 @@ fn the_hook_closes_the_mold_folding_the_skin_on_it_and_opens_it_again() {
     cell.fetch(ToolKind::Hook).unwrap();
     assert!(matches!(cell.act(&[], |_, _| ()), Err(robocook_sim::SimError::NoMold { .. })), "no mold on the table yet");
     cell.put_back().unwrap();
-    cell.rigid.place_mold().unwrap();
+    cell.place_mold().unwrap();
     // a 4.8 x 4.8 cm skin, 4 mm thick, on the open mold's floors across the hinge
     let c = robocook_core::tool::mold_spec().world_from_mold.translation.vector;
     let skin = robocook_sim::scene::skin_on_mold(0.048, 0.004, dx / 2.0, 0);
-    cell.dough.reshape(skin.clone()).unwrap();
-    let m0 = cell.dough.total_mass();
+    cell.reshape_dough(skin.clone()).unwrap();
+    let m0 = cell.dough().total_mass();
     cell.fetch(ToolKind::Hook).unwrap();
     let mut widest = 0.0f32;
     let record = cell.act(&[], |rigid, _| widest = widest.max(rigid.mold_angle().unwrap_or(0.0))).unwrap();
     assert_eq!(record.keyframes.len(), KEYFRAMES);
     assert!((widest - std::f32::consts::PI).abs() < 1e-3, "the lid turned {widest} rad at most");
-    assert!(cell.rigid.mold_angle().unwrap() < 1e-3, "and is open again");
+    assert!(cell.rigid().mold_angle().unwrap() < 1e-3, "and is open again");
     // the half that lay on the lid (mold y > 0) now lies over the base's half, on top of it
     let pressed = &record.keyframes[KEYFRAMES.div_ceil(2)].particles;
-    let end = cell.dough.positions();
+    let end = cell.dough().positions();
     let (mut folded, mut lid_half, mut z_lid, mut z_base, mut n_base) = (0usize, 0usize, 0.0f32, 0.0f32, 0usize);
     for ((p0, p1), p) in skin.iter().zip(pressed).zip(end) {
         if p0.y > c.y + 0.004 {
@@ -536,19 +557,19 @@ fn the_hook_closes_the_mold_folding_the_skin_on_it_and_opens_it_again() {
     println!("mold: {folded} of the lid half's {lid_half} particles folded over, at {z_lid:.4} m over {z_base:.4} m");
     assert!(folded as f32 > 0.9 * lid_half as f32, "{folded} of {lid_half} folded over");
     assert!(z_lid > z_base + 0.002, "the folded half at {z_lid} m, the base half at {z_base} m");
-    assert_eq!(cell.dough.total_mass(), m0);
+    assert_eq!(cell.dough().total_mass(), m0);
     cell.put_back().unwrap();
-    assert_eq!(cell.rigid.held(), None);
+    assert_eq!(cell.rigid().held(), None);
 }
 
 #[test]
 fn the_mold_closes_the_skin_over_a_filling_a_second_material() {
     let dx = 0.006;
     let mut cell = SimCell::new(Material::builtin("dough").unwrap(), dx, 0, (64, 36)).unwrap();
-    cell.rigid.place_mold().unwrap();
+    cell.place_mold().unwrap();
     let c = robocook_core::tool::mold_spec().world_from_mold.translation.vector;
-    cell.dough.reshape(robocook_sim::scene::skin_on_mold(0.054, 0.003, dx / 2.0, 0)).unwrap();
-    let m_skin = cell.dough.total_mass();
+    cell.reshape_dough(robocook_sim::scene::skin_on_mold(0.054, 0.003, dx / 2.0, 0)).unwrap();
+    let m_skin = cell.dough().total_mass();
     let filling = Material::builtin("filling").unwrap();
     assert!(
         matches!(
@@ -566,24 +587,24 @@ fn the_mold_closes_the_skin_over_a_filling_a_second_material() {
         "a second filling material"
     );
     // start again with the filling alone
-    cell.dough.reshape(robocook_sim::scene::skin_on_mold(0.054, 0.003, dx / 2.0, 0)).unwrap();
+    cell.reshape_dough(robocook_sim::scene::skin_on_mold(0.054, 0.003, dx / 2.0, 0)).unwrap();
     cell.add_filling([c.x, c.y - 0.015], 0.012, filling.clone()).unwrap();
-    let start = cell.dough.filling_start();
-    let n_fill = cell.dough.positions().len() - start;
+    let start = cell.dough().filling_start();
+    let n_fill = cell.dough().positions().len() - start;
     assert!(n_fill > 20, "{n_fill} filling particles");
-    assert_eq!(cell.dough.filling_material().map(|m| m.name.as_str()), Some("filling"));
-    let m0 = cell.dough.total_mass();
-    let expect = m_skin + n_fill as f64 * (filling.density * cell.dough.particle_volume()) as f64;
+    assert_eq!(cell.dough().filling_material().map(|m| m.name.as_str()), Some("filling"));
+    let m0 = cell.dough().total_mass();
+    let expect = m_skin + n_fill as f64 * (filling.density * cell.dough().particle_volume()) as f64;
     assert!((m0 / expect - 1.0).abs() < 1e-9, "mass {m0} against {expect}");
     // the filling rests on the skin, on the base's half
-    let skin0: Vec<_> = cell.dough.positions()[..start].to_vec();
-    let fill_z0 = cell.dough.positions()[start..].iter().map(|p| p.z).fold(f32::MAX, f32::min);
+    let skin0: Vec<_> = cell.dough().positions()[..start].to_vec();
+    let fill_z0 = cell.dough().positions()[start..].iter().map(|p| p.z).fold(f32::MAX, f32::min);
     assert!(fill_z0 > robocook_core::tool::MOLD_FLOOR_M + 0.002, "the filling's bottom at {fill_z0} m");
     cell.fetch(ToolKind::Hook).unwrap();
     cell.act(&[], |_, _| ()).unwrap();
-    assert_eq!(cell.dough.total_mass(), m0);
+    assert_eq!(cell.dough().total_mass(), m0);
     // in the filling's footprint: the base half's skin under it, the folded half over it
-    let x = cell.dough.positions();
+    let x = cell.dough().positions();
     let fill = &x[start..];
     let fc = fill.iter().sum::<nalgebra::Vector3<f32>>() / n_fill as f32;
     let near = |p: &nalgebra::Vector3<f32>| (p.xy() - fc.xy()).norm() < 0.01;
@@ -610,18 +631,18 @@ fn the_mold_closes_the_skin_over_a_filling_a_second_material() {
     assert!(mean(&below) < fc.z && fc.z < mean(&above), "the filling between the skin's two halves");
     assert!(fc.y < c.y, "the filling stays on the base's half");
     // taking dough away keeps the filling, and refuses to take all of the dough
-    let fill_before = cell.dough.positions()[start..].to_vec();
+    let fill_before = cell.dough().positions()[start..].to_vec();
     assert!(
-        matches!(cell.dough.remove_dough(|_| true), Err(robocook_sim::SimError::BadInput { what: "particles", .. })),
+        matches!(cell.remove_dough(|_| true), Err(robocook_sim::SimError::BadInput { what: "particles", .. })),
         "all of the dough"
     );
-    assert_eq!(cell.dough.positions().len(), start + n_fill, "a refused removal changed nothing");
-    let beyond = cell.dough.dough_positions().iter().filter(|p| p.y > c.y).count();
+    assert_eq!(cell.dough().positions().len(), start + n_fill, "a refused removal changed nothing");
+    let beyond = cell.dough().dough_positions().iter().filter(|p| p.y > c.y).count();
     assert!(beyond > 0);
-    let removed = cell.dough.remove_dough(|p| p.y > c.y).unwrap();
+    let removed = cell.remove_dough(|p| p.y > c.y).unwrap();
     assert_eq!(removed, beyond);
-    assert_eq!(cell.dough.filling_start(), start - removed);
-    assert_eq!(cell.dough.dough_positions().len(), start - removed);
-    assert!(cell.dough.dough_positions().iter().all(|p| p.y <= c.y));
-    assert_eq!(&cell.dough.positions()[start - removed..], &fill_before[..], "the filling as it was");
+    assert_eq!(cell.dough().filling_start(), start - removed);
+    assert_eq!(cell.dough().dough_positions().len(), start - removed);
+    assert!(cell.dough().dough_positions().iter().all(|p| p.y <= c.y));
+    assert_eq!(cell.dough().positions()[start - removed..], fill_before[..], "the filling as it was");
 }

@@ -21,7 +21,7 @@ fn after(tool: ToolKind, params: &[f32]) -> u64 {
     let mut cell = SimCell::new(Material::builtin("dough").unwrap(), 0.008, 0, (16, 16)).unwrap();
     cell.fetch(tool).unwrap();
     cell.act(params, |_, _| ()).unwrap();
-    digest(cell.dough.positions())
+    digest(cell.dough().positions())
 }
 
 fn check(what: &str, got: u64, golden: u64) {

@@ -64,6 +64,7 @@ fn serve_cmd(a: ServeArgs) -> Result<()> {
         None => {
             let material = robocook_sim::Material::builtin(&a.sim.material)?;
             robocook_sim::cell::SimCell::new(material, a.sim.dx(), a.sim.seed, a.camera_size)?
+                .with_config(a.sim.cell_config()?)?
         }
     };
     let (w, h) = a.camera_size;

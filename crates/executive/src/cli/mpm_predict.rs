@@ -62,7 +62,7 @@ pub fn run(a: MpmPredictArgs) -> Result<()> {
                 let dough = robocook_sim::scene::dough_from_surface(material.clone(), a.sim.dx(), a.sim.seed, &cloud)?;
                 let mut cell = replay_cell(dough, s.action.tool, a.sim.seed)?;
                 cell.act(&s.action.params, |_, _| ())?;
-                surface_particles(cell.dough.positions(), 300, a.sim.seed).map_err(anyhow::Error::msg)
+                surface_particles(cell.dough().positions(), 300, a.sim.seed).map_err(anyhow::Error::msg)
             })();
             match predicted {
                 Ok(p) => values.extend(p.iter().flat_map(|q| [q.x, q.y, q.z])),

@@ -59,9 +59,10 @@ impl Letter {
         let material = Material::named_or_file(&sim.material)?;
         let cloud: Vec<_> = cloud.iter().map(|p| p.coords).collect();
         let dough = robocook_sim::scene::dough_from_cloud(material, sim.dx(), sim.seed, &cloud)?;
-        let mut cell = robocook_sim::cell::SimCell::with_dough(dough, sim.seed, camera_size)?;
+        let mut cell =
+            robocook_sim::cell::SimCell::with_dough(dough, sim.seed, camera_size)?.with_config(sim.cell_config()?)?;
         // the real robot's recorded actions: what the robot can do, not the planner's narrower bounds
-        cell.limits = robocook_sim::cell::ActionLimits::Robot;
+        cell.set_limits(robocook_sim::cell::ActionLimits::Robot);
         Ok(cell)
     }
 }

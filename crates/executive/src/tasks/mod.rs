@@ -7,7 +7,7 @@ pub mod letter;
 
 use std::fmt;
 
-/// The simulated dough and cell every task's cell is made with (`--material`, `--dx`, `--seed`).
+/// The simulated dough and cell every task's cell is made with (`--material`, `--dx`, `--seed`, `--cell-config`).
 #[derive(clap::Args, Debug, Clone, PartialEq)]
 pub struct SimScene {
     /// The dough's material: a shipped name (dough, play_doh, air_dry_clay, model_foam) or a TOML file.
@@ -19,11 +19,15 @@ pub struct SimScene {
     /// Seed of everything drawn at random: the particles, the camera noise, a perturbation, the surface sampling.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// How the cell carries its actions out: a TOML file of the keys `crates/sim/cells/default.toml` lists (speeds,
+    /// clearances, the spatulas' set-down); any key left out keeps its default, an unknown one is refused.
+    #[arg(long, value_name = "FILE")]
+    pub cell_config: Option<std::path::PathBuf>,
 }
 
 impl Default for SimScene {
     fn default() -> Self {
-        Self { material: "dough".into(), dx: None, seed: 0 }
+        Self { material: "dough".into(), dx: None, seed: 0, cell_config: None }
     }
 }
 
@@ -34,6 +38,11 @@ impl SimScene {
     /// The grid spacing: `--dx`, else [`DEFAULT_DX_M`].
     pub fn dx(&self) -> f32 {
         self.dx.unwrap_or(DEFAULT_DX_M)
+    }
+
+    /// The cell's configuration: `--cell-config`'s file, else the defaults.
+    pub fn cell_config(&self) -> Result<robocook_sim::cell::CellConfig, robocook_sim::SimError> {
+        self.cell_config.as_deref().map_or(Ok(Default::default()), robocook_sim::cell::CellConfig::load)
     }
 }
 

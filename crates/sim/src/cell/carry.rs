@@ -1,61 +1,24 @@
 //! The spatulas (`{x, y}`): the dough lifted, carried and set down a peel's way.
 use super::*;
 
-/// How far over the table a spatula's blade slides under the dough, m.
-pub const SPATULA_CLEARANCE_M: f32 = 0.0005;
-/// How high a spatula lifts the dough (its blade's underside over the table), m.
-pub const SPATULA_LIFT_M: f32 = 0.03;
-/// How far past the dough's far side a spatula's leading edge slides, m.
-pub const SCOOP_BEYOND_M: f32 = 0.005;
-/// How near the stem the dough may come on the blade, m.
-pub const STEM_CLEARANCE_M: f32 = 0.005;
-/// How fast a spatula carries the dough, m/s: slowly enough that the dough, held only by the blade's friction,
-/// keeps up (it slips by about v^2 / (2 mu g') at the start and the end, g' the gravity on the quasi-static inertia).
-pub const CARRY_SPEED: f32 = 0.03;
-/// How high over the table a spatula's leading edge comes down to set the piece down, m.
-pub const SET_DOWN_EDGE_M: f32 = 0.004;
-/// How far a spatula tilts to let the dough slide off, rad (30 degrees: its tangent, 0.58, is over the blade's
-/// friction, 0.5, so the dough slides slowly and comes to rest across the edge, its centre within a few mm of it;
-/// at 35 degrees it slid on up to 4.5 cm past the edge; the arm reaches about 38 degrees over the dough's place).
-pub const SET_DOWN_TILT_RAD: f32 = 30.0 * std::f32::consts::PI / 180.0;
-/// How far the dough comes back with a spatula pulling out from under it, m (measured; [`SimCell::carry`]).
-pub(crate) const PULL_OUT_DRAG_M: f32 = 0.01;
-/// How far a tilted spatula pulls back out along its blade after the dough has slid off, m.
-pub(crate) const PULL_OUT_M: f32 = 0.04;
-/// How far the dough comes back with a level spatula pulled out from under it at [`TRAVEL_SPEED`], m: between what
-/// was measured, a 7.4 cm skin, 3 mm thick, carried onto the mold's hinge at 4 mm cells (5.9 cm; 4.7 cm at 0.5 m/s)
-/// and the 6 x 5.5 x 2.4 cm block carried on the table at 6 mm cells (7.1 cm). The dough keeps its place as the
-/// blade leaves by its inertia, which the cell's quasi-static mass scaling makes 16 times the dough's own: a real
-/// peel is jerked out faster than the blade's friction can drag the dough (about 5 m/s^2 at friction 0.5).
-pub(crate) const PEEL_DRAG_M: f32 = 0.065;
-/// How long the dough a level spatula has left falls onto what is under it at least, s (a few mm under the
-/// quasi-static inertia's gravity, g / [`crate::mpm::QUASI_STATIC_MASS_SCALE`], takes about 0.15 s).
-pub(crate) const PEEL_FALL_S: f32 = 0.3;
-/// How far past the blade's length a peeling spatula pulls back, m.
-pub(crate) const PEEL_BEYOND_M: f32 = 0.02;
-/// Below this speed of all but a hundredth of its particles the dough has stopped sliding off a tilted spatula, m/s
-/// (it creeps on at [`REST_SPEED`] for seconds).
-pub(crate) const SLID_OFF_SPEED: f32 = 0.005;
-/// How long a tilted spatula waits at most for the dough to slide off and come to rest, s.
-pub(crate) const SLIDE_OFF_S: f32 = 3.0;
-
 impl SimCell {
     /// The held spatula's action `{x, y}` (fetch it first): the dough lifted off the table, carried by (x, y) and set
     /// down; the large spatula, as the reference's, carries the filling instead when there is one (its blade lifts
     /// whatever it reaches on the way, as a real one). The blade, level, comes down on the dough's far side from the
-    /// robot ([`PUSH_START_GAP_M`] short of it) to [`SPATULA_CLEARANCE_M`] over the table and slides under it towards
-    /// the robot's base until its leading edge is [`SCOOP_BEYOND_M`] past the far side (or, for a dough longer than the
-    /// blade, until the stem is [`STEM_CLEARANCE_M`] from the near side); lifts [`SPATULA_LIFT_M`]; carries the dough
-    /// by (x, y) at [`CARRY_SPEED`]; comes down until its leading edge is [`SET_DOWN_EDGE_M`] over the table (over the
+    /// robot (`push.start_gap_m` short of it) to `carry.clearance_m` over the table and slides under it towards
+    /// the robot's base until its leading edge is `carry.scoop_beyond_m` past the far side (or, for a dough longer than the
+    /// blade, until the stem is `carry.stem_clearance_m` from the near side); lifts `carry.lift_m`; carries the dough
+    /// by (x, y) at `carry.speed`; comes down until its leading edge is `carry.set_down_edge_m` over the table (over the
     /// open mold: its rims) and sets the piece down. The dough it sets down a peel's way: the level blade pulls back
-    /// out from under it along its plane at [`TRAVEL_SPEED`], and the dough comes down flat, [`PEEL_DRAG_M`] back (the
+    /// out from under it along its plane at `motion.travel_speed`, and the dough comes down flat, `carry.peel_drag_m` back (the
     /// carry goes that much further). The filling it lets roll off a turner's way: the blade tilts its leading edge
-    /// down by [`SET_DOWN_TILT_RAD`] about that edge (its friction, [`crate::rigid::SPATULA_FRICTION`], is below the
+    /// down by `carry.set_down_tilt_deg` about that edge (its friction, [`crate::rigid::SPATULA_FRICTION`], is below the
     /// tilt's tangent), then pulls out along its plane. It then backs off and lifts. Refused for a dough the blade
     /// would hold less than three quarters of. (The reference's spatulas take {x, y} at the dough's centre and carry to
     /// the mold; a carry by (x, y) is our reading for the cell.) 15 keyframes: 5 sliding under, 2 lifting, 3 carrying,
     /// 1 coming down, 3 pulling out (or tilting), 1 when the piece has come off.
     pub fn carry(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
+        let cfg = self.config;
         let (tool, _, _) = self.ready_for("carry", &[ToolCategory::Planar], "a spatula", params)?;
         let Some(blade) = spatula_blade(tool) else {
             return Err(SimError::WrongTool { doing: "carry", held: tool, wants: "a spatula" });
@@ -78,9 +41,9 @@ impl SimCell {
         let front = piece.iter().map(along).fold(f32::MIN, f32::max);
         let length = front - back;
         let lead = blade.leading_x_m();
-        // how far the leading edge slides from PUSH_START_GAP_M short of the near side
-        let room = lead - robocook_core::tool::SPATULA_STEM_RADIUS_M - STEM_CLEARANCE_M;
-        let slide = (length + SCOOP_BEYOND_M).min(room) + PUSH_START_GAP_M;
+        // how far the leading edge slides from push.start_gap_m short of the near side
+        let room = lead - robocook_core::tool::SPATULA_STEM_RADIUS_M - cfg.carry.stem_clearance_m;
+        let slide = (length + cfg.carry.scoop_beyond_m).min(room) + cfg.push.start_gap_m;
         if room < 0.75 * length {
             let reason = format!(
                 "the dough is {:.1} cm long along the carry: {}'s {:.0} cm blade would hold under three quarters of it",
@@ -99,24 +62,26 @@ impl SimCell {
             let tip = edge - dir * lead;
             Self::tool_with_tip_at(tool, Vector3::new(tip.x, tip.y, tip_z), yaw)
         };
-        let start = centre + dir * (back - PUSH_START_GAP_M);
-        let low = table + SPATULA_CLEARANCE_M;
+        let start = centre + dir * (back - cfg.push.start_gap_m);
+        let low = table + cfg.carry.clearance_m;
         // over the start as high as the arm reaches there (the stem stands a blade's length behind the dough, for a
         // carry away from the robot near its base, where the arm cannot reach high)
-        let over = [SAFE_HEIGHT_M, 0.09, 0.06].into_iter().map(|z| at(start, z.max(top + APPROACH_M)));
-        let over = over.into_iter().find(|p| self.reachable(p)).unwrap_or_else(|| at(start, top + APPROACH_M));
-        self.travel(&over, TRAVEL_SPEED, false, |_, _| ())?;
-        self.travel(&at(start, top + APPROACH_M), TRAVEL_SPEED, false, |_, _| ())?;
-        let mut substeps = self.travel(&at(start, low), PRESS_SPEED, true, &mut each)?;
+        let over =
+            [cfg.motion.safe_height_m, 0.09, 0.06].into_iter().map(|z| at(start, z.max(top + cfg.motion.approach_m)));
+        let over =
+            over.into_iter().find(|p| self.reachable(p)).unwrap_or_else(|| at(start, top + cfg.motion.approach_m));
+        self.travel(&over, cfg.motion.travel_speed, false, |_, _| ())?;
+        self.travel(&at(start, top + cfg.motion.approach_m), cfg.motion.travel_speed, false, |_, _| ())?;
+        let mut substeps = self.travel(&at(start, low), cfg.motion.press_speed, true, &mut each)?;
         let mut keyframes = Vec::with_capacity(KEYFRAMES);
         // straight legs of the leading edge: (to, tip z, speed, keyframes)
         let under = start + dir * slide;
         // the edge is carried beyond where the piece's centre goes by how far setting it down drags it back: off the
         // tilted blade the filling slides down until it rests across the edge, its centre within a few mm of it, and
         // pulling out drags the part still on the blade back by about a cm (measured at 6 mm cells, carries of 4 cm
-        // three ways); peeled, the dough comes back [`PEEL_DRAG_M`]
-        let end = centre + way + dir * if carries_filling { PULL_OUT_DRAG_M } else { PEEL_DRAG_M };
-        let lifted = low + SPATULA_LIFT_M;
+        // three ways); peeled, the dough comes back `carry.peel_drag_m`
+        let end = centre + way + dir * if carries_filling { cfg.carry.pull_out_drag_m } else { cfg.carry.peel_drag_m };
+        let lifted = low + cfg.carry.lift_m;
         // over the open mold the edge comes down onto its rims, not the table
         let perp = Vector3::z().cross(&dir);
         let over_mold = self.rigid.mold_angle().is_some_and(|_| {
@@ -128,12 +93,12 @@ impl SimCell {
             })
         });
         let floor = if over_mold { table.max(robocook_core::tool::MOLD_RIM_M) } else { table };
-        let set = floor + SET_DOWN_EDGE_M - blade.half_thickness_m;
+        let set = floor + cfg.carry.set_down_edge_m - blade.half_thickness_m;
         let legs = [
-            (start, under, low, low, PRESS_SPEED, 5),
-            (under, under, low, lifted, PRESS_SPEED, 2),
-            (under, end, lifted, lifted, CARRY_SPEED, 3),
-            (end, end, lifted, set, PRESS_SPEED, 1),
+            (start, under, low, low, cfg.motion.press_speed, 5),
+            (under, under, low, lifted, cfg.motion.press_speed, 2),
+            (under, end, lifted, lifted, cfg.carry.speed, 3),
+            (end, end, lifted, set, cfg.motion.press_speed, 1),
         ];
         for (from, to, z0, z1, speed, frames) in legs {
             for k in 1..=frames {
@@ -153,10 +118,14 @@ impl SimCell {
                 let t = edge + r * (level.translation.vector - edge);
                 Isometry3::from_parts(Translation3::from(t), r * level.rotation)
             };
-            let (tilt_frames, steps) = (3, (SET_DOWN_TILT_RAD / 3f32.to_radians()).ceil() as usize);
+            let (tilt_frames, steps) = (3, (cfg.carry.set_down_tilt_rad() / 3f32.to_radians()).ceil() as usize);
             for k in 1..=steps {
-                substeps +=
-                    self.travel(&tilted(SET_DOWN_TILT_RAD * k as f32 / steps as f32), PRESS_SPEED, true, &mut each)?;
+                substeps += self.travel(
+                    &tilted(cfg.carry.set_down_tilt_rad() * k as f32 / steps as f32),
+                    cfg.motion.press_speed,
+                    true,
+                    &mut each,
+                )?;
                 if (k * tilt_frames).is_multiple_of(steps)
                     || (k * tilt_frames) / steps > ((k - 1) * tilt_frames) / steps
                 {
@@ -164,43 +133,46 @@ impl SimCell {
                 }
             }
             // held tilted while the dough slides off and comes to rest
-            substeps += self.hold(SLIDE_OFF_S, SLID_OFF_SPEED, &mut each)?;
+            substeps += self.hold(cfg.carry.slide_off_s, cfg.carry.slid_off_speed, &mut each)?;
             keyframes.push(self.keyframe());
             // out from under what still lies on it, quickly along its own plane (slowly, or straight up, it dragged
             // that part along by about a cm), then up, and level in the air
-            let off = tilted(SET_DOWN_TILT_RAD);
+            let off = tilted(cfg.carry.set_down_tilt_rad());
             let forward = off.rotation * Vector3::x();
-            let out =
-                Isometry3::from_parts(Translation3::from(off.translation.vector - forward * PULL_OUT_M), off.rotation);
-            substeps += self.travel(&out, TRAVEL_SPEED, true, &mut each)?;
-            let back_off = lift(&out, APPROACH_M);
-            substeps += self.travel(&back_off, PRESS_SPEED, true, &mut each)?;
+            let out = Isometry3::from_parts(
+                Translation3::from(off.translation.vector - forward * cfg.carry.pull_out_m),
+                off.rotation,
+            );
+            substeps += self.travel(&out, cfg.motion.travel_speed, true, &mut each)?;
+            let back_off = lift(&out, cfg.motion.approach_m);
+            substeps += self.travel(&back_off, cfg.motion.press_speed, true, &mut each)?;
         } else {
             // a peel's way: the level blade pulls out from under the dough along its own plane, backwards, at
-            // [`TRAVEL_SPEED`], and the dough comes down onto what is under it as it was on the blade (slid off a
+            // `motion.travel_speed`, and the dough comes down onto what is under it as it was on the blade (slid off a
             // tilted blade, a rolled skin crumpled into three layers as its front met the mold)
-            let pull = blade.side_m + PEEL_BEYOND_M;
+            let pull = blade.side_m + cfg.carry.peel_beyond_m;
             for k in 1..=3 {
                 let t = level.translation.vector - dir * (pull * k as f32 / 3.0);
                 substeps += self.travel(
                     &Isometry3::from_parts(Translation3::from(t), level.rotation),
-                    TRAVEL_SPEED,
+                    cfg.motion.travel_speed,
                     true,
                     &mut each,
                 )?;
                 keyframes.push(self.keyframe());
             }
-            let fall = (PEEL_FALL_S / self.dough.params.dt).ceil() as usize;
-            substeps += self.settle_after(fall, 2 * fall + 2000);
+            let fall = (cfg.carry.peel_fall_s / self.dough.params.dt).ceil() as usize;
+            substeps += self.settle_after(fall, 2 * fall + cfg.motion.settle_substeps);
             keyframes.push(self.keyframe());
             let out = self.rigid.tool_pose(tool);
-            substeps += self.travel(&lift(&out, APPROACH_M), PRESS_SPEED, true, &mut each)?;
+            substeps += self.travel(&lift(&out, cfg.motion.approach_m), cfg.motion.press_speed, true, &mut each)?;
         }
-        substeps += self.settle(2000);
-        let up = [SAFE_HEIGHT_M, 0.09, 0.06].map(|z| at(end - dir * PUSH_START_GAP_M, z.max(top + APPROACH_M)));
+        substeps += self.settle(cfg.motion.settle_substeps);
+        let up = [cfg.motion.safe_height_m, 0.09, 0.06]
+            .map(|z| at(end - dir * cfg.push.start_gap_m, z.max(top + cfg.motion.approach_m)));
         // levelled on the way up (raised tilted, the wrist ran out of reach over the mold's side of the dough)
         if let Some(up) = up.iter().find(|p| self.reachable(p)) {
-            self.travel(up, TRAVEL_SPEED, false, |_, _| ())?;
+            self.travel(up, cfg.motion.travel_speed, false, |_, _| ())?;
         }
         debug_assert_eq!(keyframes.len(), KEYFRAMES);
         Ok(ActionRecord { tool, params: params.to_vec(), keyframes, substeps })

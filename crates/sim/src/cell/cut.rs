@@ -1,12 +1,6 @@
 //! The knife and the circle cutter (`{x, y}`), and clearing a cut's scraps.
 use super::*;
 
-/// How high over the table the edge of the knife or the circle cutter stops, m: through the dough, not into the table.
-pub const KNIFE_EDGE_CLEARANCE_M: f32 = 0.0005;
-/// The gap the knife and the circle cutter leave in the dough, m: the 2 mm blade and a little more, so that the two
-/// pieces stand apart by more than the particles' spacing at 4 mm cells (2 mm) plus its jitter.
-pub const KNIFE_KERF_M: f32 = 0.004;
-
 /// Where a cut went, and so which of the dough is the piece and which the scraps ([`SimCell::clear_scraps`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum CutMark {
@@ -35,54 +29,11 @@ impl CutMark {
     }
 }
 
-/// Each of `points`' connected component, two points joined when closer than `r`, as the index of one point of it
-/// (a union-find over a hash grid of cell `r`): what a cut leaves in how many pieces, which is the largest.
-pub fn component_labels(points: &[Vector3<f32>], r: f32) -> Vec<usize> {
-    use std::collections::HashMap;
-    let mut parent: Vec<usize> = (0..points.len()).collect();
-    pub(crate) fn root(parent: &mut [usize], mut i: usize) -> usize {
-        while parent[i] != i {
-            parent[i] = parent[parent[i]];
-            i = parent[i];
-        }
-        i
-    }
-    let cell = |p: &Vector3<f32>| [0, 1, 2].map(|a| (p[a] / r).floor() as i64);
-    let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
-    for (i, p) in points.iter().enumerate() {
-        grid.entry(cell(p)).or_default().push(i);
-    }
-    for (i, p) in points.iter().enumerate() {
-        let c = cell(p);
-        for d in 0..27i64 {
-            let n = [c[0] + d % 3 - 1, c[1] + d / 3 % 3 - 1, c[2] + d / 9 - 1];
-            for &j in grid.get(&n).map_or(&[][..], |v| &v[..]) {
-                if j > i && (points[j] - p).norm() < r {
-                    let (a, b) = (root(&mut parent, i), root(&mut parent, j));
-                    parent[a] = b;
-                }
-            }
-        }
-    }
-    (0..points.len()).map(|i| root(&mut parent, i)).collect()
-}
-
-/// Which of `points` belong to their largest piece ([`component_labels`], joined when closer than `link`).
-pub(crate) fn largest_piece(points: &[Vector3<f32>], link: f32) -> Vec<bool> {
-    let labels = component_labels(points, link);
-    let mut sizes = std::collections::HashMap::new();
-    for &l in &labels {
-        *sizes.entry(l).or_insert(0usize) += 1;
-    }
-    let biggest = sizes.into_iter().max_by_key(|&(l, n)| (n, std::cmp::Reverse(l))).map(|(l, _)| l);
-    labels.iter().map(|&l| Some(l) == biggest).collect()
-}
-
 /// The blade of a cutting tool (the knife, the circle cutter) or of the pusher's plate (`None` for others) as the
 /// dough sees it, the tool at
 /// `world_from_tool` ([`robocook_core::tool::KNIFE_BLADE`], [`robocook_core::tool::CIRCLE_CUTTER_WALL`]), on a grid
 /// of spacing `dx`: it parts the dough half a cell under its edge.
-pub(crate) fn blade_of(tool: ToolKind, world_from_tool: &Isometry3<f32>, dx: f32) -> Option<Blade> {
+pub(crate) fn blade_of(tool: ToolKind, world_from_tool: &Isometry3<f32>, dx: f32, kerf: f32) -> Option<Blade> {
     let axis = |v: Vector3<f32>| world_from_tool.rotation * v;
     let at = |z: f32| (world_from_tool * nalgebra::Point3::new(0.0, 0.0, z)).coords;
     // a flat blade of the box `b`: its plane across tool y, its edge the box's bottom (the tip)
@@ -117,11 +68,11 @@ pub(crate) fn blade_of(tool: ToolKind, world_from_tool: &Isometry3<f32>, dx: f32
         });
     }
     let ((edge_z, height, shape), half_kerf) = match tool {
-        ToolKind::CutterPlanar => (flat(robocook_core::tool::KNIFE_BLADE), 0.5 * KNIFE_KERF_M),
+        ToolKind::CutterPlanar => (flat(robocook_core::tool::KNIFE_BLADE), 0.5 * kerf),
         ToolKind::CutterCircular => {
             let w = robocook_core::tool::CIRCLE_CUTTER_WALL;
             let ring = BladeShape::Ring { radius: 0.5 * (w.inner_radius + w.outer_radius) };
-            ((w.z1, w.z1 - w.z0, ring), 0.5 * KNIFE_KERF_M)
+            ((w.z1, w.z1 - w.z0, ring), 0.5 * kerf)
         }
         // not to cut: its plate is thinner than a cell, and a plate the grid alone holds lets the dough it pushes
         // through (measured: at 4 mm cells the dough ended behind it); as a blade, no particle crosses, and none
@@ -135,11 +86,12 @@ pub(crate) fn blade_of(tool: ToolKind, world_from_tool: &Isometry3<f32>, dx: f32
 impl SimCell {
     /// The held knife's or circle cutter's action `{x, y}` (fetch it first). The knife: its blade across world x at
     /// the dough's centre + x, its middle at the centre's y + y. The circle cutter: centred on the dough's centre +
-    /// (x, y). Either comes straight down through the dough until its edge is [`KNIFE_EDGE_CLEARANCE_M`] over the
+    /// (x, y). Either comes straight down through the dough until its edge is `cut.edge_clearance_m` over the
     /// table, and lifts. The dough feels the tool's mesh as every tool's, and the blade itself as a [`Blade`]: the
     /// dough on its two sides no longer moves as one (a 2 mm blade would slip between the nodes of a 4 mm grid), and
-    /// it leaves a kerf of [`KNIFE_KERF_M`]. 15 keyframes: 8 down, 7 up.
+    /// it leaves a kerf of `cut.kerf_m`. 15 keyframes: 8 down, 7 up.
     pub fn cut(&mut self, params: &[f32], each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
+        let cfg = self.config;
         let (tool, centre, _) =
             self.ready_for("cut", &[ToolCategory::Planar], "the knife or the circle cutter", params)?;
         // the knife's blade (tool x) along world y, its thin side (tool y) along world x; the ring looks the same
@@ -150,7 +102,7 @@ impl SimCell {
             _ => return Err(SimError::NotSimulated { tool }),
         };
         let at = [centre.x + params[0], centre.y + params[1]];
-        let record = self.plunge(tool, params, at, KNIFE_EDGE_CLEARANCE_M, yaw, each)?;
+        let record = self.plunge(tool, params, at, cfg.cut.edge_clearance_m, yaw, each)?;
         self.last_cut = Some(match tool {
             ToolKind::CutterPlanar => CutMark::Knife { x: at[0] },
             _ => CutMark::Ring { centre: at, radius: robocook_core::tool::CIRCLE_CUTTER_WALL.inner_radius },
@@ -179,7 +131,7 @@ impl SimCell {
         let kept: Vec<usize> = (0..dough.len()).filter(|&i| !cut.is_scrap(&dough[i])).collect();
         let points: Vec<Vector3<f32>> = kept.iter().map(|&i| dough[i]).collect();
         let mut gone = vec![true; dough.len()];
-        for (&i, on_piece) in kept.iter().zip(largest_piece(&points, link)) {
+        for (&i, on_piece) in kept.iter().zip(robocook_graph::components::largest_piece(&points, link)) {
             gone[i] = !on_piece;
         }
         let mut gone = gone.into_iter();

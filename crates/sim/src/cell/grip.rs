@@ -2,14 +2,6 @@
 //! apart, and open.
 use super::*;
 
-/// How far above the dough's lowest point a gripper's finger tips come down, m.
-pub const GRIP_TIP_M: f32 = 0.002;
-/// How fast a gripper closes and opens (the rate of the finger frames' distance), m/s: the Franka Hand's fastest
-/// (0.1 m/s). Closing at half of it took twice the substeps for the same dough: a rod pinch ended 0.25 mm per
-/// particle (mean) from the slower one's, a Chamfer distance of 0.5 mm, and the real-data check's R1 / O1 moved
-/// from 4.77 / 6.77 mm to 4.73 / 6.65 mm.
-pub const GRIP_SPEED: f32 = 0.1;
-
 impl SimCell {
     /// The arm held still for `seconds` with its tool, the dough simulated while a collider is near it, and after the
     /// first third of the time until it is at rest (all but a hundredth of its particles slower than `rest_speed`).
@@ -31,7 +23,7 @@ impl SimCell {
                 break;
             }
             self.rigid.move_arm(q, w, dt)?;
-            if ContactWatch::step(&self.rigid, &mut self.dough) {
+            if ContactWatch::step(&self.config, &self.rigid, &mut self.dough) {
                 substeps += 1;
             }
             each(&self.rigid, &self.dough);
@@ -41,7 +33,7 @@ impl SimCell {
     }
 
     /// Opens or closes the held gripper to `width` at `speed` (m/s of width), the arm still, the dough simulated
-    /// along whenever a collider is within [`CONTACT_MARGIN_M`] of it. Returns the MPM substeps run.
+    /// along whenever a collider is within `motion.contact_margin_m` of it. Returns the MPM substeps run.
     pub(crate) fn squeeze(
         &mut self,
         width: f32,
@@ -56,7 +48,7 @@ impl SimCell {
         for k in 1..=n {
             let w = w0 + (width - w0) * k as f32 / n as f32;
             self.rigid.move_arm(q, w, dt)?;
-            if ContactWatch::step(&self.rigid, &mut self.dough) {
+            if ContactWatch::step(&self.config, &self.rigid, &mut self.dough) {
                 substeps += 1;
             }
             each(&self.rigid, &self.dough);
@@ -68,9 +60,10 @@ impl SimCell {
     /// A gripper action `{r, theta, d}` with the held gripper (fetch it first), as the reference's planner places it:
     /// the gripper's centre at the dough's centre + r (-sin(theta - pi/4), cos(theta - pi/4)), the fingers closing
     /// along (-sin(theta + pi/4), cos(theta + pi/4)) until the two finger frames are `d` apart, then opening. The
-    /// fingers come down open beside the dough until their tips are [`GRIP_TIP_M`] above its lowest point, close,
+    /// fingers come down open beside the dough until their tips are `grip.tip_m` above its lowest point, close,
     /// open to where they started, and lift. 15 keyframes: 8 while closing, 7 while opening.
     pub fn grip(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
+        let cfg = self.config;
         let (tool, centre, bottom) = self.ready_for("grip", &[ToolCategory::Gripper], "a gripper", params)?;
         let (r, theta, d) = (params[0], params[1], params[2]);
         let quarter = std::f32::consts::FRAC_PI_4;
@@ -83,28 +76,28 @@ impl SimCell {
         // open wide enough to clear the dough along the closing direction (the inner gap is about width + 2.1 cm)
         let axis = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
         let reach = self.dough.dough_positions().iter().map(|p| ((p - c).dot(&axis)).abs()).fold(0.0f32, f32::max);
-        let open = (2.0 * (reach + APPROACH_M) - robocook_core::tool::FINGER_INNER_OFFSET_M)
+        let open = (2.0 * (reach + cfg.motion.approach_m) - robocook_core::tool::FINGER_INNER_OFFSET_M)
             .clamp(d, crate::rigid::OPEN_WIDTH_M);
         let top = self.dough.dough_positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
-        self.travel(&at(SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
-        self.squeeze(open, TRAVEL_SPEED, |_, _| ())?;
-        self.travel(&at(top + APPROACH_M), TRAVEL_SPEED, false, |_, _| ())?;
+        self.travel(&at(cfg.motion.safe_height_m), cfg.motion.travel_speed, false, |_, _| ())?;
+        self.squeeze(open, cfg.motion.travel_speed, |_, _| ())?;
+        self.travel(&at(top + cfg.motion.approach_m), cfg.motion.travel_speed, false, |_, _| ())?;
         // beside the dough, not on it: down and back up at the travel speed's half, the dough simulated along
-        let beside = 0.5 * TRAVEL_SPEED;
-        let mut substeps = self.travel(&at(bottom + GRIP_TIP_M), beside, true, &mut each)?;
+        let beside = 0.5 * cfg.motion.travel_speed;
+        let mut substeps = self.travel(&at(bottom + cfg.grip.tip_m), beside, true, &mut each)?;
         let mut keyframes = Vec::with_capacity(KEYFRAMES);
-        // closing and opening at GRIP_SPEED
+        // closing and opening at grip.speed
         for (goal, frames) in [(d, KEYFRAMES.div_ceil(2)), (open, KEYFRAMES / 2)] {
             let from = self.rigid.gripper_width();
             for k in 1..=frames {
                 let w = from + (goal - from) * k as f32 / frames as f32;
-                substeps += self.squeeze(w, GRIP_SPEED, &mut each)?;
+                substeps += self.squeeze(w, cfg.grip.speed, &mut each)?;
                 keyframes.push(self.keyframe());
             }
         }
-        substeps += self.travel(&at(top + APPROACH_M), beside, true, &mut each)?;
-        substeps += self.settle(2000);
-        self.travel(&at(SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
+        substeps += self.travel(&at(top + cfg.motion.approach_m), beside, true, &mut each)?;
+        substeps += self.settle(cfg.motion.settle_substeps);
+        self.travel(&at(cfg.motion.safe_height_m), cfg.motion.travel_speed, false, |_, _| ())?;
         Ok(ActionRecord { tool, params: params.to_vec(), keyframes, substeps })
     }
 }

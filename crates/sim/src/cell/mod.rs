@@ -22,6 +22,7 @@ use robocook_core::frame::{CameraFrame, RobotSnapshot};
 use robocook_core::tool::{DoughExtent, ToolCategory, ee_from_tool, spatula_blade, tool_spec};
 
 mod carry;
+mod config;
 mod cut;
 mod grip;
 mod limits;
@@ -31,27 +32,13 @@ mod press;
 mod push;
 mod roll;
 
-pub use carry::*;
+pub use config::*;
 pub use cut::*;
-pub use grip::*;
 pub use limits::*;
 pub use mold::*;
 pub use perturb::*;
 pub use push::*;
-pub use roll::*;
 
-/// How high the tool's tip travels over the table between the rack and the dough, m.
-pub const SAFE_HEIGHT_M: f32 = 0.12;
-/// Arm speed in free space, m/s.
-pub const TRAVEL_SPEED: f32 = 0.25;
-/// Tool speed in and near the dough, m/s.
-pub const PRESS_SPEED: f32 = 0.05;
-/// How far above the dough's top the press starts and ends, m.
-pub const APPROACH_M: f32 = 0.01;
-/// Step of the arm in free space, s.
-const TRAVEL_DT: f32 = 0.01;
-/// How near the dough a collider must come for the dough to be simulated, m.
-pub const CONTACT_MARGIN_M: f32 = 0.005;
 /// Keyframes recorded per action (the reference's 15).
 pub const KEYFRAMES: usize = 15;
 
@@ -81,21 +68,24 @@ pub struct ActionRecord {
     pub substeps: usize,
 }
 
-/// The simulated cell.
+/// The simulated cell. Its parts are read through [`SimCell::rigid`], [`SimCell::dough`] and [`SimCell::rig`] and
+/// changed only through its own methods, so that what it remembers (the last cut, the frame count) stays true.
 pub struct SimCell {
     /// Arm, tools, table.
-    pub rigid: RigidCell,
+    rigid: RigidCell,
     /// The dough.
-    pub dough: Mpm,
+    dough: Mpm,
     /// The cameras.
-    pub rig: Rig,
+    rig: Rig,
     frames: u64,
     /// Seed of the particles and the camera noise.
-    pub seed: u64,
+    seed: u64,
     /// Which parameters the actions accept.
-    pub limits: ActionLimits,
+    limits: ActionLimits,
     /// Where the last cut went, until its scraps are cleared ([`SimCell::clear_scraps`]).
     last_cut: Option<CutMark>,
+    /// How the actions are carried out.
+    config: CellConfig,
 }
 
 /// Which action parameters a [`SimCell`] accepts.
@@ -142,7 +132,68 @@ impl SimCell {
             seed,
             limits: ActionLimits::Planner,
             last_cut: None,
+            config: CellConfig::default(),
         })
+    }
+
+    /// The cell carrying its actions out as `config` says (validated: [`CellConfig::validate`]).
+    pub fn with_config(mut self, config: CellConfig) -> Result<Self, SimError> {
+        config.validate()?;
+        self.config = config;
+        Ok(self)
+    }
+
+    /// How the cell carries its actions out.
+    pub fn config(&self) -> &CellConfig {
+        &self.config
+    }
+
+    /// The arm, the tools and the table.
+    pub fn rigid(&self) -> &RigidCell {
+        &self.rigid
+    }
+
+    /// The dough (and the filling).
+    pub fn dough(&self) -> &Mpm {
+        &self.dough
+    }
+
+    /// The cameras.
+    pub fn rig(&self) -> &Rig {
+        &self.rig
+    }
+
+    /// The seed of the particles and the camera noise.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// Which parameters the actions accept.
+    pub fn limits(&self) -> ActionLimits {
+        self.limits
+    }
+
+    /// Sets which parameters the actions accept.
+    pub fn set_limits(&mut self, limits: ActionLimits) {
+        self.limits = limits;
+    }
+
+    /// Puts the dumpling mold on the table, open ([`RigidCell::place_mold`]; a no-op when it is there).
+    pub fn place_mold(&mut self) -> Result<(), SimError> {
+        self.rigid.place_mold()
+    }
+
+    /// The dough replaced by particles at `positions` ([`Mpm::reshape`]: undeformed, at rest; a filling goes). A cut's
+    /// scraps are no longer known ([`SimCell::clear_scraps`] is refused until the next cut).
+    pub fn reshape_dough(&mut self, positions: Vec<Vector3<f32>>) -> Result<(), SimError> {
+        self.dough.reshape(positions)?;
+        self.last_cut = None;
+        Ok(())
+    }
+
+    /// Removes the dough's particles for which `gone` holds ([`Mpm::remove_dough`]); returns how many went.
+    pub fn remove_dough(&mut self, gone: impl FnMut(&Vector3<f32>) -> bool) -> Result<usize, SimError> {
+        self.dough.remove_dough(gone)
     }
 
     /// The robot's state as a frame records it.
@@ -193,7 +244,7 @@ impl SimCell {
 
     /// Moves the tool frame to `target` at `speed`. In the dough (`in_dough`) the tool goes in a straight line,
     /// the arm stepping with the MPM substep, and at every step where the arm or its tool is within
-    /// [`CONTACT_MARGIN_M`] of the dough the dough is simulated with the colliders there as its boundaries. In free
+    /// `motion.contact_margin_m` of the dough the dough is simulated with the colliders there as its boundaries. In free
     /// space the arm takes steps of 10 ms through Cartesian waypoints 5 cm apart, or, where a waypoint is out of
     /// reach, straight through joint space to the target; the dough is left alone. The joints never exceed their
     /// velocity limits (a step that would is split). `each` sees the arm and the dough after every step. Returns
@@ -205,11 +256,12 @@ impl SimCell {
         in_dough: bool,
         mut each: impl FnMut(&RigidCell, &Mpm),
     ) -> Result<usize, SimError> {
+        let cfg = self.config;
         let flange = Self::flange_for(target);
         let start = self.rigid.flange();
         let dist = (flange.translation.vector - start.translation.vector).norm();
         let turn = 0.1 * start.rotation.angle_to(&flange.rotation);
-        let dt = if in_dough { self.dough.params.dt } else { TRAVEL_DT };
+        let dt = if in_dough { self.dough.params.dt } else { cfg.motion.travel_dt_s };
         let spacing = if in_dough { speed * dt } else { 0.05 };
         let n = ((dist.max(turn) / spacing).ceil() as usize).max(1);
         let steps_per_leg = ((dist.max(turn) / n as f32 / (speed * dt)).ceil() as usize).max(1);
@@ -240,7 +292,7 @@ impl SimCell {
         let dough = &mut self.dough;
         for q in qs {
             self.rigid.move_to_paced(q, dt, min_steps, |rigid| {
-                if in_dough && ContactWatch::step(rigid, dough) {
+                if in_dough && ContactWatch::step(&cfg, rigid, dough) {
                     substeps += 1;
                 }
                 each(rigid, dough);
@@ -260,14 +312,15 @@ impl SimCell {
     /// [`SimCell::settle`] after `min` substeps run whatever the dough's speed: a piece a level blade has just left
     /// hangs still in the air for an instant, where a settle alone would find it at rest (and leave it there).
     fn settle_after(&mut self, min: usize, max: usize) -> usize {
-        let (lo, hi) = contact_box(&self.dough);
+        let cfg = self.config;
+        let (lo, hi) = contact_box(&self.dough, cfg.motion.contact_margin_m);
         let mut bodies = self.rigid.boundaries(lo, hi);
         for b in &mut bodies {
             (b.linear_velocity, b.angular_velocity) = (Vector3::zeros(), Vector3::zeros());
         }
         self.dough.bodies = bodies;
         let mut k = 0;
-        while k < max && (k < min || !self.dough.velocities().iter().all(|v| v.norm() < REST_SPEED)) {
+        while k < max && (k < min || !self.dough.velocities().iter().all(|v| v.norm() < cfg.motion.rest_speed)) {
             self.dough.substep();
             k += 1;
         }
@@ -278,6 +331,7 @@ impl SimCell {
     /// Fetches `tool` from its rack slot: over the slot, down onto the connector, grasp, back up. Refused when
     /// another tool is held (return it first); holding `tool` already is a no-op.
     pub fn fetch(&mut self, tool: ToolKind) -> Result<(), SimError> {
+        let cfg = self.config;
         match self.rigid.held() {
             Some(t) if t == tool => return Ok(()),
             Some(t) => {
@@ -286,12 +340,12 @@ impl SimCell {
             None => {}
         }
         let slot = tool_spec(tool).rack_pose;
-        let over = lift(&slot, SAFE_HEIGHT_M);
-        self.travel(&self.rigid.fingertip().with_z(over.translation.z), TRAVEL_SPEED, false, |_, _| ())?;
-        self.travel(&over, TRAVEL_SPEED, false, |_, _| ())?;
-        self.travel(&slot, TRAVEL_SPEED, false, |_, _| ())?;
+        let over = lift(&slot, cfg.motion.safe_height_m);
+        self.travel(&self.rigid.fingertip().with_z(over.translation.z), cfg.motion.travel_speed, false, |_, _| ())?;
+        self.travel(&over, cfg.motion.travel_speed, false, |_, _| ())?;
+        self.travel(&slot, cfg.motion.travel_speed, false, |_, _| ())?;
         self.rigid.grasp()?;
-        self.travel(&over, TRAVEL_SPEED, false, |_, _| ())?;
+        self.travel(&over, cfg.motion.travel_speed, false, |_, _| ())?;
         Ok(())
     }
 
@@ -299,25 +353,37 @@ impl SimCell {
     /// tool over the dough, where a spatula's blade or a roller hides part of it from the cameras). A no-op when
     /// nothing is held.
     pub fn park(&mut self) -> Result<(), SimError> {
+        let cfg = self.config;
         let Some(tool) = self.rigid.held() else { return Ok(()) };
-        let over = lift(&tool_spec(tool).rack_pose, SAFE_HEIGHT_M);
+        let over = lift(&tool_spec(tool).rack_pose, cfg.motion.safe_height_m);
         let here = self.rigid.fingertip();
-        self.travel(&here.with_z(over.translation.z.max(here.translation.z)), TRAVEL_SPEED, false, |_, _| ())?;
-        self.travel(&over, TRAVEL_SPEED, false, |_, _| ())?;
+        self.travel(
+            &here.with_z(over.translation.z.max(here.translation.z)),
+            cfg.motion.travel_speed,
+            false,
+            |_, _| (),
+        )?;
+        self.travel(&over, cfg.motion.travel_speed, false, |_, _| ())?;
         Ok(())
     }
 
     /// Returns the held tool to its rack slot and lets go of it; a no-op when nothing is held.
     pub fn put_back(&mut self) -> Result<(), SimError> {
+        let cfg = self.config;
         let Some(tool) = self.rigid.held() else { return Ok(()) };
         let slot = tool_spec(tool).rack_pose;
-        let over = lift(&slot, SAFE_HEIGHT_M);
+        let over = lift(&slot, cfg.motion.safe_height_m);
         let here = self.rigid.fingertip();
-        self.travel(&here.with_z(over.translation.z.max(here.translation.z)), TRAVEL_SPEED, false, |_, _| ())?;
-        self.travel(&over, TRAVEL_SPEED, false, |_, _| ())?;
-        self.travel(&slot, TRAVEL_SPEED, false, |_, _| ())?;
+        self.travel(
+            &here.with_z(over.translation.z.max(here.translation.z)),
+            cfg.motion.travel_speed,
+            false,
+            |_, _| (),
+        )?;
+        self.travel(&over, cfg.motion.travel_speed, false, |_, _| ())?;
+        self.travel(&slot, cfg.motion.travel_speed, false, |_, _| ())?;
         self.rigid.release()?;
-        self.travel(&over, TRAVEL_SPEED, false, |_, _| ())?;
+        self.travel(&over, cfg.motion.travel_speed, false, |_, _| ())?;
         Ok(())
     }
 
@@ -421,37 +487,34 @@ pub fn frame_of(rig: &Rig, rigid: &RigidCell, dough: &Mpm, seed: u64, frame_id: 
     rig.render(&view, &sensor, rigid.time(), frame_id, Some(rigid.snapshot()))
 }
 
-/// Whether the dough needs simulating, step by step of the arm: when a collider comes within [`CONTACT_MARGIN_M`]
+/// Whether the dough needs simulating, step by step of the arm: when a collider comes within `motion.contact_margin_m`
 /// of it. The colliders in the dough's box grown by the margin are the candidates; while the dough is at rest (no
-/// particle faster than [`REST_SPEED`]) only those within the margin of the box itself count (a finer test than the
+/// particle faster than `motion.rest_speed`) only those within the margin of the box itself count (a finer test than the
 /// colliders' own boxes, which for a turned finger reach far beyond it), so a gripper coming down open beside the
 /// dough costs no substeps. (The dough does not change while it is not simulated.) A convex hull of the particles
 /// would be finer still, but parry's distances of the finger meshes to the hull of 10k particles on a lattice came
 /// out wrong both ways (0 for a finger 6 mm away; 6.3 mm for one 6.2 mm away); to a box they are right (tested).
 struct ContactWatch;
 
-/// Below this speed of every particle the dough is at rest, m/s.
-const REST_SPEED: f32 = 0.002;
-
 impl ContactWatch {
     /// One MPM substep with the colliders near the dough as its boundaries, if any is near; whether it ran.
-    fn step(rigid: &RigidCell, dough: &mut Mpm) -> bool {
-        let (lo, hi) = contact_box(dough);
+    fn step(cfg: &CellConfig, rigid: &RigidCell, dough: &mut Mpm) -> bool {
+        let (lo, hi) = contact_box(dough, cfg.motion.contact_margin_m);
         let bodies = rigid.boundaries(lo, hi);
         if bodies.is_empty() {
             return false;
         }
-        if dough.velocities().iter().all(|v| v.norm_squared() < REST_SPEED * REST_SPEED) {
+        if dough.velocities().iter().all(|v| v.norm_squared() < cfg.motion.rest_speed * cfg.motion.rest_speed) {
             // the dough's own box: the contact box less its margin
-            let own = (lo.add_scalar(CONTACT_MARGIN_M), hi.add_scalar(-CONTACT_MARGIN_M));
-            if bodies.iter().all(|b| farther_than(b, own, CONTACT_MARGIN_M)) {
+            let own = (lo.add_scalar(cfg.motion.contact_margin_m), hi.add_scalar(-cfg.motion.contact_margin_m));
+            if bodies.iter().all(|b| farther_than(b, own, cfg.motion.contact_margin_m)) {
                 return false;
             }
         }
         dough.bodies = bodies;
         let dx = dough.grid().dx;
         dough.blade = rigid.held().and_then(|t| {
-            let mut b = blade_of(t, &rigid.tool_pose(t), dx)?;
+            let mut b = blade_of(t, &rigid.tool_pose(t), dx, cfg.cut.kerf_m)?;
             (b.velocity, b.angular_velocity) = rigid.tool_velocity_at(t, b.edge);
             Some(b)
         });
@@ -471,12 +534,12 @@ fn farther_than(b: &crate::RigidBoundary, (lo, hi): (Vector3<f32>, Vector3<f32>)
     parry3d::query::distance(&b.pose, b.shape.as_ref(), &world_box, &cuboid).is_ok_and(|d| d.distance > margin)
 }
 
-/// The dough's bounding box grown by [`CONTACT_MARGIN_M`].
-fn contact_box(dough: &Mpm) -> (Vector3<f32>, Vector3<f32>) {
+/// The dough's bounding box grown by `margin` (`motion.contact_margin_m`).
+fn contact_box(dough: &Mpm, margin: f32) -> (Vector3<f32>, Vector3<f32>) {
     let x = dough.positions();
     let lo = x.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
     let hi = x.iter().fold(Vector3::repeat(f32::MIN), |m, p| m.sup(p));
-    (lo.add_scalar(-CONTACT_MARGIN_M), hi.add_scalar(CONTACT_MARGIN_M))
+    (lo.add_scalar(-margin), hi.add_scalar(margin))
 }
 
 /// `p` raised by `dz` along world z.
@@ -556,8 +619,9 @@ mod tests {
         // the real initial block's particles and their box
         let dough = scene::dough_block(Material::builtin("dough").unwrap(), 0.004, 0).unwrap();
         let pts: Vec<Vector> = dough.positions().iter().map(|p| Vector::new(p.x, p.y, p.z)).collect();
-        let (lo, hi) = contact_box(&dough);
-        let (lo, hi) = (lo.add_scalar(CONTACT_MARGIN_M), hi.add_scalar(-CONTACT_MARGIN_M));
+        let margin = CellConfig::default().motion.contact_margin_m;
+        let (lo, hi) = contact_box(&dough, margin);
+        let (lo, hi) = (lo.add_scalar(margin), hi.add_scalar(-margin));
         let spacing = dough.particle_volume().cbrt();
         for part in &tool_spec(ToolKind::GripperSymRod).parts {
             let vertices: Vec<Vector> = part.mesh.vertices.iter().map(|p| Vector::new(p.x, p.y, p.z)).collect();

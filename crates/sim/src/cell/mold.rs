@@ -3,19 +3,16 @@ use super::*;
 
 /// The diameters of filling ball [`SimCell::add_filling`] takes, m.
 pub const FILLING_DIAMETER_M: std::ops::RangeInclusive<f32> = 0.01..=0.04;
-/// How high over what is under it the filling is dropped from, m.
-pub const FILLING_DROP_M: f32 = 0.002;
-/// How long the hook holds the mold closed, s.
-pub const MOLD_PRESS_S: f32 = 0.5;
 
 impl SimCell {
     /// The held hook's precoded action (fetch it first; no parameters): the reference's "hook the mold handle, close
     /// the mold, press the handle, open the mold". The mold must be on the table ([`RigidCell::place_mold`]) and
     /// open. The hook comes down onto the handle, catches it ([`RigidCell::hook_mold`]), turns the lid half a turn
-    /// about the hinge onto the base (the handle along its arc at [`PRESS_SPEED`]), holds it closed for
-    /// [`MOLD_PRESS_S`] (the rims press the skin's edge), opens it again twice as fast, lets go and lifts. The dough
+    /// about the hinge onto the base (the handle along its arc at `motion.press_speed`), holds it closed for
+    /// `mold.press_s` (the rims press the skin's edge), opens it again twice as fast, lets go and lifts. The dough
     /// feels both halves throughout. 15 keyframes: 8 closing, 1 pressed, 6 opening.
     pub fn close_mold(&mut self, mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
+        let cfg = self.config;
         match self.rigid.held() {
             Some(ToolKind::Hook) => {}
             Some(held) => return Err(SimError::WrongTool { doing: "hook", held, wants: "the hook" }),
@@ -30,8 +27,8 @@ impl SimCell {
         };
         let handle = RigidCell::handle_at(0.0);
         let above = |p: nalgebra::Point3<f32>, dz: f32| p + Vector3::new(0.0, 0.0, dz);
-        self.travel(&at(above(handle, SAFE_HEIGHT_M)), TRAVEL_SPEED, false, |_, _| ())?;
-        let mut substeps = self.travel(&at(handle), PRESS_SPEED, true, &mut each)?;
+        self.travel(&at(above(handle, cfg.motion.safe_height_m)), cfg.motion.travel_speed, false, |_, _| ())?;
+        let mut substeps = self.travel(&at(handle), cfg.motion.press_speed, true, &mut each)?;
         self.rigid.hook_mold()?;
         let mut keyframes = Vec::with_capacity(KEYFRAMES);
         let pi = std::f32::consts::PI;
@@ -49,23 +46,24 @@ impl SimCell {
                 }
                 Ok::<usize, SimError>(n)
             };
-        substeps += turn(self, 0.0, pi, PRESS_SPEED, KEYFRAMES.div_ceil(2), &mut keyframes)?;
-        substeps += self.hold(MOLD_PRESS_S, REST_SPEED, |_, _| ())?;
+        substeps += turn(self, 0.0, pi, cfg.motion.press_speed, KEYFRAMES.div_ceil(2), &mut keyframes)?;
+        substeps += self.hold(cfg.mold.press_s, cfg.motion.rest_speed, |_, _| ())?;
         keyframes.push(self.keyframe());
-        substeps += turn(self, pi, 0.0, 2.0 * PRESS_SPEED, KEYFRAMES / 2 - 1, &mut keyframes)?;
+        substeps += turn(self, pi, 0.0, 2.0 * cfg.motion.press_speed, KEYFRAMES / 2 - 1, &mut keyframes)?;
         self.rigid.unhook_mold();
-        substeps += self.settle(2000);
-        self.travel(&at(above(handle, SAFE_HEIGHT_M)), TRAVEL_SPEED, false, |_, _| ())?;
+        substeps += self.settle(cfg.motion.settle_substeps);
+        self.travel(&at(above(handle, cfg.motion.safe_height_m)), cfg.motion.travel_speed, false, |_, _| ())?;
         debug_assert_eq!(keyframes.len(), KEYFRAMES);
         Ok(ActionRecord { tool: ToolKind::Hook, params: Vec::new(), keyframes, substeps })
     }
 
     /// Drops a ball of the dumpling's filling (`material`, e.g. the shipped `filling`) of `diameter` (m) with its
-    /// centre over (x, y), its bottom [`FILLING_DROP_M`] over whatever is there (the table, the mold, the dough:
+    /// centre over (x, y), its bottom `mold.filling_drop_m` over whatever is there (the table, the mold, the dough:
     /// the highest particle or mold point within its radius), and lets it come to rest ([`Mpm::add_filling`]).
     /// Refused (nothing changes): a diameter outside [`FILLING_DIAMETER_M`], a ball outside the grid, another
     /// filling material there already. Returns the substeps of the settling.
     pub fn add_filling(&mut self, xy: [f32; 2], diameter: f32, material: Material) -> Result<usize, SimError> {
+        let cfg = self.config;
         if !FILLING_DIAMETER_M.contains(&diameter) {
             return Err(SimError::BadInput {
                 what: "filling",
@@ -87,7 +85,7 @@ impl SimCell {
             }
         }
         let spacing = self.dough.particle_volume().cbrt();
-        let centre = Vector3::new(xy[0], xy[1], floor + FILLING_DROP_M + r);
+        let centre = Vector3::new(xy[0], xy[1], floor + cfg.mold.filling_drop_m + r);
         let ball = crate::dough::block(centre.add_scalar(-r), centre.add_scalar(r), spacing, self.seed ^ 0xF111)
             .0
             .into_iter()
@@ -98,12 +96,14 @@ impl SimCell {
         // (the mold) as boundaries
         let mut substeps = 0;
         let (q, w) = (self.rigid.configuration(), self.rigid.gripper_width());
-        for k in 0..SETTLE_AFTER_PERTURBATION {
-            if k as f32 * self.dough.params.dt > 0.1 && self.dough.velocities().iter().all(|v| v.norm() < REST_SPEED) {
+        for k in 0..cfg.perturb.settle_substeps {
+            if k as f32 * self.dough.params.dt > 0.1
+                && self.dough.velocities().iter().all(|v| v.norm() < cfg.motion.rest_speed)
+            {
                 break;
             }
             self.rigid.move_arm(q, w, self.dough.params.dt)?;
-            if !ContactWatch::step(&self.rigid, &mut self.dough) {
+            if !ContactWatch::step(&self.config, &self.rigid, &mut self.dough) {
                 self.dough.substep();
             }
             substeps += 1;

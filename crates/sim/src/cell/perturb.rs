@@ -31,12 +31,6 @@ impl Perturbation {
     }
 }
 
-/// The piece [`Perturbation::AddPiece`] drops, m.
-pub const PIECE_SIZE_M: [f32; 3] = [0.024, 0.024, 0.012];
-/// Substeps at most for the dough to come to rest after a perturbation (measured at 4 mm cells: a fold 3,984, a blob
-/// 6,469: an undeformed blob rings long, the solver having no damping but the grid's).
-pub(crate) const SETTLE_AFTER_PERTURBATION: usize = 8000;
-
 impl SimCell {
     /// Perturbs the dough between actions, as RoboCook's robustness experiments do behind the planner's back, and
     /// lets it come to rest: [`Perturbation::Fold`] folds the half beyond a seeded line through the dough's centre
@@ -46,6 +40,7 @@ impl SimCell {
     /// keeps no memory of the shape it had); the arm stays where it is (at its travel height between actions).
     /// Returns the substeps of the settling.
     pub fn perturb(&mut self, kind: Perturbation, seed: u64) -> Result<usize, SimError> {
+        let cfg = self.config;
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let spacing = self.dough.particle_volume().cbrt();
@@ -70,7 +65,7 @@ impl SimCell {
             Perturbation::AddPiece => {
                 let lo = x.iter().fold(Vector3::repeat(f32::MAX), |m, p| m.inf(p));
                 let hi = x.iter().fold(Vector3::repeat(f32::MIN), |m, p| m.sup(p));
-                let counts = PIECE_SIZE_M.map(|s| (s / spacing).round().max(1.0));
+                let counts = cfg.perturb.piece_size_m.map(|s| (s / spacing).round().max(1.0));
                 let size = Vector3::from_fn(|a, _| counts[a] * spacing);
                 // the piece's centre over the dough's footprint, at least half the piece inside it
                 let mut at = |a: usize| {
@@ -99,6 +94,6 @@ impl SimCell {
         for _ in 0..first {
             self.dough.substep();
         }
-        Ok(first + self.settle(SETTLE_AFTER_PERTURBATION))
+        Ok(first + self.settle(cfg.perturb.settle_substeps))
     }
 }

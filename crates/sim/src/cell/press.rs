@@ -27,14 +27,15 @@ impl SimCell {
         yaw: f32,
         mut each: impl FnMut(&RigidCell, &Mpm),
     ) -> Result<ActionRecord, SimError> {
+        let cfg = self.config;
         let top = self.dough.dough_positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
         let at = |tip_z: f32| Self::tool_with_tip_at(tool, Vector3::new(cx, cy, tip_z), yaw);
-        self.travel(&at(SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
-        self.travel(&at(top + APPROACH_M), TRAVEL_SPEED, false, |_, _| ())?;
+        self.travel(&at(cfg.motion.safe_height_m), cfg.motion.travel_speed, false, |_, _| ())?;
+        self.travel(&at(top + cfg.motion.approach_m), cfg.motion.travel_speed, false, |_, _| ())?;
         // down and up in the dough: keyframes evenly over the way
         let mut keyframes = Vec::with_capacity(KEYFRAMES);
         let mut substeps = 0;
-        let legs = [at(tip_z), at(top + APPROACH_M)];
+        let legs = [at(tip_z), at(top + cfg.motion.approach_m)];
         let per_leg = [KEYFRAMES.div_ceil(2), KEYFRAMES / 2];
         for (goal, &frames) in legs.iter().zip(&per_leg) {
             let from = self.rigid.fingertip();
@@ -42,12 +43,12 @@ impl SimCell {
                 let s = k as f32 / frames as f32;
                 let p = from.translation.vector.lerp(&goal.translation.vector, s);
                 let waypoint = Isometry3::from_parts(Translation3::from(p), goal.rotation);
-                substeps += self.travel(&waypoint, PRESS_SPEED, true, &mut each)?;
+                substeps += self.travel(&waypoint, cfg.motion.press_speed, true, &mut each)?;
                 keyframes.push(self.keyframe());
             }
         }
-        substeps += self.settle(2000);
-        self.travel(&at(SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
+        substeps += self.settle(cfg.motion.settle_substeps);
+        self.travel(&at(cfg.motion.safe_height_m), cfg.motion.travel_speed, false, |_, _| ())?;
         Ok(ActionRecord { tool, params: params.to_vec(), keyframes, substeps })
     }
 }

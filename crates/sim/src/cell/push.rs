@@ -1,25 +1,20 @@
 //! The pusher (`{x, y}`): the dough pushed along the table.
 use super::*;
 
-/// How far behind the dough the pusher's plate comes down, m (more than [`CONTACT_MARGIN_M`]: it comes down
-/// beside the dough, not on it).
-pub const PUSH_START_GAP_M: f32 = 0.008;
 /// Half the pusher plate's thickness, m.
 pub(crate) const PUSHER_HALF_THICKNESS_M: f32 = robocook_core::tool::PUSHER_PLATE.half_extents[1];
-
-/// How far over the dough's lowest point the pusher's edge moves, m: low enough to take a 3 mm skin along whole.
-pub const PUSH_TIP_M: f32 = 0.0005;
 
 /// The shortest push the pusher makes, m.
 pub const MIN_PUSH_M: f32 = 0.001;
 
 impl SimCell {
     /// The held pusher's action `{x, y}` (fetch it first): the dough pushed along the table by (x, y). The pusher's
-    /// plate (6 cm wide, its face across the way) comes down behind the dough, [`PUSH_START_GAP_M`] short of its
-    /// rearmost particle, until its edge is [`PUSH_TIP_M`] above the dough's lowest point, moves (x, y) plus that gap
+    /// plate (6 cm wide, its face across the way) comes down behind the dough, `push.start_gap_m` short of its
+    /// rearmost particle, until its edge is `push.tip_m` above the dough's lowest point, moves (x, y) plus that gap
     /// at the press speed, backs off, and lifts. (The reference's planar tools take {x, y} at the dough's centre; a
     /// push by (x, y) is our reading of the pusher's.) 15 keyframes evenly over the push.
     pub fn push(&mut self, params: &[f32], mut each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
+        let cfg = self.config;
         let (tool, centre, bottom) = self.ready_for("push", &[ToolCategory::Planar], "the pusher", params)?;
         if tool != ToolKind::Pusher {
             return Err(SimError::WrongTool { doing: "push", held: tool, wants: "the pusher" });
@@ -32,29 +27,31 @@ impl SimCell {
         // is the same either side, so the turn nearer the arm's comfortable wrist angle
         let yaw = half_turn_wrapped(dir.x.atan2(-dir.y));
         let back = self.dough.dough_positions().iter().map(|p| (p - centre).dot(&dir)).fold(f32::MAX, f32::min);
-        let start = centre + dir * (back - PUSH_START_GAP_M - PUSHER_HALF_THICKNESS_M);
+        let start = centre + dir * (back - cfg.push.start_gap_m - PUSHER_HALF_THICKNESS_M);
         let top = self.dough.dough_positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
         let at = |p: Vector3<f32>, tip_z: f32| Self::tool_with_tip_at(tool, Vector3::new(p.x, p.y, tip_z), yaw);
-        let low = bottom + PUSH_TIP_M;
+        let low = bottom + cfg.push.tip_m;
         // over the start as high as the arm reaches there (the stem stands a blade's length behind the dough, for a
         // carry away from the robot near its base, where the arm cannot reach high)
-        let over = [SAFE_HEIGHT_M, 0.09, 0.06].into_iter().map(|z| at(start, z.max(top + APPROACH_M)));
-        let over = over.into_iter().find(|p| self.reachable(p)).unwrap_or_else(|| at(start, top + APPROACH_M));
-        self.travel(&over, TRAVEL_SPEED, false, |_, _| ())?;
-        self.travel(&at(start, top + APPROACH_M), TRAVEL_SPEED, false, |_, _| ())?;
-        let mut substeps = self.travel(&at(start, low), PRESS_SPEED, true, &mut each)?;
-        let end = start + dir * (PUSH_START_GAP_M + way.norm());
+        let over =
+            [cfg.motion.safe_height_m, 0.09, 0.06].into_iter().map(|z| at(start, z.max(top + cfg.motion.approach_m)));
+        let over =
+            over.into_iter().find(|p| self.reachable(p)).unwrap_or_else(|| at(start, top + cfg.motion.approach_m));
+        self.travel(&over, cfg.motion.travel_speed, false, |_, _| ())?;
+        self.travel(&at(start, top + cfg.motion.approach_m), cfg.motion.travel_speed, false, |_, _| ())?;
+        let mut substeps = self.travel(&at(start, low), cfg.motion.press_speed, true, &mut each)?;
+        let end = start + dir * (cfg.push.start_gap_m + way.norm());
         let mut keyframes = Vec::with_capacity(KEYFRAMES);
         for k in 1..=KEYFRAMES {
             let p = start.lerp(&end, k as f32 / KEYFRAMES as f32);
-            substeps += self.travel(&at(p, low), PRESS_SPEED, true, &mut each)?;
+            substeps += self.travel(&at(p, low), cfg.motion.press_speed, true, &mut each)?;
             keyframes.push(self.keyframe());
         }
-        let off = end - dir * PUSH_START_GAP_M;
-        substeps += self.travel(&at(off, low), PRESS_SPEED, true, &mut each)?;
-        substeps += self.travel(&at(off, top + APPROACH_M), PRESS_SPEED, true, &mut each)?;
-        substeps += self.settle(2000);
-        self.travel(&at(off, SAFE_HEIGHT_M), TRAVEL_SPEED, false, |_, _| ())?;
+        let off = end - dir * cfg.push.start_gap_m;
+        substeps += self.travel(&at(off, low), cfg.motion.press_speed, true, &mut each)?;
+        substeps += self.travel(&at(off, top + cfg.motion.approach_m), cfg.motion.press_speed, true, &mut each)?;
+        substeps += self.settle(cfg.motion.settle_substeps);
+        self.travel(&at(off, cfg.motion.safe_height_m), cfg.motion.travel_speed, false, |_, _| ())?;
         Ok(ActionRecord { tool, params: params.to_vec(), keyframes, substeps })
     }
 }

@@ -74,8 +74,9 @@ impl DumplingConfig {
 /// planner's pick-up spot, at rest.
 pub fn cell(sim: &SimScene, config: &DumplingConfig, camera_size: (u32, u32)) -> Result<robocook_sim::cell::SimCell> {
     let material = Material::named_or_file(&sim.material)?;
-    let mut cell = robocook_sim::cell::SimCell::new(material, config.scene.dx(sim), sim.seed, camera_size)?;
-    cell.rigid.place_mold()?;
+    let mut cell = robocook_sim::cell::SimCell::new(material, config.scene.dx(sim), sim.seed, camera_size)?
+        .with_config(sim.cell_config()?)?;
+    cell.place_mold()?;
     let filling = Material::named_or_file(&config.scene.filling_material)?;
     cell.add_filling(config.planner.filling_xy, config.scene.filling_diameter_m, filling)
         .context("laying the filling beside the mold")?;

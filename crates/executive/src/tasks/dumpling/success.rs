@@ -206,8 +206,8 @@ mod tests {
             let material = Material::builtin("dough").unwrap();
             let dough = robocook_sim::scene::dough_from_cloud(material, 0.004, 4, &cloud).unwrap();
             let mut cell = SimCell::with_dough(dough, 4, (640, 360)).unwrap();
-            let spacing = cell.dough.particle_volume().cbrt();
-            let truth = robocook_sim::surface::dough_surface(cell.dough.positions(), spacing);
+            let spacing = cell.dough().particle_volume().cbrt();
+            let truth = robocook_sim::surface::dough_surface(cell.dough().positions(), spacing);
             let mut top: Vec<f32> = truth
                 .vertices
                 .iter()
