@@ -32,6 +32,7 @@ PY
   done
 done
 echo "real-data check at dx = $DX m: mean distance from the real dough points to the predicted particles, mm"
-echo "| mean | E (Pa) | yield (Pa) | tool friction | table friction | R1 | R2 | O1 | O2 | no-change mean |"
-echo "|---|---|---|---|---|---|---|---|---|---|"
+NAMES=$(python3 -c 'import json, sys; print(" | ".join(r["transition"] for r in json.load(open(sys.argv[1]))["rows"]))' "$OUT/r.json")
+echo "| mean | E (Pa) | yield (Pa) | tool friction | table friction | $NAMES | no-change mean |"
+echo "|---|---|---|---|---|$(echo "$NAMES" | sed 's/[^|]*/---/g')|---|"
 sort -n "$ROWS" | sed 's/^/| /; s/$/ |/'

@@ -114,3 +114,26 @@ class Cell:
     def time(self) -> float:
         """Simulated time, s."""
         return self._cell.time()
+
+
+def identify(observations, prior: str = "dough", *, dx: float = 0.006, seed: int = 1, evaluations: int = 120,
+             budget_s: float = 480.0, population: int = 8) -> dict:
+    """The dough's material estimated from what a cell saw of a few probe actions (``robocook identify`` from Python).
+
+    ``observations`` is a list of ``(tool, params, seen)``: an action made on a fresh real initial block (a ``Cell()``
+    with its default dough) and the (N, 3) points the cameras saw of the dough after it, e.g.::
+
+        cell = robocook.sim.Cell(material="play_doh")
+        cell.apply("press_square", [0.0, 0.0, 0.012])
+        cell.put_back()
+        seen = robocook.perception.perceive_views(cell.observe()).particles
+        found = robocook.sim.identify([("press_square", [0.0, 0.0, 0.012], seen)])
+
+    CMA-ES searches Young's modulus, the yield stress, Poisson's ratio and the tools' friction from ``prior`` (which
+    also gives the density and the table's friction), each candidate simulating every probe at grid ``dx`` with
+    particles from ``seed``, for at most ``evaluations`` candidates or ``budget_s`` seconds. Returns a dict of the
+    material's keys (write them to a TOML file for ``Cell(material=...)``), ``score_m`` (the mean distance from the
+    seen points to the identified cell's particles), ``prior_score_m``, ``evaluations`` and ``seconds``."""
+    obs = [(str(t), [float(v) for v in p], np.ascontiguousarray(s, dtype=np.float32)) for t, p, s in observations]
+    return _native.identify(obs, str(prior), float(dx), int(seed), int(evaluations), float(budget_s),
+                            int(population))

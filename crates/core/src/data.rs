@@ -12,7 +12,11 @@ pub const REAL_DATA_ENV: &str = "ROBOCOOK_REAL_DATA";
 pub fn real_data_dir() -> PathBuf {
     match std::env::var_os(REAL_DATA_ENV) {
         Some(dir) if !dir.is_empty() => PathBuf::from(dir),
-        _ => PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/robocook-real")),
+        _ => {
+            let shipped = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/robocook-real"));
+            // without the `crates/core/../..` in messages, where the folder is there to resolve
+            shipped.canonicalize().unwrap_or(shipped)
+        }
     }
 }
 
@@ -27,7 +31,7 @@ mod tests {
         assert!(shipped.join("letters/R/target/target_300.npy").is_file(), "{}", shipped.display());
         assert!(shipped.join("LICENSE").is_file());
         if std::env::var_os(REAL_DATA_ENV).is_none() {
-            assert_eq!(real_data_dir(), shipped);
+            assert_eq!(real_data_dir(), shipped.canonicalize().unwrap());
         }
     }
 }

@@ -3,7 +3,7 @@
 //! prediction's mean lies against the real points'. `cargo run --release -p robocook-executive --example
 //! real_check_diag [MATERIAL] [DX]`.
 use nalgebra::{Point3, Vector3};
-use robocook_executive::real_check::{SimPredictor, load, score, surface_particles};
+use robocook_executive::real_check::{SimPredictor, load, score, surface_particles, transitions};
 use robocook_perception::PerceptionParams;
 use robocook_sim::Material;
 
@@ -16,7 +16,7 @@ fn main() {
     let material = Material::named_or_file(args.get(1).map(String::as_str).unwrap_or("dough")).unwrap();
     let dx: f32 = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(0.004);
     let root = robocook_core::data::real_data_dir();
-    let transitions = load(&root, &PerceptionParams::default()).unwrap();
+    let transitions = load(&root, &transitions(&root, None).unwrap(), &PerceptionParams::default()).unwrap();
     let sim = SimPredictor { material: material.clone(), dx, seed: 0 };
     for t in &transitions {
         let cloud: Vec<Vector3<f32>> = t.start_dense.iter().map(|p| p.coords).collect();

@@ -35,14 +35,14 @@ impl<'a> Outputs<'a> {
         perception: PerceptionParams,
         focus: Point3<f32>,
     ) -> DriveOptions<'a> {
-        DriveOptions { outputs: self, backdrop, stages, perception, focus }
+        DriveOptions { outputs: self, backdrop, stages, perception, focus, close_ups: &[] }
     }
 }
 
 /// How [`drive`] reports and records a run.
 pub struct DriveOptions<'a> {
     /// What to keep: the recording, the pictures (`stage_NN.png` after each action, the camera summary
-    /// `summary.png`), one JSON object instead of progress lines.
+    /// `summary.png`, the close-ups), one JSON object instead of progress lines.
     pub outputs: Outputs<'a>,
     /// Drawn grey under each stage's picture (a letter's target).
     pub backdrop: &'a [Point3<f32>],
@@ -52,6 +52,16 @@ pub struct DriveOptions<'a> {
     pub perception: PerceptionParams,
     /// What the summary's camera windows centre on, world, m.
     pub focus: Point3<f32>,
+    /// The tools after whose actions the pictures include a close-up of the cameras' frame around the dough,
+    /// `after_<tool>.png` (the dumpling: the skin on the mold before the fold).
+    pub close_ups: &'a [ToolKind],
+}
+
+impl<'a> DriveOptions<'a> {
+    /// These options with close-ups after the actions of `tools` ([`DriveOptions::close_ups`]).
+    pub fn with_close_ups(self, tools: &'a [ToolKind]) -> Self {
+        Self { close_ups: tools, ..self }
+    }
 }
 
 /// One perception of a run: the transition that led to it ("start", "action_done", "scraps_cleared"), the tool
@@ -150,6 +160,15 @@ pub fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOptions<'_
             }
             if let Some(tile) = summary_tile(frame, &o.focus) {
                 tiles.borrow_mut().push(tile);
+            }
+            let centre = p.as_ref().ok().and_then(|points| robocook_core::point_cloud::centroid(points));
+            if let (("action_done", Some(tool)), Some(centre)) = ((event, tool), centre)
+                && o.close_ups.contains(&tool)
+            {
+                let path = dir.join(format!("after_{}.png", tool.name()));
+                if let Err(e) = write_close_up(&path, frame, &centre) {
+                    png_error.borrow_mut().get_or_insert(e);
+                }
             }
             stage += 1;
         }

@@ -18,6 +18,7 @@ pub mod cli;
 pub mod collect;
 pub mod drive;
 pub mod driver;
+pub mod identify;
 pub mod real_check;
 pub mod render;
 pub mod state;

@@ -1,7 +1,7 @@
-//! The real-data check (`docs/real-check.md`): how well a predictor (the simulated cell here, a
-//! learned model later) foresees real dough. Four transitions of the real letters, R1 = R 000 -> 001 (rod gripper),
-//! R2 = R 001 -> 002 (circle punch), O1 = O 000 -> 001 (plane gripper, two actions), O2 = O 001 -> 002 (circle
-//! punch): the predictor starts from the real dough, applies the actions the real robot executed, and its 300 surface
+//! The real-data check (`docs/real-check.md`): how well a predictor (the simulated cell, a learned model) foresees
+//! real dough. The transitions are discovered in the real data's layout ([`transitions`]): each stage of a letter
+//! after its `000` is one (`R1` = R 000 -> 001_gripper_sym_rod, `R2` = R 001 -> 002_punch_circle, ...; the shipped
+//! data has R and O): the predictor starts from the real dough, applies the actions the real robot executed, and its 300 surface
 //! particles are held against the real camera capture taken after them (the mean distance from each real dough point
 //! to its nearest predicted particle; the cameras never see the bottom, so one direction only).
 //!
@@ -20,13 +20,70 @@ use robocook_sim::cell::SimCell;
 use robocook_sim::{Material, SimError};
 use std::path::{Path, PathBuf};
 
-/// The transitions: name, letter, the stage before, the stage after (whose actions lead there).
-pub const TRANSITIONS: [(&str, &str, &str, &str); 4] = [
-    ("R1", "R", "000", "001_gripper_sym_rod"),
-    ("R2", "R", "001_gripper_sym_rod", "002_punch_circle"),
-    ("O1", "O", "000", "001_gripper_sym_plane"),
-    ("O2", "O", "001_gripper_sym_plane", "002_punch_circle"),
-];
+/// One transition of the real data: a letter's stage before and the stage after it, whose actions lead there.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TransitionSpec {
+    /// The letter and the after stage's number: `R1`, `B3`, ...
+    pub name: String,
+    /// The letter (its folder under `letters/`).
+    pub letter: String,
+    /// The stage before (`000`, or the previous `NNN_tool`).
+    pub before: String,
+    /// The stage after (`NNN_tool`, holding `actions.npy` and `raw_4096_rgb.ply`).
+    pub after: String,
+}
+
+/// The transitions of `letters` (all the data has when `None`, in letter order) in the real data's layout under
+/// `root`: `letters/X/stages/000` (with `surface_300.npy` and `dense.npy`) and after it each `NNN_tool` stage holding
+/// `actions.npy` and `raw_4096_rgb.ply`, in order. Refused: a letter that is not there (the error lists those that
+/// are; a letter without a `stages` folder, as the shipped B, C and K with a target only, is not there), a letter
+/// without a `000` stage or without a stage after it.
+pub fn transitions(root: &Path, letters: Option<&[String]>) -> Result<Vec<TransitionSpec>, RealCheckError> {
+    let dir = root.join("letters");
+    let names = |path: &Path| -> Result<Vec<String>, RealCheckError> {
+        let read = std::fs::read_dir(path)
+            .map_err(|e| RealCheckError::Data { path: path.to_path_buf(), reason: e.to_string() })?;
+        let mut names: Vec<String> = read
+            .filter_map(|e| e.ok())
+            .filter(|e| e.path().is_dir())
+            .filter_map(|e| e.file_name().into_string().ok())
+            .collect();
+        names.sort();
+        Ok(names)
+    };
+    // the letters with captured stages (the shipped B, C and K have a target only)
+    let there: Vec<String> = names(&dir)?.into_iter().filter(|l| dir.join(l).join("stages").is_dir()).collect();
+    let wanted: Vec<String> = match letters {
+        Some(l) => l.to_vec(),
+        None => there.clone(),
+    };
+    let mut out = Vec::new();
+    for letter in wanted {
+        if !there.contains(&letter) {
+            return Err(RealCheckError::NoLetter { letter, root: dir.clone(), there: there.join(", ") });
+        }
+        let stages_dir = dir.join(&letter).join("stages");
+        let stages = names(&stages_dir)?;
+        if stages.first().map(String::as_str) != Some("000") {
+            return Err(RealCheckError::Data { path: stages_dir.join("000"), reason: "no stage 000".into() });
+        }
+        let after: Vec<&String> = stages[1..]
+            .iter()
+            .filter(|s| ["actions.npy", "raw_4096_rgb.ply"].iter().all(|f| stages_dir.join(s).join(f).is_file()))
+            .collect();
+        if after.is_empty() {
+            let reason = "no stage after 000 with actions.npy and raw_4096_rgb.ply".into();
+            return Err(RealCheckError::Data { path: stages_dir, reason });
+        }
+        let mut before = "000".to_string();
+        for (k, stage) in after.into_iter().enumerate() {
+            let name = format!("{letter}{}", k + 1);
+            out.push(TransitionSpec { name, letter: letter.clone(), before, after: stage.clone() });
+            before = stage.clone();
+        }
+    }
+    Ok(out)
+}
 
 /// The real preprocessing of a capture (protocol step 4): 1 mm voxels, then statistical outlier removal with 50
 /// neighbours and a std ratio of 1.5, repeated until a pass removes nothing.
@@ -60,11 +117,21 @@ pub enum RealCheckError {
         /// Why.
         source: robocook_perception::PerceptionError,
     },
+    /// A letter asked for that the real data has no captured stages of.
+    #[error("no letter '{letter}' with captured stages in {root} (there: {there})")]
+    NoLetter {
+        /// The letter.
+        letter: String,
+        /// Where the letters are.
+        root: PathBuf,
+        /// The letters there are.
+        there: String,
+    },
     /// The predictor failed.
     #[error("{transition}: the prediction failed: {reason}")]
     Predictor {
         /// Which transition.
-        transition: &'static str,
+        transition: String,
         /// Why.
         reason: String,
     },
@@ -73,8 +140,10 @@ pub enum RealCheckError {
 /// One transition, loaded and preprocessed: everything a predictor needs and everything its score is set beside.
 #[derive(Clone, Debug)]
 pub struct Transition {
-    /// R1, R2, O1 or O2.
-    pub name: &'static str,
+    /// The letter and the after stage's number (R1, R2, O1, O2, ...).
+    pub name: String,
+    /// Whether it starts from a letter's stage 000 (the original perception's clean start).
+    pub first: bool,
     /// The tool of the actions.
     pub tool: ToolKind,
     /// The actions the real robot executed, in order.
@@ -86,9 +155,9 @@ pub struct Transition {
     pub start_dense: Vec<Point3<f32>>,
     /// The real dough points of the capture after the actions (protocol step 4).
     pub real: Vec<Point3<f32>>,
-    /// The original GNN's prediction shipped beside the capture. For a second transition it started from its own
-    /// predicted stage, not the capture, so it has no clean reference there.
-    pub gnn: Vec<Point3<f32>>,
+    /// The original GNN's prediction shipped beside the capture (`gnn_predicted_300.npy`), where there is one. For a
+    /// later transition it started from its own predicted stage, not the capture, so it has no clean reference there.
+    pub gnn: Option<Vec<Point3<f32>>>,
     /// Our perception's 300 particles of the capture after the actions.
     pub floor: Vec<Point3<f32>>,
     /// The real dough points of the capture before the actions (for the change between the two captures).
@@ -98,21 +167,23 @@ pub struct Transition {
 impl Transition {
     /// True for the first transition of a letter (a clean start from the original perception).
     pub fn is_first(&self) -> bool {
-        self.name.ends_with('1')
+        self.first
     }
 }
 
 /// One transition's figures, m.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Row {
-    /// R1, R2, O1 or O2.
-    pub transition: &'static str,
+    /// The transition (R1, R2, O1, O2, ...).
+    pub transition: String,
+    /// Whether it starts from a letter's stage 000.
+    pub first: bool,
     /// The predictor.
     pub predictor_m: f64,
     /// The no-change guess.
     pub no_change_m: f64,
-    /// The original GNN's shipped prediction.
-    pub original_gnn_m: f64,
+    /// The original GNN's shipped prediction, where the data has one.
+    pub original_gnn_m: Option<f64>,
     /// Our perception's particles of the capture itself.
     pub floor_m: f64,
     /// Chamfer distance between the real points of the two captures: how much the dough changed.
@@ -133,9 +204,13 @@ pub fn real_dough_points(
     Ok(remove_outliers_repeated(&vox, REAL_OUTLIER_NEIGHBORS, REAL_OUTLIER_STD_RATIO, REAL_OUTLIER_STD_STEP, 100))
 }
 
-/// Loads the four transitions from the real data's root (`assets/robocook-real`), perceiving the captures
-/// with `params` (the default perception: see the floor).
-pub fn load(root: &Path, params: &PerceptionParams) -> Result<Vec<Transition>, RealCheckError> {
+/// Loads `specs` ([`transitions`]) from the real data's root (`assets/robocook-real`), perceiving the captures with
+/// `params` (the default perception: see the floor).
+pub fn load(
+    root: &Path,
+    specs: &[TransitionSpec],
+    params: &PerceptionParams,
+) -> Result<Vec<Transition>, RealCheckError> {
     let points = |path: PathBuf| {
         read_npy_points(&path).map_err(|e| RealCheckError::Data { path: path.clone(), reason: e.to_string() })
     };
@@ -164,8 +239,8 @@ pub fn load(root: &Path, params: &PerceptionParams) -> Result<Vec<Transition>, R
             }
             Ok(c.perceived.clone().expect("perceived above"))
         };
-    let mut out = Vec::with_capacity(TRANSITIONS.len());
-    for (name, letter, before, after) in TRANSITIONS {
+    let mut out = Vec::with_capacity(specs.len());
+    for TransitionSpec { name, letter, before, after } in specs {
         let stages = root.join("letters").join(letter).join("stages");
         let (from, to) = (stages.join(before), stages.join(after));
         let actions = robocook_planner::stage_actions(&to)
@@ -185,14 +260,17 @@ pub fn load(root: &Path, params: &PerceptionParams) -> Result<Vec<Transition>, R
             (p.particles, p.dense)
         };
         let floor = perceive(&mut captures[next], Some(tool))?.particles;
+        let gnn_path = to.join("gnn_predicted_300.npy");
+        let gnn = if gnn_path.is_file() { Some(points(gnn_path)?) } else { None };
         out.push(Transition {
-            name,
+            name: name.clone(),
+            first: before == "000",
             tool,
             actions,
             start_surface,
             start_dense,
             real: captures[next].real.clone(),
-            gnn: points(to.join("gnn_predicted_300.npy"))?,
+            gnn,
             floor,
             real_before: captures[start].real.clone(),
         });
@@ -223,10 +301,11 @@ pub fn evaluate(
         .map(|t| {
             let predicted = predict(t)?;
             Ok(Row {
-                transition: t.name,
+                transition: t.name.clone(),
+                first: t.first,
                 predictor_m: score(&t.real, &predicted),
                 no_change_m: score(&t.real, &t.start_surface),
-                original_gnn_m: score(&t.real, &t.gnn),
+                original_gnn_m: t.gnn.as_ref().map(|g| score(&t.real, g)),
                 floor_m: score(&t.real, &t.floor),
                 capture_change_chamfer_m: chamfer(&t.real_before, &t.real).unwrap_or(f64::NAN),
                 real_points: t.real.len(),
@@ -266,7 +345,7 @@ impl SimPredictor {
 
     /// The prediction of `t`: 300 particles on the simulated dough's true surface.
     pub fn predict(&self, t: &Transition) -> Result<Vec<Point3<f32>>, RealCheckError> {
-        let fail = |reason: String| RealCheckError::Predictor { transition: t.name, reason };
+        let fail = |reason: String| RealCheckError::Predictor { transition: t.name.clone(), reason };
         let (particles, _) = self.simulate(t).map_err(|e| fail(e.to_string()))?;
         surface_particles(&particles, 300, self.seed).map_err(fail)
     }
@@ -297,7 +376,7 @@ pub struct GnnPredictor<'a> {
 impl GnnPredictor<'_> {
     /// The prediction of `t`: the last rollout step of its last action.
     pub fn predict(&self, t: &Transition) -> Result<Vec<Point3<f32>>, RealCheckError> {
-        let fail = |reason: String| RealCheckError::Predictor { transition: t.name, reason };
+        let fail = |reason: String| RealCheckError::Predictor { transition: t.name.clone(), reason };
         let model = self.runtime.dynamics(&self.models, t.tool).map_err(|e| fail(e.to_string()))?;
         let run = || -> Result<Vec<Point3<f32>>, String> {
             let mut cell = self.sim.start_cell(t).map_err(|e| e.to_string())?;

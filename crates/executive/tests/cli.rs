@@ -369,12 +369,27 @@ fn sim_perturb_folds_the_dough_and_bad_kinds_are_clear_errors() {
         &["run", "letter", "R", "--perturb", "1:squash"][..],
         &["run", "letter", "R", "--cell", "ipc", "--perturb", "1:fold"][..],
         &["real-check", "--dx", "0.5"][..],
+        &["real-check", "--letters", "Z"][..],
+        &["identify", "--probes", "0"][..],
+        &["identify", "--material", "cheese"][..],
+        &["identify", "--fit-dx", "0.5"][..],
+        &["sim", "perturb", "fold", "--cell-config", "/nonexistent.toml"][..],
     ] {
         let out = robocook(bad);
         assert!(!out.status.success());
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains("error:") && !err.contains("panicked"), "{err}");
     }
+    // the letter that is not there is named, with those that are
+    let out = robocook(&["real-check", "--letters", "Z"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no letter 'Z'") && err.contains("there: O, R"), "{err}");
+    // a cell configuration's unknown key is named
+    let config = dir.path().join("cell.toml");
+    std::fs::write(&config, "[motion]\ntravel_sped = 0.3\n").unwrap();
+    let out = robocook(&["sim", "perturb", "fold", "--cell-config", config.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("travel_sped"), "{err}");
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! The real-data check reproduces the reference's own figures where they need no predictor of ours (the no-change
 //! guess and the change between the captures on R1 and O1, `docs/real-check.md`), and the simulated cell runs as a
 //! predictor on it.
-use robocook_executive::real_check::{SimPredictor, evaluate, load};
+use robocook_executive::real_check::{SimPredictor, evaluate, load, transitions};
 use robocook_perception::PerceptionParams;
 use std::path::PathBuf;
 
@@ -13,9 +13,10 @@ fn real_data_dir() -> PathBuf {
 fn the_check_reproduces_the_reference_figures_and_the_cell_predicts_on_it() {
     let root = real_data_dir();
     assert!(root.is_dir(), "real data not found at {} (set ROBOCOOK_REAL_DATA)", root.display());
-    let transitions = load(&root, &PerceptionParams::default()).unwrap();
-    let names: Vec<_> = transitions.iter().map(|t| t.name).collect();
-    assert_eq!(names, ["R1", "R2", "O1", "O2"]);
+    let transitions = load(&root, &transitions(&root, None).unwrap(), &PerceptionParams::default()).unwrap();
+    let names: Vec<_> = transitions.iter().map(|t| t.name.as_str()).collect();
+    assert_eq!(names, ["O1", "O2", "R1", "R2"]);
+    assert!(transitions.iter().all(|t| t.first == t.name.ends_with('1')));
     for t in &transitions {
         // the protocol's preprocessing keeps about 1,500-1,700 real dough points
         assert!((1200..=1900).contains(&t.real.len()), "{}: {} real points", t.name, t.real.len());
@@ -51,4 +52,41 @@ fn the_check_reproduces_the_reference_figures_and_the_cell_predicts_on_it() {
     assert_eq!(predicted.len(), 300);
     let score = robocook_executive::real_check::score(&r2.real, &predicted);
     assert!(score < 0.008, "the simulated R2 is {:.2} mm from the real points", mm(score));
+}
+
+#[test]
+fn the_transitions_of_any_letter_in_the_real_datas_layout_are_found_and_a_missing_letter_is_named() {
+    use robocook_executive::real_check::RealCheckError;
+    let dir = tempfile::tempdir().unwrap();
+    let stages = dir.path().join("letters/B/stages");
+    for (stage, files) in [
+        ("000", &["surface_300.npy", "dense.npy"][..]),
+        ("001_gripper_sym_plane", &["actions.npy", "raw_4096_rgb.ply"][..]),
+        ("002_press_square", &["actions.npy", "raw_4096_rgb.ply"][..]),
+        // a stage without its capture is not a transition
+        ("003_roller_large", &["actions.npy"][..]),
+    ] {
+        std::fs::create_dir_all(stages.join(stage)).unwrap();
+        for f in files {
+            std::fs::write(stages.join(stage).join(f), b"").unwrap();
+        }
+    }
+    let found = transitions(dir.path(), Some(&["B".to_string()])).unwrap();
+    let got: Vec<(&str, &str, &str)> =
+        found.iter().map(|t| (t.name.as_str(), t.before.as_str(), t.after.as_str())).collect();
+    assert_eq!(got, [("B1", "000", "001_gripper_sym_plane"), ("B2", "001_gripper_sym_plane", "002_press_square")]);
+    assert_eq!(transitions(dir.path(), None).unwrap(), found);
+    // a letter with a target only (no stages) is not there to check, as one that is missing
+    std::fs::create_dir_all(dir.path().join("letters/K/target")).unwrap();
+    for missing in ["K", "Z"] {
+        let e = transitions(dir.path(), Some(&[missing.to_string()])).unwrap_err();
+        assert!(
+            matches!(&e, RealCheckError::NoLetter { letter, there, .. } if letter == missing && there == "B"),
+            "{e}"
+        );
+    }
+    // the shipped data: R and O, two transitions each
+    let shipped = transitions(&real_data_dir(), None).unwrap();
+    let names: Vec<&str> = shipped.iter().map(|t| t.name.as_str()).collect();
+    assert_eq!(names, ["O1", "O2", "R1", "R2"]);
 }

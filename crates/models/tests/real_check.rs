@@ -1,5 +1,5 @@
 //! The dynamics models through the executive: a model as the real-data check's predictor (library and command line).
-use robocook_executive::real_check::{GnnPredictor, SimPredictor, load};
+use robocook_executive::real_check::{GnnPredictor, SimPredictor, load, transitions};
 use robocook_models::TorchRuntime;
 use robocook_perception::PerceptionParams;
 use std::path::PathBuf;
@@ -12,7 +12,8 @@ fn real_data_dir() -> PathBuf {
 /// from the simulated cell, spaced by its travel, and the rollout moves the start's particles.
 #[test]
 fn a_dynamics_model_predicts_on_the_check_from_the_cells_tool_motion() {
-    let transitions = load(&real_data_dir(), &PerceptionParams::default()).unwrap();
+    let transitions =
+        load(&real_data_dir(), &transitions(&real_data_dir(), None).unwrap(), &PerceptionParams::default()).unwrap();
     let r1 = transitions.iter().find(|t| t.name == "R1").unwrap();
     assert_eq!(r1.tool, robocook_core::ToolKind::GripperSymRod);
     let sim = SimPredictor { material: robocook_sim::Material::builtin("dough").unwrap(), dx: 0.008, seed: 0 };

@@ -182,7 +182,69 @@ impl SimCell {
     }
 }
 
+/// `identify(observations, prior, dx, seed, evaluations, budget_s, population)`: the material whose cell best
+/// reproduces `observations`, a list of `(tool, params, seen)` (`seen` an (N, 3) float32 array of what the cameras
+/// saw of the dough after the action on a fresh real initial block), searched by CMA-ES from the material `prior`
+/// (`robocook_sim::identify`). Returns a dict: the material's keys, `score_m`, `prior_score_m`, `evaluations`,
+/// `seconds`. The GIL is released while the candidates are simulated.
+#[pyfunction]
+#[pyo3(signature = (observations, prior, dx, seed, evaluations, budget_s, population))]
+#[allow(clippy::too_many_arguments)]
+fn identify<'py>(
+    py: Python<'py>,
+    observations: Vec<(String, Vec<f32>, Bound<'py, PyAny>)>,
+    prior: &str,
+    dx: f32,
+    seed: u64,
+    evaluations: usize,
+    budget_s: f64,
+    population: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    use robocook_sim::identify::{IdentifyOptions, Observation, SearchSpace};
+    let prior = Material::named_or_file(prior).map_err(sim_err)?;
+    if !(budget_s > 0.0 && budget_s.is_finite()) {
+        return Err(sim_err(SimError::SettingOutOfRange {
+            what: "budget_s",
+            value: budget_s as f32,
+            lo: 0.0,
+            hi: f32::INFINITY,
+        }));
+    }
+    let mut obs = Vec::with_capacity(observations.len());
+    for (i, (tool, params, seen)) in observations.iter().enumerate() {
+        let tool = ToolKind::from_name(tool).map_err(crate::errors::core_err)?;
+        let seen = crate::points_arg(&format!("observations[{i}] seen"), seen)?;
+        obs.push(Observation { tool, params: params.clone(), seen });
+    }
+    let options = IdentifyOptions {
+        dx,
+        seed,
+        max_evaluations: evaluations,
+        budget: std::time::Duration::from_secs_f64(budget_s),
+        population,
+    };
+    let found = py
+        .detach(|| robocook_sim::identify::identify(&prior, &obs, &SearchSpace::default(), &options, |_, _| ()))
+        .map_err(sim_err)?;
+    let d = PyDict::new(py);
+    let m = &found.material;
+    d.set_item("name", &m.name)?;
+    d.set_item("youngs_modulus", m.youngs_modulus)?;
+    d.set_item("poisson_ratio", m.poisson_ratio)?;
+    d.set_item("yield_stress", m.yield_stress)?;
+    d.set_item("density", m.density)?;
+    d.set_item("table_friction", m.table_friction)?;
+    d.set_item("tool_friction", m.tool_friction)?;
+    d.set_item("description", &m.description)?;
+    d.set_item("score_m", found.score_m)?;
+    d.set_item("prior_score_m", found.prior_score_m)?;
+    d.set_item("evaluations", found.evaluations)?;
+    d.set_item("seconds", found.seconds)?;
+    Ok(d)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<SimCell>()?;
+    m.add_function(wrap_pyfunction!(identify, m)?)?;
     Ok(())
 }

@@ -111,6 +111,11 @@ pub struct Table {
     pub height: f32,
     /// Coulomb friction; `None` takes the material's `table_friction`.
     pub friction: Option<f32>,
+    /// Whether the grid nodes on the table's plane (within half a cell over it) hold as those under it do. Off, the
+    /// default for now, the bottom particles sink under the plane where the gather's clamp stops them without F
+    /// knowing, and rolled or pressed dough packs (`crates/sim/tests/packing.rs` measures both); on, the particles
+    /// fill what det F says. The shipped material, the dumpling's plan and the models were made with it off.
+    pub holds_plane: bool,
 }
 
 #[cfg(test)]

@@ -713,7 +713,10 @@ impl Mpm {
                 (b, blo, bhi, b.friction.unwrap_or(self.material.tool_friction))
             })
             .collect();
-        let table = self.table.map(|t| (t.height, t.friction.unwrap_or(self.material.table_friction)));
+        let table = self.table.map(|t| {
+            let plane = if t.holds_plane { 0.5 * self.grid.dx } else { 0.0 };
+            (t.height + plane, t.friction.unwrap_or(self.material.table_friction))
+        });
         // a one-sided blade carries the dough on its top as the table does: the nodes within a cell over it take no
         // velocity into it, relative to it, and rub along it with its friction
         let (reach, dx) = (BLADE_REACH_CELLS * g.dx, g.dx);
@@ -736,6 +739,7 @@ impl Mpm {
                                 vg = body_contact(b, pos, vg, softness, friction, shallow);
                             }
                         }
+                        // under the table (and, holding its plane, the nodes on it: Table::holds_plane)
                         if let Some((height, friction)) = table
                             && pos.z < height
                             && vg.z < 0.0

@@ -43,7 +43,7 @@ fn on_the_table(
     let grid = Grid::covering(c - area - Vector3::new(0.0, 0.0, 0.012 + dx), hi, dx)?;
     let params = MpmParams::for_grid(&material, dx);
     let mut sim = Mpm::new(grid, params, material, pts, vol)?;
-    sim.table = Some(Table { height: 0.0, friction: None });
+    sim.table = Some(Table { height: 0.0, friction: None, holds_plane: false });
     Ok(sim)
 }
 
@@ -149,7 +149,7 @@ pub fn taichi_peer(positions: Vec<Vector3<f32>>) -> Result<Mpm, SimError> {
         MpmParams { dt: 1e-4, gravity: Vector3::new(0.0, 0.0, -30.0), contact_softness: 666.0, mass_scale: 1.0 };
     let n = positions.len().max(1);
     let mut sim = Mpm::new(grid, params, material, positions, 0.2 * 0.2 * 0.12 / n as f32)?;
-    sim.table = Some(Table { height: 3.0 * dx, friction: None });
+    sim.table = Some(Table { height: 3.0 * dx, friction: None, holds_plane: false });
     let mut tool = RigidBoundary::cuboid(Vector3::from(TAICHI_TOOL_HALF), Vector3::new(0.5, 0.5, TAICHI_TOOL_START_Z));
     tool.linear_velocity = Vector3::new(0.0, 0.0, -0.3);
     sim.bodies.push(tool);

@@ -646,3 +646,58 @@ fn the_mold_closes_the_skin_over_a_filling_a_second_material() {
     assert!(cell.dough().dough_positions().iter().all(|p| p.y <= c.y));
     assert_eq!(cell.dough().positions()[start - removed..], fill_before[..], "the filling as it was");
 }
+
+#[test]
+fn a_skin_carried_onto_the_mold_by_the_small_spatula_lies_flat_on_it() {
+    // an ideal 7 cm, 4 mm disc on the table 1 cm short of the open mold, where the dumpling's pusher leaves the skin
+    let mold = robocook_core::tool::mold_spec();
+    let hinge = mold.world_from_mold.translation.vector;
+    let (radius, thickness, step) = (0.035f32, 0.004f32, 0.001f32);
+    let centre = nalgebra::Vector3::new(hinge.x, hinge.y - mold.radius_m - 0.01 - radius, 0.0);
+    let n = (radius / step) as i32;
+    let cloud: Vec<nalgebra::Vector3<f32>> = (-n..=n)
+        .flat_map(|i| (-n..=n).map(move |j| (i as f32 * step, j as f32 * step)))
+        .filter(|(x, y)| x.hypot(*y) <= radius)
+        .flat_map(|(x, y)| {
+            (0..=(thickness / step) as i32).map(move |k| centre + nalgebra::Vector3::new(x, y, k as f32 * step))
+        })
+        .collect();
+    let dough = robocook_sim::scene::dough_from_cloud(Material::builtin("dough").unwrap(), 0.004, 0, &cloud).unwrap();
+    let mut cell = SimCell::with_dough(dough, 0, (64, 36)).unwrap();
+    cell.place_mold().unwrap();
+    // the extent between the 0.5th and 99.5th percentiles along x and y, and the 95th percentile of the heights
+    let shape = |c: &SimCell| {
+        let x = c.dough().dough_positions();
+        let q = |a: usize, f: f32| {
+            let mut v: Vec<f32> = x.iter().map(|p| p[a]).collect();
+            v.sort_by(f32::total_cmp);
+            v[((v.len() - 1) as f32 * f) as usize]
+        };
+        (q(0, 0.995) - q(0, 0.005), q(1, 0.995) - q(1, 0.005), q(2, 0.95))
+    };
+    let (w0, d0, z0) = shape(&cell);
+    cell.fetch(ToolKind::SpatulaSmall).unwrap();
+    let c = cell.dough_extent().1;
+    cell.act(&[hinge.x - c.x, hinge.y - c.y], |_, _| ()).unwrap();
+    let (w1, d1, z1) = shape(&cell);
+    eprintln!(
+        "the skin: {:.1} x {:.1} cm, z95 {:.1} mm on the table; {:.1} x {:.1} cm, z95 {:.1} mm on the mold",
+        100.0 * w0,
+        100.0 * d0,
+        1e3 * z0,
+        100.0 * w1,
+        100.0 * d1,
+        1e3 * z1
+    );
+    // as wide both ways as it was (a skin crumpled by its set-down came out 5 cm one way), no thicker over the mold's
+    // floor than twice its height on the table (three layers are three times), and over the mold
+    assert!(w1 > 0.9 * w0 && d1 > 0.9 * d0, "{w0} x {d0} -> {w1} x {d1} m");
+    assert!(z1 - robocook_core::tool::MOLD_FLOOR_M < 2.0 * z0, "z95 {z0} -> {z1} m");
+    // on the hinge across it (y); along the blade's pull (x, towards the robot) within what the peel's drag varies by
+    // with the grid (it comes back 4.5 cm at these 4 mm cells, 6 cm at 3 mm; the carry allows 6.5)
+    let c1 = cell.dough_extent().1;
+    assert!(
+        (c1.y - hinge.y).abs() < 0.01 && (c1.x - hinge.x).abs() < 0.025,
+        "the skin's centre {c1:?}, the hinge {hinge:?}"
+    );
+}

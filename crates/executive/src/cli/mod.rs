@@ -7,6 +7,7 @@ use robocook_planner::model::ModelRuntime;
 pub mod args;
 pub mod cell;
 pub mod collect;
+pub mod identify;
 pub mod inspect;
 pub mod mpm_predict;
 pub mod perceive;
@@ -47,6 +48,9 @@ enum Command {
     /// Predict collected actions with the simulator from their perceived start, its material's stiffness and yield
     /// stress scaled (the mis-identified simulator of the dynamics accuracy table).
     MpmPredict(mpm_predict::MpmPredictArgs),
+    /// Identify the dough's material from the cell's observations of a few probe actions (CMA-ES over the simulator),
+    /// written as a material TOML; `--check` holds it against the true material on five held-out actions.
+    Identify(identify::IdentifyArgs),
 }
 
 /// The program: `runtime` runs the learned models (`None` in `robocook`, which links no libtorch: a command that
@@ -65,6 +69,7 @@ pub fn main(runtime: Option<&dyn ModelRuntime>) -> std::process::ExitCode {
         Command::Subgoals(a) => subgoals::run(a),
         Command::Collect(a) => collect::run(a),
         Command::MpmPredict(a) => mpm_predict::run(a),
+        Command::Identify(a) => identify::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,6 +1,6 @@
 //! `robocook real-check`: the real-data check (`docs/real-check.md`, `crate::real_check`) with the simulated cell
 //! or a dynamics model as the predictor.
-use crate::real_check::{GnnPredictor, Row, SimPredictor, load};
+use crate::real_check::{GnnPredictor, Row, SimPredictor, load, transitions};
 use crate::render::{Layer, write_views};
 use anyhow::{Context, Result};
 use clap::Args;
@@ -18,7 +18,11 @@ pub struct RealCheckArgs {
     data: Option<PathBuf>,
     #[command(flatten)]
     sim: crate::tasks::SimScene,
-    /// Only these transitions (comma-separated, of R1, R2, O1, O2).
+    /// The letters to check (comma-separated, e.g. `R,O` or `B,K`): every transition of each, discovered from
+    /// `letters/X/stages/` (the stage after `000`, then each next one). Default: every letter the data has.
+    #[arg(long, value_delimiter = ',')]
+    letters: Vec<String>,
+    /// Only these transitions (comma-separated, e.g. `R1,O2`).
     #[arg(long, value_delimiter = ',')]
     only: Vec<String>,
     /// Write a picture per transition into this folder (`R1.png`, ...): the real dough points after the actions
@@ -42,16 +46,18 @@ pub fn run(a: RealCheckArgs, runtime: Option<&dyn ModelRuntime>) -> Result<()> {
     robocook_sim::cell::check_dx(a.sim.dx())?;
     let material = Material::named_or_file(&a.sim.material)?;
     let root = a.data.clone().unwrap_or_else(robocook_core::data::real_data_dir);
-    let known = crate::real_check::TRANSITIONS.map(|t| t.0);
-    if let Some(bad) = a.only.iter().find(|n| !known.contains(&n.as_str())) {
+    let letters = (!a.letters.is_empty()).then_some(&a.letters[..]);
+    let mut specs = transitions(&root, letters).context("--letters")?;
+    let known: Vec<String> = specs.iter().map(|t| t.name.clone()).collect();
+    if let Some(bad) = a.only.iter().find(|n| !known.contains(n)) {
         anyhow::bail!("--only: no transition '{bad}' (the transitions are {})", known.join(", "));
+    }
+    if !a.only.is_empty() {
+        specs.retain(|t| a.only.contains(&t.name));
     }
     let t0 = Instant::now();
     // the reference's perception settings: the check reproduces the reference's figures on its captures
-    let mut transitions = load(&root, &PerceptionParams::reference()).context("the real-data check")?;
-    if !a.only.is_empty() {
-        transitions.retain(|t| a.only.iter().any(|n| n == t.name));
-    }
+    let mut transitions = load(&root, &specs, &PerceptionParams::reference()).context("the real-data check")?;
     if let Some(dir) = &a.png {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
@@ -109,6 +115,11 @@ pub fn run(a: RealCheckArgs, runtime: Option<&dyn ModelRuntime>) -> Result<()> {
         return Err(e.context("writing the pictures"));
     }
     let mean = |f: fn(&Row) -> f64| rows.iter().map(f).sum::<f64>() / rows.len().max(1) as f64;
+    // the original GNN's mean over the transitions that have its prediction
+    let gnn_mean = {
+        let v: Vec<f64> = rows.iter().filter_map(|r| r.original_gnn_m).collect();
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    };
     if a.json {
         let out = serde_json::json!({
             "predictor": a.predictor,
@@ -119,7 +130,7 @@ pub fn run(a: RealCheckArgs, runtime: Option<&dyn ModelRuntime>) -> Result<()> {
             "mean": {
                 "predictor_m": mean(|r| r.predictor_m),
                 "no_change_m": mean(|r| r.no_change_m),
-                "original_gnn_m": mean(|r| r.original_gnn_m),
+                "original_gnn_m": gnn_mean,
                 "floor_m": mean(|r| r.floor_m),
             },
             "seconds": t0.elapsed().as_secs_f64(),
@@ -138,9 +149,12 @@ pub fn run(a: RealCheckArgs, runtime: Option<&dyn ModelRuntime>) -> Result<()> {
     println!("|---|---|---|---|---|---|");
     let mm = |v: f64| format!("{:.2}", v * 1e3);
     for r in &rows {
-        // the original GNN of a second transition started from its own predicted stage, not the capture
-        let gnn =
-            if r.transition.ends_with('1') { mm(r.original_gnn_m) } else { format!("({})", mm(r.original_gnn_m)) };
+        // the original GNN of a later transition started from its own predicted stage, not the capture
+        let gnn = match r.original_gnn_m {
+            Some(v) if r.first => mm(v),
+            Some(v) => format!("({})", mm(v)),
+            None => "-".into(),
+        };
         println!(
             "| {} | {} | {} | {} | {} | {} |",
             r.transition,
@@ -155,11 +169,11 @@ pub fn run(a: RealCheckArgs, runtime: Option<&dyn ModelRuntime>) -> Result<()> {
         "| mean | {} | {} | {} | {} | |",
         mm(mean(|r| r.predictor_m)),
         mm(mean(|r| r.no_change_m)),
-        mm(mean(|r| r.original_gnn_m)),
+        gnn_mean.map_or("-".into(), mm),
         mm(mean(|r| r.floor_m))
     );
     println!(
-        "(in brackets: the original GNN started a second transition from its own prediction; {:.0} s)",
+        "(in brackets: the original GNN started a later transition from its own prediction; -: none shipped; {:.0} s)",
         t0.elapsed().as_secs_f64()
     );
     Ok(())

@@ -157,8 +157,10 @@ pub struct CarryConfig {
     /// How far a tilted blade pulls back out along itself after the filling has slid off, m.
     pub pull_out_m: f32,
     /// How far the dough comes back with a level blade pulled out from under it at the travel speed, m (the carry
-    /// goes that much further): the dough keeps its place by its inertia, which the quasi-static mass scaling makes
-    /// 16 times its own, as a real peel is jerked out faster than the blade's friction drags the dough.
+    /// goes that much further): between a 7 cm skin carried onto the mold's hinge at 4 mm cells (5.9 cm) and the
+    /// block carried on the table at 6 mm cells (7.1 cm). The dough keeps its place by its inertia, which the
+    /// quasi-static mass scaling makes 16 times its own, as a real peel is jerked out faster than the blade's friction
+    /// drags the dough.
     pub peel_drag_m: f32,
     /// How long the dough a level blade has left falls onto what is under it at least, s (a few mm under the
     /// quasi-static inertia's gravity take about 0.15 s).

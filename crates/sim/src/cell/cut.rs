@@ -29,10 +29,10 @@ impl CutMark {
     }
 }
 
-/// The blade of a cutting tool (the knife, the circle cutter) or of the pusher's plate (`None` for others) as the
-/// dough sees it, the tool at
-/// `world_from_tool` ([`robocook_core::tool::KNIFE_BLADE`], [`robocook_core::tool::CIRCLE_CUTTER_WALL`]), on a grid
-/// of spacing `dx`: it parts the dough half a cell under its edge.
+/// The blade of a cutting tool (the knife, the circle cutter), of the pusher's plate or of a spatula (`None` for
+/// others) as the dough sees it, the tool at `world_from_tool` ([`robocook_core::tool::KNIFE_BLADE`],
+/// [`robocook_core::tool::CIRCLE_CUTTER_WALL`]), on a grid of spacing `dx`: it parts the dough half a cell under its
+/// edge, leaving a gap of `kerf`; a spatula's carries the dough on its top.
 pub(crate) fn blade_of(tool: ToolKind, world_from_tool: &Isometry3<f32>, dx: f32, kerf: f32) -> Option<Blade> {
     let axis = |v: Vector3<f32>| world_from_tool.rotation * v;
     let at = |z: f32| (world_from_tool * nalgebra::Point3::new(0.0, 0.0, z)).coords;

@@ -191,6 +191,14 @@ impl SimCell {
         Ok(())
     }
 
+    /// Whether the table holds the grid nodes on its plane ([`crate::Table::holds_plane`]: the fix of the dough's
+    /// packing under the tools, off by default until the shipped material and plans are made with it).
+    pub fn hold_table_plane(&mut self, on: bool) {
+        if let Some(t) = &mut self.dough.table {
+            t.holds_plane = on;
+        }
+    }
+
     /// Removes the dough's particles for which `gone` holds ([`Mpm::remove_dough`]); returns how many went.
     pub fn remove_dough(&mut self, gone: impl FnMut(&Vector3<f32>) -> bool) -> Result<usize, SimError> {
         self.dough.remove_dough(gone)

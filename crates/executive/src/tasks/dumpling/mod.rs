@@ -111,7 +111,8 @@ pub struct DumplingRun {
 /// circle cutter thin and wide enough, the filling covered in the last frame.
 pub fn run(config: &DumplingConfig, cell: &mut dyn Cell, outputs: Outputs<'_>) -> Result<DumplingRun> {
     let mut planner = Dumpling::new(config.planner.clone());
-    let driven = drive(cell, &mut planner, &outputs.options(&[], &STAGES, perception(), focus()))?;
+    let options = outputs.options(&[], &STAGES, perception(), focus()).with_close_ups(&[ToolKind::SpatulaSmall]);
+    let driven = drive(cell, &mut planner, &options)?;
     let report = &driven.report;
     if let State::Failed { failure, held } = &report.end {
         bail!(
