@@ -161,9 +161,10 @@ pub fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOptions<'_
             if let Some(tile) = summary_tile(frame, &o.focus) {
                 tiles.borrow_mut().push(tile);
             }
-            let centre = p.as_ref().ok().and_then(|points| robocook_core::point_cloud::centroid(points));
-            if let (("action_done", Some(tool)), Some(centre)) = ((event, tool), centre)
+            // a close-up after the actions of the tools asked for, around the perceived dough
+            if let ("action_done", Some(tool)) = (event, tool)
                 && o.close_ups.contains(&tool)
+                && let Some(centre) = p.as_ref().ok().and_then(|points| robocook_core::point_cloud::centroid(points))
             {
                 let path = dir.join(format!("after_{}.png", tool.name()));
                 if let Err(e) = write_close_up(&path, frame, &centre) {

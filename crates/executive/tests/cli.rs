@@ -373,6 +373,8 @@ fn sim_perturb_folds_the_dough_and_bad_kinds_are_clear_errors() {
         &["identify", "--probes", "0"][..],
         &["identify", "--material", "cheese"][..],
         &["identify", "--fit-dx", "0.5"][..],
+        &["identify", "--evaluations", "3"][..],
+        &["identify", "--out", "/nonexistent/dir/m.toml"][..],
         &["sim", "perturb", "fold", "--cell-config", "/nonexistent.toml"][..],
     ] {
         let out = robocook(bad);

@@ -10,11 +10,6 @@ use robocook_sim::{Material, SimError};
 
 use crate::errors::sim_err;
 
-/// The cell configuration at `path`, or the defaults.
-fn cell_config(path: Option<std::path::PathBuf>) -> PyResult<robocook_sim::cell::CellConfig> {
-    path.map_or(Ok(Default::default()), |p| robocook_sim::cell::CellConfig::load(&p)).map_err(sim_err)
-}
-
 /// The simulated cell: the Panda, the tool rack, the dough (MPM) and the four cameras.
 #[pyclass(module = "robocook._native")]
 pub struct SimCell {
@@ -37,7 +32,7 @@ impl SimCell {
         config: Option<std::path::PathBuf>,
     ) -> PyResult<Self> {
         let m = Material::named_or_file(material).map_err(sim_err)?;
-        let config = cell_config(config)?;
+        let config = robocook_sim::cell::CellConfig::load_or_default(config.as_deref()).map_err(sim_err)?;
         let cell = py
             .detach(|| robocook_sim::cell::SimCell::new(m, dx, seed, camera_size)?.with_config(config))
             .map_err(sim_err)?;
@@ -61,7 +56,7 @@ impl SimCell {
         config: Option<std::path::PathBuf>,
     ) -> PyResult<Self> {
         let m = Material::named_or_file(material).map_err(sim_err)?;
-        let config = cell_config(config)?;
+        let config = robocook_sim::cell::CellConfig::load_or_default(config.as_deref()).map_err(sim_err)?;
         let cloud: Vec<nalgebra::Vector3<f32>> = crate::points_arg("dough", points)?.iter().map(|p| p.coords).collect();
         let cell = py
             .detach(|| -> Result<_, SimError> {

@@ -62,6 +62,25 @@ pub struct IdentifyOptions {
     pub population: usize,
 }
 
+impl IdentifyOptions {
+    /// Checks the options: a grid spacing a cell accepts, a population of at least 2, room for one generation in
+    /// the evaluations, and a budget of time.
+    pub fn validate(&self) -> Result<(), SimError> {
+        crate::cell::check_dx(self.dx)?;
+        if self.population < 2 || self.max_evaluations < self.population || self.budget.is_zero() {
+            return Err(SimError::BadInput {
+                what: "identification",
+                reason: format!(
+                    "a population of {}, at most {} evaluations and {:?}: a population of at least 2, room for one \
+                     generation and some time",
+                    self.population, self.max_evaluations, self.budget
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
 impl Default for IdentifyOptions {
     fn default() -> Self {
         Self { dx: 0.006, seed: 1, max_evaluations: 120, budget: Duration::from_secs(480), population: 8 }
@@ -145,23 +164,20 @@ impl SearchSpace {
 
     /// Checks the ranges: each `lo < hi`, finite, positive moduli, Poisson's ratio in [0, 0.5), friction >= 0.
     pub fn validate(&self) -> Result<(), SimError> {
+        // (the parameter, its range, whether `lo` may be 0, the bound `hi` must stay under)
         let ranges = [
-            ("youngs_modulus", self.youngs_modulus, 0.0, f32::INFINITY),
-            ("yield_stress", self.yield_stress, 0.0, f32::INFINITY),
-            ("poisson_ratio", self.poisson_ratio, 0.0, 0.5),
-            ("tool_friction", self.tool_friction, 0.0, f32::INFINITY),
+            ("youngs_modulus", self.youngs_modulus, false, f32::INFINITY),
+            ("yield_stress", self.yield_stress, false, f32::INFINITY),
+            ("poisson_ratio", self.poisson_ratio, true, 0.5),
+            ("tool_friction", self.tool_friction, true, f32::INFINITY),
         ];
-        for (what, [lo, hi], min, max) in ranges {
-            if !(lo.is_finite() && hi.is_finite() && lo < hi && lo >= min && hi < max && (min > 0.0 || lo >= 0.0)) {
+        for (what, [lo, hi], zero_allowed, max) in ranges {
+            let above_zero = if zero_allowed { lo >= 0.0 } else { lo > 0.0 };
+            if !(lo.is_finite() && hi.is_finite() && lo < hi && above_zero && hi < max) {
+                let low = if zero_allowed { ">= 0" } else { "> 0" };
                 return Err(SimError::BadInput {
                     what: "identification",
-                    reason: format!("the {what} range {lo} ..= {hi} is not an increasing range within {min} .. {max}"),
-                });
-            }
-            if what != "poisson_ratio" && what != "tool_friction" && lo <= 0.0 {
-                return Err(SimError::BadInput {
-                    what: "identification",
-                    reason: format!("the {what} range must be > 0"),
+                    reason: format!("the {what} range {lo} ..= {hi} must increase from {low} to under {max}"),
                 });
             }
         }
@@ -187,14 +203,8 @@ pub fn identify(
     if let Some(i) = observations.iter().position(|o| o.seen.is_empty()) {
         return Err(bad(format!("probe {i} ({}): nothing was seen of the dough", observations[i].tool.name())));
     }
-    if options.population < 2 || options.max_evaluations < options.population {
-        return Err(bad(format!(
-            "a population of {} and at most {} evaluations: at least 2, and room for one generation",
-            options.population, options.max_evaluations
-        )));
-    }
+    options.validate()?;
     space.validate()?;
-    crate::cell::check_dx(options.dx)?;
     let started = Instant::now();
     let (dx, seed) = (options.dx, options.seed);
     // the prior first: a probe the cell refuses is the caller's error, not a bad candidate
@@ -213,27 +223,29 @@ pub fn identify(
         .seed(seed)
         .build(objective)
         .map_err(|e| bad(format!("CMA-ES: {e:?}")))?;
-    let (mut best_x, mut best) = (start.to_vec(), prior_score_m);
+    // the best candidate that beats the prior: its unit-cube point and score
+    let mut best: Option<(Vec<f64>, f64)> = None;
     let mut evaluations;
     loop {
         // None while the search goes on; Some when CMA-ES stops (converged, out of evaluations or time)
         let stopped = state.next_parallel().is_some();
         evaluations = state.function_evals();
+        let best_score = best.as_ref().map_or(prior_score_m, |b| b.1);
         if let Some(b) = state.overall_best_individual()
-            && b.value < best
+            && b.value < best_score
         {
-            (best_x, best) = (b.point.iter().copied().collect(), b.value);
+            best = Some((b.point.iter().copied().collect(), b.value));
         }
-        progress(evaluations, best);
+        progress(evaluations, best.as_ref().map_or(prior_score_m, |b| b.1));
         if stopped || evaluations + options.population > options.max_evaluations || started.elapsed() >= options.budget
         {
             break;
         }
     }
-    let material = space.material(prior, &best_x);
-    let score_m = if best < prior_score_m { best } else { prior_score_m };
-    let material =
-        if best < prior_score_m { material } else { Material { name: "identified".into(), ..prior.clone() } };
+    let (material, score_m) = match best {
+        Some((x, score)) => (space.material(prior, &x), score),
+        None => (Material { name: "identified".into(), ..prior.clone() }, prior_score_m),
+    };
     material.validate()?;
     Ok(Identified { material, score_m, prior_score_m, evaluations, seconds: started.elapsed().as_secs_f64() })
 }

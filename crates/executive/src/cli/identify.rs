@@ -58,7 +58,20 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
         bail!("--budget-s {}: must be > 0", a.budget_s);
     }
     robocook_sim::cell::check_dx(a.dx)?;
-    robocook_sim::cell::check_dx(a.fit_dx)?;
+    let options = IdentifyOptions {
+        dx: a.fit_dx,
+        seed: a.seed.wrapping_add(1),
+        max_evaluations: a.evaluations,
+        budget: Duration::from_secs_f64(a.budget_s),
+        ..IdentifyOptions::default()
+    };
+    // refused before the probes are made and the search runs, not after
+    options.validate()?;
+    if let Some(dir) = a.out.as_deref().and_then(|o| o.parent()).filter(|d| !d.as_os_str().is_empty())
+        && !dir.is_dir()
+    {
+        bail!("--out: the folder {} does not exist", dir.display());
+    }
     let truth = Material::named_or_file(&a.material)?;
     let prior = Material::named_or_file(&a.prior)?;
     let t0 = Instant::now();
@@ -73,13 +86,6 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
         say(format!("probe {}: {} particles seen ({:.0} s)", tool.name(), o.seen.len(), t0.elapsed().as_secs_f64()));
         observations.push(o);
     }
-    let options = IdentifyOptions {
-        dx: a.fit_dx,
-        seed: a.seed.wrapping_add(1),
-        max_evaluations: a.evaluations,
-        budget: Duration::from_secs_f64(a.budget_s),
-        ..IdentifyOptions::default()
-    };
     let bar = (!a.json).then(|| {
         let b = indicatif::ProgressBar::new(a.evaluations as u64);
         b.set_style(

@@ -42,7 +42,7 @@ impl SimScene {
 
     /// The cell's configuration: `--cell-config`'s file, else the defaults.
     pub fn cell_config(&self) -> Result<robocook_sim::cell::CellConfig, robocook_sim::SimError> {
-        self.cell_config.as_deref().map_or(Ok(Default::default()), robocook_sim::cell::CellConfig::load)
+        robocook_sim::cell::CellConfig::load_or_default(self.cell_config.as_deref())
     }
 }
 

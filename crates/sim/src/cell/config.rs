@@ -309,6 +309,11 @@ impl CellConfig {
         Ok(c)
     }
 
+    /// The configuration in the file at `path`, or the defaults where there is none.
+    pub fn load_or_default(path: Option<&Path>) -> Result<Self, SimError> {
+        path.map_or(Ok(Self::default()), Self::load)
+    }
+
     /// Reads a cell configuration file.
     pub fn load(path: &Path) -> Result<Self, SimError> {
         let text = std::fs::read_to_string(path)

@@ -381,14 +381,8 @@ impl SimCell {
         let Some(tool) = self.rigid.held() else { return Ok(()) };
         let slot = tool_spec(tool).rack_pose;
         let over = lift(&slot, cfg.motion.safe_height_m);
-        let here = self.rigid.fingertip();
-        self.travel(
-            &here.with_z(over.translation.z.max(here.translation.z)),
-            cfg.motion.travel_speed,
-            false,
-            |_, _| (),
-        )?;
-        self.travel(&over, cfg.motion.travel_speed, false, |_, _| ())?;
+        // over the slot as parking goes, then down onto it
+        self.park()?;
         self.travel(&slot, cfg.motion.travel_speed, false, |_, _| ())?;
         self.rigid.release()?;
         self.travel(&over, cfg.motion.travel_speed, false, |_, _| ())?;
@@ -457,6 +451,27 @@ impl SimCell {
         let (extent, centre, bottom) = self.dough_extent();
         self.check(tool, params, extent)?;
         Ok((tool, centre, bottom))
+    }
+
+    /// Down beside the dough to an action's start: over `start` as high as the arm reaches there (the travel height,
+    /// else 9 or 6 cm, never under `top` plus the approach; a spatula's stem stands a blade's length behind the dough,
+    /// where near the robot's base the arm cannot reach high), down to the approach height over `top` in free space,
+    /// and in to `low` at the press speed, the dough simulated. `at` is the tool frame for a point and a tip height.
+    /// Returns the MPM substeps run.
+    fn come_down_beside(
+        &mut self,
+        at: impl Fn(Vector3<f32>, f32) -> Isometry3<f32>,
+        start: Vector3<f32>,
+        (top, low): (f32, f32),
+        each: impl FnMut(&RigidCell, &Mpm),
+    ) -> Result<usize, SimError> {
+        let cfg = self.config;
+        let approach = top + cfg.motion.approach_m;
+        let over = [cfg.motion.safe_height_m, 0.09, 0.06].into_iter().map(|z| at(start, z.max(approach)));
+        let over = over.into_iter().find(|p| self.reachable(p)).unwrap_or_else(|| at(start, approach));
+        self.travel(&over, cfg.motion.travel_speed, false, |_, _| ())?;
+        self.travel(&at(start, approach), cfg.motion.travel_speed, false, |_, _| ())?;
+        self.travel(&at(start, low), cfg.motion.press_speed, true, each)
     }
 
     fn check(&self, tool: ToolKind, params: &[f32], extent: DoughExtent) -> Result<(), SimError> {

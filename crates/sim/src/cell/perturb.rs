@@ -86,9 +86,8 @@ impl SimCell {
         };
         self.dough.bodies.clear();
         self.dough.blade = None;
-        self.dough.reshape(new)?;
         // the reshaped dough has no scraps of its own to clear
-        self.last_cut = None;
+        self.reshape_dough(new)?;
         // at least a tenth of a second, so that what fell has started to fall before the rest check
         let first = (0.1 / self.dough.params.dt).ceil() as usize;
         for _ in 0..first {

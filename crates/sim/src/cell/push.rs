@@ -31,15 +31,7 @@ impl SimCell {
         let top = self.dough.dough_positions().iter().map(|p| p.z).fold(f32::MIN, f32::max);
         let at = |p: Vector3<f32>, tip_z: f32| Self::tool_with_tip_at(tool, Vector3::new(p.x, p.y, tip_z), yaw);
         let low = bottom + cfg.push.tip_m;
-        // over the start as high as the arm reaches there (the stem stands a blade's length behind the dough, for a
-        // carry away from the robot near its base, where the arm cannot reach high)
-        let over =
-            [cfg.motion.safe_height_m, 0.09, 0.06].into_iter().map(|z| at(start, z.max(top + cfg.motion.approach_m)));
-        let over =
-            over.into_iter().find(|p| self.reachable(p)).unwrap_or_else(|| at(start, top + cfg.motion.approach_m));
-        self.travel(&over, cfg.motion.travel_speed, false, |_, _| ())?;
-        self.travel(&at(start, top + cfg.motion.approach_m), cfg.motion.travel_speed, false, |_, _| ())?;
-        let mut substeps = self.travel(&at(start, low), cfg.motion.press_speed, true, &mut each)?;
+        let mut substeps = self.come_down_beside(at, start, (top, low), &mut each)?;
         let end = start + dir * (cfg.push.start_gap_m + way.norm());
         let mut keyframes = Vec::with_capacity(KEYFRAMES);
         for k in 1..=KEYFRAMES {
