@@ -17,7 +17,7 @@ fn main() {
     let dx: f32 = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(0.004);
     let root = robocook_core::data::real_data_dir();
     let transitions = load(&root, &transitions(&root, None).unwrap(), &PerceptionParams::default()).unwrap();
-    let sim = SimPredictor { material: material.clone(), dx, seed: 0 };
+    let sim = SimPredictor { material: material.clone(), dx, seed: 0, cell: Default::default() };
     for t in &transitions {
         let cloud: Vec<Vector3<f32>> = t.start_dense.iter().map(|p| p.coords).collect();
         let dough = robocook_sim::scene::dough_from_cloud(material.clone(), dx, 0, &cloud).unwrap();

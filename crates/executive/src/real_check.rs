@@ -324,6 +324,8 @@ pub struct SimPredictor {
     pub dx: f32,
     /// Seed of the particles and the surface sampling.
     pub seed: u64,
+    /// How the cell carries the actions out (`--cell-config`).
+    pub cell: robocook_sim::cell::CellConfig,
 }
 
 impl SimPredictor {
@@ -340,7 +342,7 @@ impl SimPredictor {
     pub fn start_cell(&self, t: &Transition) -> Result<SimCell, SimError> {
         let cloud: Vec<Vector3<f32>> = t.start_dense.iter().map(|p| p.coords).collect();
         let dough = robocook_sim::scene::dough_from_cloud(self.material.clone(), self.dx, self.seed, &cloud)?;
-        replay_cell(dough, t.tool, self.seed)
+        replay_cell(dough, t.tool, self.seed, self.cell)
     }
 
     /// The prediction of `t`: 300 particles on the simulated dough's true surface.
@@ -353,9 +355,15 @@ impl SimPredictor {
 
 /// A cell to replay recorded actions in: `dough` on the table, the actions bounded by what the real robot can do
 /// (not re-checked against the tool's bounds for this dough: recorded actions replay as recorded), `tool` fetched
-/// from the rack. Small cameras: the predictors read the dough's particles, not its pictures.
-pub fn replay_cell(dough: robocook_sim::Mpm, tool: ToolKind, seed: u64) -> Result<SimCell, SimError> {
-    let mut cell = SimCell::with_dough(dough, seed, (64, 36))?;
+/// from the rack, the cell carrying actions out as `config` says. Small cameras: the predictors read the dough's
+/// particles, not its pictures.
+pub fn replay_cell(
+    dough: robocook_sim::Mpm,
+    tool: ToolKind,
+    seed: u64,
+    config: robocook_sim::cell::CellConfig,
+) -> Result<SimCell, SimError> {
+    let mut cell = SimCell::with_dough(dough, seed, (64, 36))?.with_config(config)?;
     cell.set_limits(robocook_sim::cell::ActionLimits::Robot);
     cell.fetch(tool)?;
     Ok(cell)

@@ -350,6 +350,36 @@ fn a_killed_cell_is_reported_promptly_and_the_next_run_needs_no_clean_up() {
 }
 
 #[test]
+fn real_check_carries_the_actions_out_as_its_cell_config_says() {
+    // the press of R2 at 8 mm cells, the table holding its plane or not (`[table] holds_plane`)
+    let dir = tempfile::tempdir().unwrap();
+    let check = |config: &str| {
+        let path = dir.path().join("cell.toml");
+        std::fs::write(&path, config).unwrap();
+        let out = robocook(&[
+            "real-check",
+            "--only",
+            "R2",
+            "--dx",
+            "0.008",
+            "--cell-config",
+            path.to_str().unwrap(),
+            "--json",
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        v["rows"][0]["predictor_m"].as_f64().unwrap()
+    };
+    let (free, held) = (check("[table]\nholds_plane = false\n"), check("[table]\nholds_plane = true\n"));
+    assert!(free.is_finite() && held.is_finite() && free != held, "{free} against {held}");
+    let path = dir.path().join("bad.toml");
+    std::fs::write(&path, "[table]\nholds_plain = true\n").unwrap();
+    let out = robocook(&["real-check", "--only", "R2", "--cell-config", path.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("holds_plain") && !err.contains("panicked"), "{err}");
+}
+
+#[test]
 fn sim_perturb_folds_the_dough_and_bad_kinds_are_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("fold.png");

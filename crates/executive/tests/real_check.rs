@@ -47,7 +47,12 @@ fn the_check_reproduces_the_reference_figures_and_the_cell_predicts_on_it() {
     }
     // the simulated cell as the predictor, on the punch of R2 at 8 mm cells: 300 particles on the dough, near it
     let r2 = transitions.iter().find(|t| t.name == "R2").unwrap();
-    let sim = SimPredictor { material: robocook_sim::Material::builtin("dough").unwrap(), dx: 0.008, seed: 0 };
+    let sim = SimPredictor {
+        material: robocook_sim::Material::builtin("dough").unwrap(),
+        dx: 0.008,
+        seed: 0,
+        cell: Default::default(),
+    };
     let predicted = sim.predict(r2).unwrap();
     assert_eq!(predicted.len(), 300);
     let score = robocook_executive::real_check::score(&r2.real, &predicted);

@@ -16,7 +16,12 @@ fn a_dynamics_model_predicts_on_the_check_from_the_cells_tool_motion() {
         load(&real_data_dir(), &transitions(&real_data_dir(), None).unwrap(), &PerceptionParams::default()).unwrap();
     let r1 = transitions.iter().find(|t| t.name == "R1").unwrap();
     assert_eq!(r1.tool, robocook_core::ToolKind::GripperSymRod);
-    let sim = SimPredictor { material: robocook_sim::Material::builtin("dough").unwrap(), dx: 0.008, seed: 0 };
+    let sim = SimPredictor {
+        material: robocook_sim::Material::builtin("dough").unwrap(),
+        dx: 0.008,
+        seed: 0,
+        cell: Default::default(),
+    };
     // the tool's motion alone
     let mut cell = sim.start_cell(r1).unwrap();
     let keys = robocook_executive::collect::act_with_tool_keyframes(&mut cell, &r1.actions[0].params, 16).unwrap();

@@ -693,8 +693,8 @@ fn a_skin_carried_onto_the_mold_by_the_small_spatula_lies_flat_on_it() {
     // floor than twice its height on the table (three layers are three times), and over the mold
     assert!(w1 > 0.9 * w0 && d1 > 0.9 * d0, "{w0} x {d0} -> {w1} x {d1} m");
     assert!(z1 - robocook_core::tool::MOLD_FLOOR_M < 2.0 * z0, "z95 {z0} -> {z1} m");
-    // on the hinge across it (y); along the blade's pull (x, towards the robot) within what the peel's drag varies by
-    // with the grid (it comes back 4.5 cm at these 4 mm cells, 6 cm at 3 mm; the carry allows 6.5)
+    // on the hinge across it (y); along the blade's pull (x) within 2.5 cm (carried past its goal, CarryConfig::
+    // peel_drag_m, it lands 2 cm short of the hinge towards the robot at these 4 mm cells)
     let c1 = cell.dough_extent().1;
     assert!(
         (c1.y - hinge.y).abs() < 0.01 && (c1.x - hinge.x).abs() < 0.025,

@@ -8,7 +8,7 @@
 //! the particles' spacing and the volume inside the dough's surface, each as a ratio to the start over what det F accounts for.
 use nalgebra::Vector3;
 use robocook_core::ToolKind;
-use robocook_sim::cell::SimCell;
+use robocook_sim::cell::{CellConfig, SimCell, TableConfig};
 use robocook_sim::packing::Packing;
 use robocook_sim::{Material, scene};
 
@@ -57,8 +57,10 @@ fn rolls(holds_plane: bool) -> Vec<bool> {
         }
     }
     let dough = scene::dough_from_cloud(Material::builtin("dough").unwrap(), DX, 0, &cloud).unwrap();
-    let mut cell = SimCell::with_dough(dough, 0, (64, 36)).unwrap();
-    cell.hold_table_plane(holds_plane);
+    // through the cell's config, as `--cell-config` with `[table] holds_plane` sets it
+    let config = CellConfig { table: TableConfig { holds_plane }, ..CellConfig::default() };
+    let mut cell = SimCell::with_dough(dough, 0, (64, 36)).unwrap().with_config(config).unwrap();
+    assert_eq!(cell.dough().table.map(|t| t.holds_plane), Some(holds_plane));
     let start = Packing::of(cell.dough());
     cell.fetch(ToolKind::RollerLarge).unwrap();
     // from the centre out along +x, +y, -y and +x again (towards -x the roller's path ends out of the arm's reach near

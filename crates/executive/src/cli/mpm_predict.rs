@@ -46,6 +46,7 @@ pub fn run(a: MpmPredictArgs) -> Result<()> {
         }
     }
     let mut material = Material::named_or_file(&a.sim.material)?;
+    let cell = a.sim.cell_config()?;
     material.youngs_modulus *= a.youngs_scale;
     material.yield_stress *= a.yield_scale;
     material.name = format!("{} (E x{}, yield x{})", material.name, a.youngs_scale, a.yield_scale);
@@ -60,7 +61,7 @@ pub fn run(a: MpmPredictArgs) -> Result<()> {
             let predicted = (|| -> Result<Vec<nalgebra::Point3<f32>>> {
                 let cloud: Vec<_> = s.particles[0].iter().map(|p| p.coords).collect();
                 let dough = robocook_sim::scene::dough_from_surface(material.clone(), a.sim.dx(), a.sim.seed, &cloud)?;
-                let mut cell = replay_cell(dough, s.action.tool, a.sim.seed)?;
+                let mut cell = replay_cell(dough, s.action.tool, a.sim.seed, cell)?;
                 cell.act(&s.action.params, |_, _| ())?;
                 surface_particles(cell.dough().positions(), 300, a.sim.seed).map_err(anyhow::Error::msg)
             })();

@@ -45,6 +45,7 @@ pub struct RealCheckArgs {
 pub fn run(a: RealCheckArgs, runtime: Option<&dyn ModelRuntime>) -> Result<()> {
     robocook_sim::cell::check_dx(a.sim.dx())?;
     let material = Material::named_or_file(&a.sim.material)?;
+    let cell = a.sim.cell_config()?;
     let root = a.data.clone().unwrap_or_else(robocook_core::data::real_data_dir);
     let letters = (!a.letters.is_empty()).then_some(&a.letters[..]);
     let mut specs = transitions(&root, letters).context("--letters")?;
@@ -61,7 +62,7 @@ pub fn run(a: RealCheckArgs, runtime: Option<&dyn ModelRuntime>) -> Result<()> {
     if let Some(dir) = &a.png {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let sim = SimPredictor { material: material.clone(), dx: a.sim.dx(), seed: a.sim.seed };
+    let sim = SimPredictor { material: material.clone(), dx: a.sim.dx(), seed: a.sim.seed, cell };
     let gnn = a.predictor == "gnn";
     // `robocook` re-runs itself as `robocook-torch` here: no return unless it is that program
     let runtime = if gnn { Some(super::args::model_runtime(runtime, "real-check --predictor gnn")?) } else { None };
@@ -82,7 +83,7 @@ pub fn run(a: RealCheckArgs, runtime: Option<&dyn ModelRuntime>) -> Result<()> {
     let gnn_predictor = runtime.map(|runtime| GnnPredictor {
         runtime,
         models: a.models.clone(),
-        sim: SimPredictor { material: material.clone(), dx: a.sim.dx(), seed: a.sim.seed },
+        sim: SimPredictor { material: material.clone(), dx: a.sim.dx(), seed: a.sim.seed, cell },
     });
     let mut png_error = None;
     let rows = crate::real_check::evaluate(&transitions, |t| {

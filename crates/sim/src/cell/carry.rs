@@ -10,8 +10,8 @@ impl SimCell {
     /// blade, until the stem is `carry.stem_clearance_m` from the near side); lifts `carry.lift_m`; carries the dough
     /// by (x, y) at `carry.speed`; comes down until its leading edge is `carry.set_down_edge_m` over the table (over the
     /// open mold: its rims) and sets the piece down. The dough it sets down a peel's way: the level blade pulls back
-    /// out from under it along its plane at `motion.travel_speed`, and the dough comes down flat, `carry.peel_drag_m` back (the
-    /// carry goes that much further). The filling it lets roll off a turner's way: the blade tilts its leading edge
+    /// out from under it along its plane at `motion.travel_speed`, and the dough comes down flat (the leading edge is
+    /// carried `carry.peel_drag_m` past the piece's goal). The filling it lets roll off a turner's way: the blade tilts its leading edge
     /// down by `carry.set_down_tilt_deg` about that edge (its friction, [`crate::rigid::SPATULA_FRICTION`], is below the
     /// tilt's tangent), then pulls out along its plane. It then backs off and lifts. Refused for a dough the blade
     /// would hold less than three quarters of. (The reference's spatulas take {x, y} at the dough's centre and carry to
@@ -71,7 +71,7 @@ impl SimCell {
         // the edge is carried beyond where the piece's centre goes by how far setting it down drags it back: off the
         // tilted blade the filling slides down until it rests across the edge, its centre within a few mm of it, and
         // pulling out drags the part still on the blade back by about a cm (measured at 6 mm cells, carries of 4 cm
-        // three ways); peeled, the dough comes back `carry.peel_drag_m`
+        // three ways); peeled, by `carry.peel_drag_m` (its doc says where the dough lands)
         let end = centre + way + dir * if carries_filling { cfg.carry.pull_out_drag_m } else { cfg.carry.peel_drag_m };
         let lifted = low + cfg.carry.lift_m;
         // over the open mold the edge comes down onto its rims, not the table

@@ -27,6 +27,18 @@ pub struct CellConfig {
     pub mold: MoldConfig,
     /// The perturbations between actions.
     pub perturb: PerturbConfig,
+    /// The table under the dough.
+    pub table: TableConfig,
+}
+
+/// The table under the dough.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TableConfig {
+    /// Whether the table holds the grid nodes on its plane as those under it ([`crate::Table::holds_plane`]): on,
+    /// rolled and pressed dough keeps the volume det F gives it; off, the default the shipped material, plans and
+    /// models were made with, it packs.
+    pub holds_plane: bool,
 }
 
 /// The arm between and around the actions.
@@ -156,11 +168,11 @@ pub struct CarryConfig {
     pub pull_out_drag_m: f32,
     /// How far a tilted blade pulls back out along itself after the filling has slid off, m.
     pub pull_out_m: f32,
-    /// How far the dough comes back with a level blade pulled out from under it at the travel speed, m (the carry
-    /// goes that much further): between a 7 cm skin carried onto the mold's hinge at 4 mm cells (5.9 cm) and the
-    /// block carried on the table at 6 mm cells (7.1 cm). The dough keeps its place by its inertia, which the
-    /// quasi-static mass scaling makes 16 times its own, as a real peel is jerked out faster than the blade's friction
-    /// drags the dough.
+    /// How far past the piece's goal the leading edge is carried before the level blade pulls out from under it, m.
+    /// A 7 cm skin lies with its centre about 4 cm behind the edge, so it is carried 2.5 cm past its goal; set down on
+    /// the open mold it comes back a few mm only (its far edge holds on the rim's step), its centre 2 cm short of its
+    /// goal along the pull at 4 mm cells whatever the pull's speed, and the large spatula sets the filling where the
+    /// skin is seen. (Carried 2 cm less far, the skin's far edge lands inside the rim and the blade drags it 3 cm.)
     pub peel_drag_m: f32,
     /// How long the dough a level blade has left falls onto what is under it at least, s (a few mm under the
     /// quasi-static inertia's gravity take about 0.15 s).
@@ -332,7 +344,7 @@ mod tests {
         assert_eq!(CellConfig::from_toml(text, "default.toml").unwrap(), CellConfig::default());
         // every key is in it: a file of one section less parses to the same defaults, so count the keys instead
         let keys = text.lines().filter(|l| l.contains(" = ")).count();
-        assert_eq!(keys, 8 + 2 + 1 + 2 + 2 + 14 + 2 + 2, "default.toml lists every key once");
+        assert_eq!(keys, 8 + 2 + 1 + 2 + 2 + 14 + 2 + 2 + 1, "default.toml lists every key once");
     }
 
     #[test]
@@ -356,5 +368,9 @@ mod tests {
         let c = CellConfig::from_toml("[roll]\ndistance_m = 0.1\n", "x").unwrap();
         assert_eq!(c.roll.distance_m, 0.1);
         assert_eq!(CellConfig { roll: RollConfig::default(), ..c }, CellConfig::default());
+        let c = CellConfig::from_toml("[table]\nholds_plane = true\n", "x").unwrap();
+        assert!(c.table.holds_plane);
+        let e = CellConfig::from_toml("[table]\nholds_plane = 1\n", "x").unwrap_err();
+        assert!(matches!(e, SimError::CellConfigFile { .. }), "{e}");
     }
 }

@@ -140,6 +140,7 @@ impl SimCell {
     pub fn with_config(mut self, config: CellConfig) -> Result<Self, SimError> {
         config.validate()?;
         self.config = config;
+        self.hold_table_plane(config.table.holds_plane);
         Ok(self)
     }
 
