@@ -815,10 +815,32 @@ impl Mpm {
                     by_node[2] += plane_k;
                 }
                 let by_node = Matrix3::from_columns(&by_node);
-                // by a blade the particle sees part of its stencil only, where the affine estimate (which assumes the
-                // whole stencil) is unstable (the dough cut at 8 mm cells flew apart): plain PIC there
-                let nc =
-                    if sided.is_some() { Matrix3::zeros() } else { (by_node - nv * fx.transpose()) * (4.0 * inv_dx) };
+                // by a blade the particle sees part of its stencil only, where the affine estimate with the
+                // renormalised weights is unstable (the dough cut at 8 mm cells flew apart); with none at all (plain
+                // PIC) F stops following the particles' motion and a skin carried on a spatula flows apart under the
+                // stress it froze. So the velocity gradient there sums the full stencil's weights over the nodes it
+                // sees, each node's velocity relative to the particle's (a node it does not see counts as moving
+                // with it): bounded by the velocities' spread, and the full estimate wherever every node is seen.
+                let nc = match &sided {
+                    None => (by_node - nv * fx.transpose()) * (4.0 * inv_dx),
+                    Some((_, seen)) => {
+                        let mut grad = Matrix3::zeros();
+                        for i in 0..3 {
+                            for j in 0..3 {
+                                let col = (b[0] as usize + i) * plane + (b[1] as usize + j) * nz + b[2] as usize;
+                                for k in 0..3 {
+                                    if seen[i][j][k] > 0.0 {
+                                        let n = &nodes[col + k];
+                                        let rel = Vector3::new(n[0], n[1], n[2]) - nv;
+                                        let offset = Vector3::new(i as f32, j as f32, k as f32) - fx;
+                                        grad += rel * offset.transpose() * (w[i][0] * w[j][1] * w[k][2]);
+                                    }
+                                }
+                            }
+                        }
+                        grad * (4.0 * inv_dx)
+                    }
+                };
                 *v = nv;
                 *c = nc;
                 let mut nx = *x + nv * dt;

@@ -509,7 +509,13 @@ fn a_spatula_lifts_the_dough_off_the_table_carries_it_and_sets_it_down_elsewhere
          height {:.4} -> {:.4} m, {} substeps",
         moved.x, moved.y, e0.height_m, e1.height_m, record.substeps
     );
-    assert!((moved - nalgebra::Vector2::new(0.0, -0.04)).norm() < 0.01, "carried by (0, -0.04) m, moved {moved:?}");
+    // across the blade's pull within a cm; along it (towards the robot's base) within 2.5 cm, what a peel's set-down
+    // varies by with what the piece lands on (this block on the table comes back 2 cm further than a skin on the mold,
+    // for which CarryConfig::peel_drag_m is set)
+    let pull = (-c0.xy()).normalize();
+    let off = moved - nalgebra::Vector2::new(0.0, -0.04);
+    let (along, across) = (off.dot(&pull), off.perp(&pull));
+    assert!(along.abs() < 0.025 && across.abs() < 0.01, "carried by (0, -0.04) m, moved {moved:?}");
     assert!(e1.height_m > 0.7 * e0.height_m, "height {} -> {} m", e0.height_m, e1.height_m);
     assert_eq!(cell.dough().total_mass(), m0);
     cell.put_back().unwrap();
@@ -693,8 +699,8 @@ fn a_skin_carried_onto_the_mold_by_the_small_spatula_lies_flat_on_it() {
     // floor than twice its height on the table (three layers are three times), and over the mold
     assert!(w1 > 0.9 * w0 && d1 > 0.9 * d0, "{w0} x {d0} -> {w1} x {d1} m");
     assert!(z1 - robocook_core::tool::MOLD_FLOOR_M < 2.0 * z0, "z95 {z0} -> {z1} m");
-    // on the hinge across it (y); along the blade's pull (x) within 2.5 cm (carried past its goal, CarryConfig::
-    // peel_drag_m, it lands 2 cm short of the hinge towards the robot at these 4 mm cells)
+    // on the hinge across it (y); along the blade's pull (x) within 2.5 cm (it lands 1 cm past the hinge at these
+    // 4 mm cells, CarryConfig::peel_drag_m)
     let c1 = cell.dough_extent().1;
     assert!(
         (c1.y - hinge.y).abs() < 0.01 && (c1.x - hinge.x).abs() < 0.025,

@@ -169,10 +169,10 @@ pub struct CarryConfig {
     /// How far a tilted blade pulls back out along itself after the filling has slid off, m.
     pub pull_out_m: f32,
     /// How far past the piece's goal the leading edge is carried before the level blade pulls out from under it, m.
-    /// A 7 cm skin lies with its centre about 4 cm behind the edge, so it is carried 2.5 cm past its goal; set down on
-    /// the open mold it comes back a few mm only (its far edge holds on the rim's step), its centre 2 cm short of its
-    /// goal along the pull at 4 mm cells whatever the pull's speed, and the large spatula sets the filling where the
-    /// skin is seen. (Carried 2 cm less far, the skin's far edge lands inside the rim and the blade drags it 3 cm.)
+    /// A 7 cm skin lies with its centre about 4 cm behind the edge, so it is carried 1.5 cm past its goal and comes
+    /// back about that much: set on the open mold it lands within 0.5 cm of the hinge at 3 mm cells and 1 cm past it
+    /// at 4 mm, the table's plane held or not. (Carried 0.5 cm further it lands 2.5 cm short, its far edge holding on
+    /// the rim's step.)
     pub peel_drag_m: f32,
     /// How long the dough a level blade has left falls onto what is under it at least, s (a few mm under the
     /// quasi-static inertia's gravity take about 0.15 s).
@@ -198,7 +198,7 @@ impl Default for CarryConfig {
             set_down_tilt_deg: 30.0,
             pull_out_drag_m: 0.01,
             pull_out_m: 0.04,
-            peel_drag_m: 0.065,
+            peel_drag_m: 0.055,
             peel_fall_s: 0.3,
             peel_beyond_m: 0.02,
             slid_off_speed: 0.005,
