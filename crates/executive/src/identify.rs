@@ -3,8 +3,7 @@
 //! actions, where the identified material's predictions are held beside the true material's.
 use robocook_core::ToolKind;
 use robocook_perception::{Perception, PerceptionParams};
-use robocook_sim::cell::SimCell;
-use robocook_sim::identify::{Observation, predict, score};
+use robocook_sim::identify::{Observation, predict, probed_cell, score};
 use robocook_sim::{Material, SimError};
 
 /// The probe actions, in the order they are made (the first `--probes` of them): each on a fresh real initial block
@@ -36,10 +35,7 @@ pub fn observe(
     tool: ToolKind,
     params: &[f32],
 ) -> Result<Observation, ObserveError> {
-    let mut cell = SimCell::new(material.clone(), dx, seed, (640, 360))?;
-    cell.can_act(tool, params)?;
-    cell.fetch(tool)?;
-    cell.act(params, |_, _| ())?;
+    let mut cell = probed_cell(material, (dx, seed), (640, 360), tool, params)?;
     cell.park()?;
     let frame = cell.observe();
     let mut perception = Perception::new(PerceptionParams::default())?;
@@ -119,6 +115,7 @@ pub fn material_toml(m: &Material) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use robocook_sim::cell::SimCell;
 
     #[test]
     fn the_probes_and_held_out_actions_are_in_the_tools_bounds_for_the_block() {

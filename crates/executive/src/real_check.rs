@@ -164,13 +164,6 @@ pub struct Transition {
     pub real_before: Vec<Point3<f32>>,
 }
 
-impl Transition {
-    /// True for the first transition of a letter (a clean start from the original perception).
-    pub fn is_first(&self) -> bool {
-        self.first
-    }
-}
-
 /// One transition's figures, m.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Row {

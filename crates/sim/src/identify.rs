@@ -102,8 +102,25 @@ pub struct Identified {
     pub seconds: f64,
 }
 
+/// A fresh cell of `material` (grid `dx`, particles and camera noise from `seed`, cameras of `camera_size`) after
+/// `tool`, fetched from the rack, has acted with `params` on the real initial block. Refused: an action the cell
+/// refuses for the block (checked before anything moves).
+pub fn probed_cell(
+    material: &Material,
+    (dx, seed): (f32, u64),
+    camera_size: (u32, u32),
+    tool: ToolKind,
+    params: &[f32],
+) -> Result<SimCell, SimError> {
+    let mut cell = SimCell::new(material.clone(), dx, seed, camera_size)?;
+    cell.can_act(tool, params)?;
+    cell.fetch(tool)?;
+    cell.act(params, |_, _| ())?;
+    Ok(cell)
+}
+
 /// The dough's particles after `tool` acts with `params` on the real initial block of `material` in a fresh cell
-/// (grid `dx`, particles from `seed`), the tool fetched from the rack first; the filling left out.
+/// ([`probed_cell`], small cameras: only the particles are read); the filling left out.
 pub fn predict(
     material: &Material,
     dx: f32,
@@ -111,10 +128,7 @@ pub fn predict(
     tool: ToolKind,
     params: &[f32],
 ) -> Result<Vec<Point3<f32>>, SimError> {
-    let mut cell = SimCell::new(material.clone(), dx, seed, (16, 16))?;
-    cell.can_act(tool, params)?;
-    cell.fetch(tool)?;
-    cell.act(params, |_, _| ())?;
+    let cell = probed_cell(material, (dx, seed), (16, 16), tool, params)?;
     Ok(cell.dough().dough_positions().iter().map(|p| Point3::from(*p)).collect())
 }
 
