@@ -178,19 +178,34 @@ pub fn episode_path(dir: &Path, e: usize) -> PathBuf {
 /// Writes `collect.json` for a new collection; for one being resumed or extended, checks that its settings are these
 /// (but for the number of episodes, which it raises to this run's).
 fn check_settings(path: &Path, settings: &Settings) -> Result<()> {
+    check_settings_file(path, settings, |s| s.episodes, |s, n| Settings { episodes: n, ..s.clone() })
+}
+
+/// A resumable output's settings file at `path`: written when absent; when present, it must hold the same settings
+/// but for their count (`count`; `with_count` gives settings with another), which may grow (the file is then
+/// rewritten) or shrink (a part of the output is resumed). Else an error saying so.
+pub(crate) fn check_settings_file<S>(
+    path: &Path,
+    settings: &S,
+    count: impl Fn(&S) -> usize,
+    with_count: impl Fn(&S, usize) -> S,
+) -> Result<()>
+where
+    S: serde::Serialize + serde::de::DeserializeOwned + PartialEq,
+{
     if path.exists() {
         let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let before: Settings = serde_json::from_str(&text)
-            .with_context(|| format!("{} is not a collection's settings", path.display()))?;
-        // more (or fewer) episodes extend (or resume part of) the same collection
-        if (Settings { episodes: settings.episodes, ..before.clone() }) != *settings {
+        let before: S = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not this output's settings file", path.display()))?;
+        // more (or fewer) extend (or resume part of) the same output
+        if with_count(&before, count(settings)) != *settings {
             bail!(
-                "{} was collected with other settings ({}); resume with those, or collect into another folder",
+                "{} was made with other settings ({}); resume with those, or write into another folder",
                 path.parent().unwrap_or(path).display(),
                 text.trim()
             );
         }
-        if before.episodes >= settings.episodes {
+        if count(&before) >= count(settings) {
             return Ok(());
         }
     }
@@ -199,7 +214,7 @@ fn check_settings(path: &Path, settings: &Settings) -> Result<()> {
 }
 
 /// The episode's seed: the collection's and the episode's number, whatever order episodes run in.
-fn episode_seed(seed: u64, e: usize) -> u64 {
+pub(crate) fn episode_seed(seed: u64, e: usize) -> u64 {
     seed.wrapping_mul(1_000_003).wrapping_add(e as u64)
 }
 

@@ -22,4 +22,5 @@ pub mod identify;
 pub mod real_check;
 pub mod render;
 pub mod state;
+pub mod synth;
 pub mod tasks;

@@ -106,7 +106,7 @@ impl std::fmt::Debug for Dynamics {
 /// kernel's). Holding such blocks in the heap instead, and not trimming it, removes that: on the width-64 bench
 /// (2 cores) a 3-candidate gripper batch went from about 120 to 60 ms, one rollout from 37 to 29 ms. The setting is
 /// process-wide and only changes where memory comes from; the heap keeps up to the trim threshold after a rollout.
-fn keep_tensor_memory() {
+pub(crate) fn keep_tensor_memory() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         #[cfg(all(target_os = "linux", target_env = "gnu"))]
@@ -119,15 +119,15 @@ fn keep_tensor_memory() {
     });
 }
 
-fn torch(e: tch::TchError) -> ModelError {
+pub(crate) fn torch(e: tch::TchError) -> ModelError {
     ModelError::Torch(e.to_string())
 }
 
-fn file_err(path: &Path, reason: impl std::fmt::Display) -> ModelError {
+pub(crate) fn file_err(path: &Path, reason: impl std::fmt::Display) -> ModelError {
     ModelError::File { path: path.to_path_buf(), reason: reason.to_string() }
 }
 
-fn mismatch(path: &Path, reason: impl Into<String>) -> ModelError {
+pub(crate) fn mismatch(path: &Path, reason: impl Into<String>) -> ModelError {
     ModelError::Mismatch { path: path.to_path_buf(), reason: reason.into() }
 }
 
@@ -145,7 +145,7 @@ pub fn read_card(path: &Path) -> Result<ModelCard, ModelError> {
     Ok(card)
 }
 
-fn sha256_hex(bytes: &[u8]) -> String {
+pub(crate) fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
 }
 

@@ -61,8 +61,31 @@ pub trait DynamicsModel {
     }
 }
 
+/// A learned policy of one tool: from the dough as it is and a target, the tool's action in one forward pass.
+pub trait PolicyModel {
+    /// The tool it acts with.
+    fn tool(&self) -> ToolKind;
+
+    /// The action parameters' names, in the tool's action space's order.
+    fn params(&self) -> &[String];
+
+    /// One action per (current, target) pair, B pairs together: each cloud the card's `n_points` particles (300),
+    /// world frame, m. The actions are in the tool's action space, relative to the current dough's centre.
+    fn act_batch(&self, current: &[Vec<Point3<f32>>], target: &[Vec<Point3<f32>>])
+    -> Result<Vec<Vec<f32>>, ModelError>;
+
+    /// One pair's action (see [`PolicyModel::act_batch`]).
+    fn act(&self, current: &[Point3<f32>], target: &[Point3<f32>]) -> Result<Vec<f32>, ModelError> {
+        let mut out = self.act_batch(&[current.to_vec()], &[target.to_vec()])?;
+        Ok(out.swap_remove(0))
+    }
+}
+
 /// Loads learned models from their model cards.
 pub trait ModelRuntime {
     /// The dynamics model of `tool` in `dir` (`<tool>.json` and the weights it names), checked against its card.
     fn dynamics(&self, dir: &Path, tool: ToolKind) -> Result<Box<dyn DynamicsModel>, ModelError>;
+
+    /// The policy of `tool` in `dir` (`<tool>.json` and the weights it names), checked against its card.
+    fn policy(&self, dir: &Path, tool: ToolKind) -> Result<Box<dyn PolicyModel>, ModelError>;
 }

@@ -75,9 +75,11 @@ def portable(text: str | None) -> str | None:
     return out
 
 
-def export(model, config, out_dir: str | os.PathLike, **card_fields) -> Path:
-    """Write ``model`` (a :class:`~robocook.models.dynamics.DynamicsGNN`) as TorchScript ``OUT_DIR/<tool>.pt`` and
-    its card ``OUT_DIR/<tool>.json`` (``card_fields`` added: data, training, metrics...). Returns the card's path."""
+def export(model, config, out_dir: str | os.PathLike, card_format: str = CARD_FORMAT,
+           input_contract: dict | None = None, **card_fields) -> Path:
+    """Write ``model`` (a :class:`~robocook.models.dynamics.DynamicsGNN`, or another network with its
+    ``card_format`` and ``input_contract``) as TorchScript ``OUT_DIR/<tool>.pt`` and its card ``OUT_DIR/<tool>.json``
+    (``card_fields`` added: data, training, metrics...). Returns the card's path."""
     import torch
 
     out_dir = Path(out_dir)
@@ -90,8 +92,8 @@ def export(model, config, out_dir: str | os.PathLike, **card_fields) -> Path:
     tmp = weights.with_suffix(".pt.partial")
     scripted.save(str(tmp))
     os.replace(tmp, weights)
-    card = {"format": CARD_FORMAT, "tool": config.tool, "weights": weights.name, "sha256": sha256(weights),
-            "config": config.to_dict(), "input_contract": INPUT_CONTRACT}
+    card = {"format": card_format, "tool": config.tool, "weights": weights.name, "sha256": sha256(weights),
+            "config": config.to_dict(), "input_contract": INPUT_CONTRACT if input_contract is None else input_contract}
     card.update(card_fields)
     path = out_dir / f"{config.tool}.json"
     path.write_text(json.dumps(card, indent=1) + "\n")

@@ -15,6 +15,7 @@ pub mod real_check;
 pub mod run;
 pub mod sim;
 pub mod subgoals;
+pub mod synth;
 
 #[derive(Parser)]
 #[command(name = "robocook", version, about = "RoboCook in Rust: perceive, model and shape dough with 15 tools")]
@@ -51,6 +52,9 @@ enum Command {
     /// Identify the dough's material from the cell's observations of a few probe actions (CMA-ES over the simulator),
     /// written as a material TOML; `--check` holds it against the true material on five held-out actions.
     Identify(identify::IdentifyArgs),
+    /// A tool's policy data: random sequences of its actions from start doughs, rolled out with the dynamics models
+    /// (the tool's motion from the cell in kinematic mode), written in resumable shards.
+    Synth(synth::SynthArgs),
 }
 
 /// The program: `runtime` runs the learned models (`None` in `robocook`, which links no libtorch: a command that
@@ -70,6 +74,7 @@ pub fn main(runtime: Option<&dyn ModelRuntime>) -> std::process::ExitCode {
         Command::Collect(a) => collect::run(a),
         Command::MpmPredict(a) => mpm_predict::run(a),
         Command::Identify(a) => identify::run(a),
+        Command::Synth(a) => synth::run(a, runtime),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

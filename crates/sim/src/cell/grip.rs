@@ -12,6 +12,9 @@ impl SimCell {
         rest_speed: f32,
         mut each: impl FnMut(&RigidCell, &Mpm),
     ) -> Result<usize, SimError> {
+        if self.kinematic {
+            return Ok(0);
+        }
         let dt = self.dough.params.dt;
         let n = (seconds / dt).ceil() as usize;
         let (q, w) = (self.rigid.configuration(), self.rigid.gripper_width());
@@ -40,7 +43,7 @@ impl SimCell {
         speed: f32,
         mut each: impl FnMut(&RigidCell, &Mpm),
     ) -> Result<usize, SimError> {
-        let dt = self.dough.params.dt;
+        let dt = self.motion_dt();
         let w0 = self.rigid.gripper_width();
         let n = (((width - w0).abs() / (speed * dt)).ceil() as usize).max(1);
         let q = self.rigid.configuration();
@@ -48,7 +51,7 @@ impl SimCell {
         for k in 1..=n {
             let w = w0 + (width - w0) * k as f32 / n as f32;
             self.rigid.move_arm(q, w, dt)?;
-            if ContactWatch::step(&self.config, &self.rigid, &mut self.dough) {
+            if !self.kinematic && ContactWatch::step(&self.config, &self.rigid, &mut self.dough) {
                 substeps += 1;
             }
             each(&self.rigid, &self.dough);

@@ -86,7 +86,14 @@ pub struct SimCell {
     last_cut: Option<CutMark>,
     /// How the actions are carried out.
     config: CellConfig,
+    /// Whether actions only move the arm and its tool, the dough left as it is ([`SimCell::set_kinematic`]).
+    kinematic: bool,
 }
+
+/// The step of a motion in or near the dough in kinematic mode ([`SimCell::set_kinematic`]), s: 0.1 mm at the press
+/// speed, 0.2 mm of finger gap at the gripper's, fine enough that keyframes picked by equal travel fall where a
+/// simulated action's do.
+pub const KINEMATIC_DT_S: f32 = 0.002;
 
 /// Which action parameters a [`SimCell`] accepts.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -133,6 +140,7 @@ impl SimCell {
             limits: ActionLimits::Planner,
             last_cut: None,
             config: CellConfig::default(),
+            kinematic: false,
         })
     }
 
@@ -190,6 +198,40 @@ impl SimCell {
         self.dough.reshape(positions)?;
         self.last_cut = None;
         Ok(())
+    }
+
+    /// Whether actions only move the arm and its tool (on), the dough never simulated and left where it is, at the
+    /// step [`KINEMATIC_DT_S`] rather than the MPM substep: the tool's motion a learned model takes
+    /// for an action it has not seen done, at a small part of a simulated action's cost. The motion is the same as
+    /// in a simulated action (it is placed from the dough as it stands); only the learned tools' families (presses,
+    /// punches, grippers, rollers) are allowed: the others' motions depend on how the dough moves.
+    pub fn set_kinematic(&mut self, on: bool) {
+        self.kinematic = on;
+    }
+
+    /// In kinematic mode, the arm put straight at configuration `q` (its gripper width kept), the tool it holds
+    /// with it: the same start for every action planned from one cell, so that its motions do not depend on the
+    /// ones before. Refused outside kinematic mode (the dough would see the arm jump) and for a configuration out
+    /// of the joint limits.
+    pub fn put_arm(&mut self, q: [f32; DOF]) -> Result<(), SimError> {
+        if !self.kinematic {
+            return Err(SimError::BadInput {
+                what: "arm placement",
+                reason: "only in kinematic mode: a simulated arm moves at its joints' speeds".into(),
+            });
+        }
+        // a step long enough for any jump to stay within the joints' speed limits
+        self.rigid.move_arm(q, self.rigid.gripper_width(), 1e4)
+    }
+
+    /// Whether actions only move the arm and its tool ([`SimCell::set_kinematic`]).
+    pub fn is_kinematic(&self) -> bool {
+        self.kinematic
+    }
+
+    /// The step of a motion in or near the dough: the MPM substep, or in kinematic mode [`KINEMATIC_DT_S`].
+    fn motion_dt(&self) -> f32 {
+        if self.kinematic { KINEMATIC_DT_S } else { self.dough.params.dt }
     }
 
     /// Whether the table holds the grid nodes on its plane ([`crate::Table::holds_plane`]: the fix of the dough's
@@ -270,7 +312,7 @@ impl SimCell {
         let start = self.rigid.flange();
         let dist = (flange.translation.vector - start.translation.vector).norm();
         let turn = 0.1 * start.rotation.angle_to(&flange.rotation);
-        let dt = if in_dough { self.dough.params.dt } else { cfg.motion.travel_dt_s };
+        let dt = if in_dough { self.motion_dt() } else { cfg.motion.travel_dt_s };
         let spacing = if in_dough { speed * dt } else { 0.05 };
         let n = ((dist.max(turn) / spacing).ceil() as usize).max(1);
         let steps_per_leg = ((dist.max(turn) / n as f32 / (speed * dt)).ceil() as usize).max(1);
@@ -299,9 +341,10 @@ impl SimCell {
         let min_steps = if legs == n { steps_per_leg } else { ((dist / (speed * dt)).ceil() as usize).max(1) };
         let mut substeps = 0;
         let dough = &mut self.dough;
+        let simulated = in_dough && !self.kinematic;
         for q in qs {
             self.rigid.move_to_paced(q, dt, min_steps, |rigid| {
-                if in_dough && ContactWatch::step(&cfg, rigid, dough) {
+                if simulated && ContactWatch::step(&cfg, rigid, dough) {
                     substeps += 1;
                 }
                 each(rigid, dough);
@@ -321,6 +364,9 @@ impl SimCell {
     /// [`SimCell::settle`] after `min` substeps run whatever the dough's speed: a piece a level blade has just left
     /// hangs still in the air for an instant, where a settle alone would find it at rest (and leave it there).
     fn settle_after(&mut self, min: usize, max: usize) -> usize {
+        if self.kinematic {
+            return 0;
+        }
         let cfg = self.config;
         let (lo, hi) = contact_box(&self.dough, cfg.motion.contact_margin_m);
         let mut bodies = self.rigid.boundaries(lo, hi);
@@ -421,6 +467,16 @@ impl SimCell {
     /// ([`is_simulated`]).
     pub fn act(&mut self, params: &[f32], each: impl FnMut(&RigidCell, &Mpm)) -> Result<ActionRecord, SimError> {
         let tool = self.rigid.held().ok_or(SimError::NoToolHeld { doing: "act", wants: "one" })?;
+        let learned_family = matches!(
+            tool.category(),
+            ToolCategory::Press | ToolCategory::Punch | ToolCategory::Gripper | ToolCategory::Roller
+        );
+        if self.kinematic && !learned_family {
+            return Err(SimError::BadInput {
+                what: "kinematic action",
+                reason: format!("{}'s motion depends on how the dough moves: simulate it", tool.name()),
+            });
+        }
         match tool.category() {
             ToolCategory::Press | ToolCategory::Punch => self.press(params, each),
             ToolCategory::Gripper => self.grip(params, each),

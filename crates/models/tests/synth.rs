@@ -1,0 +1,104 @@
+//! `robocook-torch synth`: a policy's synthetic data rolled out with a dynamics model (the parity fixture's small
+//! rod-gripper network): the shards' shapes, resuming, the same bytes for the same seed, and bad input refused.
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn models() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/dynamics/t3_rigid")
+}
+
+fn synth(out: &Path, extra: &[&str]) -> std::process::Output {
+    synth_on(out, extra, None)
+}
+
+fn synth_on(out: &Path, extra: &[&str], threads: Option<&str>) -> std::process::Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_robocook-torch"));
+    if let Some(n) = threads {
+        c.env("RAYON_NUM_THREADS", n);
+    }
+    c
+        .args(["synth", "--tool", "gripper_sym_rod", "--sequences", "6", "--shard", "4", "--json", "--models"])
+        .arg(models())
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn bytes(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v = Vec::new();
+    for s in ["shard_00000", "shard_00001"] {
+        for f in ["start.npy", "states.npy", "actions.npy", "shard.json"] {
+            v.push((format!("{s}/{f}"), std::fs::read(dir.join(s).join(f)).unwrap()));
+        }
+    }
+    v
+}
+
+#[test]
+fn synth_writes_resumable_shards_of_rolled_out_sequences() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("a");
+    let run = synth(&out, &[]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!((v["shards_written"].as_u64(), v["sequences"].as_u64()), (Some(2), Some(6)), "{v}");
+    // shard 0: 4 sequences of 2 actions; shard 1: the last 2
+    let (start, shape) = common::read_npy(&out.join("shard_00000/start.npy"));
+    assert_eq!(shape, [4, 300, 3]);
+    let (states, shape) = common::read_npy(&out.join("shard_00000/states.npy"));
+    assert_eq!(shape, [4, 2, 300, 3]);
+    let (actions, shape) = common::read_npy(&out.join("shard_00000/actions.npy"));
+    assert_eq!(shape, [4, 2, 3]);
+    assert_eq!(common::read_npy(&out.join("shard_00001/states.npy")).1, [2, 2, 300, 3]);
+    // the actions moved the dough (a pinch beside it may miss it: the GNN then moves nothing), each within the rod
+    // gripper's bounds: |theta| <= 90 degrees, the gap >= 1 mm
+    let mut moved = Vec::new();
+    for b in 0..4 {
+        let s0 = common::points(&start[b * 900..(b + 1) * 900]);
+        let s1 = common::points(&states[b * 1800..b * 1800 + 900]);
+        moved.push(robocook_executive::collect::mean_travel(&s0, &s1));
+        for a in 0..2 {
+            let p = &actions[(b * 2 + a) * 3..(b * 2 + a + 1) * 3];
+            assert!(p[1].abs() <= std::f32::consts::FRAC_PI_2 + 1e-4 && p[2] >= 0.001 - 1e-6, "{p:?}");
+        }
+    }
+    assert!(moved.iter().filter(|m| **m > 1e-4).count() >= 2, "the first actions moved the dough {moved:?} m");
+    assert!(states.iter().all(|v| v.is_finite()));
+    // resumed: nothing to do; the same settings elsewhere, on one thread and on three, give the same bytes
+    let again = synth(&out, &[]);
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert_eq!((v["shards_written"].as_u64(), v["shards_kept"].as_u64()), (Some(0), Some(2)), "{v}");
+    for threads in ["1", "3"] {
+        let other = tmp.path().join(format!("t{threads}"));
+        assert!(synth_on(&other, &[], Some(threads)).status.success());
+        assert!(bytes(&out) == bytes(&other), "the same seed gave other bytes on {threads} threads");
+    }
+    // other settings in the same folder are refused, by name
+    let refused = synth(&out, &["--seed", "3"]);
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success() && err.contains("other settings"), "{err}");
+}
+
+#[test]
+fn synth_refuses_bad_starts_and_a_missing_model() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = tmp.path().join("bad.npy");
+    robocook_core::io::write_npy_f32(&bad, &[10, 3], &[0.0; 30]).unwrap();
+    let run = synth(&tmp.path().join("o"), &["--starts", bad.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && err.contains("bad.npy") && err.contains("(300, 3)"), "{err}");
+    let run = Command::new(env!("CARGO_BIN_EXE_robocook-torch"))
+        .args(["synth", "--tool", "roller_large", "--models"])
+        .arg(models())
+        .arg("--out")
+        .arg(tmp.path().join("p"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && err.contains("no dynamics model of roller_large"), "{err}");
+}
