@@ -19,6 +19,8 @@ pub mod collect;
 pub mod drive;
 pub mod driver;
 pub mod identify;
+pub mod motion;
+pub mod policy_check;
 pub mod real_check;
 pub mod render;
 pub mod state;

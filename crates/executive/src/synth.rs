@@ -20,7 +20,8 @@
 //! stopped. `DIR/synth.json` holds the settings (a resumed run must use the same ones; more sequences extend it).
 //! Sequence `i`'s draws come from the seed `seed * 1_000_003 + i`, whatever the shards' order or the number of
 //! threads: the same settings give the same bytes.
-use crate::collect::{act_with_tool_keyframes, check_settings_file, episode_seed};
+use crate::collect::{check_settings_file, episode_seed};
+use crate::motion::DryCell;
 use anyhow::{Context, Result, bail};
 use nalgebra::{Point3, Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
@@ -29,7 +30,7 @@ use rayon::prelude::*;
 use robocook_core::ToolKind;
 use robocook_core::tool::tool_spec;
 use robocook_planner::model::{DynamicsModel, ModelRuntime};
-use robocook_sim::cell::{CellConfig, SimCell};
+use robocook_sim::cell::CellConfig;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -220,8 +221,7 @@ pub fn synthesize(
     for &t in models.keys() {
         let mut v = Vec::with_capacity(threads);
         for _ in 0..threads {
-            let cell = kinematic_cell(t, &settings.cell)?;
-            v.push(DryCell { home: cell.configuration(), cell });
+            v.push(DryCell::new(t, &settings.cell)?);
         }
         cells.insert(t, v);
     }
@@ -307,23 +307,6 @@ pub fn shard_path(dir: &Path, s: usize) -> PathBuf {
     dir.join(format!("shard_{s:05}"))
 }
 
-/// A cell in kinematic mode with `tool` in hand, on a grid over the work area (its dough is replaced by each state's
-/// particles before an action is placed).
-pub fn kinematic_cell(tool: ToolKind, config: &CellConfig) -> Result<SimCell> {
-    let material = robocook_sim::Material::builtin("dough")?;
-    let dough = robocook_sim::scene::dough_block(material, 0.008, 0)?;
-    let mut cell = SimCell::with_dough(dough, 0, (64, 36))?.with_config(*config)?;
-    cell.set_kinematic(true);
-    cell.fetch(tool)?;
-    Ok(cell)
-}
-
-/// A kinematic cell with its tool in hand, and the arm's configuration every motion starts from.
-struct DryCell {
-    cell: SimCell,
-    home: [f32; robocook_sim::arm::DOF],
-}
-
 /// `cloud` turned about z through its centre by an angle drawn from `rng` and shifted up to 1 cm in x and y, as the
 /// collection places its blocks.
 fn turned(cloud: &[Point3<f32>], rng: &mut impl Rng) -> Vec<Point3<f32>> {
@@ -384,21 +367,12 @@ fn motion(
     rng: &mut ChaCha8Rng,
     redrawn: &mut usize,
 ) -> Result<Motion> {
-    cell.cell.reshape_dough(dough.iter().map(|p| p.coords).collect())?;
-    let (extent, _, _) = cell.cell.dough_extent();
-    let bounds = tool_spec(tool).action_space.bounds(extent);
+    let bounds = cell.bounds(dough)?;
     let mut last = String::new();
     for _ in 0..100 {
         let params: Vec<f32> =
             bounds.iter().map(|&[lo, hi]| if hi > lo { rng.random_range(lo..=hi) } else { lo }).collect();
-        if let Err(e) = cell.cell.can_act(tool, &params) {
-            *redrawn += 1;
-            last = e.to_string();
-            continue;
-        }
-        // every motion from the same arm configuration: its path does not depend on the motions before
-        cell.cell.put_arm(cell.home)?;
-        match act_with_tool_keyframes(&mut cell.cell, &params, 16) {
+        match cell.keyframes(dough, &params) {
             Ok(keys) => return Ok((params, keys)),
             Err(e) => {
                 *redrawn += 1;

@@ -109,7 +109,11 @@ impl Policy {
         let shape = match module.method_is::<IValue>("shape", &[]) {
             Ok(IValue::IntList(v)) => v,
             Ok(other) => return Err(mismatch(&weights, format!("the network's shape() gave {other:?}"))),
-            Err(e) => return Err(mismatch(&weights, format!("not a RoboCook policy network (no shape()): {e}"))),
+            Err(e) => {
+                let e = e.to_string();
+                let first = e.lines().next().unwrap_or_default();
+                return Err(mismatch(&weights, format!("not a RoboCook policy network (no shape()): {first}")));
+            }
         };
         if shape != [c.n_points as i64, p as i64] {
             return Err(mismatch(

@@ -18,8 +18,7 @@ fn synth_on(out: &Path, extra: &[&str], threads: Option<&str>) -> std::process::
     if let Some(n) = threads {
         c.env("RAYON_NUM_THREADS", n);
     }
-    c
-        .args(["synth", "--tool", "gripper_sym_rod", "--sequences", "6", "--shard", "4", "--json", "--models"])
+    c.args(["synth", "--tool", "gripper_sym_rod", "--sequences", "6", "--shard", "4", "--json", "--models"])
         .arg(models())
         .arg("--out")
         .arg(out)
@@ -101,4 +100,53 @@ fn synth_refuses_bad_starts_and_a_missing_model() {
         .unwrap();
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success() && err.contains("no dynamics model of roller_large"), "{err}");
+}
+
+/// `robocook-torch policy-check`: the fixture policy against CEM through the fixture GNN on the held-out pairs of a
+/// small synthesis (sequence 9 is held out): a row per pair, CEM at least as close as the no-change guess.
+#[test]
+fn policy_check_holds_a_policy_against_cem_on_held_out_pairs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("s");
+    let run = Command::new(env!("CARGO_BIN_EXE_robocook-torch"))
+        .args(["synth", "--tool", "gripper_sym_rod", "--sequences", "10", "--shard", "10", "--models"])
+        .arg(models())
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let policies = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/policy");
+    let run = Command::new(env!("CARGO_BIN_EXE_robocook-torch"))
+        .args(["policy-check", "--tool", "gripper_sym_rod", "--pairs", "2", "--json", "--models"])
+        .arg(models())
+        .arg("--policies")
+        .arg(&policies)
+        .arg("--data")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert!(!rows.is_empty() && rows.len() <= 2, "{v}");
+    for r in rows {
+        assert_eq!(r["sequence"], 9);
+        let (cem, none) = (r["cem_m"].as_f64().unwrap(), r["no_change_m"].as_f64().unwrap());
+        assert!(cem <= none + 1e-6, "CEM {cem} worse than no change {none}");
+        assert!(r["policy_m"].as_f64().unwrap().is_finite() && r["cem_evaluations"].as_u64().unwrap() >= 40);
+    }
+    // a dynamics card where the policy's should be is refused by name
+    let run = Command::new(env!("CARGO_BIN_EXE_robocook-torch"))
+        .args(["policy-check", "--tool", "gripper_sym_rod", "--models"])
+        .arg(models())
+        .arg("--policies")
+        .arg(models())
+        .arg("--data")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && err.contains("robocook-policy/1"), "{err}");
 }

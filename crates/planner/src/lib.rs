@@ -4,6 +4,7 @@
 //! `robocook_executive::tasks::dumpling`) implements the same trait. The learned models are seen through [`model`]'s
 //! traits, so that nothing here links libtorch.
 #![warn(missing_docs)]
+pub mod cem;
 pub mod model;
 
 use nalgebra::Point3;

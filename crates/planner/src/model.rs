@@ -61,6 +61,23 @@ pub trait DynamicsModel {
     }
 }
 
+/// How a tool moves for an action on a dough as the planner sees it: what a dynamics model takes besides the dough.
+/// The executive's is the simulated cell's motion in kinematic mode (the arm and tool as in the action, the dough not
+/// simulated).
+pub trait ToolMotion {
+    /// The tool's particles at the action's 16 keyframes, for the action `params` of `tool` on `dough` (the
+    /// perceived particles, from which the cell places the action).
+    fn keyframes(
+        &mut self,
+        dough: &[Point3<f32>],
+        tool: ToolKind,
+        params: &[f32],
+    ) -> Result<Vec<Vec<Point3<f32>>>, ModelError>;
+
+    /// `tool`'s action space for `dough`: [lo, hi] per parameter.
+    fn bounds(&mut self, dough: &[Point3<f32>], tool: ToolKind) -> Result<Vec<[f32; 2]>, ModelError>;
+}
+
 /// A learned policy of one tool: from the dough as it is and a target, the tool's action in one forward pass.
 pub trait PolicyModel {
     /// The tool it acts with.

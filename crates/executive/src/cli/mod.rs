@@ -11,6 +11,7 @@ pub mod identify;
 pub mod inspect;
 pub mod mpm_predict;
 pub mod perceive;
+pub mod policy_check;
 pub mod real_check;
 pub mod run;
 pub mod sim;
@@ -55,6 +56,9 @@ enum Command {
     /// A tool's policy data: random sequences of its actions from start doughs, rolled out with the dynamics models
     /// (the tool's motion from the cell in kinematic mode), written in resumable shards.
     Synth(synth::SynthArgs),
+    /// A tool's policy against CEM through its GNN on held-out synthetic pairs: the Chamfer distance each reaches
+    /// and the decision time.
+    PolicyCheck(policy_check::PolicyCheckArgs),
 }
 
 /// The program: `runtime` runs the learned models (`None` in `robocook`, which links no libtorch: a command that
@@ -75,6 +79,7 @@ pub fn main(runtime: Option<&dyn ModelRuntime>) -> std::process::ExitCode {
         Command::MpmPredict(a) => mpm_predict::run(a),
         Command::Identify(a) => identify::run(a),
         Command::Synth(a) => synth::run(a, runtime),
+        Command::PolicyCheck(a) => policy_check::run(a, runtime),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

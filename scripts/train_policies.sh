@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Reproduces the shipped policies: for each tool, synthesise its data with the shipped dynamics models, train its
+# policy, export it to models/policy/<tool>.{pt,json}, and hold it against CEM+GNN on held-out pairs (the figures go
+# into the card as metrics.policy_check). Every step resumes where an interrupted run stopped (complete shards, the
+# training checkpoint).
+#   bash scripts/train_policies.sh [TOOL ...]          (default: the nine tools with a dynamics model)
+# Environment: WORK (default data/), SEQUENCES (6400 per tool), PREFIX (1: up to one action of another tool before
+# the tool's), MINUTES (30, the training budget per tool), PAIRS (20, held-out pairs of the check).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source scripts/env.sh
+TOOLS=("$@")
+if [ ${#TOOLS[@]} -eq 0 ]; then
+  TOOLS=(gripper_sym_rod punch_circle gripper_sym_plane gripper_asym press_square roller_large roller_small \
+         punch_square press_circle)
+fi
+export WORK="${WORK:-data}"
+cargo build --release -q -p robocook-executive -p robocook-models
+(cd py && maturin develop --release -q)
+for tool in "${TOOLS[@]}"; do
+  echo "== $tool: synth =="
+  ./target/release/robocook synth --tool "$tool" --out "$WORK/synth/$tool" --sequences "${SEQUENCES:-6400}" \
+    --shard 128 --prefix-max "${PREFIX:-1}"
+  echo "== $tool: train =="
+  python -m robocook.train.policy --data "$WORK/synth/$tool" --tool "$tool" --out models/policy \
+    --checkpoint "$WORK/checkpoints/policy_$tool.ckpt" --minutes "${MINUTES:-30}"
+  echo "== $tool: check against CEM+GNN =="
+  ./target/release/robocook policy-check --tool "$tool" --data "$WORK/synth/$tool" --pairs "${PAIRS:-20}" --json \
+    > "$WORK/synth/$tool/policy_check.json"
+  python - "$tool" "$WORK/synth/$tool/policy_check.json" <<'PY'
+import json, sys
+tool, check = sys.argv[1], json.load(open(sys.argv[2]))
+path = f"models/policy/{tool}.json"
+card = json.load(open(path))
+card.setdefault("metrics", {})["policy_check"] = {k: v for k, v in check.items() if k != "rows"}
+card["metrics"]["policy_check"]["command"] = f"robocook policy-check --tool {tool} --data $WORK/synth/{tool} --pairs {check['pairs']}"
+open(path, "w").write(json.dumps(card, indent=1) + "\n")
+print(json.dumps(card["metrics"]["policy_check"], indent=1))
+PY
+done
