@@ -150,3 +150,46 @@ fn policy_check_holds_a_policy_against_cem_on_held_out_pairs() {
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success() && err.contains("robocook-policy/1"), "{err}");
 }
+
+/// `robocook-torch run letter R --planner cem`: the closed loop with CEM through a GNN (the fixture's rod-gripper
+/// network, on a copy of R whose tools are the rod gripper alone), each decision reported; a letter whose tool has
+/// no model is refused before the cell starts.
+#[test]
+fn a_letter_runs_in_the_closed_loop_with_cem_through_the_gnn() {
+    let tmp = tempfile::tempdir().unwrap();
+    let real = robocook_core::data::real_data_dir().join("letters/R");
+    let r = tmp.path().join("letters/R");
+    for sub in ["initial", "target"] {
+        std::fs::create_dir_all(r.join(sub)).unwrap();
+    }
+    std::fs::copy(real.join("initial/dense.npy"), r.join("initial/dense.npy")).unwrap();
+    std::fs::copy(real.join("target/target_300.npy"), r.join("target/target_300.npy")).unwrap();
+    std::fs::write(r.join("tools.txt"), "gripper_sym_rod\n").unwrap();
+    let run = |models: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_robocook-torch"))
+            .args(["run", "letter", "R", "--planner", "cem", "--dx", "0.008", "--camera-size", "160x90", "--json"])
+            .arg("--data")
+            .arg(tmp.path())
+            .arg("--models")
+            .arg(models)
+            .output()
+            .unwrap()
+    };
+    let out = run(&models());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["planner"], "cem");
+    let decisions = v["decisions"].as_array().unwrap();
+    // a stage ends with a reason; every action decided was predicted to bring the dough nearer
+    assert!(decisions.last().unwrap()["stage_end"].is_string(), "{v}");
+    let acted: Vec<_> = decisions.iter().filter(|d| d["stage_end"].is_null()).collect();
+    assert_eq!(acted.len() as u64, v["actions"].as_u64().unwrap());
+    assert!(acted.iter().all(|d| d["predicted_cost_m"].as_f64() < d["current_cost_m"].as_f64()), "{v}");
+    assert!(v["planning_s"].as_f64().unwrap() > 0.0 && v["tools_on_rack"] == true);
+    // the punch has no model among the fixture's: refused by name
+    std::fs::write(r.join("tools.txt"), "gripper_sym_rod\npunch_circle\n").unwrap();
+    let out = run(&models());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("punch_circle"), "{err}");
+}

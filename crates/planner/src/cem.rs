@@ -192,13 +192,13 @@ fn gaussian(rng: &mut impl Rng) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::model::Rollouts;
 
     /// A stand-in dynamics model of the square press: it moves the dough by the action's (x, y) offset, so the
     /// best action towards a shifted copy is that shift.
-    struct Shift;
+    pub(crate) struct Shift;
 
     impl DynamicsModel for Shift {
         fn tool(&self) -> ToolKind {
@@ -222,8 +222,8 @@ mod tests {
         }
     }
 
-    struct Motion {
-        asked: usize,
+    pub(crate) struct Motion {
+        pub(crate) asked: usize,
     }
 
     impl ToolMotion for Motion {
@@ -242,7 +242,7 @@ mod tests {
         }
     }
 
-    fn blob() -> Vec<Point3<f32>> {
+    pub(crate) fn blob() -> Vec<Point3<f32>> {
         (0..300)
             .map(|i| {
                 let (a, b) = (i as f32 * 0.37, i as f32 * 0.61);

@@ -5,6 +5,7 @@
 //! traits, so that nothing here links libtorch.
 #![warn(missing_docs)]
 pub mod cem;
+pub mod learned;
 pub mod model;
 
 use nalgebra::Point3;

@@ -70,7 +70,7 @@ pub fn main(runtime: Option<&dyn ModelRuntime>) -> std::process::ExitCode {
     let result = match args.command {
         Command::Perceive(a) => perceive::run(a),
         Command::Sim(a) => sim::run(a),
-        Command::Run(a) => run::run(a),
+        Command::Run(a) => run::run(a, runtime),
         Command::Inspect(a) => inspect::run(a),
         Command::Cell(a) => cell::run(a),
         Command::RealCheck(a) => real_check::run(a, runtime),

@@ -43,8 +43,30 @@ pub enum CellKind {
 struct LetterArgs {
     #[command(flatten)]
     scene: LetterScene,
+    /// What chooses the actions: `replay` (the real robot's recorded ones), `cem` (CEM through each tool's GNN, the
+    /// reference's CEM+GNN) or `learned` (each tool's policy, its result predicted by the GNN); the last two take the
+    /// letter's tools in its recorded order (`tools.txt`) and stop a tool as the reference does.
+    #[arg(long, value_enum, default_value = "replay")]
+    planner: LetterPlanner,
+    /// The dynamics models (`--planner cem|learned`).
+    #[arg(long, default_value = "models/dynamics")]
+    models: PathBuf,
+    /// The policies (`--planner learned`).
+    #[arg(long, default_value = "models/policy")]
+    policies: PathBuf,
     #[command(flatten)]
     drive: DriveArgs,
+}
+
+/// What chooses a letter's actions.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum LetterPlanner {
+    /// The real robot's recorded actions.
+    Replay,
+    /// CEM through each tool's GNN.
+    Cem,
+    /// Each tool's policy.
+    Learned,
 }
 
 /// How `robocook run` drives a cell and what it keeps of the run, the same for every task.
@@ -136,9 +158,9 @@ fn parse_perturbation(s: &str) -> Result<(usize, robocook_sim::cell::Perturbatio
 }
 
 /// Runs the subcommand.
-pub fn run(a: RunArgs) -> Result<()> {
+pub fn run(a: RunArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntime>) -> Result<()> {
     match a.task {
-        Task::Letter(l) => run_letter(l),
+        Task::Letter(l) => run_letter(l, runtime),
         Task::Dumpling(d) => run_dumpling(d),
     }
 }
@@ -152,13 +174,51 @@ struct DumplingArgs {
     drive: DriveArgs,
 }
 
-fn run_letter(a: LetterArgs) -> Result<()> {
+/// The learned planner of `letter` as `a` asks for it, its models loaded by the runtime.
+fn learned_planner(
+    a: &LetterArgs,
+    letter: &letter::Letter,
+    runtime: Option<&dyn robocook_planner::model::ModelRuntime>,
+) -> Result<robocook_planner::learned::LearnedPlanner> {
+    use robocook_planner::learned::{ActionSource, LearnedPlanner};
+    let tools = letter::tools(letter)?;
+    let target = letter.target()?;
+    let runtime = super::args::model_runtime(runtime, "run letter --planner cem|learned")?;
+    let mut dynamics = std::collections::BTreeMap::new();
+    let mut policies = std::collections::BTreeMap::new();
+    for &t in &tools {
+        dynamics.insert(t, runtime.dynamics(&a.models, t)?);
+        if a.planner == LetterPlanner::Learned {
+            policies.insert(t, runtime.policy(&a.policies, t)?);
+        }
+    }
+    let source = match a.planner {
+        LetterPlanner::Learned => ActionSource::Policies(policies),
+        _ => ActionSource::Cem(robocook_planner::cem::CemSettings { seed: a.drive.sim.seed, ..Default::default() }),
+    };
+    let motion = Box::new(crate::motion::KinematicMotion::new(a.drive.sim.cell_config()?));
+    Ok(LearnedPlanner::new(target, tools, dynamics, source, motion)?)
+}
+
+fn run_letter(a: LetterArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntime>) -> Result<()> {
     let letter = a.scene.letter().context("robocook run letter")?;
+    let mut learned = match a.planner {
+        LetterPlanner::Replay => None,
+        _ => Some(learned_planner(&a, &letter, runtime)?),
+    };
     let d = &a.drive;
     let mut opened = d.open(|| letter.cell(&d.sim, d.report.camera_size))?;
     let mut perturbed = None;
     let cell = opened.as_cell(d, &mut perturbed);
-    let run = letter::run(&letter, cell, d.outputs())?;
+    let run = match &mut learned {
+        None => letter::run(&letter, cell, d.outputs())?,
+        Some(p) => {
+            let recorded = letter.replay().map(|r| r.remaining().count()).unwrap_or(0);
+            letter::run_with(&letter, cell, p, recorded, d.outputs())?
+        }
+    };
+    let decisions = learned.as_ref().map(|p| p.decisions().to_vec()).unwrap_or_default();
+    let planning_s: f64 = decisions.iter().map(|x| x.seconds).sum();
     let (report, wall) = (&run.driven.report, run.driven.wall_s);
     let on_rack = cell.robot().tool.is_none();
     let applied: Vec<_> = perturbed.map(|p| p.applied).unwrap_or_default();
@@ -172,6 +232,8 @@ fn run_letter(a: LetterArgs) -> Result<()> {
                 "perturbations": applied.iter().map(|(n, k, _)| serde_json::json!({"after_action": n, "kind": k.name()})).collect::<Vec<_>>(),
                 "initial_to_target": run.initial,
                 "final_to_target": run.last,
+                "planner": format!("{:?}", a.planner).to_lowercase(),
+                "decisions": decisions, "planning_s": planning_s,
                 "transitions": run.driven.transitions,
             })
         );
@@ -179,13 +241,25 @@ fn run_letter(a: LetterArgs) -> Result<()> {
         for (n, kind, substeps) in &applied {
             eprintln!("perturbed the dough after action {n}: {} (at rest after {substeps} MPM substeps)", kind.name());
         }
+        for x in &decisions {
+            match &x.stage_end {
+                Some(why) => eprintln!("  {}: stage ends ({why}; {:.2} s)", x.tool, x.seconds),
+                None => eprintln!(
+                    "  {} {:?}: predicted {:.4} -> {:.4} m (Chamfer + EMD), {:.2} s",
+                    x.tool, x.params, x.current_cost_m, x.predicted_cost_m, x.seconds
+                ),
+            }
+        }
+        let what = match a.planner {
+            LetterPlanner::Replay => {
+                format!("{} of {} recorded actions replayed", report.actions, run.recorded_actions)
+            }
+            p => format!("{} actions planned by {p:?} in {planning_s:.1} s", report.actions).to_lowercase(),
+        };
         println!(
-            "letter {}: {} of {} recorded actions replayed in the {} cell in {wall:.1} s wall; \
-             every tool back on the rack. To the target: Chamfer {cd0:.4} -> {cd:.4} m, EMD {emd0:.4} -> {emd1:.4} m \
-             (the perceived dough before and after)",
+            "letter {}: {what} in the {} cell in {wall:.1} s wall; every tool back on the rack. To the target: \
+             Chamfer {cd0:.4} -> {cd:.4} m, EMD {emd0:.4} -> {emd1:.4} m (the perceived dough before and after)",
             letter.name,
-            report.actions,
-            run.recorded_actions,
             d.cell_name(),
         );
     }

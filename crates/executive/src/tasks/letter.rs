@@ -97,11 +97,34 @@ pub struct LetterRun {
 
 /// Drives `cell` through the letter's replay and scores the perceived dough before and after against the target.
 pub fn run(letter: &Letter, cell: &mut dyn Cell, outputs: Outputs<'_>) -> Result<LetterRun> {
-    let target = letter.target()?;
     let mut planner = letter.replay()?;
     let recorded_actions = planner.remaining().count();
+    run_with(letter, cell, &mut planner, recorded_actions, outputs)
+}
+
+/// The tools of the letter's recorded run, in order (`tools.txt`, one name a line).
+pub fn tools(letter: &Letter) -> Result<Vec<robocook_core::ToolKind>> {
+    let file = letter.dir.join("tools.txt");
+    let text = std::fs::read_to_string(&file).with_context(|| format!("reading {}", file.display()))?;
+    text.lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .map(|l| robocook_core::ToolKind::from_name(l).with_context(|| format!("{}", file.display())))
+        .collect()
+}
+
+/// Drives `cell` with `planner` towards the letter's target and scores the perceived dough before and after
+/// (`recorded_actions`: how many the letter's recording holds, for the report).
+pub fn run_with(
+    letter: &Letter,
+    cell: &mut dyn Cell,
+    planner: &mut dyn robocook_planner::Planner,
+    recorded_actions: usize,
+    outputs: Outputs<'_>,
+) -> Result<LetterRun> {
+    let target = letter.target()?;
     let focus = Point3::new(DOUGH_CENTRE[0], DOUGH_CENTRE[1], 0.0);
-    let driven = drive(cell, &mut planner, &outputs.options(&target, &[], perception(), focus))?;
+    let driven = drive(cell, planner, &outputs.options(&target, &[], perception(), focus))?;
     let report = &driven.report;
     if let State::Failed { failure, held } = &report.end {
         bail!(
