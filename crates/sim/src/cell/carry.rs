@@ -8,8 +8,7 @@ impl SimCell {
     /// robot (`push.start_gap_m` short of it) to `carry.clearance_m` over the table and slides under it towards
     /// the robot's base until its leading edge is `carry.scoop_beyond_m` past the far side (or, for a dough longer than the
     /// blade, until the stem is `carry.stem_clearance_m` from the near side); lifts `carry.lift_m`; carries the dough
-    /// by (x, y) at `carry.speed` (from where it stood: the piece as it then lies on the blade is brought to its
-    /// goal, however far the blade pushed it before sliding under); comes down until its leading edge is `carry.set_down_edge_m` over the table (over the
+    /// by (x, y) at `carry.speed`; comes down until its leading edge is `carry.set_down_edge_m` over the table (over the
     /// open mold: its rims) and sets the piece down. The dough it sets down a peel's way: the level blade pulls back
     /// out from under it along its plane at `motion.travel_speed`, and the dough comes down flat (the leading edge is
     /// carried `carry.peel_drag_m` past the piece's goal). The filling it lets roll off a turner's way: the blade tilts its leading edge
@@ -67,34 +66,14 @@ impl SimCell {
         let low = table + cfg.carry.clearance_m;
         let mut substeps = self.come_down_beside(at, start, (top, low), &mut each)?;
         let mut keyframes = Vec::with_capacity(KEYFRAMES);
-        // straight legs of the leading edge: (from, to, tip z from and to, speed, keyframes)
+        // straight legs of the leading edge: (to, tip z, speed, keyframes)
         let under = start + dir * slide;
-        let lifted = low + cfg.carry.lift_m;
-        // slid under and lifted
-        for (from, to, z0, z1, speed, frames) in [
-            (start, under, low, low, cfg.motion.press_speed, 5),
-            (under, under, low, lifted, cfg.motion.press_speed, 2),
-        ] {
-            for k in 1..=frames {
-                let s = k as f32 / frames as f32;
-                substeps += self.travel(&at(from.lerp(&to, s), z0 + (z1 - z0) * s), speed, true, &mut each)?;
-                keyframes.push(self.keyframe());
-            }
-        }
-        // where the piece lies on the blade now: the blade pushes it some way along the table before it slides
-        // under (the more the stickier the table), and the carry brings the piece, not the blade, to its goal (a
-        // real cell sees it on the blade; carried by the blade's own travel, a skin on a table of friction 0.5
-        // landed 2-3 cm past the mold's hinge)
-        let x = self.dough.positions();
-        let piece = if carries_filling { &x[self.dough.filling_start()..] } else { &x[..self.dough.filling_start()] };
-        let on_blade = piece.iter().sum::<Vector3<f32>>() / piece.len().max(1) as f32;
-        let pushed = Vector3::new(on_blade.x - centre.x, on_blade.y - centre.y, 0.0);
         // the edge is carried beyond where the piece's centre goes by how far setting it down drags it back: off the
         // tilted blade the filling slides down until it rests across the edge, its centre within a few mm of it, and
         // pulling out drags the part still on the blade back by about a cm (measured at 6 mm cells, carries of 4 cm
         // three ways); peeled, by `carry.peel_drag_m` (its doc says where the dough lands)
-        let drag = if carries_filling { cfg.carry.pull_out_drag_m } else { cfg.carry.peel_drag_m };
-        let end = centre + way - pushed + dir * drag;
+        let end = centre + way + dir * if carries_filling { cfg.carry.pull_out_drag_m } else { cfg.carry.peel_drag_m };
+        let lifted = low + cfg.carry.lift_m;
         // over the open mold the edge comes down onto its rims, not the table
         let perp = Vector3::z().cross(&dir);
         let over_mold = self.rigid.mold_angle().is_some_and(|_| {
@@ -107,10 +86,13 @@ impl SimCell {
         });
         let floor = if over_mold { table.max(robocook_core::tool::MOLD_RIM_M) } else { table };
         let set = floor + cfg.carry.set_down_edge_m - blade.half_thickness_m;
-        // carried and come down
-        for (from, to, z0, z1, speed, frames) in
-            [(under, end, lifted, lifted, cfg.carry.speed, 3), (end, end, lifted, set, cfg.motion.press_speed, 1)]
-        {
+        let legs = [
+            (start, under, low, low, cfg.motion.press_speed, 5),
+            (under, under, low, lifted, cfg.motion.press_speed, 2),
+            (under, end, lifted, lifted, cfg.carry.speed, 3),
+            (end, end, lifted, set, cfg.motion.press_speed, 1),
+        ];
+        for (from, to, z0, z1, speed, frames) in legs {
             for k in 1..=frames {
                 let s = k as f32 / frames as f32;
                 substeps += self.travel(&at(from.lerp(&to, s), z0 + (z1 - z0) * s), speed, true, &mut each)?;
