@@ -165,6 +165,13 @@ class PolicyNet(nn.Module):
             c = torch.tensor(config.centres_of(i))
             centres[i, : len(c)] = c
         self.register_buffer("bin_centres", centres)
+        # He initialisation, biases zero: with PyTorch's default (uniform over 1/sqrt(fan_in)) each ReLU layer shrank
+        # the features' second moment six-fold, and nine layers on the global feature was the biases alone, the same
+        # for every pair (its spread across pairs 2% of its size): the training sat on the marginals
+        for m in self.modules():
+            if isinstance(m, nn.Linear):
+                nn.init.kaiming_normal_(m.weight, nonlinearity="relu")
+                nn.init.zeros_(m.bias)
         self.register_buffer("bin_width", torch.tensor([config.bin_width(i) for i in range(p)]))
         self.register_buffer("n_bins", torch.tensor(bins))
         self.register_buffer("is_rotation", torch.tensor(config.rotation))
