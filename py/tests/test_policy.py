@@ -156,3 +156,21 @@ def test_the_parity_fixture_holds_in_python():
     assert np.abs(got - np.load(d / "expected.npy")).max() <= 1e-5
     assert scripted.shape() == [300, 3]
     assert PolicyConfig.from_dict(card["config"]).bins() == [9, 32, 9]
+
+
+def test_at_initialisation_the_global_feature_tells_pairs_apart():
+    # the letters' initial doughs against their targets: with PyTorch's default initialisation the global feature's
+    # spread across these four pairs was 4% of its size (the biases dominate after nine ReLU layers) and the training
+    # sat on the marginals; He-initialised it is 8%
+    from pathlib import Path
+
+    from robocook import graph
+
+    d = Path(__file__).resolve().parents[2] / "crates/models/tests/fixtures/policy"
+    cur, tgt = np.load(d / "current.npy"), np.load(d / "target.npy")
+    normals = lambda x: torch.from_numpy(np.stack([graph.normals(c) for c in x]))  # noqa: E731
+    torch.manual_seed(0)
+    net = PolicyNet(gripper_config()).eval()
+    with torch.no_grad():
+        g = net.encode(torch.from_numpy(cur), normals(cur), torch.from_numpy(tgt), normals(tgt))
+    assert float(g.std(0).mean() / g.abs().mean()) > 0.06
