@@ -60,3 +60,32 @@ fn a_policy_refuses_other_cards_weights_and_bad_input() {
     let e = policy.act(&cur[0], &nan).unwrap_err().to_string();
     assert!(e.contains("target") && e.contains("non-finite"), "{e}");
 }
+
+/// Every shipped policy (`models/policy/<tool>.json`) loads against its card and acts within its data's range.
+#[test]
+fn the_shipped_policies_load_and_act() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/policy");
+    let cards: Vec<_> = std::fs::read_dir(&dir)
+        .map(|r| {
+            r.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension() == Some("json".as_ref())).collect()
+        })
+        .unwrap_or_default();
+    for card in cards {
+        let name = card.file_stem().unwrap().to_string_lossy().into_owned();
+        let tool = ToolKind::from_name(&name).unwrap();
+        let policy = Policy::load(&dir, tool).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let (cur, tgt) = (clouds("current.npy"), clouds("target.npy"));
+        let c = &policy.card().config;
+        for a in policy.act_batch(&cur, &tgt).unwrap() {
+            for (i, v) in a.iter().enumerate() {
+                let w = (c.hi[i] - c.lo[i]) / (c.bins[i] - 1) as f32;
+                assert!(
+                    *v >= c.lo[i] - w && *v <= c.hi[i] + w,
+                    "{name}: {} = {v} out of {:?}",
+                    c.params[i],
+                    (c.lo[i], c.hi[i])
+                );
+            }
+        }
+    }
+}
