@@ -12,6 +12,7 @@ use anyhow::{Context, Result, bail};
 use nalgebra::Point3;
 use robocook_core::ToolKind;
 use robocook_planner::cem::{CemSettings, plan_action};
+use robocook_planner::learned::policy_action;
 use robocook_planner::model::{DynamicsModel, PolicyModel, ToolMotion};
 use std::path::Path;
 use std::time::Instant;
@@ -125,11 +126,8 @@ pub fn check(
     for (k, p) in pairs.iter().enumerate() {
         let chamfer = |a: &[Point3<f32>]| robocook_graph::metrics::chamfer(a, &p.target);
         let t0 = Instant::now();
-        let action = policy.act(&p.current, &p.target)?;
+        let action = policy_action(policy, motion, &p.current, &p.target)?;
         let policy_s = t0.elapsed().as_secs_f64();
-        // the policy's action clipped into the action space for this dough (its bins' offsets may reach past it)
-        let bounds = motion.bounds(&p.current, tool)?;
-        let action: Vec<f32> = action.iter().zip(&bounds).map(|(v, [lo, hi])| v.clamp(*lo, *hi)).collect();
         let policy_m = match motion.keyframes(&p.current, tool, &action) {
             Ok(keys) => {
                 let out = model.rollout(&p.current, &keys)?;

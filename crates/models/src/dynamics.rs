@@ -106,7 +106,7 @@ impl std::fmt::Debug for Dynamics {
 /// kernel's). Holding such blocks in the heap instead, and not trimming it, removes that: on the width-64 bench
 /// (2 cores) a 3-candidate gripper batch went from about 120 to 60 ms, one rollout from 37 to 29 ms. The setting is
 /// process-wide and only changes where memory comes from; the heap keeps up to the trim threshold after a rollout.
-pub(crate) fn keep_tensor_memory() {
+fn keep_tensor_memory() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         #[cfg(all(target_os = "linux", target_env = "gnu"))]
@@ -145,8 +145,24 @@ pub fn read_card(path: &Path) -> Result<ModelCard, ModelError> {
     Ok(card)
 }
 
-pub(crate) fn sha256_hex(bytes: &[u8]) -> String {
+fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The TorchScript file `weights`, checked against the SHA-256 its card names, loaded on the CPU.
+pub(crate) fn load_weights(weights: &Path, sha256: &str) -> Result<CModule, ModelError> {
+    let bytes = std::fs::read(weights).map_err(|e| file_err(weights, format!("no weights file: {e}")))?;
+    if sha256_hex(&bytes) != sha256 {
+        return Err(mismatch(weights, "does not match its card (SHA-256 differs): retrain or re-export the pair"));
+    }
+    // TorchScript's profiling executor re-specialises the graph for each new edge count (every step has its own):
+    // measured on the width-64 rod-gripper bench, a 5-step rollout took 44.5 ms with it and 34.7 ms without (the
+    // rollers' 15 steps 96 and 73 ms). The setting is process-wide; the interpreter runs the same operators, so
+    // results do not change (the parity tests hold).
+    tch::jit::set_graph_executor_optimize(false);
+    keep_tensor_memory();
+    CModule::load_data(&mut std::io::Cursor::new(&bytes))
+        .map_err(|e| file_err(weights, format!("not a TorchScript model: {e}")))
 }
 
 /// The network's `shape()`: `[n_dough, n_tool, t]`.
@@ -177,18 +193,7 @@ impl Dynamics {
             ));
         }
         let weights = dir.join(&card.weights);
-        let bytes = std::fs::read(&weights).map_err(|e| file_err(&weights, format!("no weights file: {e}")))?;
-        if sha256_hex(&bytes) != card.sha256 {
-            return Err(mismatch(&weights, "does not match its card (SHA-256 differs): retrain or re-export the pair"));
-        }
-        // TorchScript's profiling executor re-specialises the graph for each new edge count (every step has its
-        // own): measured on the width-64 rod-gripper bench, a 5-step rollout took 44.5 ms with it and 34.7 ms
-        // without (the rollers' 15 steps 96 and 73 ms). The setting is process-wide; the interpreter runs the
-        // same operators, so results do not change (the parity tests hold).
-        tch::jit::set_graph_executor_optimize(false);
-        keep_tensor_memory();
-        let module = CModule::load_data(&mut std::io::Cursor::new(&bytes))
-            .map_err(|e| file_err(&weights, format!("not a TorchScript model: {e}")))?;
+        let module = load_weights(&weights, &card.sha256)?;
         let shape = network_shape(&module, &weights)?;
         let c = &card.config;
         if shape != [c.n_dough as i64, c.n_tool() as i64, c.t as i64] {

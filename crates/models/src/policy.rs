@@ -4,7 +4,7 @@
 //! The network takes the current and target clouds with their outward normals and returns the action; the normals
 //! are computed here as in training ([`robocook_graph::normals::particle_normals`], 1 cm, 8 neighbours: what
 //! `robocook.graph.normals` runs in Python). The card's `input_contract` says the same.
-use crate::dynamics::{file_err, keep_tensor_memory, mismatch, sha256_hex, torch};
+use crate::dynamics::{file_err, load_weights, mismatch, torch};
 use nalgebra::Point3;
 use robocook_core::ToolKind;
 use robocook_planner::model::{ModelError, PolicyModel};
@@ -98,14 +98,7 @@ impl Policy {
             ));
         }
         let weights = dir.join(&card.weights);
-        let bytes = std::fs::read(&weights).map_err(|e| file_err(&weights, format!("no weights file: {e}")))?;
-        if sha256_hex(&bytes) != card.sha256 {
-            return Err(mismatch(&weights, "does not match its card (SHA-256 differs): retrain or re-export the pair"));
-        }
-        tch::jit::set_graph_executor_optimize(false);
-        keep_tensor_memory();
-        let module = CModule::load_data(&mut std::io::Cursor::new(&bytes))
-            .map_err(|e| file_err(&weights, format!("not a TorchScript model: {e}")))?;
+        let module = load_weights(&weights, &card.sha256)?;
         let shape = match module.method_is::<IValue>("shape", &[]) {
             Ok(IValue::IntList(v)) => v,
             Ok(other) => return Err(mismatch(&weights, format!("the network's shape() gave {other:?}"))),

@@ -117,10 +117,12 @@ impl LearnedPlanner {
                 Ok((found.params, found.cost))
             }
             ActionSource::Policies(p) => {
-                let raw = p.get(&tool).expect("checked in new").act(dough, &self.target)?;
-                // the bins' offsets may reach past the action space for this dough
-                let bounds = self.motion.bounds(dough, tool)?;
-                let params: Vec<f32> = raw.iter().zip(&bounds).map(|(v, [lo, hi])| v.clamp(*lo, *hi)).collect();
+                let params = policy_action(
+                    p.get(&tool).expect("checked in new").as_ref(),
+                    self.motion.as_mut(),
+                    dough,
+                    &self.target,
+                )?;
                 let keys = self.motion.keyframes(dough, tool, &params)?;
                 let out = model.rollout(dough, &keys)?;
                 let last = out.last().ok_or_else(|| ModelError::Input("an empty rollout".into()))?;
@@ -128,6 +130,19 @@ impl LearnedPlanner {
             }
         }
     }
+}
+
+/// The policy's action for `dough` towards `target`, clipped into the tool's action space for that dough (the bins'
+/// offsets may reach past it).
+pub fn policy_action(
+    policy: &dyn PolicyModel,
+    motion: &mut dyn ToolMotion,
+    dough: &[Point3<f32>],
+    target: &[Point3<f32>],
+) -> Result<Vec<f32>, ModelError> {
+    let raw = policy.act(dough, target)?;
+    let bounds = motion.bounds(dough, policy.tool())?;
+    Ok(raw.iter().zip(&bounds).map(|(v, [lo, hi])| v.clamp(*lo, *hi)).collect())
 }
 
 /// The mean-centred Chamfer distance between two clouds, m.
