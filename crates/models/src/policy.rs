@@ -99,15 +99,7 @@ impl Policy {
         }
         let weights = dir.join(&card.weights);
         let module = load_weights(&weights, &card.sha256)?;
-        let shape = match module.method_is::<IValue>("shape", &[]) {
-            Ok(IValue::IntList(v)) => v,
-            Ok(other) => return Err(mismatch(&weights, format!("the network's shape() gave {other:?}"))),
-            Err(e) => {
-                let e = e.to_string();
-                let first = e.lines().next().unwrap_or_default();
-                return Err(mismatch(&weights, format!("not a RoboCook policy network (no shape()): {first}")));
-            }
-        };
+        let shape = network_shape(&module, &weights, "policy")?;
         if shape != [c.n_points as i64, p as i64] {
             return Err(mismatch(
                 &weights,
@@ -131,40 +123,8 @@ impl Policy {
         current: &[Vec<Point3<f32>>],
         target: &[Vec<Point3<f32>>],
     ) -> Result<Vec<Vec<f32>>, ModelError> {
-        let n = self.card.config.n_points;
+        let [c, cn, t, tn] = pair_tensors(current, target, self.card.config.n_points)?;
         let b = current.len();
-        if b == 0 || target.len() != b {
-            return Err(ModelError::Input(format!(
-                "{b} current and {} target clouds (one each, at least one)",
-                target.len()
-            )));
-        }
-        for (what, clouds) in [("current", current), ("target", target)] {
-            for c in clouds {
-                if c.len() != n {
-                    return Err(ModelError::Input(format!(
-                        "a {what} cloud of {} points; the policy takes {n}",
-                        c.len()
-                    )));
-                }
-                if !c.iter().all(|p| p.iter().all(|v| v.is_finite())) {
-                    return Err(ModelError::Input(format!("a {what} cloud has a non-finite point")));
-                }
-            }
-        }
-        let tensors = |clouds: &[Vec<Point3<f32>>]| -> Result<(Tensor, Tensor), ModelError> {
-            let mut xyz = Vec::with_capacity(b * n * 3);
-            let mut nrm = Vec::with_capacity(b * n * 3);
-            for c in clouds {
-                xyz.extend(c.iter().flat_map(|p| [p.x, p.y, p.z]));
-                let normals = robocook_graph::normals::particle_normals(c, NORMAL_RADIUS_M, NORMAL_K)?;
-                nrm.extend(normals.iter().flat_map(|v| [v.x, v.y, v.z]));
-            }
-            let shape = [b as i64, n as i64, 3];
-            Ok((Tensor::from_slice(&xyz).view(shape), Tensor::from_slice(&nrm).view(shape)))
-        };
-        let (c, cn) = tensors(current)?;
-        let (t, tn) = tensors(target)?;
         let _guard = tch::no_grad_guard();
         let out = self.module.forward_ts(&[c, cn, t, tn]).map_err(torch)?.to_kind(Kind::Float).contiguous();
         let p = self.card.config.params.len();
@@ -172,6 +132,60 @@ impl Policy {
         out.f_copy_data(&mut values, b * p).map_err(torch)?;
         Ok(values.chunks_exact(p).map(<[f32]>::to_vec).collect())
     }
+}
+
+/// The network's `shape()` (what its card is checked against), or why the file is not a RoboCook `what` network.
+pub(crate) fn network_shape(module: &CModule, weights: &Path, what: &str) -> Result<Vec<i64>, ModelError> {
+    match module.method_is::<IValue>("shape", &[]) {
+        Ok(IValue::IntList(v)) => Ok(v),
+        Ok(other) => Err(mismatch(weights, format!("the network's shape() gave {other:?}"))),
+        Err(e) => {
+            let e = e.to_string();
+            let first = e.lines().next().unwrap_or_default();
+            Err(mismatch(weights, format!("not a RoboCook {what} network (no shape()): {first}")))
+        }
+    }
+}
+
+/// The four inputs of a network over (current, target) pairs, as the policy and the tool classifier take them:
+/// each side's clouds (B, n, 3) and their outward normals (B, n, 3), computed as in training. Refused: no pairs,
+/// unequal counts, a cloud of another size or with a non-finite point.
+pub(crate) fn pair_tensors(
+    current: &[Vec<Point3<f32>>],
+    target: &[Vec<Point3<f32>>],
+    n: usize,
+) -> Result<[Tensor; 4], ModelError> {
+    let b = current.len();
+    if b == 0 || target.len() != b {
+        return Err(ModelError::Input(format!(
+            "{b} current and {} target clouds (one each, at least one)",
+            target.len()
+        )));
+    }
+    for (what, clouds) in [("current", current), ("target", target)] {
+        for c in clouds {
+            if c.len() != n {
+                return Err(ModelError::Input(format!("a {what} cloud of {} points; the network takes {n}", c.len())));
+            }
+            if !c.iter().all(|p| p.iter().all(|v| v.is_finite())) {
+                return Err(ModelError::Input(format!("a {what} cloud has a non-finite point")));
+            }
+        }
+    }
+    let tensors = |clouds: &[Vec<Point3<f32>>]| -> Result<(Tensor, Tensor), ModelError> {
+        let mut xyz = Vec::with_capacity(b * n * 3);
+        let mut nrm = Vec::with_capacity(b * n * 3);
+        for c in clouds {
+            xyz.extend(c.iter().flat_map(|p| [p.x, p.y, p.z]));
+            let normals = robocook_graph::normals::particle_normals(c, NORMAL_RADIUS_M, NORMAL_K)?;
+            nrm.extend(normals.iter().flat_map(|v| [v.x, v.y, v.z]));
+        }
+        let shape = [b as i64, n as i64, 3];
+        Ok((Tensor::from_slice(&xyz).view(shape), Tensor::from_slice(&nrm).view(shape)))
+    };
+    let (c, cn) = tensors(current)?;
+    let (t, tn) = tensors(target)?;
+    Ok([c, cn, t, tn])
 }
 
 impl PolicyModel for Policy {

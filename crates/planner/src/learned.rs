@@ -5,11 +5,16 @@
 //! A stage (one tool) ends when the mean-centred Chamfer distance to the target is under
 //! [`STAGE_DONE_M`] (the reference's 0.015 m), when the tool's best action is not predicted to bring the dough
 //! nearer the target (Chamfer + EMD), or after the tool's action budget (4; 5 for rollers). Each call plans from the
-//! dough as perceived then, so every action is replanned from what the cameras saw. The tools come in the given
-//! order (a letter's `tools.txt`); the tool classifier that picks them from the dough and the target is not built
-//! yet.
+//! dough as perceived then, so every action is replanned from what the cameras saw (the reference replans when the
+//! observation departs from the prediction; here it always does).
+//!
+//! The tools come in a given order ([`ToolChoice::Sequence`], a letter's `tools.txt`) or from the tool classifier
+//! ([`ToolChoice::Classifier`]): at each tool decision its three likeliest tools and any other above
+//! [`MIN_PROBABILITY`] are the candidates; each one with a dynamics model (and a policy, when the policies act) is
+//! planned and its result predicted, and the one predicted nearest the target is the stage's tool. The plan ends
+//! when no candidate is predicted to bring the dough nearer, or after the plan's action budget.
 use crate::cem::{CemSettings, cost, plan_action};
-use crate::model::{DynamicsModel, ModelError, PolicyModel, ToolMotion};
+use crate::model::{ClassifierModel, DynamicsModel, ModelError, PolicyModel, ToolMotion};
 use crate::{PlanError, Planner, Step};
 use nalgebra::Point3;
 use robocook_core::{Action, ToolKind};
@@ -18,6 +23,38 @@ use std::time::Instant;
 
 /// A stage is done when the mean-centred Chamfer distance to the target is under this, m (the reference's).
 pub const STAGE_DONE_M: f64 = 0.015;
+
+/// The classifier's candidates at a tool decision: its likeliest this many tools...
+pub const TOP_K: usize = 3;
+/// ...and any other tool at least this likely (the reference's).
+pub const MIN_PROBABILITY: f32 = 0.1;
+
+/// How the stages' tools are chosen.
+pub enum ToolChoice {
+    /// These tools, in order, one stage each (a letter's recorded `tools.txt`).
+    Sequence(Vec<ToolKind>),
+    /// The tool classifier's candidates at each decision (see the module's docstring), until no candidate is
+    /// predicted to help or `max_actions` actions are planned.
+    Classifier {
+        /// The classifier.
+        model: Box<dyn ClassifierModel>,
+        /// The plan's action budget, all stages together.
+        max_actions: usize,
+    },
+}
+
+/// A tool weighed at a classifier's decision.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Candidate {
+    /// The tool.
+    pub tool: String,
+    /// The classifier's probability.
+    pub probability: f32,
+    /// Chamfer + EMD to the target of its action's predicted result, m (None: not planned, see `note`).
+    pub predicted_cost_m: Option<f64>,
+    /// Why it was not planned (no learned model of it).
+    pub note: Option<String>,
+}
 
 /// Where a tool's actions come from.
 pub enum ActionSource {
@@ -42,12 +79,21 @@ pub struct Decision {
     pub seconds: f64,
     /// Why the stage ended, if it did.
     pub stage_end: Option<String>,
+    /// The tools weighed, when the classifier chose this one (likeliest first).
+    pub candidates: Vec<Candidate>,
+    /// Chamfer + EMD to the target of the dough as perceived after the action, m (known at the next decision).
+    pub observed_cost_m: Option<f64>,
 }
 
 /// The planner (see the module's docstring).
 pub struct LearnedPlanner {
     target: Vec<Point3<f32>>,
-    tools: Vec<ToolKind>,
+    choice: ToolChoice,
+    /// The stage's tool (with the classifier; the sequence's is `stage`'s).
+    tool: Option<ToolKind>,
+    /// The proposal the classifier's decision made for the chosen tool, acted on first.
+    chosen: Option<(Vec<f32>, f64)>,
+    acted: usize,
     dynamics: BTreeMap<ToolKind, Box<dyn DynamicsModel>>,
     source: ActionSource,
     motion: Box<dyn ToolMotion>,
@@ -57,16 +103,27 @@ pub struct LearnedPlanner {
 }
 
 impl LearnedPlanner {
-    /// A planner of `tools` in order towards `target` (300 particles), each tool's GNN in `dynamics`, its actions
-    /// from `source`, its motion from `motion`. Refused: a tool without a GNN, or without a policy when the source
-    /// is the policies.
+    /// A planner towards `target` (300 particles) with its tools chosen as `choice` says, each tool's GNN in
+    /// `dynamics`, its actions from `source`, its motion from `motion`. Refused: a sequence's tool without a GNN, or
+    /// without a policy when the source is the policies; a classifier with no tool it could plan.
     pub fn new(
         target: Vec<Point3<f32>>,
-        tools: Vec<ToolKind>,
+        choice: ToolChoice,
         dynamics: BTreeMap<ToolKind, Box<dyn DynamicsModel>>,
         source: ActionSource,
         motion: Box<dyn ToolMotion>,
     ) -> Result<Self, ModelError> {
+        let tools = match &choice {
+            ToolChoice::Sequence(tools) => tools.clone(),
+            ToolChoice::Classifier { .. } => Vec::new(),
+        };
+        if let ToolChoice::Classifier { .. } = &choice
+            && !dynamics.keys().any(|t| source.has(*t))
+        {
+            return Err(ModelError::Input(
+                "the classifier's planner has no tool with a dynamics model and an action source".into(),
+            ));
+        }
         for t in &tools {
             if !dynamics.contains_key(t) {
                 return Err(ModelError::Input(format!("no dynamics model of {}", t.name())));
@@ -80,7 +137,19 @@ impl LearnedPlanner {
         if target.is_empty() || !target.iter().all(|p| p.iter().all(|v| v.is_finite())) {
             return Err(ModelError::Input("the target is empty or has a non-finite point".into()));
         }
-        Ok(Self { target, tools, dynamics, source, motion, stage: 0, in_stage: 0, decisions: Vec::new() })
+        Ok(Self {
+            target,
+            choice,
+            tool: None,
+            chosen: None,
+            acted: 0,
+            dynamics,
+            source,
+            motion,
+            stage: 0,
+            in_stage: 0,
+            decisions: Vec::new(),
+        })
     }
 
     /// The decisions so far, in order.
@@ -96,9 +165,88 @@ impl LearnedPlanner {
             predicted_cost_m: predicted,
             seconds: started.elapsed().as_secs_f64(),
             stage_end: Some(why),
+            candidates: Vec::new(),
+            observed_cost_m: None,
         });
         self.stage += 1;
         self.in_stage = 0;
+        self.tool = None;
+    }
+
+    /// The stage's tool: the sequence's, or the classifier's choice (made now if the last stage ended), with the
+    /// candidates weighed. None: the plan is done (the reason recorded).
+    fn stage_tool(
+        &mut self,
+        particles: &[Point3<f32>],
+        current: f64,
+        started: Instant,
+    ) -> Result<Option<(ToolKind, Vec<Candidate>)>, PlanError> {
+        let max_actions = match &self.choice {
+            ToolChoice::Sequence(tools) => return Ok(tools.get(self.stage).map(|&t| (t, Vec::new()))),
+            ToolChoice::Classifier { max_actions, .. } => *max_actions,
+        };
+        let fail = |e: ModelError| PlanError::Plan { tool: "classifier", reason: e.to_string() };
+        let finish = |me: &mut Self, why: String, candidates: Vec<Candidate>| {
+            me.decisions.push(Decision {
+                tool: String::new(),
+                params: Vec::new(),
+                current_cost_m: current,
+                predicted_cost_m: current,
+                seconds: started.elapsed().as_secs_f64(),
+                stage_end: Some(why),
+                candidates,
+                observed_cost_m: None,
+            });
+        };
+        if self.acted >= max_actions {
+            finish(self, format!("the plan's {max_actions} actions done"), Vec::new());
+            return Ok(None);
+        }
+        if let Some(t) = self.tool {
+            return Ok(Some((t, Vec::new())));
+        }
+        let ToolChoice::Classifier { model, .. } = &self.choice else { unreachable!("a sequence returned above") };
+        let p = model.probabilities(particles, &self.target).map_err(fail)?;
+        let mut order: Vec<usize> = (0..p.len().min(ToolKind::ALL.len())).collect();
+        order.sort_by(|&a, &b| p[b].total_cmp(&p[a]));
+        let mut candidates = Vec::new();
+        let mut best: Option<(ToolKind, Vec<f32>, f64)> = None;
+        for (rank, &i) in order.iter().enumerate() {
+            if rank >= TOP_K && p[i] < MIN_PROBABILITY {
+                break;
+            }
+            let tool = ToolKind::ALL[i];
+            let mut c = Candidate { tool: tool.name().into(), probability: p[i], predicted_cost_m: None, note: None };
+            if !(self.dynamics.contains_key(&tool) && self.source.has(tool)) {
+                c.note = Some("no learned model of it here".into());
+            } else {
+                let (params, predicted) = self
+                    .propose(tool, particles)
+                    .map_err(|e| PlanError::Plan { tool: tool.name(), reason: e.to_string() })?;
+                c.predicted_cost_m = Some(predicted);
+                if best.as_ref().is_none_or(|b| predicted < b.2) {
+                    best = Some((tool, params, predicted));
+                }
+            }
+            candidates.push(c);
+        }
+        match best {
+            Some((tool, params, predicted)) if predicted < current => {
+                self.tool = Some(tool);
+                self.in_stage = 0;
+                self.chosen = Some((params, predicted));
+                Ok(Some((tool, candidates)))
+            }
+            Some((_, _, predicted)) => {
+                let why = format!("no candidate predicted nearer ({predicted:.4} against {current:.4} m)");
+                finish(self, why, candidates);
+                Ok(None)
+            }
+            None => {
+                finish(self, "none of the classifier's candidates has a learned model here".into(), candidates);
+                Ok(None)
+            }
+        }
     }
 
     /// The tool's best action for `dough` and its predicted result's cost.
@@ -132,6 +280,16 @@ impl LearnedPlanner {
     }
 }
 
+impl ActionSource {
+    /// Whether it has actions for `tool` (CEM has, for every tool with a dynamics model).
+    fn has(&self, tool: ToolKind) -> bool {
+        match self {
+            ActionSource::Policies(p) => p.contains_key(&tool),
+            ActionSource::Cem(_) => true,
+        }
+    }
+}
+
 /// The policy's action for `dough` towards `target`, clipped into the tool's action space for that dough (the bins'
 /// offsets may reach past it).
 pub fn policy_action(
@@ -157,10 +315,17 @@ pub fn centred_chamfer(a: &[Point3<f32>], b: &[Point3<f32>]) -> Result<f64, Mode
 impl Planner for LearnedPlanner {
     fn plan(&mut self, particles: &[Point3<f32>], _held: Option<ToolKind>) -> Result<Step, PlanError> {
         let fail = |tool: ToolKind, e: ModelError| PlanError::Plan { tool: tool.name(), reason: e.to_string() };
+        let observed =
+            cost(particles, &self.target).map_err(|e| PlanError::Plan { tool: "cost", reason: e.to_string() })?;
+        if let Some(last) = self.decisions.iter_mut().rev().find(|d| d.stage_end.is_none())
+            && last.observed_cost_m.is_none()
+        {
+            last.observed_cost_m = Some(observed);
+        }
         loop {
-            let Some(&tool) = self.tools.get(self.stage) else { return Ok(Step::Done) };
             let started = Instant::now();
-            let current = cost(particles, &self.target).map_err(|e| fail(tool, e))?;
+            let current = observed;
+            let Some((tool, candidates)) = self.stage_tool(particles, current, started)? else { return Ok(Step::Done) };
             let budget = robocook_core::tool::tool_spec(tool).action_space.max_actions as usize;
             if self.in_stage >= budget {
                 self.end_stage(tool, current, current, started, format!("its {budget} actions done"));
@@ -171,13 +336,17 @@ impl Planner for LearnedPlanner {
                 self.end_stage(tool, current, current, started, format!("{centred:.4} m from the target, centred"));
                 continue;
             }
-            let (params, predicted) = self.propose(tool, particles).map_err(|e| fail(tool, e))?;
+            let (params, predicted) = match self.chosen.take() {
+                Some(p) => p,
+                None => self.propose(tool, particles).map_err(|e| fail(tool, e))?,
+            };
             if predicted >= current {
                 let why = format!("no action predicted nearer ({predicted:.4} against {current:.4} m)");
                 self.end_stage(tool, current, predicted, started, why);
                 continue;
             }
             self.in_stage += 1;
+            self.acted += 1;
             self.decisions.push(Decision {
                 tool: tool.name().into(),
                 params: params.clone(),
@@ -185,6 +354,8 @@ impl Planner for LearnedPlanner {
                 predicted_cost_m: predicted,
                 seconds: started.elapsed().as_secs_f64(),
                 stage_end: None,
+                candidates,
+                observed_cost_m: None,
             });
             return Ok(Step::Act(Action { tool, params }));
         }
@@ -200,8 +371,69 @@ mod tests {
         let mut dynamics: BTreeMap<ToolKind, Box<dyn DynamicsModel>> = BTreeMap::new();
         dynamics.insert(ToolKind::PressSquare, Box::new(Shift));
         let source = ActionSource::Cem(CemSettings::default());
-        LearnedPlanner::new(target, vec![ToolKind::PressSquare], dynamics, source, Box::new(Motion { asked: 0 }))
-            .unwrap()
+        let choice = ToolChoice::Sequence(vec![ToolKind::PressSquare]);
+        LearnedPlanner::new(target, choice, dynamics, source, Box::new(Motion { asked: 0 })).unwrap()
+    }
+
+    /// A classifier that says the same whatever it sees: the large roller likeliest, then the hook, then the square
+    /// press, the rest below 0.1.
+    struct Fixed;
+
+    impl ClassifierModel for Fixed {
+        fn probabilities_batch(
+            &self,
+            current: &[Vec<Point3<f32>>],
+            _target: &[Vec<Point3<f32>>],
+        ) -> Result<Vec<Vec<f32>>, ModelError> {
+            let mut p = vec![0.05 / 12.0; 15];
+            p[ToolKind::RollerLarge.index()] = 0.5;
+            p[ToolKind::Hook.index()] = 0.3;
+            p[ToolKind::PressSquare.index()] = 0.15;
+            Ok(vec![p; current.len()])
+        }
+    }
+
+    fn classified(target: Vec<Point3<f32>>, max_actions: usize) -> LearnedPlanner {
+        let mut dynamics: BTreeMap<ToolKind, Box<dyn DynamicsModel>> = BTreeMap::new();
+        dynamics.insert(ToolKind::PressSquare, Box::new(Shift));
+        let choice = ToolChoice::Classifier { model: Box::new(Fixed), max_actions };
+        let source = ActionSource::Cem(CemSettings::default());
+        LearnedPlanner::new(target, choice, dynamics, source, Box::new(Motion { asked: 0 })).unwrap()
+    }
+
+    #[test]
+    fn the_classifier_s_candidates_are_planned_where_a_model_is_and_the_nearest_acts() {
+        let dough = blob();
+        let target: Vec<Point3<f32>> = dough.iter().map(|p| Point3::new(p.x + 0.01, p.y, p.z)).collect();
+        let mut p = classified(target.clone(), 8);
+        let Step::Act(a) = p.plan(&dough, None).unwrap() else { panic!("no action") };
+        assert_eq!(a.tool, ToolKind::PressSquare, "the one candidate with a model");
+        let first = &p.decisions()[0];
+        let names: Vec<&str> = first.candidates.iter().map(|c| c.tool.as_str()).collect();
+        assert_eq!(names, ["roller_large", "hook", "press_square"], "the top three, likeliest first");
+        assert!(first.candidates[..2].iter().all(|c| c.predicted_cost_m.is_none() && c.note.is_some()));
+        assert!(first.candidates[2].predicted_cost_m.unwrap() < first.current_cost_m);
+        // at the target: the stage ends and no candidate is predicted nearer, so the plan is done; the action's
+        // observed result is recorded
+        assert_eq!(p.plan(&target, None).unwrap(), Step::Done);
+        let d = p.decisions();
+        assert!(d[0].observed_cost_m.unwrap() < d[0].current_cost_m);
+        assert!(d.last().unwrap().stage_end.as_deref().unwrap().contains("no candidate predicted nearer"), "{d:?}");
+    }
+
+    #[test]
+    fn the_classifier_s_plan_stops_after_its_action_budget() {
+        let dough = blob();
+        let target: Vec<Point3<f32>> =
+            dough.iter().map(|p| Point3::new(0.39 + 4.0 * (p.x - 0.39) + 0.2, 4.0 * p.y, p.z)).collect();
+        let mut p = classified(target, 2);
+        let mut acts = 0;
+        while let Step::Act(_) = p.plan(&dough, None).unwrap() {
+            acts += 1;
+            assert!(acts <= 2, "more than the plan's 2 actions");
+        }
+        assert_eq!(acts, 2);
+        assert!(p.decisions().last().unwrap().stage_end.as_deref().unwrap().contains("the plan's 2 actions"));
     }
 
     #[test]
@@ -237,7 +469,7 @@ mod tests {
         assert!(p.decisions().last().unwrap().stage_end.as_deref().unwrap().contains("4 actions"));
         let e = LearnedPlanner::new(
             blob(),
-            vec![ToolKind::RollerLarge],
+            ToolChoice::Sequence(vec![ToolKind::RollerLarge]),
             BTreeMap::new(),
             ActionSource::Cem(CemSettings::default()),
             Box::new(Motion { asked: 0 }),

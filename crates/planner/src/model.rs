@@ -98,6 +98,23 @@ pub trait PolicyModel {
     }
 }
 
+/// The tool classifier: from the dough as it is and a target, how likely each of the 15 tools is the one to use next.
+pub trait ClassifierModel {
+    /// Per (current, target) pair, B pairs together (each cloud 300 particles, world frame, m): the 15 tools'
+    /// probabilities in [`ToolKind::ALL`]'s order.
+    fn probabilities_batch(
+        &self,
+        current: &[Vec<Point3<f32>>],
+        target: &[Vec<Point3<f32>>],
+    ) -> Result<Vec<Vec<f32>>, ModelError>;
+
+    /// One pair's probabilities (see [`ClassifierModel::probabilities_batch`]).
+    fn probabilities(&self, current: &[Point3<f32>], target: &[Point3<f32>]) -> Result<Vec<f32>, ModelError> {
+        let mut out = self.probabilities_batch(&[current.to_vec()], &[target.to_vec()])?;
+        Ok(out.swap_remove(0))
+    }
+}
+
 /// Loads learned models from their model cards.
 pub trait ModelRuntime {
     /// The dynamics model of `tool` in `dir` (`<tool>.json` and the weights it names), checked against its card.
@@ -105,4 +122,7 @@ pub trait ModelRuntime {
 
     /// The policy of `tool` in `dir` (`<tool>.json` and the weights it names), checked against its card.
     fn policy(&self, dir: &Path, tool: ToolKind) -> Result<Box<dyn PolicyModel>, ModelError>;
+
+    /// The tool classifier in `dir` (`tool_classifier.json` and the weights it names), checked against its card.
+    fn classifier(&self, dir: &Path) -> Result<Box<dyn ClassifierModel>, ModelError>;
 }

@@ -139,8 +139,8 @@ class Dynamics:
         return out[0] if single else out
 
 
-def read_card(path: str | os.PathLike) -> dict:
-    """A model card, checked for the fields every card has."""
+def read_card(path: str | os.PathLike, card_format: str = CARD_FORMAT) -> dict:
+    """A model card, checked for the fields every card has and for its format (a dynamics model's by default)."""
     path = Path(path)
     try:
         card = json.loads(path.read_text())
@@ -151,9 +151,33 @@ def read_card(path: str | os.PathLike) -> dict:
     missing = [k for k in ("format", "tool", "weights", "sha256", "config") if k not in card]
     if not isinstance(card, dict) or missing:
         raise ModelError(f"{path}: not a model card (missing {missing})")
-    if card["format"] != CARD_FORMAT:
-        raise ModelError(f"{path}: format {card['format']!r}, expected {CARD_FORMAT!r}")
+    if card["format"] != card_format:
+        raise ModelError(f"{path}: format {card['format']!r}, expected {card_format!r}")
     return card
+
+
+def load_scripted(card_path: Path, card_format: str, shape: list[int]):
+    """The TorchScript network a card of ``card_format`` names, checked: the weights' SHA-256 against the card's
+    and the network's ``shape()`` against ``shape``. Returns (card, module)."""
+    import torch
+
+    keep_tensor_memory()
+    card = read_card(card_path, card_format)
+    weights = card_path.parent / card["weights"]
+    if not weights.is_file():
+        raise ModelError(f"{weights}: no weights file (the card {card_path.name} names it)")
+    if sha256(weights) != card["sha256"]:
+        raise ModelError(f"{weights}: does not match its card (SHA-256 differs): retrain or re-export the pair")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)  # see export()
+            module = torch.jit.load(str(weights), map_location="cpu")
+        got = list(module.shape())
+    except Exception as e:  # torch raises RuntimeError and others for corrupt files
+        raise ModelError(f"{weights}: not a RoboCook network of {card_format}: {e}") from None
+    if got != shape:
+        raise ModelError(f"{weights}: the network's shape {got} does not match its card's {shape}")
+    return card, module.eval()
 
 
 def load_dynamics(tool: str, directory: str | os.PathLike | None = None) -> Dynamics:

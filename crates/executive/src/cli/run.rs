@@ -54,8 +54,27 @@ struct LetterArgs {
     /// The policies (`--planner learned`).
     #[arg(long, default_value = "models/policy")]
     policies: PathBuf,
+    /// How `--planner cem|learned` chooses its tools: `recorded` (the letter's `tools.txt`, in order) or
+    /// `classifier` (the tool classifier's candidates at each decision, every tool with a learned model there).
+    #[arg(long, value_enum, default_value = "recorded")]
+    tools: ToolSource,
+    /// The tool classifier (`--tools classifier`).
+    #[arg(long, default_value = "models/classifier")]
+    classifier: PathBuf,
+    /// The plan's action budget with `--tools classifier`.
+    #[arg(long, default_value_t = 12)]
+    max_actions: usize,
     #[command(flatten)]
     drive: DriveArgs,
+}
+
+/// How a learned planner chooses its tools.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum ToolSource {
+    /// The letter's recorded tools, in order.
+    Recorded,
+    /// The tool classifier.
+    Classifier,
 }
 
 /// What chooses a letter's actions.
@@ -180,15 +199,33 @@ fn learned_planner(
     letter: &letter::Letter,
     runtime: Option<&dyn robocook_planner::model::ModelRuntime>,
 ) -> Result<robocook_planner::learned::LearnedPlanner> {
-    use robocook_planner::learned::{ActionSource, LearnedPlanner};
-    let tools = letter::tools(letter)?;
+    use robocook_planner::learned::{ActionSource, LearnedPlanner, ToolChoice};
     let target = letter.target()?;
     let runtime = super::args::model_runtime(runtime, "run letter --planner cem|learned")?;
+    let (tools, choice) = match a.tools {
+        ToolSource::Recorded => {
+            let tools = letter::tools(letter)?;
+            (tools.clone(), ToolChoice::Sequence(tools))
+        }
+        ToolSource::Classifier => {
+            if a.max_actions == 0 {
+                bail!("--max-actions: at least one");
+            }
+            // every tool with a dynamics model in --models (and, for the policies, a policy in --policies)
+            let tools: Vec<_> = robocook_core::ToolKind::ALL
+                .into_iter()
+                .filter(|t| a.models.join(format!("{}.json", t.name())).is_file())
+                .collect();
+            let model = runtime.classifier(&a.classifier)?;
+            (tools, ToolChoice::Classifier { model, max_actions: a.max_actions })
+        }
+    };
     let mut dynamics = std::collections::BTreeMap::new();
     let mut policies = std::collections::BTreeMap::new();
     for &t in &tools {
         dynamics.insert(t, runtime.dynamics(&a.models, t)?);
-        if a.planner == LetterPlanner::Learned {
+        let has_policy = a.policies.join(format!("{}.json", t.name())).is_file();
+        if a.planner == LetterPlanner::Learned && (a.tools == ToolSource::Recorded || has_policy) {
             policies.insert(t, runtime.policy(&a.policies, t)?);
         }
     }
@@ -197,7 +234,7 @@ fn learned_planner(
         _ => ActionSource::Cem(robocook_planner::cem::CemSettings { seed: a.drive.sim.seed, ..Default::default() }),
     };
     let motion = Box::new(crate::motion::KinematicMotion::new(a.drive.sim.cell_config()?));
-    Ok(LearnedPlanner::new(target, tools, dynamics, source, motion)?)
+    Ok(LearnedPlanner::new(target, choice, dynamics, source, motion)?)
 }
 
 fn run_letter(a: LetterArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntime>) -> Result<()> {
@@ -242,7 +279,19 @@ fn run_letter(a: LetterArgs, runtime: Option<&dyn robocook_planner::model::Model
             eprintln!("perturbed the dough after action {n}: {} (at rest after {substeps} MPM substeps)", kind.name());
         }
         for x in &decisions {
+            if !x.candidates.is_empty() {
+                let weighed: Vec<String> = x
+                    .candidates
+                    .iter()
+                    .map(|c| match c.predicted_cost_m {
+                        Some(v) => format!("{} p {:.2} -> {v:.4} m", c.tool, c.probability),
+                        None => format!("{} p {:.2} (no learned model)", c.tool, c.probability),
+                    })
+                    .collect();
+                eprintln!("  classifier: {}", weighed.join("; "));
+            }
             match &x.stage_end {
+                Some(why) if x.tool.is_empty() => eprintln!("  plan ends ({why}; {:.2} s)", x.seconds),
                 Some(why) => eprintln!("  {}: stage ends ({why}; {:.2} s)", x.tool, x.seconds),
                 None => eprintln!(
                     "  {} {:?}: predicted {:.4} -> {:.4} m (Chamfer + EMD), {:.2} s",
