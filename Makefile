@@ -1,5 +1,5 @@
 # Mirrors CI locally. `make ci` is what .ci/run does; `make lint` adds fmt and clippy.
-.PHONY: ci test run lint bench docs train-dynamics train-policies
+.PHONY: ci test run lint bench docs train-dynamics train-policies train-classifier
 ci test:
 	bash scripts/test.sh
 run:
@@ -10,6 +10,8 @@ lint:
 	cargo clippy -p robocook-pybridge -- -D warnings
 train-dynamics:
 	bash scripts/train_dynamics.sh
+train-classifier:
+	bash scripts/train_classifier.sh
 train-policies:
 	bash scripts/train_policies.sh
 docs:

@@ -101,7 +101,7 @@ def test_a_small_training_tells_two_tools_apart_and_exports_weights_a_card_and_a
     card = json.loads(card_path.read_text())
     assert card["format"] == "robocook-classifier/1" and card["config"]["classes"] == TOOLS
     held = card["metrics"]["held_out"]
-    # test: sequences 9 and 19 and 29 and 39 of each tool (12 pairs each) and the last run's 3 pairs
+    # test: sequences 9 and 19 and 29 and 39 of each tool (12 pairs each) and run_001's 3 pairs (odd runs test)
     assert held["pairs"] == 2 * 12 + 3
     assert card["metrics"]["held_out_by_source"]["synthetic"]["accuracy"] >= 0.9, held
     assert card["data"]["train_pairs_per_tool"]["cutter_planar"] == 2

@@ -205,11 +205,20 @@ fn run_letter_r_replays_the_real_actions_and_brings_the_dough_nearer_its_target(
         mcap.to_str().unwrap(),
         "--png",
         dir.path().join("stages").to_str().unwrap(),
+        "--out",
+        dir.path().join("final.npy").to_str().unwrap(),
         "--json",
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["end"], "done");
+    // --out: the final perceived dough, the one the report scores
+    let last = robocook_core::io::read_npy_points(&dir.path().join("final.npy")).unwrap();
+    assert_eq!(last.len(), 300);
+    let target = robocook_core::io::read_npy_points(&real("letters/R/target/target_300.npy")).unwrap();
+    let cd = robocook_graph::metrics::chamfer(&last, &target).unwrap();
+    assert!((cd - v["final_to_target"]["chamfer_m"].as_f64().unwrap()).abs() < 1e-6);
+    assert!(v["final_to_target"]["normal_chamfer"].as_f64().unwrap() > 0.0);
     // a picture of the dough before and after each of the two actions
     for k in 0..3 {
         let png = image::open(dir.path().join(format!("stages/stage_{k:02}.png"))).expect("a stage picture");
@@ -246,6 +255,29 @@ fn run_letter_r_replays_the_real_actions_and_brings_the_dough_nearer_its_target(
         assert!(!out.status.success());
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains("error:") && !err.contains("panicked"), "{err}");
+    }
+}
+
+#[test]
+fn run_shape_refuses_a_bad_target_or_initial_dough_with_a_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let short = dir.path().join("short.npy");
+    robocook_core::io::write_npy_points(&short, &vec![nalgebra::Point3::new(0.4, -0.1, 0.01); 200]).unwrap();
+    let mut nan = vec![nalgebra::Point3::new(0.4, -0.1, 0.01); 300];
+    nan[17].y = f32::NAN;
+    let bad = dir.path().join("nan.npy");
+    robocook_core::io::write_npy_points(&bad, &nan).unwrap();
+    let target = real("letters/R/target/target_300.npy");
+    for (args, want) in [
+        (vec!["--target", short.to_str().unwrap()], "200 points, a target has 300"),
+        (vec!["--target", bad.to_str().unwrap()], "point 17 is not finite"),
+        (vec!["--target", "/nonexistent/t.npy"], "/nonexistent/t.npy"),
+        (vec!["--initial", "/nonexistent/d.npy", "--target", target.to_str().unwrap()], "no such file"),
+    ] {
+        let out = robocook(&[&["run", "shape"][..], &args].concat());
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(want) && !err.contains("panicked"), "{err}");
     }
 }
 

@@ -13,8 +13,8 @@ the action that follows the earlier one.
   that an epoch stays short.
 - ``--subgoals``: folders of ``robocook subgoals`` runs (``run_KKK/NNN_tool/surface_300.npy``, 000 the start): every
   (i, j) pair of a run's states, labelled with stage i + 1's tool; these bring the precoded tools (cutter, pusher,
-  spatulas, hook) and the dumpling's learned stages. The last run of each folder is test (when there are two or
-  more), the others train.
+  spatulas, hook) and the dumpling's learned stages. Runs of odd number (``run_001``, ``run_003``...) are test,
+  the others train, so that a run recorded after the training began joins the test split alone.
 - The real dumpling's stages (``assets/robocook-real/dumpling``) are never trained on: the card reports the
   classifier on their pairs as a check on real clouds.
 
@@ -23,7 +23,8 @@ Training: cross-entropy; each epoch draws as many pairs as the training split ho
 together about z through the current dough's centre (any angle: which tool to use does not depend on the scene's
 heading), shifts them up to 5 mm and replaces a tenth of each cloud's points by copies of others. Adam, lr 1e-3
 (the reference's 1e-4 is for its GPU's hours; on two cores in half an hour 1e-3 is what converges), weight decay
-1e-4, batch 32. The checkpoint (each epoch) resumes an interrupted run with the same settings.
+1e-4, batch 32. The checkpoint (each epoch) resumes an interrupted run with the same settings; run again after
+its training ended, it evaluates and exports again (on test pairs recorded since, say).
 """
 from __future__ import annotations
 
@@ -189,8 +190,9 @@ def load_pairs(synth: str | None, subgoals: list[str], per_tool: int) -> dict:
                       if os.path.isdir(p))
         if not runs:
             raise TrainingError(f"{folder}: no robocook subgoals runs (run_*)")
-        for k, run in enumerate(runs):
-            split = "test" if len(runs) >= 2 and k == len(runs) - 1 else "train"
+        for run in runs:
+            number = run.name.split("_", 1)[1]
+            split = "test" if number.isdigit() and int(number) % 2 == 1 else "train"
             _extend(out[split], subgoal_pairs(run))
     return {s: _finish(out[s]) for s in SPLITS}
 
@@ -256,7 +258,7 @@ def confusion_svg(confusion: list[list[int]], classes: list[str], title: str) ->
     share of its row (the colour scale beside it) and labelled with its count."""
     m = np.asarray(confusion, float)
     k = len(classes)
-    cell, left, top = 34, 130, 150
+    cell, left, top = 34, 130, 160
     width, height = left + k * cell + 120, top + k * cell + 40
     rows = m.sum(axis=1, keepdims=True)
     share = np.divide(m, rows, out=np.zeros_like(m), where=rows > 0)
@@ -268,12 +270,12 @@ def confusion_svg(confusion: list[list[int]], classes: list[str], title: str) ->
     out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-family="sans-serif" '
            f'font-size="11"><rect width="100%" height="100%" fill="white"/>',
            f'<text x="{left}" y="18" font-size="14">{title}</text>',
-           f'<text x="{left + k * cell / 2}" y="{top - 118}" text-anchor="middle">predicted tool</text>',
+           f'<text x="{left + k * cell / 2}" y="{top - 128}" text-anchor="middle">predicted tool</text>',
            f'<text transform="translate(14,{top + k * cell / 2}) rotate(-90)" text-anchor="middle">true tool</text>']
     for i, name in enumerate(classes):
         out.append(f'<text x="{left - 6}" y="{top + i * cell + cell * 0.65}" text-anchor="end">{name}</text>')
-        x = left + i * cell + cell * 0.6
-        out.append(f'<text transform="translate({x},{top - 6}) rotate(-60)">{name}</text>')
+        x = left + i * cell + cell * 0.65
+        out.append(f'<text transform="translate({x},{top - 6}) rotate(-90)">{name}</text>')
         for j in range(k):
             v = share[i, j]
             out.append(f'<rect x="{left + j * cell}" y="{top + i * cell}" width="{cell}" height="{cell}" '

@@ -23,6 +23,10 @@ enum Task {
     /// their tools simulated) from the real initial dough, and report the final Chamfer distance and EMD to the
     /// letter's target.
     Letter(LetterArgs),
+    /// Shape the dough towards any target cloud from any initial dough (a dense cloud or the real block), planned
+    /// by the learned planner: the tool classifier picks each stage's tool, the policies (or CEM) its actions;
+    /// the final Chamfer distance, EMD and CD of normals to the target are reported.
+    Shape(ShapeArgs),
     /// Make a dumpling: the paper's nine tool stages (knife, planar gripper, square press, large roller, circle
     /// cutter, pusher, small spatula, large spatula, hook) with the precoded planners, from the real initial block,
     /// the mold and a ball of filling beside it; then the success check (the skin thin enough, the filling covered).
@@ -44,28 +48,64 @@ struct LetterArgs {
     #[command(flatten)]
     scene: LetterScene,
     /// What chooses the actions: `replay` (the real robot's recorded ones), `cem` (CEM through each tool's GNN, the
-    /// reference's CEM+GNN) or `learned` (each tool's policy, its result predicted by the GNN); the last two take the
-    /// letter's tools in its recorded order (`tools.txt`) and stop a tool as the reference does.
+    /// reference's CEM+GNN) or `learned` (each tool's policy, its result predicted by the GNN); the last two stop a
+    /// tool as the reference does.
     #[arg(long, value_enum, default_value = "replay")]
     planner: LetterPlanner,
+    /// How `--planner cem|learned` chooses its tools: `recorded` (the letter's `tools.txt`, in order) or
+    /// `classifier` (the tool classifier's candidates at each decision, every tool with a learned model there).
+    #[arg(long, value_enum, default_value = "recorded")]
+    tools: ToolSource,
+    #[command(flatten)]
+    models: PlanModels,
+    #[command(flatten)]
+    drive: DriveArgs,
+}
+
+/// `robocook run shape`.
+#[derive(Args, Debug)]
+struct ShapeArgs {
+    /// The initial dough: a dense cloud (N, 3) float32, m, world frame, on the table at the cell's dough place (as a
+    /// letter's `initial/dense.npy`), or `block` for the real initial block.
+    #[arg(long, default_value = "block")]
+    initial: String,
+    /// The target: (300, 3) float32, m, world frame (as a letter's `target/target_300.npy`).
+    #[arg(long)]
+    target: PathBuf,
+    /// What chooses the actions: `learned` (each tool's policy) or `cem` (CEM through each tool's GNN); the tools
+    /// come from the tool classifier.
+    #[arg(long, value_enum, default_value = "learned")]
+    planner: ShapePlanner,
+    #[command(flatten)]
+    models: PlanModels,
+    #[command(flatten)]
+    drive: DriveArgs,
+}
+
+/// What chooses a shape's actions.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum ShapePlanner {
+    /// CEM through each tool's GNN.
+    Cem,
+    /// Each tool's policy.
+    Learned,
+}
+
+/// The learned models a planner through the GNNs loads.
+#[derive(Args, Debug)]
+struct PlanModels {
     /// The dynamics models (`--planner cem|learned`).
     #[arg(long, default_value = "models/dynamics")]
     models: PathBuf,
     /// The policies (`--planner learned`).
     #[arg(long, default_value = "models/policy")]
     policies: PathBuf,
-    /// How `--planner cem|learned` chooses its tools: `recorded` (the letter's `tools.txt`, in order) or
-    /// `classifier` (the tool classifier's candidates at each decision, every tool with a learned model there).
-    #[arg(long, value_enum, default_value = "recorded")]
-    tools: ToolSource,
-    /// The tool classifier (`--tools classifier`).
+    /// The tool classifier (`--tools classifier`; `run shape`).
     #[arg(long, default_value = "models/classifier")]
     classifier: PathBuf,
-    /// The plan's action budget with `--tools classifier`.
+    /// The plan's action budget when the classifier chooses the tools.
     #[arg(long, default_value_t = 12)]
     max_actions: usize,
-    #[command(flatten)]
-    drive: DriveArgs,
 }
 
 /// How a learned planner chooses its tools.
@@ -113,6 +153,9 @@ struct DriveArgs {
     /// it; the dumpling's precoded planners plan from what they then see.
     #[arg(long, value_name = "N:KIND", value_parser = parse_perturbation)]
     perturb: Vec<(usize, robocook_sim::cell::Perturbation)>,
+    /// Write the final perceived dough here: (300, 3) float32, m, world frame.
+    #[arg(long, value_name = "FINAL.npy")]
+    out: Option<PathBuf>,
     #[command(flatten)]
     report: Report,
 }
@@ -180,6 +223,7 @@ fn parse_perturbation(s: &str) -> Result<(usize, robocook_sim::cell::Perturbatio
 pub fn run(a: RunArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntime>) -> Result<()> {
     match a.task {
         Task::Letter(l) => run_letter(l, runtime),
+        Task::Shape(sh) => run_shape(sh, runtime),
         Task::Dumpling(d) => run_dumpling(d),
     }
 }
@@ -193,67 +237,109 @@ struct DumplingArgs {
     drive: DriveArgs,
 }
 
-/// The learned planner of `letter` as `a` asks for it, its models loaded by the runtime.
+/// The learned planner towards `letter`'s target: its actions from the policies (`policies`) or CEM, its tools
+/// the recorded ones or the classifier's, its models loaded by the runtime.
 fn learned_planner(
-    a: &LetterArgs,
+    m: &PlanModels,
+    policies_act: bool,
+    tools: ToolSource,
     letter: &letter::Letter,
+    sim: &SimScene,
     runtime: Option<&dyn robocook_planner::model::ModelRuntime>,
 ) -> Result<robocook_planner::learned::LearnedPlanner> {
     use robocook_planner::learned::{ActionSource, LearnedPlanner, ToolChoice};
     let target = letter.target()?;
-    let runtime = super::args::model_runtime(runtime, "run letter --planner cem|learned")?;
-    let (tools, choice) = match a.tools {
+    let runtime = super::args::model_runtime(runtime, "run letter|shape --planner cem|learned")?;
+    let (tools_used, choice) = match tools {
         ToolSource::Recorded => {
             let tools = letter::tools(letter)?;
             (tools.clone(), ToolChoice::Sequence(tools))
         }
         ToolSource::Classifier => {
-            if a.max_actions == 0 {
+            if m.max_actions == 0 {
                 bail!("--max-actions: at least one");
             }
             // every tool with a dynamics model in --models (and, for the policies, a policy in --policies)
             let tools: Vec<_> = robocook_core::ToolKind::ALL
                 .into_iter()
-                .filter(|t| a.models.join(format!("{}.json", t.name())).is_file())
+                .filter(|t| m.models.join(format!("{}.json", t.name())).is_file())
                 .collect();
-            let model = runtime.classifier(&a.classifier)?;
-            (tools, ToolChoice::Classifier { model, max_actions: a.max_actions })
+            let model = runtime.classifier(&m.classifier)?;
+            (tools, ToolChoice::Classifier { model, max_actions: m.max_actions })
         }
     };
     let mut dynamics = std::collections::BTreeMap::new();
     let mut policies = std::collections::BTreeMap::new();
-    for &t in &tools {
-        dynamics.insert(t, runtime.dynamics(&a.models, t)?);
-        let has_policy = a.policies.join(format!("{}.json", t.name())).is_file();
-        if a.planner == LetterPlanner::Learned && (a.tools == ToolSource::Recorded || has_policy) {
-            policies.insert(t, runtime.policy(&a.policies, t)?);
+    for &t in &tools_used {
+        dynamics.insert(t, runtime.dynamics(&m.models, t)?);
+        let has_policy = m.policies.join(format!("{}.json", t.name())).is_file();
+        if policies_act && (tools == ToolSource::Recorded || has_policy) {
+            policies.insert(t, runtime.policy(&m.policies, t)?);
         }
     }
-    let source = match a.planner {
-        LetterPlanner::Learned => ActionSource::Policies(policies),
-        _ => ActionSource::Cem(robocook_planner::cem::CemSettings { seed: a.drive.sim.seed, ..Default::default() }),
+    let source = if policies_act {
+        ActionSource::Policies(policies)
+    } else {
+        ActionSource::Cem(robocook_planner::cem::CemSettings { seed: sim.seed, ..Default::default() })
     };
-    let motion = Box::new(crate::motion::KinematicMotion::new(a.drive.sim.cell_config()?));
+    let motion = Box::new(crate::motion::KinematicMotion::new(sim.cell_config()?));
     Ok(LearnedPlanner::new(target, choice, dynamics, source, motion)?)
+}
+
+fn run_shape(a: ShapeArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntime>) -> Result<()> {
+    let initial = (a.initial != "block").then(|| PathBuf::from(&a.initial));
+    if let Some(i) = &initial
+        && !i.is_file()
+    {
+        bail!("--initial {}: no such file (a dense cloud .npy, or `block`)", i.display());
+    }
+    let shape = letter::Letter::shape(initial.as_deref(), &a.target);
+    shape.target().context("robocook run shape --target")?;
+    let planner = match a.planner {
+        ShapePlanner::Cem => LetterPlanner::Cem,
+        ShapePlanner::Learned => LetterPlanner::Learned,
+    };
+    let learned = learned_planner(
+        &a.models,
+        planner == LetterPlanner::Learned,
+        ToolSource::Classifier,
+        &shape,
+        &a.drive.sim,
+        runtime,
+    )?;
+    drive_shaping(&shape, Some(learned), planner, &a.drive)
 }
 
 fn run_letter(a: LetterArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntime>) -> Result<()> {
     let letter = a.scene.letter().context("robocook run letter")?;
-    let mut learned = match a.planner {
+    let learned = match a.planner {
         LetterPlanner::Replay => None,
-        _ => Some(learned_planner(&a, &letter, runtime)?),
+        p => Some(learned_planner(&a.models, p == LetterPlanner::Learned, a.tools, &letter, &a.drive.sim, runtime)?),
     };
-    let d = &a.drive;
+    drive_shaping(&letter, learned, a.planner, &a.drive)
+}
+
+/// Drives a letter or a shape with `learned` (or, when None, the letter's replay) and prints the run.
+fn drive_shaping(
+    letter: &letter::Letter,
+    mut learned: Option<robocook_planner::learned::LearnedPlanner>,
+    planner: LetterPlanner,
+    d: &DriveArgs,
+) -> Result<()> {
     let mut opened = d.open(|| letter.cell(&d.sim, d.report.camera_size))?;
     let mut perturbed = None;
     let cell = opened.as_cell(d, &mut perturbed);
     let run = match &mut learned {
-        None => letter::run(&letter, cell, d.outputs())?,
+        None => letter::run(letter, cell, d.outputs())?,
         Some(p) => {
             let recorded = letter.replay().map(|r| r.remaining().count()).unwrap_or(0);
-            letter::run_with(&letter, cell, p, recorded, d.outputs())?
+            letter::run_with(letter, cell, p, recorded, d.outputs())?
         }
     };
+    if let Some(out) = &d.out {
+        robocook_core::io::write_npy_points(out, &run.driven.report.last_particles)
+            .with_context(|| format!("writing --out {}", out.display()))?;
+    }
     let decisions = learned.as_ref().map(|p| p.decisions().to_vec()).unwrap_or_default();
     let planning_s: f64 = decisions.iter().map(|x| x.seconds).sum();
     let (report, wall) = (&run.driven.report, run.driven.wall_s);
@@ -269,7 +355,7 @@ fn run_letter(a: LetterArgs, runtime: Option<&dyn robocook_planner::model::Model
                 "perturbations": applied.iter().map(|(n, k, _)| serde_json::json!({"after_action": n, "kind": k.name()})).collect::<Vec<_>>(),
                 "initial_to_target": run.initial,
                 "final_to_target": run.last,
-                "planner": format!("{:?}", a.planner).to_lowercase(),
+                "planner": format!("{planner:?}").to_lowercase(),
                 "decisions": decisions, "planning_s": planning_s,
                 "transitions": run.driven.transitions,
             })
@@ -299,17 +385,24 @@ fn run_letter(a: LetterArgs, runtime: Option<&dyn robocook_planner::model::Model
                 ),
             }
         }
-        let what = match a.planner {
+        let what = match planner {
             LetterPlanner::Replay => {
                 format!("{} of {} recorded actions replayed", report.actions, run.recorded_actions)
             }
             p => format!("{} actions planned by {p:?} in {planning_s:.1} s", report.actions).to_lowercase(),
         };
         println!(
-            "letter {}: {what} in the {} cell in {wall:.1} s wall; every tool back on the rack. To the target: \
-             Chamfer {cd0:.4} -> {cd:.4} m, EMD {emd0:.4} -> {emd1:.4} m (the perceived dough before and after)",
-            letter.name,
+            "{}: {what} in the {} cell in {wall:.1} s wall; every tool back on the rack. To the target: \
+             Chamfer {cd0:.4} -> {cd:.4} m, EMD {emd0:.4} -> {emd1:.4} m, CD of normals {:.3} -> {:.3} (the perceived \
+             dough before and after)",
+            if letter.initial.is_some() && letter.name != "shape" {
+                format!("letter {}", letter.name)
+            } else {
+                "shape".into()
+            },
             d.cell_name(),
+            run.initial.normal_chamfer,
+            run.last.normal_chamfer,
         );
     }
     Ok(())
@@ -323,6 +416,10 @@ fn run_dumpling(a: DumplingArgs) -> Result<()> {
     let cell = opened.as_cell(d, &mut perturbed);
     let json = d.report.json;
     let run = dumpling::run(&config, cell, d.outputs())?;
+    if let Some(out) = &d.out {
+        robocook_core::io::write_npy_points(out, &run.driven.report.last_particles)
+            .with_context(|| format!("writing --out {}", out.display()))?;
+    }
     let (driven, success) = (&run.driven, &run.success);
     let report = &driven.report;
     let on_rack = cell.robot().tool.is_none();

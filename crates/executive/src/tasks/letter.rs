@@ -1,13 +1,14 @@
 //! `robocook run letter X`: a letter from the real initial dough, the real robot's recorded actions replayed in the
 //! cell (`letters/X/stages/NNN_tool/actions.npy`), the final shape scored against the letter's target
-//! (`letters/X/target/target_300.npy`).
+//! (`letters/X/target/target_300.npy`). `robocook run shape` is the same task towards any target from any initial
+//! dough ([`Letter::shape`]), planned by the learned planner.
 use super::SimScene;
 use crate::drive::{Driven, Outputs, drive};
 use crate::state::State;
 use anyhow::{Context, Result, bail};
 use nalgebra::Point3;
 use robocook_cell::Cell;
-use robocook_graph::metrics::{chamfer, emd};
+use robocook_graph::metrics::{chamfer, emd, normal_chamfer};
 use robocook_perception::PerceptionParams;
 use robocook_planner::Replay;
 use robocook_sim::Material;
@@ -17,14 +18,23 @@ use std::path::{Path, PathBuf};
 /// The letters of the real data.
 pub const LETTERS: [&str; 5] = ["R", "O", "B", "C", "K"];
 
-/// A letter of the real data: which, and its folder (`letters/X`).
+/// A shaping task: a letter of the real data (its folder `letters/X`, its initial dough and target there), or any
+/// target from any initial dough ([`Letter::shape`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Letter {
-    /// The letter, upper case.
+    /// The letter, upper case (`shape` for [`Letter::shape`]'s).
     pub name: String,
-    /// Its folder of the real data.
+    /// Its folder of the real data (the recorded actions and tools; the target's folder for a shape).
     pub dir: PathBuf,
+    /// The initial dough, a dense cloud (N, 3) the cell fills as it fills a perceived one; None: the real initial
+    /// block.
+    pub initial: Option<PathBuf>,
+    /// The target, (300, 3) float32.
+    pub target_file: PathBuf,
 }
+
+/// The particles of a target cloud.
+pub const TARGET_POINTS: usize = 300;
 
 impl Letter {
     /// `letter` (any case) in the real data at `data` (default: `robocook_core::data::real_data_dir`).
@@ -34,13 +44,38 @@ impl Letter {
             bail!("the letters are R, O, B, C and K, got '{letter}'");
         }
         let data = data.map(Path::to_path_buf).unwrap_or_else(robocook_core::data::real_data_dir);
-        Ok(Self { dir: data.join("letters").join(&name), name })
+        let dir = data.join("letters").join(&name);
+        Ok(Self {
+            initial: Some(dir.join("initial/dense.npy")),
+            target_file: dir.join("target/target_300.npy"),
+            dir,
+            name,
+        })
     }
 
-    /// The target shape, 300 particles.
+    /// Any shape: towards `target` ((300, 3) float32) from `initial` (a dense cloud, or None: the real initial
+    /// block). It has no recorded actions or tools.
+    pub fn shape(initial: Option<&Path>, target: &Path) -> Self {
+        Self {
+            name: "shape".into(),
+            dir: target.parent().map(Path::to_path_buf).unwrap_or_default(),
+            initial: initial.map(Path::to_path_buf),
+            target_file: target.to_path_buf(),
+        }
+    }
+
+    /// The target shape, 300 particles; refused: another count, a non-finite point.
     pub fn target(&self) -> Result<Vec<Point3<f32>>> {
-        let file = self.dir.join("target/target_300.npy");
-        robocook_core::io::read_npy_points(&file).with_context(|| format!("reading the target {}", file.display()))
+        let file = &self.target_file;
+        let points = robocook_core::io::read_npy_points(file)
+            .with_context(|| format!("reading the target {}", file.display()))?;
+        if points.len() != TARGET_POINTS {
+            bail!("the target {}: {} points, a target has {TARGET_POINTS} (300, 3)", file.display(), points.len());
+        }
+        if let Some(i) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
+            bail!("the target {}: point {i} is not finite", file.display());
+        }
+        Ok(points)
     }
 
     /// The planner that replays the letter's recorded actions.
@@ -53,12 +88,19 @@ impl Letter {
     /// (the recorded actions replay as recorded).
     pub fn cell(&self, sim: &SimScene, camera_size: (u32, u32)) -> Result<robocook_sim::cell::SimCell> {
         robocook_sim::cell::check_dx(sim.dx())?;
-        let initial = self.dir.join("initial/dense.npy");
-        let cloud = robocook_core::io::read_npy_points(&initial)
-            .with_context(|| format!("reading the initial dough {} (set --data)", initial.display()))?;
         let material = Material::named_or_file(&sim.material)?;
-        let cloud: Vec<_> = cloud.iter().map(|p| p.coords).collect();
-        let dough = robocook_sim::scene::dough_from_cloud(material, sim.dx(), sim.seed, &cloud)?;
+        let dough = match &self.initial {
+            None => robocook_sim::scene::dough_block(material, sim.dx(), sim.seed)?,
+            Some(initial) => {
+                let cloud = robocook_core::io::read_npy_points(initial)
+                    .with_context(|| format!("reading the initial dough {} (set --data)", initial.display()))?;
+                if let Some(i) = cloud.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
+                    bail!("the initial dough {}: point {i} is not finite", initial.display());
+                }
+                let cloud: Vec<_> = cloud.iter().map(|p| p.coords).collect();
+                robocook_sim::scene::dough_from_cloud(material, sim.dx(), sim.seed, &cloud)?
+            }
+        };
         let mut cell =
             robocook_sim::cell::SimCell::with_dough(dough, sim.seed, camera_size)?.with_config(sim.cell_config()?)?;
         // the real robot's recorded actions: what the robot can do, not the planner's narrower bounds
@@ -74,13 +116,16 @@ pub fn perception() -> PerceptionParams {
     PerceptionParams::reference()
 }
 
-/// Chamfer distance and exact EMD (mean matched distance) to the target, m.
+/// Chamfer distance, exact EMD (mean matched distance), m, and the Chamfer distance of normals to the target (the
+/// paper's three measures).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Score {
     /// Chamfer distance, m.
     pub chamfer_m: f64,
     /// Exact EMD, m.
     pub emd_m: f64,
+    /// Chamfer distance of the outward normals (`robocook_graph::metrics::normal_chamfer`).
+    pub normal_chamfer: f64,
 }
 
 /// A letter's run.
@@ -135,7 +180,11 @@ pub fn run_with(
         );
     }
     let score = |p: &[Point3<f32>]| -> Result<Score> {
-        Ok(Score { chamfer_m: chamfer(p, &target)?, emd_m: emd(p, &target)?.mean_distance_m })
+        Ok(Score {
+            chamfer_m: chamfer(p, &target)?,
+            emd_m: emd(p, &target)?.mean_distance_m,
+            normal_chamfer: normal_chamfer(p, &target)?,
+        })
     };
     let (initial, last) = (score(&report.first_particles)?, score(&report.last_particles)?);
     Ok(LetterRun { driven, recorded_actions, initial, last })

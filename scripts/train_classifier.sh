@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Reproduces the shipped tool classifier: synthetic sequences of each learned tool (robocook synth, the policies'
+# settings, so that this data and theirs are one), RUNS scripted dumpling runs for the precoded tools
+# (robocook subgoals dumpling), then the training; the card and the confusion matrix's picture land in
+# models/classifier/. Every step resumes where an interrupted run stopped (complete shards, finished runs are kept
+# only as a whole: a subgoals folder is redone if its subgoals.json is missing; the training checkpoint).
+#   bash scripts/train_classifier.sh
+# Environment: WORK (default data/), SEQUENCES (640 per tool; more if the policies' synthesis made more), RUNS (2),
+# MINUTES (30, the training budget).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source scripts/env.sh
+export WORK="${WORK:-data}"
+cargo build --release -q -p robocook-executive -p robocook-models
+(cd py && maturin develop --release -q)
+for tool in gripper_asym gripper_sym_rod gripper_sym_plane press_square press_circle punch_square punch_circle \
+            roller_large roller_small; do
+  echo "== $tool: synth =="
+  have=$(python -c "import json,sys; print(json.load(open(sys.argv[1])).get('sequences', 0))" \
+    "$WORK/synth/$tool/synth.json" 2>/dev/null || echo 0)
+  ./target/release/robocook synth --tool "$tool" --out "$WORK/synth/$tool" \
+    --sequences "$(( have > ${SEQUENCES:-640} ? have : ${SEQUENCES:-640} ))" --shard 128 --prefix-max 1
+done
+if [ ! -f "$WORK/subgoals/dumpling/subgoals.json" ]; then
+  echo "== subgoals: ${RUNS:-2} scripted dumpling runs =="
+  ./target/release/robocook subgoals dumpling --runs "${RUNS:-2}" --out "$WORK/subgoals/dumpling"
+fi
+echo "== train =="
+python -m robocook.train.classifier --synth "$WORK/synth" --subgoals "$WORK/subgoals" --out models/classifier \
+  --checkpoint "$WORK/checkpoints/tool_classifier.ckpt" --minutes "${MINUTES:-30}"
