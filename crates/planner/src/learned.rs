@@ -58,8 +58,13 @@ pub struct Candidate {
 
 /// Where a tool's actions come from.
 pub enum ActionSource {
-    /// The tools' policies, by tool.
-    Policies(BTreeMap<ToolKind, Box<dyn PolicyModel>>),
+    /// The tools' policies, by tool; a tool without one is planned by CEM with `fallback` if given, else not at all.
+    Policies {
+        /// The policies.
+        policies: BTreeMap<ToolKind, Box<dyn PolicyModel>>,
+        /// CEM's settings for the tools without a policy.
+        fallback: Option<CemSettings>,
+    },
     /// CEM through each tool's GNN.
     Cem(CemSettings),
 }
@@ -83,6 +88,8 @@ pub struct Decision {
     pub candidates: Vec<Candidate>,
     /// Chamfer + EMD to the target of the dough as perceived after the action, m (known at the next decision).
     pub observed_cost_m: Option<f64>,
+    /// What planned the action: `policy` or `cem` (empty when the stage ended instead).
+    pub planned_by: String,
 }
 
 /// The planner (see the module's docstring).
@@ -92,7 +99,7 @@ pub struct LearnedPlanner {
     /// The stage's tool (with the classifier; the sequence's is `stage`'s).
     tool: Option<ToolKind>,
     /// The proposal the classifier's decision made for the chosen tool, acted on first.
-    chosen: Option<(Vec<f32>, f64)>,
+    chosen: Option<(Vec<f32>, f64, &'static str)>,
     acted: usize,
     dynamics: BTreeMap<ToolKind, Box<dyn DynamicsModel>>,
     source: ActionSource,
@@ -128,9 +135,7 @@ impl LearnedPlanner {
             if !dynamics.contains_key(t) {
                 return Err(ModelError::Input(format!("no dynamics model of {}", t.name())));
             }
-            if let ActionSource::Policies(p) = &source
-                && !p.contains_key(t)
-            {
+            if !source.has(*t) {
                 return Err(ModelError::Input(format!("no policy of {}", t.name())));
             }
         }
@@ -167,6 +172,7 @@ impl LearnedPlanner {
             stage_end: Some(why),
             candidates: Vec::new(),
             observed_cost_m: None,
+            planned_by: String::new(),
         });
         self.stage += 1;
         self.in_stage = 0;
@@ -196,6 +202,7 @@ impl LearnedPlanner {
                 stage_end: Some(why),
                 candidates,
                 observed_cost_m: None,
+                planned_by: String::new(),
             });
         };
         if self.acted >= max_actions {
@@ -210,7 +217,7 @@ impl LearnedPlanner {
         let mut order: Vec<usize> = (0..p.len().min(ToolKind::ALL.len())).collect();
         order.sort_by(|&a, &b| p[b].total_cmp(&p[a]));
         let mut candidates = Vec::new();
-        let mut best: Option<(ToolKind, Vec<f32>, f64)> = None;
+        let mut best: Option<(ToolKind, Vec<f32>, f64, &'static str)> = None;
         for (rank, &i) in order.iter().enumerate() {
             if rank >= TOP_K && p[i] < MIN_PROBABILITY {
                 break;
@@ -220,24 +227,24 @@ impl LearnedPlanner {
             if !(self.dynamics.contains_key(&tool) && self.source.has(tool)) {
                 c.note = Some("no learned model of it here".into());
             } else {
-                let (params, predicted) = self
+                let (params, predicted, by) = self
                     .propose(tool, particles)
                     .map_err(|e| PlanError::Plan { tool: tool.name(), reason: e.to_string() })?;
                 c.predicted_cost_m = Some(predicted);
                 if best.as_ref().is_none_or(|b| predicted < b.2) {
-                    best = Some((tool, params, predicted));
+                    best = Some((tool, params, predicted, by));
                 }
             }
             candidates.push(c);
         }
         match best {
-            Some((tool, params, predicted)) if predicted < current => {
+            Some((tool, params, predicted, by)) if predicted < current => {
                 self.tool = Some(tool);
                 self.in_stage = 0;
-                self.chosen = Some((params, predicted));
+                self.chosen = Some((params, predicted, by));
                 Ok(Some((tool, candidates)))
             }
-            Some((_, _, predicted)) => {
+            Some((_, _, predicted, _)) => {
                 let why = format!("no candidate predicted nearer ({predicted:.4} against {current:.4} m)");
                 finish(self, why, candidates);
                 Ok(None)
@@ -249,11 +256,22 @@ impl LearnedPlanner {
         }
     }
 
-    /// The tool's best action for `dough` and its predicted result's cost.
-    fn propose(&mut self, tool: ToolKind, dough: &[Point3<f32>]) -> Result<(Vec<f32>, f64), ModelError> {
+    /// The tool's best action for `dough`, its predicted result's cost, and what planned it (`policy`, `cem`).
+    fn propose(&mut self, tool: ToolKind, dough: &[Point3<f32>]) -> Result<(Vec<f32>, f64, &'static str), ModelError> {
         let model = self.dynamics.get(&tool).expect("checked in new").as_ref();
-        match &self.source {
-            ActionSource::Cem(settings) => {
+        let (policy, cem) = match &self.source {
+            ActionSource::Cem(settings) => (None, Some(settings)),
+            ActionSource::Policies { policies, fallback } => (policies.get(&tool), fallback.as_ref()),
+        };
+        match (policy, cem) {
+            (Some(policy), _) => {
+                let params = policy_action(policy.as_ref(), self.motion.as_mut(), dough, &self.target)?;
+                let keys = self.motion.keyframes(dough, tool, &params)?;
+                let out = model.rollout(dough, &keys)?;
+                let last = out.last().ok_or_else(|| ModelError::Input("an empty rollout".into()))?;
+                Ok((params, cost(last, &self.target)?, "policy"))
+            }
+            (None, Some(settings)) => {
                 let seed = settings.seed.wrapping_add(self.decisions.len() as u64);
                 let found = plan_action(
                     model,
@@ -262,20 +280,9 @@ impl LearnedPlanner {
                     &self.target,
                     &CemSettings { seed, ..settings.clone() },
                 )?;
-                Ok((found.params, found.cost))
+                Ok((found.params, found.cost, "cem"))
             }
-            ActionSource::Policies(p) => {
-                let params = policy_action(
-                    p.get(&tool).expect("checked in new").as_ref(),
-                    self.motion.as_mut(),
-                    dough,
-                    &self.target,
-                )?;
-                let keys = self.motion.keyframes(dough, tool, &params)?;
-                let out = model.rollout(dough, &keys)?;
-                let last = out.last().ok_or_else(|| ModelError::Input("an empty rollout".into()))?;
-                Ok((params, cost(last, &self.target)?))
-            }
+            (None, None) => Err(ModelError::Input(format!("no policy of {}", tool.name()))),
         }
     }
 }
@@ -284,7 +291,7 @@ impl ActionSource {
     /// Whether it has actions for `tool` (CEM has, for every tool with a dynamics model).
     fn has(&self, tool: ToolKind) -> bool {
         match self {
-            ActionSource::Policies(p) => p.contains_key(&tool),
+            ActionSource::Policies { policies, fallback } => fallback.is_some() || policies.contains_key(&tool),
             ActionSource::Cem(_) => true,
         }
     }
@@ -336,7 +343,7 @@ impl Planner for LearnedPlanner {
                 self.end_stage(tool, current, current, started, format!("{centred:.4} m from the target, centred"));
                 continue;
             }
-            let (params, predicted) = match self.chosen.take() {
+            let (params, predicted, by) = match self.chosen.take() {
                 Some(p) => p,
                 None => self.propose(tool, particles).map_err(|e| fail(tool, e))?,
             };
@@ -356,6 +363,7 @@ impl Planner for LearnedPlanner {
                 stage_end: None,
                 candidates,
                 observed_cost_m: None,
+                planned_by: by.into(),
             });
             return Ok(Step::Act(Action { tool, params }));
         }
@@ -394,11 +402,30 @@ mod tests {
     }
 
     fn classified(target: Vec<Point3<f32>>, max_actions: usize) -> LearnedPlanner {
+        classified_by(target, max_actions, ActionSource::Cem(CemSettings::default()))
+    }
+
+    fn classified_by(target: Vec<Point3<f32>>, max_actions: usize, source: ActionSource) -> LearnedPlanner {
         let mut dynamics: BTreeMap<ToolKind, Box<dyn DynamicsModel>> = BTreeMap::new();
         dynamics.insert(ToolKind::PressSquare, Box::new(Shift));
         let choice = ToolChoice::Classifier { model: Box::new(Fixed), max_actions };
-        let source = ActionSource::Cem(CemSettings::default());
         LearnedPlanner::new(target, choice, dynamics, source, Box::new(Motion { asked: 0 })).unwrap()
+    }
+
+    #[test]
+    fn a_tool_without_a_policy_is_planned_by_cem_only_with_the_fallback() {
+        let dough = blob();
+        let target: Vec<Point3<f32>> = dough.iter().map(|p| Point3::new(p.x + 0.01, p.y, p.z)).collect();
+        let fallback = ActionSource::Policies { policies: BTreeMap::new(), fallback: Some(CemSettings::default()) };
+        let mut p = classified_by(target.clone(), 4, fallback);
+        assert!(matches!(p.plan(&dough, None).unwrap(), Step::Act(_)));
+        assert_eq!(p.decisions()[0].planned_by, "cem");
+        let mut dynamics: BTreeMap<ToolKind, Box<dyn DynamicsModel>> = BTreeMap::new();
+        dynamics.insert(ToolKind::PressSquare, Box::new(Shift));
+        let none = ActionSource::Policies { policies: BTreeMap::new(), fallback: None };
+        let choice = ToolChoice::Classifier { model: Box::new(Fixed), max_actions: 4 };
+        let e = LearnedPlanner::new(target, choice, dynamics, none, Box::new(Motion { asked: 0 })).err().unwrap();
+        assert!(e.to_string().contains("no tool with a dynamics model and an action source"), "{e}");
     }
 
     #[test]

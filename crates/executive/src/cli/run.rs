@@ -106,6 +106,10 @@ struct PlanModels {
     /// The plan's action budget when the classifier chooses the tools.
     #[arg(long, default_value_t = 12)]
     max_actions: usize,
+    /// With `--planner learned`: a tool without a policy is planned by CEM through its GNN (else it is not
+    /// planned: the classifier's candidate is skipped, a recorded tool refused).
+    #[arg(long)]
+    cem_fallback: bool,
 }
 
 /// How a learned planner chooses its tools.
@@ -273,14 +277,15 @@ fn learned_planner(
     for &t in &tools_used {
         dynamics.insert(t, runtime.dynamics(&m.models, t)?);
         let has_policy = m.policies.join(format!("{}.json", t.name())).is_file();
-        if policies_act && (tools == ToolSource::Recorded || has_policy) {
+        if policies_act && (has_policy || (tools == ToolSource::Recorded && !m.cem_fallback)) {
             policies.insert(t, runtime.policy(&m.policies, t)?);
         }
     }
+    let cem = robocook_planner::cem::CemSettings { seed: sim.seed, ..Default::default() };
     let source = if policies_act {
-        ActionSource::Policies(policies)
+        ActionSource::Policies { policies, fallback: m.cem_fallback.then(|| cem.clone()) }
     } else {
-        ActionSource::Cem(robocook_planner::cem::CemSettings { seed: sim.seed, ..Default::default() })
+        ActionSource::Cem(cem)
     };
     let motion = Box::new(crate::motion::KinematicMotion::new(sim.cell_config()?));
     Ok(LearnedPlanner::new(target, choice, dynamics, source, motion)?)
@@ -380,8 +385,8 @@ fn drive_shaping(
                 Some(why) if x.tool.is_empty() => eprintln!("  plan ends ({why}; {:.2} s)", x.seconds),
                 Some(why) => eprintln!("  {}: stage ends ({why}; {:.2} s)", x.tool, x.seconds),
                 None => eprintln!(
-                    "  {} {:?}: predicted {:.4} -> {:.4} m (Chamfer + EMD), {:.2} s",
-                    x.tool, x.params, x.current_cost_m, x.predicted_cost_m, x.seconds
+                    "  {} {:?} ({}): predicted {:.4} -> {:.4} m (Chamfer + EMD), {:.2} s",
+                    x.tool, x.params, x.planned_by, x.current_cost_m, x.predicted_cost_m, x.seconds
                 ),
             }
         }
