@@ -227,12 +227,15 @@ impl LearnedPlanner {
             if !(self.dynamics.contains_key(&tool) && self.source.has(tool)) {
                 c.note = Some("no learned model of it here".into());
             } else {
-                let (params, predicted, by) = self
-                    .propose(tool, particles)
-                    .map_err(|e| PlanError::Plan { tool: tool.name(), reason: e.to_string() })?;
-                c.predicted_cost_m = Some(predicted);
-                if best.as_ref().is_none_or(|b| predicted < b.2) {
-                    best = Some((tool, params, predicted, by));
+                // a candidate that cannot be planned (its motion refused for this dough, say) is weighed no further
+                match self.propose(tool, particles) {
+                    Ok((params, predicted, by)) => {
+                        c.predicted_cost_m = Some(predicted);
+                        if best.as_ref().is_none_or(|b| predicted < b.2) {
+                            best = Some((tool, params, predicted, by));
+                        }
+                    }
+                    Err(e) => c.note = Some(format!("not planned: {e}")),
                 }
             }
             candidates.push(c);
@@ -250,7 +253,7 @@ impl LearnedPlanner {
                 Ok(None)
             }
             None => {
-                finish(self, "none of the classifier's candidates has a learned model here".into(), candidates);
+                finish(self, "none of the classifier's candidates could be planned here".into(), candidates);
                 Ok(None)
             }
         }

@@ -376,7 +376,12 @@ fn drive_shaping(
                     .iter()
                     .map(|c| match c.predicted_cost_m {
                         Some(v) => format!("{} p {:.2} -> {v:.4} m", c.tool, c.probability),
-                        None => format!("{} p {:.2} (no learned model)", c.tool, c.probability),
+                        None => format!(
+                            "{} p {:.2} ({})",
+                            c.tool,
+                            c.probability,
+                            c.note.as_deref().unwrap_or("not planned")
+                        ),
                     })
                     .collect();
                 eprintln!("  classifier: {}", weighed.join("; "));
