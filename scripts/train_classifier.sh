@@ -2,8 +2,8 @@
 # Reproduces the shipped tool classifier: synthetic sequences of each learned tool (robocook synth, the policies'
 # settings, so that this data and theirs are one), RUNS scripted dumpling runs for the precoded tools
 # (robocook subgoals dumpling), then the training; the card and the confusion matrix's picture land in
-# models/classifier/. Every step resumes where an interrupted run stopped (complete shards, finished runs are kept
-# only as a whole: a subgoals folder is redone if its subgoals.json is missing; the training checkpoint).
+# models/classifier/. Every step resumes where an interrupted run stopped (complete shards; the subgoal runs are
+# recorded unless RUNS of them are there; the training checkpoint).
 #   bash scripts/train_classifier.sh
 # Environment: WORK (default data/), SEQUENCES (640 per tool; more if the policies' synthesis made more), RUNS (2),
 # MINUTES (30, the training budget).
@@ -21,7 +21,7 @@ for tool in gripper_asym gripper_sym_rod gripper_sym_plane press_square press_ci
   ./target/release/robocook synth --tool "$tool" --out "$WORK/synth/$tool" \
     --sequences "$(( have > ${SEQUENCES:-640} ? have : ${SEQUENCES:-640} ))" --shard 128 --prefix-max 1
 done
-if [ ! -f "$WORK/subgoals/dumpling/subgoals.json" ]; then
+if [ ! -d "$WORK/subgoals/dumpling/run_$(printf %03d $(( ${RUNS:-2} - 1 )))" ]; then
   echo "== subgoals: ${RUNS:-2} scripted dumpling runs =="
   ./target/release/robocook subgoals dumpling --runs "${RUNS:-2}" --out "$WORK/subgoals/dumpling"
 fi
