@@ -224,8 +224,10 @@ impl LearnedPlanner {
             }
             let tool = ToolKind::ALL[i];
             let mut c = Candidate { tool: tool.name().into(), probability: p[i], predicted_cost_m: None, note: None };
-            if !(self.dynamics.contains_key(&tool) && self.source.has(tool)) {
-                c.note = Some("no learned model of it here".into());
+            if !self.dynamics.contains_key(&tool) {
+                c.note = Some("no dynamics model of it here".into());
+            } else if !self.source.has(tool) {
+                c.note = Some("no policy of it here".into());
             } else {
                 // a candidate that cannot be planned (its motion refused for this dough, say) is weighed no further
                 match self.propose(tool, particles) {
@@ -441,7 +443,8 @@ mod tests {
         let first = &p.decisions()[0];
         let names: Vec<&str> = first.candidates.iter().map(|c| c.tool.as_str()).collect();
         assert_eq!(names, ["roller_large", "hook", "press_square"], "the top three, likeliest first");
-        assert!(first.candidates[..2].iter().all(|c| c.predicted_cost_m.is_none() && c.note.is_some()));
+        assert!(first.candidates[..2].iter().all(|c| c.predicted_cost_m.is_none()));
+        assert_eq!(first.candidates[0].note.as_deref(), Some("no dynamics model of it here"));
         assert!(first.candidates[2].predicted_cost_m.unwrap() < first.current_cost_m);
         // at the target: the stage ends and no candidate is predicted nearer, so the plan is done; the action's
         // observed result is recorded
