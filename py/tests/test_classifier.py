@@ -144,3 +144,15 @@ def test_python_loads_the_classifier_and_a_policy_and_refuses_mismatches(tmp_pat
         load_classifier(tmp_path)
     with pytest.raises(ModelError, match="no model card"):
         load_policy("roller_large", policy_dir)
+
+
+def test_the_shipped_classifier_and_policies_load_from_python():
+    from robocook.models import load_classifier, load_policy, models_dir
+
+    cls = load_classifier()
+    cur, tgt = np.load(FIXTURE / "current.npy"), np.load(FIXTURE / "target.npy")
+    p = cls.probabilities(cur, tgt)
+    assert p.shape == (4, 15) and np.allclose(p.sum(axis=1), 1.0, atol=1e-4)
+    for card in sorted((models_dir() / "policy").glob("*.json")):
+        policy = load_policy(card.stem)
+        assert policy.act(cur[0], tgt[0]).shape == (len(policy.params),)

@@ -77,14 +77,10 @@ fn the_classifier_refuses_other_cards_weights_and_bad_input() {
     assert!(e.contains("target") && e.contains("non-finite"), "{e}");
 }
 
-/// The shipped classifier (`models/classifier/`), when there is one, loads against its card and gives
-/// probabilities.
+/// The shipped classifier (`models/classifier/`) loads against its card and gives probabilities.
 #[test]
 fn the_shipped_classifier_loads_and_classifies() {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/classifier");
-    if !dir.join("tool_classifier.json").is_file() {
-        return;
-    }
     let classifier = ToolClassifier::load(&dir).unwrap();
     for p in classifier.probabilities_batch(&clouds("current.npy"), &clouds("target.npy")).unwrap() {
         assert_eq!(p.len(), 15);
