@@ -156,13 +156,13 @@ def read_card(path: str | os.PathLike, card_format: str = CARD_FORMAT) -> dict:
     return card
 
 
-def load_scripted(card_path: Path, card_format: str, shape: list[int]):
-    """The TorchScript network a card of ``card_format`` names, checked: the weights' SHA-256 against the card's
-    and the network's ``shape()`` against ``shape``. Returns (card, module)."""
+def load_scripted(card_path: Path, card: dict, shape: list[int], what: str, shape_names: str):
+    """The TorchScript network that ``card`` (read from ``card_path`` by :func:`read_card`) names, checked: the
+    weights' SHA-256 against the card's and the network's ``shape()`` (its ``shape_names``) against ``shape``;
+    ``what`` names the network in the errors."""
     import torch
 
     keep_tensor_memory()
-    card = read_card(card_path, card_format)
     weights = card_path.parent / card["weights"]
     if not weights.is_file():
         raise ModelError(f"{weights}: no weights file (the card {card_path.name} names it)")
@@ -172,50 +172,34 @@ def load_scripted(card_path: Path, card_format: str, shape: list[int]):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DeprecationWarning)  # see export()
             module = torch.jit.load(str(weights), map_location="cpu")
-        got = list(module.shape())
     except Exception as e:  # torch raises RuntimeError and others for corrupt files
-        raise ModelError(f"{weights}: not a RoboCook network of {card_format}: {e}") from None
+        raise ModelError(f"{weights}: not a TorchScript model: {e}") from None
+    try:
+        got = list(module.shape())
+    except Exception as e:
+        raise ModelError(f"{weights}: not a RoboCook {what} network (no shape()): {e}") from None
     if got != shape:
-        raise ModelError(f"{weights}: the network's shape {got} does not match its card's {shape}")
-    return card, module.eval()
+        raise ModelError(f"{weights}: the network's shape ({shape_names}) {got} does not match its card "
+                         f"({', '.join(map(str, shape))})")
+    return module.eval()
 
 
 def load_dynamics(tool: str, directory: str | os.PathLike | None = None) -> Dynamics:
     """The dynamics model of ``tool`` from ``directory`` (default :func:`models_dir` ``/ "dynamics"``): its card
     ``<tool>.json`` and TorchScript weights. Raises :class:`ModelError` if either is missing or corrupt, or if the
     card does not describe those weights."""
-    import torch
-
     from robocook.models.dynamics import DynamicsConfig
 
-    keep_tensor_memory()
     directory = Path(directory) if directory is not None else models_dir() / "dynamics"
-    card = read_card(directory / f"{tool}.json")
+    card_path = directory / f"{tool}.json"
+    card = read_card(card_path)
     if card["tool"] != tool:
-        raise ModelError(f"{directory / (tool + '.json')}: the card is for {card['tool']!r}, not {tool!r}")
-    weights = directory / card["weights"]
-    if not weights.is_file():
-        raise ModelError(f"{weights}: no weights file (the card {tool}.json names it)")
-    if sha256(weights) != card["sha256"]:
-        raise ModelError(f"{weights}: does not match its card (SHA-256 differs): retrain or re-export the pair")
+        raise ModelError(f"{card_path}: the card is for {card['tool']!r}, not {tool!r}")
     try:
         config = DynamicsConfig(**{k: v for k, v in card["config"].items() if k != "extra"})
     except TypeError as e:
-        raise ModelError(f"{directory / (tool + '.json')}: bad config: {e}") from None
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", DeprecationWarning)  # see export()
-            module = torch.jit.load(str(weights), map_location="cpu")
-    except Exception as e:  # torch raises RuntimeError and others for corrupt files
-        raise ModelError(f"{weights}: not a TorchScript model: {e}") from None
-    try:
-        shape = list(module.shape())
-    except Exception as e:
-        raise ModelError(f"{weights}: not a RoboCook dynamics network (no shape()): {e}") from None
-    if shape != [config.n_dough, config.n_tool, config.t]:
-        raise ModelError(f"{weights}: the network's shape (n_dough, n_tool, t) {shape} does not match its card "
-                         f"({config.n_dough}, {config.n_tool}, {config.t})")
-    module.eval()
+        raise ModelError(f"{card_path}: bad config: {e}") from None
+    module = load_scripted(card_path, card, [config.n_dough, config.n_tool, config.t], "dynamics", "n_dough, n_tool, t")
     return Dynamics(module, config, card)
 
 

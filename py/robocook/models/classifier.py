@@ -20,13 +20,14 @@ from dataclasses import asdict, dataclass, field
 import torch
 from torch import Tensor, nn
 
+import robocook
+
 from robocook._memory import keep_tensor_memory
 from robocook.models.policy import SetAbstraction, _mlp
 
-TOOLS = ["gripper_asym", "gripper_sym_rod", "gripper_sym_plane", "press_square", "press_circle", "punch_square",
-         "punch_circle", "roller_large", "roller_small", "cutter_planar", "cutter_circular", "pusher",
-         "spatula_small", "spatula_large", "hook"]
-"""The 15 classes, in the catalogue's order (``ToolKind::ALL``; the Rust side checks a card's list against it)."""
+TOOLS = list(robocook.TOOLS)
+"""The 15 classes: the Rust catalogue's tools in its order (``ToolKind::ALL``; the Rust side checks a card's list
+against it)."""
 
 
 @dataclass

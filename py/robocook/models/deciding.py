@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from robocook.models.card import ModelError, load_scripted, models_dir
+from robocook.models.card import ModelError, load_scripted, models_dir, read_card
 
 MIN_PROBABILITY = 0.1
 TOP_K = 3
@@ -97,19 +97,16 @@ def load_policy(tool: str, directory: str | os.PathLike | None = None) -> Policy
     from robocook.train.policy import CARD_FORMAT
 
     path = (Path(directory) if directory is not None else models_dir() / "policy") / f"{tool}.json"
-    from robocook.models.card import read_card
-
     card = read_card(path, CARD_FORMAT)
     if card["tool"] != tool:
         raise ModelError(f"{path}: the card is for {card['tool']!r}, not {tool!r}")
-    card, module = load_scripted(path, CARD_FORMAT, [card["config"]["n_points"], len(card["config"]["params"])])
-    return Policy(module, card)
+    return Policy(load_scripted(path, card, [card["config"]["n_points"], len(card["config"]["params"])], "policy",
+                                       "n_points, n_params"), card)
 
 
 def load_classifier(directory: str | os.PathLike | None = None) -> Classifier:
     """The tool classifier from ``directory`` (default ``models/classifier``): ``tool_classifier.json`` and its
     weights. Raises :class:`ModelError` as :func:`load_policy` does, and for a class list not the catalogue's."""
-    from robocook.models.card import read_card
     from robocook.models.classifier import TOOLS
     from robocook.train.classifier import CARD_FORMAT
 
@@ -117,5 +114,5 @@ def load_classifier(directory: str | os.PathLike | None = None) -> Classifier:
     card = read_card(path, CARD_FORMAT)
     if card["config"].get("classes") != TOOLS:
         raise ModelError(f"{path}: the card's classes are not the catalogue's 15 tools in order")
-    card, module = load_scripted(path, CARD_FORMAT, [card["config"]["n_points"], len(TOOLS)])
-    return Classifier(module, card)
+    return Classifier(load_scripted(path, card, [card["config"]["n_points"], len(TOOLS)], "tool classifier",
+                                           "n_points, n_classes"), card)

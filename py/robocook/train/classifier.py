@@ -35,15 +35,15 @@ import json
 import math
 import os
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from robocook import RobocookError
 from robocook.models.card import export, portable
 from robocook.models.classifier import TOOLS, ClassifierConfig, ClassifierNet
+from robocook.train.loop import Checkpointed, TrainingError, check_positive, check_whole
+from robocook.train.policy import MIN_MOTION_M, move_pair
 
 CARD_FORMAT = "robocook-classifier/1"
 
@@ -56,14 +56,7 @@ INPUT_CONTRACT = {
     "probabilities": "per class, in config.classes' order (robocook_core::ToolKind::ALL)",
 }
 
-MIN_MOTION_M = 2e-4
-"""Synthetic pairs whose action moved the dough's particles less than this on average are left out."""
-
 SPLITS = ("train", "valid", "test")
-
-
-class TrainingError(RobocookError):
-    """A training that cannot start or go on: no data, a checkpoint that does not fit."""
 
 
 @dataclasses.dataclass
@@ -88,13 +81,8 @@ class ClassifierTrainConfig:
     def __post_init__(self):
         if self.synth is None and not self.subgoals:
             raise ValueError("give --synth, --subgoals or both")
-        for name in ("batch", "epochs", "patience", "threads", "per_tool"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                raise ValueError(f"{name}: a whole number >= 1, got {getattr(self, name)!r}")
-        for name in ("lr", "minutes", "width_scale"):
-            v = getattr(self, name)
-            if not (v > 0 and math.isfinite(v)):
-                raise ValueError(f"{name}: a finite number > 0, got {v!r}")
+        check_whole(self, ("batch", "epochs", "patience", "threads", "per_tool"))
+        check_positive(self, ("lr", "minutes", "width_scale"))
         if self.weight_decay < 0 or self.seed < 0:
             raise ValueError("weight_decay and seed: >= 0")
 
@@ -210,18 +198,7 @@ def augment(batch: dict, rng: np.random.Generator) -> dict:
     cur, tgt = batch["current"].copy(), batch["target"].copy()
     cn, tn = batch["current_normals"].copy(), batch["target_normals"].copy()
     for b in range(cur.shape[0]):
-        angle = float(rng.uniform(-math.pi, math.pi))
-        c, s = math.cos(angle), math.sin(angle)
-        rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], np.float32)
-        centre = cur[b].mean(axis=0) * np.array([1, 1, 0], np.float32)
-        shift = np.array([*rng.uniform(-0.005, 0.005, 2), 0.0], np.float32)
-        cur[b] = (cur[b] - centre) @ rot.T + centre + shift
-        tgt[b] = (tgt[b] - centre) @ rot.T + centre + shift
-        cn[b], tn[b] = cn[b] @ rot.T, tn[b] @ rot.T
-        for x, n in ((cur, cn), (tgt, tn)):
-            drop = rng.choice(x.shape[1], x.shape[1] // 10, replace=False)
-            keep = rng.choice(np.setdiff1d(np.arange(x.shape[1]), drop), len(drop))
-            x[b, drop], n[b, drop] = x[b, keep], n[b, keep]
+        move_pair(cur, tgt, cn, tn, b, float(rng.uniform(-math.pi, math.pi)), rng)
     return {"current": cur, "target": tgt, "current_normals": cn, "target_normals": tn, "label": batch["label"]}
 
 
@@ -308,28 +285,17 @@ def train(args: ClassifierTrainConfig) -> Path:
     cfg = ClassifierConfig(width_scale=args.width_scale)
     net = ClassifierNet(cfg)
     opt = torch.optim.Adam(net.parameters(), lr=args.lr, weight_decay=args.weight_decay)
-    ckpt_path = Path(args.checkpoint or f"{args.out}/{cfg.tool}.ckpt")
     settings = {k: getattr(args, k) for k in ("width_scale", "lr", "weight_decay", "batch", "seed", "per_tool")}
     settings["pairs"] = int(len(tr["label"]))
-    state = {"epoch": 0, "best": float("inf"), "best_epoch": -1, "stale": 0, "history": [], "seconds": 0.0,
-             "best_state": None}
-    rng = np.random.default_rng(args.seed)
-    if ckpt_path.exists():
-        ck = torch.load(ckpt_path, weights_only=False)
-        if ck["settings"] != settings:
-            raise TrainingError(f"{ckpt_path}: a checkpoint of other settings {ck['settings']}; remove it or match them")
-        net.load_state_dict(ck["model"])
-        opt.load_state_dict(ck["opt"])
-        state = ck["state"]
-        rng = np.random.default_rng([args.seed, state["epoch"]])
-        print(f"resumed from {ckpt_path} at epoch {state['epoch']}", flush=True)
+    run = Checkpointed(args.checkpoint or f"{args.out}/{cfg.tool}.ckpt", settings, args.seed, args.epochs,
+                       args.patience, args.minutes)
+    run.resume({"model": net, "opt": opt})
+    state, rng = run.state, run.rng
     # every class equally often: each pair drawn with probability 1 / (classes x its class's pairs)
     weight = 1.0 / counts[tr["label"]]
     weight /= weight.sum()
     check = va if len(va["label"]) else te
-    budget_s = args.minutes * 60
-    while state["epoch"] < args.epochs and state["stale"] < args.patience and state["seconds"] < budget_s:
-        t0 = time.perf_counter()
+    while run.going():
         net.train()
         order = rng.choice(len(tr["label"]), len(tr["label"]), p=weight)
         losses = []
@@ -345,26 +311,14 @@ def train(args: ClassifierTrainConfig) -> Path:
             value.backward()
             opt.step()
             losses.append(float(value.detach()))
-            if state["seconds"] + time.perf_counter() - t0 > budget_s:
+            if run.out_of_time():
                 break
         valid = evaluate(net, check)
-        state["epoch"] += 1
-        state["seconds"] += time.perf_counter() - t0
-        if valid["loss"] < state["best"]:
-            state.update(best=valid["loss"], best_epoch=state["epoch"], stale=0,
-                         best_state={k: v.clone() for k, v in net.state_dict().items()})
-        else:
-            state["stale"] += 1
-        state["history"].append({"epoch": state["epoch"], "train": float(np.mean(losses)), "valid": valid["loss"],
-                                 "valid_accuracy": valid["accuracy"], "seconds": state["seconds"]})
+        run.end_epoch(valid["loss"], net, {"model": net, "opt": opt},
+                      {"train": float(np.mean(losses)), "valid": valid["loss"], "valid_accuracy": valid["accuracy"]})
         print(f"epoch {state['epoch']:3d}  train {np.mean(losses):.4f}  valid {valid['loss']:.4f}  "
               f"accuracy {valid['accuracy']:.4f}  {state['seconds'] / 60:.1f} min", flush=True)
-        tmp = ckpt_path.with_suffix(".partial")
-        ckpt_path.parent.mkdir(parents=True, exist_ok=True)
-        torch.save({"settings": settings, "model": net.state_dict(), "opt": opt.state_dict(), "state": state}, tmp)
-        os.replace(tmp, ckpt_path)
-    stop = ("epochs" if state["epoch"] >= args.epochs else "early stop" if state["stale"] >= args.patience
-            else "time budget")
+    stop = run.stop_reason()
     net.load_state_dict(state["best_state"])
     test = evaluate(net, te) if len(te["label"]) else {"pairs": 0}
     per_source = {}

@@ -26,22 +26,17 @@ import json
 import os
 import pickle
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from robocook import RobocookError, metrics
+from robocook import metrics
 from robocook.models.card import export, portable
 from robocook.models.dynamics import DynamicsConfig, DynamicsGNN, rollout
+from robocook.train.loop import Checkpointed, TrainingError, check_positive, check_whole
 
 KEYFRAMES = 16
-
-
-class TrainingError(RobocookError):
-    """A training that cannot start or go on: no data, data of another tool, a checkpoint that does not fit. The
-    command line prints it as one line and exits 1."""
 
 
 @dataclasses.dataclass
@@ -78,11 +73,8 @@ class TrainConfig:
         from robocook import TOOLS
         if self.tool not in TOOLS:
             raise ValueError(f"tool: {self.tool!r} is not one of the 15 ({', '.join(TOOLS)})")
-        for name in ("width", "batch", "windows", "steps", "epochs", "patience", "threads"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                raise ValueError(f"{name}: a whole number >= 1, got {getattr(self, name)!r}")
-        if not (self.lr > 0 and np.isfinite(self.lr)):
-            raise ValueError(f"lr: a finite number > 0, got {self.lr!r}")
+        check_whole(self, ("width", "batch", "windows", "steps", "epochs", "patience", "threads"))
+        check_positive(self, ("lr",))
         if not (self.minutes > 0):
             raise ValueError(f"minutes: > 0, got {self.minutes!r}")
         if self.seed < 0:
@@ -204,7 +196,6 @@ def train(args: TrainConfig) -> Path:
     """Trains, evaluates and exports ``args.tool``'s model as ``args`` says; the card's path. Raises
     :class:`TrainingError` where the data or a checkpoint does not fit."""
     torch.manual_seed(args.seed)
-    rng = np.random.default_rng(args.seed)
     torch.set_num_threads(args.threads)
     config = DynamicsConfig.for_tool(args.tool, width=args.width)
     train_d = load_part(args.data, "train", args.tool)
@@ -219,23 +210,13 @@ def train(args: TrainConfig) -> Path:
     model = DynamicsGNN(config)
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.8, patience=3)
-    ckpt_path = Path(args.checkpoint or f"{args.out}/{args.tool}.ckpt")
     settings = {k: getattr(args, k) for k in ("tool", "width", "lr", "batch", "windows", "seed", "steps")}
-    state = {"epoch": 0, "best": float("inf"), "best_epoch": -1, "stale": 0, "history": [], "seconds": 0.0,
-             "best_state": None}
+    run = Checkpointed(args.checkpoint or f"{args.out}/{args.tool}.ckpt", settings, args.seed, args.epochs,
+                       args.patience, args.minutes)
     # the checkpoint a fine-tuning starts from: its weights when this run is not resumed, its record for the card
     init = read_init(args.init) if args.init else None
-    if ckpt_path.exists():
-        ck = torch.load(ckpt_path, weights_only=False)
-        if ck["settings"] != settings:
-            raise TrainingError(f"{ckpt_path}: a checkpoint of other settings {ck['settings']}; remove it or match them")
-        model.load_state_dict(ck["model"])
-        opt.load_state_dict(ck["opt"])
-        sched.load_state_dict(ck["sched"])
-        state = ck["state"]
-        rng = np.random.default_rng([args.seed, state["epoch"]])
-        print(f"resumed from {ckpt_path} at epoch {state['epoch']}", flush=True)
-    elif init is not None:
+    saved = {"model": model, "opt": opt, "sched": sched}
+    if not run.resume(saved) and init is not None:
         # fine-tuning: the best weights of another training's checkpoint (this tool's, or another tool's of the same
         # network shape: the two rollers differ only in their particle counts), a fresh optimiser and schedule
         weights = {k: v for k, v in init["state"]["best_state"].items() if k != "groups"}  # groups: this tool's
@@ -251,9 +232,8 @@ def train(args: TrainConfig) -> Path:
     print(f"{args.tool}: {len(train_d['names'])} train, {len(valid_d['names'])} valid, {len(test_d['names'])} test "
           f"sequences; width {config.width}, t {config.t}, {n_params} parameters", flush=True)
     valid_w = windows(len(valid_d["names"]), config.t, args.steps)
-    budget_s = args.minutes * 60
-    while state["epoch"] < args.epochs and state["stale"] < args.patience and state["seconds"] < budget_s:
-        t0 = time.perf_counter()
+    state, rng = run.state, run.rng
+    while run.going():
         model.train()
         # each epoch: `windows` random windows of every training sequence
         all_w = windows(len(train_d["names"]), config.t, args.steps)
@@ -275,24 +255,11 @@ def train(args: TrainConfig) -> Path:
                   for lo in range(0, len(valid_w), 16)]
         valid = sum(vl) / len(valid_w)
         sched.step(valid)
-        state["epoch"] += 1
-        state["seconds"] += time.perf_counter() - t0
-        if valid < state["best"]:
-            state.update(best=valid, best_epoch=state["epoch"], stale=0,
-                         best_state={k: v.clone() for k, v in model.state_dict().items()})
-        else:
-            state["stale"] += 1
-        state["history"].append({"epoch": state["epoch"], "train": float(np.mean(losses)), "valid": valid,
-                                 "lr": opt.param_groups[0]["lr"], "seconds": state["seconds"]})
+        run.end_epoch(valid, model, saved, {"train": float(np.mean(losses)), "valid": valid,
+                                            "lr": opt.param_groups[0]["lr"]}, extra={"config": dataclasses.asdict(args)})
         print(f"epoch {state['epoch']:3d}  train {np.mean(losses):.5f}  valid {valid:.5f}  "
               f"lr {opt.param_groups[0]['lr']:.2e}  {state['seconds'] / 60:.1f} min", flush=True)
-        tmp = ckpt_path.with_suffix(".partial")
-        ckpt_path.parent.mkdir(parents=True, exist_ok=True)
-        torch.save({"settings": settings, "config": dataclasses.asdict(args), "model": model.state_dict(), "opt": opt.state_dict(),
-                    "sched": sched.state_dict(), "state": state}, tmp)
-        os.replace(tmp, ckpt_path)
-    stop = ("epochs" if state["epoch"] >= args.epochs else "early stop" if state["stale"] >= args.patience
-            else "time budget")
+    stop = run.stop_reason()
     model.load_state_dict(state["best_state"])
     model.eval()
     acc = evaluate(model, config, test_d if test_d["names"] else valid_d)

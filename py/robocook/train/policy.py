@@ -26,15 +26,14 @@ import json
 import math
 import os
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from robocook import RobocookError
 from robocook.models.card import export, portable
 from robocook.models.policy import PolicyConfig, PolicyNet, loss
+from robocook.train.loop import Checkpointed, TrainingError, check_positive, check_whole
 
 CARD_FORMAT = "robocook-policy/1"
 
@@ -81,10 +80,6 @@ MIN_MOTION_M = 2e-4
 """Pairs whose action moved the dough's particles less than this on average are left out."""
 
 
-class TrainingError(RobocookError):
-    """A training that cannot start or go on: no data, data of another tool, a checkpoint that does not fit."""
-
-
 @dataclasses.dataclass
 class PolicyTrainConfig:
     """Everything a policy training is made with; saved in its checkpoint and in the model card."""
@@ -108,13 +103,8 @@ class PolicyTrainConfig:
     def __post_init__(self):
         if self.tool not in PARAMS:
             raise ValueError(f"tool: {self.tool!r} is not one of the nine learned tools ({', '.join(PARAMS)})")
-        for name in ("batch", "epochs", "patience", "threads"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                raise ValueError(f"{name}: a whole number >= 1, got {getattr(self, name)!r}")
-        for name in ("lr", "minutes", "width_scale"):
-            v = getattr(self, name)
-            if not (v > 0 and math.isfinite(v)):
-                raise ValueError(f"{name}: a finite number > 0, got {v!r}")
+        check_whole(self, ("batch", "epochs", "patience", "threads"))
+        check_positive(self, ("lr", "minutes", "width_scale"))
         if self.weight_decay < 0 or self.seed < 0:
             raise ValueError("weight_decay and seed: >= 0")
 
@@ -208,6 +198,27 @@ def _turn_action(cfg: PolicyConfig, a: np.ndarray, angle: float) -> np.ndarray |
     return a
 
 
+def move_pair(cur: np.ndarray, tgt: np.ndarray, cn: np.ndarray, tn: np.ndarray, b: int, angle: float | None,
+              rng: np.random.Generator) -> None:
+    """In place, pair ``b`` of a batch of clouds (current, target) and their normals: both turned about z by
+    ``angle`` (None: not turned) through the current dough's centre, shifted together up to 5 mm in x and y, and a
+    tenth of each cloud's points replaced by copies of others (dropout that keeps the count)."""
+    if angle is not None:
+        c, s = math.cos(angle), math.sin(angle)
+        rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], np.float32)
+        centre = cur[b].mean(axis=0) * np.array([1, 1, 0], np.float32)
+        cur[b] = (cur[b] - centre) @ rot.T + centre
+        tgt[b] = (tgt[b] - centre) @ rot.T + centre
+        cn[b], tn[b] = cn[b] @ rot.T, tn[b] @ rot.T
+    shift = np.array([*rng.uniform(-0.005, 0.005, 2), 0.0], np.float32)
+    cur[b] += shift
+    tgt[b] += shift
+    for x, n in ((cur, cn), (tgt, tn)):
+        drop = rng.choice(x.shape[1], x.shape[1] // 10, replace=False)
+        keep = rng.choice(np.setdiff1d(np.arange(x.shape[1]), drop), len(drop))
+        x[b, drop], n[b, drop] = x[b, keep], n[b, keep]
+
+
 def augment(cfg: PolicyConfig, batch: dict, rng: np.random.Generator) -> dict:
     """The reference's augmentation of one batch (see the module's docstring); numpy in, numpy out."""
     cur, tgt = batch["current"].copy(), batch["target"].copy()
@@ -217,20 +228,8 @@ def augment(cfg: PolicyConfig, batch: dict, rng: np.random.Generator) -> dict:
         angle = float(rng.uniform(-0.25 * math.pi, 0.25 * math.pi))
         turned = _turn_action(cfg, act[b], angle)
         if turned is not None:
-            c, s = math.cos(angle), math.sin(angle)
-            rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], np.float32)
-            centre = cur[b].mean(axis=0) * np.array([1, 1, 0], np.float32)
-            cur[b] = (cur[b] - centre) @ rot.T + centre
-            tgt[b] = (tgt[b] - centre) @ rot.T + centre
-            cn[b], tn[b] = cn[b] @ rot.T, tn[b] @ rot.T
             act[b] = turned
-        shift = np.array([*rng.uniform(-0.005, 0.005, 2), 0.0], np.float32)
-        cur[b] += shift
-        tgt[b] += shift
-        for x, n in ((cur, cn), (tgt, tn)):
-            drop = rng.choice(x.shape[1], x.shape[1] // 10, replace=False)
-            keep = rng.choice(np.setdiff1d(np.arange(x.shape[1]), drop), len(drop))
-            x[b, drop], n[b, drop] = x[b, keep], n[b, keep]
+        move_pair(cur, tgt, cn, tn, b, angle if turned is not None else None, rng)
     return {"current": cur, "target": tgt, "current_normals": cn, "target_normals": tn, "actions": act}
 
 
@@ -281,27 +280,16 @@ def train(args: PolicyTrainConfig) -> Path:
     cfg = config_for(args.tool, tr["actions"], args.width_scale)
     net = PolicyNet(cfg)
     opt = torch.optim.Adam(net.parameters(), lr=args.lr, weight_decay=args.weight_decay)
-    ckpt_path = Path(args.checkpoint or f"{args.out}/{args.tool}.ckpt")
     settings = {k: getattr(args, k) for k in ("tool", "width_scale", "lr", "weight_decay", "batch", "seed")}
     settings["pairs"] = int(len(tr["actions"]))
-    state = {"epoch": 0, "best": float("inf"), "best_epoch": -1, "stale": 0, "history": [], "seconds": 0.0,
-             "best_state": None}
-    rng = np.random.default_rng(args.seed)
-    if ckpt_path.exists():
-        ck = torch.load(ckpt_path, weights_only=False)
-        if ck["settings"] != settings:
-            raise TrainingError(f"{ckpt_path}: a checkpoint of other settings {ck['settings']}; remove it or match them")
-        net.load_state_dict(ck["model"])
-        opt.load_state_dict(ck["opt"])
-        state = ck["state"]
-        rng = np.random.default_rng([args.seed, state["epoch"]])
-        print(f"resumed from {ckpt_path} at epoch {state['epoch']}", flush=True)
+    run = Checkpointed(args.checkpoint or f"{args.out}/{args.tool}.ckpt", settings, args.seed, args.epochs,
+                       args.patience, args.minutes)
+    run.resume({"model": net, "opt": opt})
+    state, rng = run.state, run.rng
     n_params = sum(p.numel() for p in net.parameters())
     print(f"{args.tool}: {len(tr['actions'])} train, {len(va['actions'])} valid, {len(te['actions'])} test pairs; "
           f"width scale {args.width_scale}, {n_params} parameters", flush=True)
-    budget_s = args.minutes * 60
-    while state["epoch"] < args.epochs and state["stale"] < args.patience and state["seconds"] < budget_s:
-        t0 = time.perf_counter()
+    while run.going():
         net.train()
         order = rng.permutation(len(tr["actions"]))
         losses = []
@@ -316,27 +304,15 @@ def train(args: PolicyTrainConfig) -> Path:
             value.backward()
             opt.step()
             losses.append(float(value.detach()))
-            if state["seconds"] + time.perf_counter() - t0 > budget_s:
+            if run.out_of_time():
                 break
         valid = evaluate(net, cfg, va)
-        state["epoch"] += 1
-        state["seconds"] += time.perf_counter() - t0
-        if valid["loss"] < state["best"]:
-            state.update(best=valid["loss"], best_epoch=state["epoch"], stale=0,
-                         best_state={k: v.clone() for k, v in net.state_dict().items()})
-        else:
-            state["stale"] += 1
         acc = {k: round(v["bin_accuracy"], 3) for k, v in valid["params"].items()}
-        state["history"].append({"epoch": state["epoch"], "train": float(np.mean(losses)), "valid": valid["loss"],
-                                 "valid_bin_accuracy": acc, "seconds": state["seconds"]})
+        run.end_epoch(valid["loss"], net, {"model": net, "opt": opt},
+                      {"train": float(np.mean(losses)), "valid": valid["loss"], "valid_bin_accuracy": acc})
         print(f"epoch {state['epoch']:3d}  train {np.mean(losses):.4f}  valid {valid['loss']:.4f}  bins {acc}  "
               f"{state['seconds'] / 60:.1f} min", flush=True)
-        tmp = ckpt_path.with_suffix(".partial")
-        ckpt_path.parent.mkdir(parents=True, exist_ok=True)
-        torch.save({"settings": settings, "model": net.state_dict(), "opt": opt.state_dict(), "state": state}, tmp)
-        os.replace(tmp, ckpt_path)
-    stop = ("epochs" if state["epoch"] >= args.epochs else "early stop" if state["stale"] >= args.patience
-            else "time budget")
+    stop = run.stop_reason()
     net.load_state_dict(state["best_state"])
     test = evaluate(net, cfg, te if len(te["actions"]) else va)
     test["split"] = "test" if len(te["actions"]) else "valid"
