@@ -4,14 +4,14 @@
 //! The network takes the current and target clouds with their outward normals (computed here as in training, as the
 //! policies' are) and returns the 15 tools' probabilities in the catalogue's order, which the card's class list
 //! must follow.
-use crate::dynamics::{file_err, load_weights, mismatch, torch};
-use crate::policy::{network_shape, pair_tensors};
+use crate::dynamics::{load_weights, mismatch, network_shape};
+use crate::policy::{forward_pairs, read_typed_card};
 use nalgebra::Point3;
 use robocook_core::ToolKind;
 use robocook_planner::model::{ClassifierModel, ModelError};
 use serde::Deserialize;
 use std::path::Path;
-use tch::{CModule, Kind};
+use tch::CModule;
 
 /// The card format this code reads.
 pub const CLASSIFIER_CARD_FORMAT: &str = "robocook-classifier/1";
@@ -59,17 +59,7 @@ impl ToolClassifier {
     /// network's shape (points per cloud, classes) with the card's.
     pub fn load(dir: &Path) -> Result<Self, ModelError> {
         let path = dir.join(format!("{CLASSIFIER_NAME}.json"));
-        let text = std::fs::read_to_string(&path).map_err(|e| file_err(&path, format!("no model card: {e}")))?;
-        let json: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| file_err(&path, format!("not a model card: {e}")))?;
-        if json["format"].as_str() != Some(CLASSIFIER_CARD_FORMAT) {
-            return Err(mismatch(
-                &path,
-                format!("format {}, expected {CLASSIFIER_CARD_FORMAT:?} (the tool classifier's card)", json["format"]),
-            ));
-        }
-        let card: ClassifierCard =
-            serde_json::from_value(json).map_err(|e| file_err(&path, format!("not a classifier's card: {e}")))?;
+        let card: ClassifierCard = read_typed_card(&path, CLASSIFIER_CARD_FORMAT, "the tool classifier's card")?;
         let names: Vec<&str> = ToolKind::ALL.iter().map(|t| t.name()).collect();
         if card.config.classes != names {
             return Err(mismatch(
@@ -104,14 +94,7 @@ impl ToolClassifier {
         current: &[Vec<Point3<f32>>],
         target: &[Vec<Point3<f32>>],
     ) -> Result<Vec<Vec<f32>>, ModelError> {
-        let [c, cn, t, tn] = pair_tensors(current, target, self.card.config.n_points)?;
-        let b = current.len();
-        let _guard = tch::no_grad_guard();
-        let out = self.module.forward_ts(&[c, cn, t, tn]).map_err(torch)?.to_kind(Kind::Float).contiguous();
-        let k = self.card.config.classes.len();
-        let mut values = vec![0f32; b * k];
-        out.f_copy_data(&mut values, b * k).map_err(torch)?;
-        Ok(values.chunks_exact(k).map(<[f32]>::to_vec).collect())
+        forward_pairs(&self.module, current, target, self.card.config.n_points, self.card.config.classes.len())
     }
 }
 

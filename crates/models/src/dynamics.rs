@@ -165,12 +165,16 @@ pub(crate) fn load_weights(weights: &Path, sha256: &str) -> Result<CModule, Mode
         .map_err(|e| file_err(weights, format!("not a TorchScript model: {e}")))
 }
 
-/// The network's `shape()`: `[n_dough, n_tool, t]`.
-fn network_shape(module: &CModule, path: &Path) -> Result<Vec<i64>, ModelError> {
+/// The network's `shape()` (what its card is checked against), or why the file is not a RoboCook `what` network.
+pub(crate) fn network_shape(module: &CModule, weights: &Path, what: &str) -> Result<Vec<i64>, ModelError> {
     match module.method_is::<IValue>("shape", &[]) {
-        Ok(IValue::IntList(v)) if v.len() == 3 => Ok(v),
-        Ok(other) => Err(mismatch(path, format!("the network's shape() gave {other:?}, not [n_dough, n_tool, t]"))),
-        Err(e) => Err(mismatch(path, format!("not a RoboCook dynamics network (no shape()): {e}"))),
+        Ok(IValue::IntList(v)) => Ok(v),
+        Ok(other) => Err(mismatch(weights, format!("the network's shape() gave {other:?}"))),
+        Err(e) => {
+            let e = e.to_string();
+            let first = e.lines().next().unwrap_or_default();
+            Err(mismatch(weights, format!("not a RoboCook {what} network (no shape()): {first}")))
+        }
     }
 }
 
@@ -194,7 +198,7 @@ impl Dynamics {
         }
         let weights = dir.join(&card.weights);
         let module = load_weights(&weights, &card.sha256)?;
-        let shape = network_shape(&module, &weights)?;
+        let shape = network_shape(&module, &weights, "dynamics")?;
         let c = &card.config;
         if shape != [c.n_dough as i64, c.n_tool() as i64, c.t as i64] {
             return Err(mismatch(

@@ -4,13 +4,13 @@
 //! The network takes the current and target clouds with their outward normals and returns the action; the normals
 //! are computed here as in training ([`robocook_graph::normals::particle_normals`], 1 cm, 8 neighbours: what
 //! `robocook.graph.normals` runs in Python). The card's `input_contract` says the same.
-use crate::dynamics::{file_err, load_weights, mismatch, torch};
+use crate::dynamics::{file_err, load_weights, mismatch, network_shape, torch};
 use nalgebra::Point3;
 use robocook_core::ToolKind;
 use robocook_planner::model::{ModelError, PolicyModel};
 use serde::Deserialize;
 use std::path::Path;
-use tch::{CModule, IValue, Kind, Tensor};
+use tch::{CModule, Kind, Tensor};
 
 /// The card format this code reads.
 pub const POLICY_CARD_FORMAT: &str = "robocook-policy/1";
@@ -73,17 +73,7 @@ impl Policy {
     /// the network's shape (points per cloud, parameters) with the card's.
     pub fn load(dir: &Path, tool: ToolKind) -> Result<Self, ModelError> {
         let path = dir.join(format!("{}.json", tool.name()));
-        let text = std::fs::read_to_string(&path).map_err(|e| file_err(&path, format!("no model card: {e}")))?;
-        let json: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| file_err(&path, format!("not a model card: {e}")))?;
-        if json["format"].as_str() != Some(POLICY_CARD_FORMAT) {
-            return Err(mismatch(
-                &path,
-                format!("format {}, expected {POLICY_CARD_FORMAT:?} (a policy's card)", json["format"]),
-            ));
-        }
-        let card: PolicyCard =
-            serde_json::from_value(json).map_err(|e| file_err(&path, format!("not a policy's card: {e}")))?;
+        let card: PolicyCard = read_typed_card(&path, POLICY_CARD_FORMAT, "a policy's card")?;
         if card.tool != tool.name() || card.config.tool != tool.name() {
             return Err(mismatch(&path, format!("the card is for {:?}, not {:?}", card.tool, tool.name())));
         }
@@ -123,28 +113,42 @@ impl Policy {
         current: &[Vec<Point3<f32>>],
         target: &[Vec<Point3<f32>>],
     ) -> Result<Vec<Vec<f32>>, ModelError> {
-        let [c, cn, t, tn] = pair_tensors(current, target, self.card.config.n_points)?;
-        let b = current.len();
-        let _guard = tch::no_grad_guard();
-        let out = self.module.forward_ts(&[c, cn, t, tn]).map_err(torch)?.to_kind(Kind::Float).contiguous();
-        let p = self.card.config.params.len();
-        let mut values = vec![0f32; b * p];
-        out.f_copy_data(&mut values, b * p).map_err(torch)?;
-        Ok(values.chunks_exact(p).map(<[f32]>::to_vec).collect())
+        forward_pairs(&self.module, current, target, self.card.config.n_points, self.card.config.params.len())
     }
 }
 
-/// The network's `shape()` (what its card is checked against), or why the file is not a RoboCook `what` network.
-pub(crate) fn network_shape(module: &CModule, weights: &Path, what: &str) -> Result<Vec<i64>, ModelError> {
-    match module.method_is::<IValue>("shape", &[]) {
-        Ok(IValue::IntList(v)) => Ok(v),
-        Ok(other) => Err(mismatch(weights, format!("the network's shape() gave {other:?}"))),
-        Err(e) => {
-            let e = e.to_string();
-            let first = e.lines().next().unwrap_or_default();
-            Err(mismatch(weights, format!("not a RoboCook {what} network (no shape()): {first}")))
-        }
+/// The card at `path` of format `format` (`what` names it in the errors), read into its type: a missing or
+/// unreadable file, one not JSON, one of another format or without the type's fields are refused.
+pub(crate) fn read_typed_card<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    format: &str,
+    what: &str,
+) -> Result<T, ModelError> {
+    let text = std::fs::read_to_string(path).map_err(|e| file_err(path, format!("no model card: {e}")))?;
+    let json: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| file_err(path, format!("not a model card: {e}")))?;
+    if json["format"].as_str() != Some(format) {
+        return Err(mismatch(path, format!("format {}, expected {format:?} ({what})", json["format"])));
     }
+    serde_json::from_value(json).map_err(|e| file_err(path, format!("not {what}: {e}")))
+}
+
+/// `module`'s output over (current, target) pairs of `n`-point clouds ([`pair_tensors`]): one row of `width` values
+/// per pair.
+pub(crate) fn forward_pairs(
+    module: &CModule,
+    current: &[Vec<Point3<f32>>],
+    target: &[Vec<Point3<f32>>],
+    n: usize,
+    width: usize,
+) -> Result<Vec<Vec<f32>>, ModelError> {
+    let [c, cn, t, tn] = pair_tensors(current, target, n)?;
+    let b = current.len();
+    let _guard = tch::no_grad_guard();
+    let out = module.forward_ts(&[c, cn, t, tn]).map_err(torch)?.to_kind(Kind::Float).contiguous();
+    let mut values = vec![0f32; b * width];
+    out.f_copy_data(&mut values, b * width).map_err(torch)?;
+    Ok(values.chunks_exact(width).map(<[f32]>::to_vec).collect())
 }
 
 /// The four inputs of a network over (current, target) pairs, as the policy and the tool classifier take them:

@@ -298,8 +298,8 @@ fn run_shape(a: ShapeArgs, runtime: Option<&dyn robocook_planner::model::ModelRu
     {
         bail!("--initial {}: no such file (a dense cloud .npy, or `block`)", i.display());
     }
+    // the target is read and checked first thing in learned_planner, before any model is loaded
     let shape = letter::Letter::shape(initial.as_deref(), &a.target);
-    shape.target().context("robocook run shape --target")?;
     let planner = match a.planner {
         ShapePlanner::Cem => LetterPlanner::Cem,
         ShapePlanner::Learned => LetterPlanner::Learned,
@@ -405,11 +405,7 @@ fn drive_shaping(
             "{}: {what} in the {} cell in {wall:.1} s wall; every tool back on the rack. To the target: \
              Chamfer {cd0:.4} -> {cd:.4} m, EMD {emd0:.4} -> {emd1:.4} m, CD of normals {:.3} -> {:.3} (the perceived \
              dough before and after)",
-            if letter.initial.is_some() && letter.name != "shape" {
-                format!("letter {}", letter.name)
-            } else {
-                "shape".into()
-            },
+            if letter.name != "shape" { format!("letter {}", letter.name) } else { "shape".into() },
             d.cell_name(),
             run.initial.normal_chamfer,
             run.last.normal_chamfer,
