@@ -53,6 +53,7 @@ from robocook._native import (  # noqa: F401
     MaterialError,
     CellConfigError,
     SimInputError,
+    PlanFailed,
     __version__,
     tool_names,
 )
@@ -106,6 +107,7 @@ ERRORS = (
     "MaterialError",
     "CellConfigError",
     "SimInputError",
+    "PlanFailed",
 )
 """Every exception class of the package, by name (each is ``robocook.<name>``)."""
 

@@ -28,7 +28,7 @@ LEAVES = sorted(set(robocook.ERRORS) - BASES)
 
 
 def test_the_classes_are_the_package_s_and_grouped():
-    assert set(robocook.ERRORS) == BASES | {"UnknownTool", "BadPose"} | set().union(*GROUP.values())
+    assert set(robocook.ERRORS) == BASES | {"UnknownTool", "BadPose", "PlanFailed"} | set().union(*GROUP.values())
     for name in robocook.ERRORS:
         cls = getattr(robocook, name)
         assert issubclass(cls, robocook.RobocookError) and cls.__module__ == "robocook" and cls.__doc__

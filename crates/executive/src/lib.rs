@@ -19,7 +19,6 @@ pub mod collect;
 pub mod drive;
 pub mod driver;
 pub mod identify;
-pub mod motion;
 pub mod policy_check;
 pub mod real_check;
 pub mod render;

@@ -7,13 +7,13 @@
 //! out. For each pair both planners give one action from the current dough towards the target; its result is the
 //! tool's GNN rollout of the action (the tool's motion from the kinematic cell), scored by the Chamfer distance to
 //! the target, beside the no-change guess's.
-use crate::motion::KinematicMotion;
 use anyhow::{Context, Result, bail};
 use nalgebra::Point3;
 use robocook_core::ToolKind;
 use robocook_planner::cem::{CemSettings, plan_action};
-use robocook_planner::learned::policy_action;
-use robocook_planner::model::{DynamicsModel, PolicyModel, ToolMotion};
+use robocook_planner::learned::policy_proposal;
+use robocook_planner::model::{DynamicsModel, PolicyModel};
+use robocook_planner::motion::KinematicMotion;
 use std::path::Path;
 use std::time::Instant;
 
@@ -35,11 +35,14 @@ pub struct PairRow {
     pub sequence: usize,
     /// The no-change guess's Chamfer distance to the target, m.
     pub no_change_m: f64,
-    /// The policy's action's, m.
+    /// The policy's action's, m (its `proposals[0]` likeliest weighed by the GNN).
     pub policy_m: f64,
+    /// The same for each of `proposals`: (K, Chamfer distance m, decision time s).
+    pub by_proposals: Vec<(usize, f64, f64)>,
     /// CEM's, m.
     pub cem_m: f64,
-    /// The policy's decision time (its forward pass), s.
+    /// The policy's decision time, s: its forward pass and the GNN's rollout of its action (of its `--proposals`
+    /// likeliest, batched, and the choice among them).
     pub policy_s: f64,
     /// CEM's, s.
     pub cem_s: f64,
@@ -96,7 +99,7 @@ pub fn held_out_pairs(dir: &Path, tool: ToolKind, limit: usize) -> Result<Vec<Pa
                 chain.push(cloud(&states[o..o + n * 3]));
             }
             for x in 0..chain.len() - 1 {
-                let moved = crate::collect::mean_travel(&chain[x], &chain[x + 1]);
+                let moved = robocook_planner::motion::mean_travel(&chain[x], &chain[x + 1]);
                 if moved < MIN_MOTION_M {
                     continue;
                 }
@@ -112,30 +115,33 @@ pub fn held_out_pairs(dir: &Path, tool: ToolKind, limit: usize) -> Result<Vec<Pa
     Ok(pairs)
 }
 
-/// The policy and CEM on each pair; `each` after each pair.
+/// The policy (for each of `proposals`, its K likeliest actions weighed by the GNN; at least one) and CEM on each
+/// pair; `each` after each pair.
 pub fn check(
     policy: &dyn PolicyModel,
     model: &dyn DynamicsModel,
     motion: &mut KinematicMotion,
     pairs: &[Pair],
     cem: &CemSettings,
+    proposals: &[usize],
     mut each: impl FnMut(&PairRow),
 ) -> Result<Vec<PairRow>> {
-    let tool = model.tool();
     let mut rows = Vec::with_capacity(pairs.len());
     for (k, p) in pairs.iter().enumerate() {
         let chamfer = |a: &[Point3<f32>]| robocook_graph::metrics::chamfer(a, &p.target);
-        let t0 = Instant::now();
-        let action = policy_action(policy, motion, &p.current, &p.target)?;
-        let policy_s = t0.elapsed().as_secs_f64();
-        let policy_m = match motion.keyframes(&p.current, tool, &action) {
-            Ok(keys) => {
-                let out = model.rollout(&p.current, &keys)?;
-                chamfer(out.last().context("an empty rollout")?)?
-            }
-            // an action the arm cannot carry out leaves the dough as it is
-            Err(_) => chamfer(&p.current)?,
-        };
+        let mut by_proposals = Vec::with_capacity(proposals.len());
+        for &k in proposals {
+            let t0 = Instant::now();
+            let picked = policy_proposal(policy, model, motion, &p.current, &p.target, k);
+            let s = t0.elapsed().as_secs_f64();
+            let m = match picked {
+                Ok(best) => chamfer(&best.predicted)?,
+                // no action the arm can carry out leaves the dough as it is
+                Err(_) => chamfer(&p.current)?,
+            };
+            by_proposals.push((k, m, s));
+        }
+        let (_, policy_m, policy_s) = by_proposals[0];
         let t0 = Instant::now();
         let found = plan_action(model, motion, &p.current, &p.target, &CemSettings { seed: k as u64, ..cem.clone() })?;
         let cem_s = t0.elapsed().as_secs_f64();
@@ -143,6 +149,7 @@ pub fn check(
             sequence: p.sequence,
             no_change_m: chamfer(&p.current)?,
             policy_m,
+            by_proposals,
             cem_m: chamfer(&found.predicted)?,
             policy_s,
             cem_s,

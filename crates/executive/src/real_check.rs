@@ -383,8 +383,8 @@ impl GnnPredictor<'_> {
             let mut cell = self.sim.start_cell(t).map_err(|e| e.to_string())?;
             let mut dough = t.start_surface.clone();
             for a in &t.actions {
-                let tool =
-                    crate::collect::act_with_tool_keyframes(&mut cell, &a.params, 16).map_err(|e| e.to_string())?;
+                let tool = robocook_planner::motion::act_with_tool_keyframes(&mut cell, &a.params, 16)
+                    .map_err(|e| e.to_string())?;
                 let steps = model.rollout(&dough, &tool).map_err(|e| e.to_string())?;
                 dough = steps.last().cloned().ok_or("an empty rollout")?;
             }

@@ -21,7 +21,6 @@
 //! Sequence `i`'s draws come from the seed `seed * 1_000_003 + i`, whatever the shards' order or the number of
 //! threads: the same settings give the same bytes.
 use crate::collect::{check_settings_file, episode_seed};
-use crate::motion::DryCell;
 use anyhow::{Context, Result, bail};
 use nalgebra::{Point3, Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
@@ -30,6 +29,7 @@ use rayon::prelude::*;
 use robocook_core::ToolKind;
 use robocook_core::tool::tool_spec;
 use robocook_planner::model::{DynamicsModel, ModelRuntime};
+use robocook_planner::motion::DryCell;
 use robocook_sim::cell::CellConfig;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -2,7 +2,7 @@
 //! the learned planner take their tool keyframes from: the same keyframes as a simulated action's.
 use nalgebra::Point3;
 use robocook_core::ToolKind;
-use robocook_executive::collect::{act_with_tool_keyframes, mean_travel};
+use robocook_planner::motion::{act_with_tool_keyframes, mean_travel};
 use robocook_sim::cell::SimCell;
 use robocook_sim::{Material, scene};
 

@@ -37,6 +37,8 @@ pub struct PolicyConfig {
     pub n_points: usize,
     /// Bins per parameter.
     pub bins: Vec<usize>,
+    /// Per parameter, its bins' centres (the decoded action is a bin's centre plus the network's offset for it).
+    pub bin_centres: Vec<Vec<f32>>,
 }
 
 /// The parts of a policy's card this code needs.
@@ -81,7 +83,11 @@ impl Policy {
             robocook_core::tool::tool_spec(tool).action_space.params.iter().map(|p| p.name).collect();
         let c = &card.config;
         let p = names.len();
-        if c.params != names || [c.rotation.len(), c.lo.len(), c.hi.len(), c.bins.len()] != [p; 4] {
+        let centres_fit = c.bin_centres.iter().zip(&c.bins).all(|(centres, &n)| centres.len() == n);
+        if c.params != names
+            || [c.rotation.len(), c.lo.len(), c.hi.len(), c.bins.len(), c.bin_centres.len()] != [p; 5]
+            || !centres_fit
+        {
             return Err(mismatch(
                 &path,
                 format!("the card's action parameters {:?} are not {}'s {names:?}", c.params, tool.name()),
@@ -114,6 +120,107 @@ impl Policy {
         target: &[Vec<Point3<f32>>],
     ) -> Result<Vec<Vec<f32>>, ModelError> {
         forward_pairs(&self.module, current, target, self.card.config.n_points, self.card.config.params.len())
+    }
+
+    /// Up to `k` actions per (current, target) pair, likeliest first (see [`PolicyModel::propose_batch`]): the
+    /// network's `heads` (each parameter's bin logits and offsets); each parameter's [`PROPOSAL_BINS`] likeliest
+    /// bins combined, ranked by the product of the bins' probabilities, each action a bin's centre plus its offset.
+    /// The first is the network's own action (`forward`'s).
+    pub fn propose_batch(
+        &self,
+        current: &[Vec<Point3<f32>>],
+        target: &[Vec<Point3<f32>>],
+        k: usize,
+    ) -> Result<Vec<Vec<Vec<f32>>>, ModelError> {
+        let c = &self.card.config;
+        let [a, an, t, tn] = pair_tensors(current, target, c.n_points)?;
+        let _guard = tch::no_grad_guard();
+        let heads = self.module.method_is("heads", &[a, an, t, tn].map(tch::IValue::Tensor)).map_err(torch)?;
+        let (logits, offsets) = match heads {
+            tch::IValue::Tuple(mut v) if v.len() == 2 => {
+                let offsets = tensor_list(v.pop().expect("two"))?;
+                (tensor_list(v.pop().expect("two"))?, offsets)
+            }
+            other => return Err(ModelError::Torch(format!("heads returned a {}, not two lists", ivalue_kind(&other)))),
+        };
+        let p = c.params.len();
+        if logits.len() != p || offsets.len() != p {
+            return Err(ModelError::Torch(format!(
+                "heads gave {} logits and {} offsets for {p} parameters",
+                logits.len(),
+                offsets.len()
+            )));
+        }
+        let b = current.len();
+        // per parameter: (B, n) log-probabilities and offsets, as rows
+        let rows = |x: &Tensor, n: usize| -> Result<Vec<Vec<f32>>, ModelError> {
+            let x = x.to_kind(Kind::Float).contiguous();
+            let mut v = vec![0f32; b * n];
+            x.f_copy_data(&mut v, b * n).map_err(torch)?;
+            Ok(v.chunks_exact(n).map(<[f32]>::to_vec).collect())
+        };
+        let mut logp = Vec::with_capacity(p);
+        let mut off = Vec::with_capacity(p);
+        for i in 0..p {
+            logp.push(rows(&logits[i].log_softmax(-1, Kind::Float), c.bins[i])?);
+            off.push(rows(&offsets[i], c.bins[i])?);
+        }
+        Ok((0..b)
+            .map(|j| {
+                let per: Vec<Vec<(usize, f32)>> = (0..p)
+                    .map(|i| {
+                        let mut bins: Vec<(usize, f32)> = logp[i][j].iter().copied().enumerate().collect();
+                        bins.sort_by(|x, y| y.1.total_cmp(&x.1));
+                        bins.truncate(PROPOSAL_BINS);
+                        bins
+                    })
+                    .collect();
+                let mut combos: Vec<(f32, Vec<usize>)> = vec![(0.0, Vec::new())];
+                for bins in &per {
+                    combos = combos
+                        .iter()
+                        .flat_map(|(lp, chosen)| {
+                            bins.iter().map(move |&(bin, l)| {
+                                let mut next = chosen.clone();
+                                next.push(bin);
+                                (lp + l, next)
+                            })
+                        })
+                        .collect();
+                }
+                // stable: equal products keep the bins' order, so the first is each parameter's likeliest
+                combos.sort_by(|x, y| y.0.total_cmp(&x.0));
+                combos
+                    .iter()
+                    .take(k.max(1))
+                    .map(|(_, chosen)| {
+                        chosen.iter().enumerate().map(|(i, &bin)| c.bin_centres[i][bin] + off[i][j][bin]).collect()
+                    })
+                    .collect()
+            })
+            .collect())
+    }
+}
+
+/// How many of each parameter's likeliest bins [`Policy::propose_batch`] combines.
+pub const PROPOSAL_BINS: usize = 3;
+
+/// An IValue's variant, for the errors (tch's own name for it is private).
+fn ivalue_kind(v: &tch::IValue) -> String {
+    format!("{v:?}").split(['(', ' ']).next().unwrap_or("value").to_string()
+}
+
+fn tensor_list(v: tch::IValue) -> Result<Vec<Tensor>, ModelError> {
+    match v {
+        tch::IValue::TensorList(t) => Ok(t),
+        tch::IValue::GenericList(items) => items
+            .into_iter()
+            .map(|i| match i {
+                tch::IValue::Tensor(t) => Ok(t),
+                other => Err(ModelError::Torch(format!("a list of tensors holds a {}", ivalue_kind(&other)))),
+            })
+            .collect(),
+        other => Err(ModelError::Torch(format!("expected a list of tensors, got a {}", ivalue_kind(&other)))),
     }
 }
 
@@ -207,5 +314,14 @@ impl PolicyModel for Policy {
         target: &[Vec<Point3<f32>>],
     ) -> Result<Vec<Vec<f32>>, ModelError> {
         Policy::act_batch(self, current, target)
+    }
+
+    fn propose_batch(
+        &self,
+        current: &[Vec<Point3<f32>>],
+        target: &[Vec<Point3<f32>>],
+        k: usize,
+    ) -> Result<Vec<Vec<Vec<f32>>>, ModelError> {
+        Policy::propose_batch(self, current, target, k)
     }
 }

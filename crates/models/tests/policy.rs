@@ -89,3 +89,30 @@ fn the_shipped_policies_load_and_act() {
         }
     }
 }
+
+/// The policy's proposals: the first is its own action, the rest distinct and each within a bin's width of one of
+/// its parameter's bin centres; a smaller count gives the first of a larger one's.
+#[test]
+fn the_policy_proposes_its_own_action_first_then_the_next_likeliest() {
+    let policy = Policy::load(&fixture(), ToolKind::GripperSymRod).unwrap();
+    let (cur, tgt) = (clouds("current.npy"), clouds("target.npy"));
+    let own = policy.act_batch(&cur, &tgt).unwrap();
+    let proposed = policy.propose_batch(&cur, &tgt, 6).unwrap();
+    assert_eq!(proposed.len(), cur.len());
+    let c = &policy.card().config;
+    for (b, props) in proposed.iter().enumerate() {
+        assert_eq!(props.len(), 6, "3 bins of each of 3 parameters make 27 combinations, 6 asked");
+        assert!(props[0].iter().zip(&own[b]).all(|(p, a)| (p - a).abs() <= 1e-5), "{:?} vs {:?}", props[0], own[b]);
+        for (i, x) in props.iter().enumerate() {
+            assert!(props[..i].iter().all(|y| y != x), "pair {b}: proposal {i} repeats an earlier one");
+            for (k, v) in x.iter().enumerate() {
+                let w = (c.hi[k] - c.lo[k]) / (c.bins[k] - 1) as f32;
+                let near = c.bin_centres[k].iter().map(|m| (m - v).abs()).fold(f32::MAX, f32::min);
+                assert!(near <= w * 1.0001, "{} = {v} is {near} from its nearest bin centre", c.params[k]);
+            }
+        }
+        let fewer = policy.propose_batch(&cur[b..b + 1], &tgt[b..b + 1], 2).unwrap();
+        assert_eq!(fewer[0].len(), 2);
+        assert!(fewer[0].iter().zip(props).all(|(f, p)| f.iter().zip(p).all(|(x, y)| (x - y).abs() <= 1e-5)));
+    }
+}

@@ -24,11 +24,11 @@ fn a_dynamics_model_predicts_on_the_check_from_the_cells_tool_motion() {
     };
     // the tool's motion alone
     let mut cell = sim.start_cell(r1).unwrap();
-    let keys = robocook_executive::collect::act_with_tool_keyframes(&mut cell, &r1.actions[0].params, 16).unwrap();
+    let keys = robocook_planner::motion::act_with_tool_keyframes(&mut cell, &r1.actions[0].params, 16).unwrap();
     let n = robocook_core::tool::tool_spec(r1.tool).parts.iter().map(|p| p.particles.len()).sum::<usize>();
     assert_eq!(keys.len(), 16);
     assert!(keys.iter().all(|k| k.len() == n));
-    let moved = robocook_executive::collect::mean_travel;
+    let moved = robocook_planner::motion::mean_travel;
     let steps: Vec<f32> = keys.windows(2).map(|w| moved(&w[0], &w[1])).collect();
     let total: f32 = steps.iter().sum();
     assert!(total > 0.01, "the tool hardly moved: {steps:?}");

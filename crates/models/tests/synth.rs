@@ -59,7 +59,7 @@ fn synth_writes_resumable_shards_of_rolled_out_sequences() {
     for b in 0..4 {
         let s0 = common::points(&start[b * 900..(b + 1) * 900]);
         let s1 = common::points(&states[b * 1800..b * 1800 + 900]);
-        moved.push(robocook_executive::collect::mean_travel(&s0, &s1));
+        moved.push(robocook_planner::motion::mean_travel(&s0, &s1));
         for a in 0..2 {
             let p = &actions[(b * 2 + a) * 3..(b * 2 + a + 1) * 3];
             assert!(p[1].abs() <= std::f32::consts::FRAC_PI_2 + 1e-4 && p[2] >= 0.001 - 1e-6, "{p:?}");
@@ -118,7 +118,7 @@ fn policy_check_holds_a_policy_against_cem_on_held_out_pairs() {
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let policies = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/policy");
     let run = Command::new(env!("CARGO_BIN_EXE_robocook-torch"))
-        .args(["policy-check", "--tool", "gripper_sym_rod", "--pairs", "2", "--json", "--models"])
+        .args(["policy-check", "--tool", "gripper_sym_rod", "--pairs", "2", "--proposals", "1,3", "--json", "--models"])
         .arg(models())
         .arg("--policies")
         .arg(&policies)
@@ -136,7 +136,20 @@ fn policy_check_holds_a_policy_against_cem_on_held_out_pairs() {
         let (cem, none) = (r["cem_m"].as_f64().unwrap(), r["no_change_m"].as_f64().unwrap());
         assert!(cem <= none + 1e-6, "CEM {cem} worse than no change {none}");
         assert!(r["policy_m"].as_f64().unwrap().is_finite() && r["cem_evaluations"].as_u64().unwrap() >= 40);
+        // the best of the policy's three likeliest actions includes its own: never further than it
+        let by = r["by_proposals"].as_array().unwrap();
+        assert_eq!((by[0][0].as_u64(), by[1][0].as_u64()), (Some(1), Some(3)), "{r}");
+        assert_eq!(by[0][1], r["policy_m"]);
+        assert!(by[1][1].as_f64().unwrap() <= by[0][1].as_f64().unwrap() + 1e-9, "{r}");
     }
+    assert_eq!(v["by_proposals"].as_array().unwrap().len(), 2, "{v}");
+    let run = Command::new(env!("CARGO_BIN_EXE_robocook-torch"))
+        .args(["policy-check", "--tool", "gripper_sym_rod", "--proposals", "2,0", "--data"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && err.contains("--proposals"), "{err}");
     // a dynamics card where the policy's should be is refused by name
     let run = Command::new(env!("CARGO_BIN_EXE_robocook-torch"))
         .args(["policy-check", "--tool", "gripper_sym_rod", "--models"])
@@ -192,4 +205,32 @@ fn a_letter_runs_in_the_closed_loop_with_cem_through_the_gnn() {
     let out = run(&models());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("punch_circle"), "{err}");
+}
+
+/// `robocook-torch run dumpling --planner learned`: subgoals that are not a run's folder, or a missing classifier, are
+/// refused with a message before the cell starts.
+#[test]
+fn a_learned_dumpling_refuses_bad_subgoals_and_a_missing_classifier() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |subgoals: &Path, classifier: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_robocook-torch"))
+            .args(["run", "dumpling", "--planner", "learned", "--subgoals"])
+            .arg(subgoals)
+            .arg("--classifier")
+            .arg(classifier)
+            .arg("--models")
+            .arg(models())
+            .output()
+            .unwrap()
+    };
+    let out = run(tmp.path(), tmp.path());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("no stage folders"), "{err}");
+    let goal = tmp.path().join("001_cutter_planar");
+    std::fs::create_dir_all(&goal).unwrap();
+    let target = robocook_core::data::real_data_dir().join("letters/R/target/target_300.npy");
+    std::fs::copy(target, goal.join("surface_300.npy")).unwrap();
+    let out = run(tmp.path(), &tmp.path().join("nowhere"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("tool_classifier.json"), "{err}");
 }

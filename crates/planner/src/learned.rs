@@ -13,6 +13,13 @@
 //! [`MIN_PROBABILITY`] are the candidates; each one with a dynamics model (and a policy, when the policies act) is
 //! planned and its result predicted, and the one predicted nearest the target is the stage's tool. The plan ends
 //! when no candidate is predicted to bring the dough nearer, or after the plan's action budget.
+//!
+//! With the classifier the target may be a sequence of subgoals ([`LearnedPlanner::with_goals`], the dumpling's
+//! nine stages): the plan moves to the next subgoal when the dough is within [`STAGE_DONE_M`] of this one (centred)
+//! after an action for it, when no candidate is predicted to bring it nearer, or when its action budget is spent.
+//! Tools no learned model plans may be handed to [`PrecodedTools`] (the dumpling's knife, cutter, pusher, spatulas
+//! and hook): when the classifier's likeliest tool is one of them, its precoded stage runs to its end, and that
+//! subgoal is done (nothing predicts a precoded tool's result, so it is not weighed against the others).
 use crate::cem::{CemSettings, cost, plan_action};
 use crate::model::{ClassifierModel, DynamicsModel, ModelError, PolicyModel, ToolMotion};
 use crate::{PlanError, Planner, Step};
@@ -34,13 +41,24 @@ pub enum ToolChoice {
     /// These tools, in order, one stage each (a letter's recorded `tools.txt`).
     Sequence(Vec<ToolKind>),
     /// The tool classifier's candidates at each decision (see the module's docstring), until no candidate is
-    /// predicted to help or `max_actions` actions are planned.
+    /// predicted to help or `max_actions` actions are planned (for each subgoal).
     Classifier {
         /// The classifier.
         model: Box<dyn ClassifierModel>,
-        /// The plan's action budget, all stages together.
+        /// The plan's action budget, all stages of a subgoal together (the precoded tools' actions not counted).
         max_actions: usize,
     },
+}
+
+/// Tools planned by rules rather than by a learned model (the reference's "precoded" tools): the classifier's
+/// planner hands a stage to them when its likeliest tool is one of theirs.
+pub trait PrecodedTools {
+    /// Whether it plans `tool`.
+    fn plans(&self, tool: ToolKind) -> bool;
+    /// Starts `tool`'s stage (one it plans).
+    fn begin(&mut self, tool: ToolKind) -> Result<(), PlanError>;
+    /// The stage's next step for the dough as perceived, or None once the stage is over.
+    fn step(&mut self, particles: &[Point3<f32>]) -> Result<Option<Step>, PlanError>;
 }
 
 /// A tool weighed at a classifier's decision.
@@ -52,7 +70,7 @@ pub struct Candidate {
     pub probability: f32,
     /// Chamfer + EMD to the target of its action's predicted result, m (None: not planned, see `note`).
     pub predicted_cost_m: Option<f64>,
-    /// Why it was not planned (no learned model of it).
+    /// Why it was not planned (no learned model of it), or that a precoded planner has it.
     pub note: Option<String>,
 }
 
@@ -72,14 +90,16 @@ pub enum ActionSource {
 /// One decision: what was weighed and what was chosen.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Decision {
-    /// The tool.
+    /// The subgoal aimed at (0 for a single target).
+    pub goal: usize,
+    /// The tool (empty when the plan for the subgoal ended instead).
     pub tool: String,
-    /// The action chosen (empty when the stage ended instead).
+    /// The action chosen (empty when the stage ended instead, or for a precoded step that is not an action).
     pub params: Vec<f32>,
     /// Chamfer + EMD to the target of the dough as perceived, m.
     pub current_cost_m: f64,
-    /// Of the action's predicted result, m.
-    pub predicted_cost_m: f64,
+    /// Of the action's predicted result, m (None for a precoded tool's step: no model predicts it).
+    pub predicted_cost_m: Option<f64>,
     /// The decision's time, s.
     pub seconds: f64,
     /// Why the stage ended, if it did.
@@ -88,25 +108,50 @@ pub struct Decision {
     pub candidates: Vec<Candidate>,
     /// Chamfer + EMD to the target of the dough as perceived after the action, m (known at the next decision).
     pub observed_cost_m: Option<f64>,
-    /// What planned the action: `policy` or `cem` (empty when the stage ended instead).
+    /// What planned the action: `policy`, `cem`, `precoded`, or `precoded: clear scraps` (empty when the stage
+    /// ended instead).
     pub planned_by: String,
+}
+
+/// What the tool decision came to.
+enum Next {
+    /// This tool's stage, with the candidates weighed (empty when no new decision was made).
+    Tool(ToolKind, Vec<Candidate>),
+    /// The plan moved on to the next subgoal: decide again against it.
+    Goal,
+    /// The plan is done.
+    Done,
 }
 
 /// The planner (see the module's docstring).
 pub struct LearnedPlanner {
-    target: Vec<Point3<f32>>,
+    goals: Vec<Vec<Point3<f32>>>,
+    goal: usize,
     choice: ToolChoice,
     /// The stage's tool (with the classifier; the sequence's is `stage`'s).
     tool: Option<ToolKind>,
+    /// Whether the stage under way is the precoded planner's.
+    precoded_stage: bool,
     /// The proposal the classifier's decision made for the chosen tool, acted on first.
     chosen: Option<(Vec<f32>, f64, &'static str)>,
+    /// Actions planned by the learned tools for the subgoal under way.
     acted: usize,
     dynamics: BTreeMap<ToolKind, Box<dyn DynamicsModel>>,
     source: ActionSource,
     motion: Box<dyn ToolMotion>,
+    precoded: Option<Box<dyn PrecodedTools>>,
+    /// How many of a policy's likeliest actions the GNN chooses among.
+    proposals: usize,
     stage: usize,
     in_stage: usize,
     decisions: Vec<Decision>,
+}
+
+fn check_cloud(what: &str, cloud: &[Point3<f32>]) -> Result<(), ModelError> {
+    if cloud.is_empty() || !cloud.iter().all(|p| p.iter().all(|v| v.is_finite())) {
+        return Err(ModelError::Input(format!("{what} is empty or has a non-finite point")));
+    }
+    Ok(())
 }
 
 impl LearnedPlanner {
@@ -120,15 +165,37 @@ impl LearnedPlanner {
         source: ActionSource,
         motion: Box<dyn ToolMotion>,
     ) -> Result<Self, ModelError> {
+        Self::with_goals(vec![target], choice, dynamics, source, motion, None)
+    }
+
+    /// A planner through the subgoals `goals` in order (see the module's docstring), the tools without a learned
+    /// model handed to `precoded` when the classifier picks them. As [`LearnedPlanner::new`] otherwise; refused
+    /// besides: no goal, a goal empty or not finite, several goals or a precoded planner without the classifier.
+    pub fn with_goals(
+        goals: Vec<Vec<Point3<f32>>>,
+        choice: ToolChoice,
+        dynamics: BTreeMap<ToolKind, Box<dyn DynamicsModel>>,
+        source: ActionSource,
+        motion: Box<dyn ToolMotion>,
+        precoded: Option<Box<dyn PrecodedTools>>,
+    ) -> Result<Self, ModelError> {
         let tools = match &choice {
             ToolChoice::Sequence(tools) => tools.clone(),
             ToolChoice::Classifier { .. } => Vec::new(),
         };
         if let ToolChoice::Classifier { .. } = &choice
+            && precoded.is_none()
             && !dynamics.keys().any(|t| source.has(*t))
         {
             return Err(ModelError::Input(
                 "the classifier's planner has no tool with a dynamics model and an action source".into(),
+            ));
+        }
+        if let ToolChoice::Sequence(_) = &choice
+            && (goals.len() > 1 || precoded.is_some())
+        {
+            return Err(ModelError::Input(
+                "subgoals and precoded tools need the classifier to choose the tools".into(),
             ));
         }
         for t in &tools {
@@ -139,22 +206,37 @@ impl LearnedPlanner {
                 return Err(ModelError::Input(format!("no policy of {}", t.name())));
             }
         }
-        if target.is_empty() || !target.iter().all(|p| p.iter().all(|v| v.is_finite())) {
-            return Err(ModelError::Input("the target is empty or has a non-finite point".into()));
+        if goals.is_empty() {
+            return Err(ModelError::Input("no target".into()));
+        }
+        for (k, g) in goals.iter().enumerate() {
+            let what = if goals.len() == 1 { "the target".to_string() } else { format!("subgoal {}", k + 1) };
+            check_cloud(&what, g)?;
         }
         Ok(Self {
-            target,
+            goals,
+            goal: 0,
             choice,
             tool: None,
+            precoded_stage: false,
             chosen: None,
             acted: 0,
             dynamics,
             source,
             motion,
+            precoded,
+            proposals: 1,
             stage: 0,
             in_stage: 0,
             decisions: Vec::new(),
         })
+    }
+
+    /// This planner with each policy's `k` likeliest actions weighed by the GNN, the nearest predicted taken
+    /// ([`policy_proposal`]; 1, the default, is the policy's own action).
+    pub fn with_proposals(mut self, k: usize) -> Self {
+        self.proposals = k.max(1);
+        self
     }
 
     /// The decisions so far, in order.
@@ -162,71 +244,88 @@ impl LearnedPlanner {
         &self.decisions
     }
 
-    fn end_stage(&mut self, tool: ToolKind, current: f64, predicted: f64, started: Instant, why: String) {
+    /// The subgoal aimed at now (0-based; the number of subgoals once all are done) and how many there are.
+    pub fn goal(&self) -> (usize, usize) {
+        (self.goal, self.goals.len())
+    }
+
+    fn record(&mut self, tool: Option<ToolKind>, current: f64, started: Instant, why: String, c: Vec<Candidate>) {
         self.decisions.push(Decision {
-            tool: tool.name().into(),
+            goal: self.goal,
+            tool: tool.map(|t| t.name().to_string()).unwrap_or_default(),
             params: Vec::new(),
             current_cost_m: current,
-            predicted_cost_m: predicted,
+            predicted_cost_m: None,
             seconds: started.elapsed().as_secs_f64(),
             stage_end: Some(why),
-            candidates: Vec::new(),
+            candidates: c,
             observed_cost_m: None,
             planned_by: String::new(),
         });
+    }
+
+    fn end_stage(&mut self, tool: ToolKind, current: f64, started: Instant, why: String) {
+        self.record(Some(tool), current, started, why, Vec::new());
         self.stage += 1;
         self.in_stage = 0;
         self.tool = None;
+        self.precoded_stage = false;
+    }
+
+    /// Ends the plan for the subgoal under way (why, the candidates weighed): the next subgoal's, or the plan's end.
+    fn end_goal(&mut self, current: f64, started: Instant, why: String, candidates: Vec<Candidate>) -> Next {
+        let why = if self.goals.len() > 1 {
+            format!("subgoal {} of {}: {why}", self.goal + 1, self.goals.len())
+        } else {
+            why
+        };
+        self.record(None, current, started, why, candidates);
+        self.goal += 1;
+        self.acted = 0;
+        self.tool = None;
+        self.precoded_stage = false;
+        self.in_stage = 0;
+        if self.goal < self.goals.len() { Next::Goal } else { Next::Done }
     }
 
     /// The stage's tool: the sequence's, or the classifier's choice (made now if the last stage ended), with the
-    /// candidates weighed. None: the plan is done (the reason recorded).
-    fn stage_tool(
-        &mut self,
-        particles: &[Point3<f32>],
-        current: f64,
-        started: Instant,
-    ) -> Result<Option<(ToolKind, Vec<Candidate>)>, PlanError> {
+    /// candidates weighed; or the subgoal's or the plan's end (the reason recorded).
+    fn stage_tool(&mut self, particles: &[Point3<f32>], current: f64, started: Instant) -> Result<Next, PlanError> {
         let max_actions = match &self.choice {
-            ToolChoice::Sequence(tools) => return Ok(tools.get(self.stage).map(|&t| (t, Vec::new()))),
+            ToolChoice::Sequence(tools) => {
+                return Ok(tools.get(self.stage).map_or(Next::Done, |&t| Next::Tool(t, Vec::new())));
+            }
             ToolChoice::Classifier { max_actions, .. } => *max_actions,
         };
         let fail = |e: ModelError| PlanError::Plan { tool: "classifier", reason: e.to_string() };
-        let finish = |me: &mut Self, why: String, candidates: Vec<Candidate>| {
-            me.decisions.push(Decision {
-                tool: String::new(),
-                params: Vec::new(),
-                current_cost_m: current,
-                predicted_cost_m: current,
-                seconds: started.elapsed().as_secs_f64(),
-                stage_end: Some(why),
-                candidates,
-                observed_cost_m: None,
-                planned_by: String::new(),
-            });
-        };
-        if self.acted >= max_actions {
-            finish(self, format!("the plan's {max_actions} actions done"), Vec::new());
-            return Ok(None);
+        if self.acted >= max_actions && !self.precoded_stage {
+            return Ok(self.end_goal(current, started, format!("the plan's {max_actions} actions done"), Vec::new()));
         }
         if let Some(t) = self.tool {
-            return Ok(Some((t, Vec::new())));
+            return Ok(Next::Tool(t, Vec::new()));
         }
         let ToolChoice::Classifier { model, .. } = &self.choice else { unreachable!("a sequence returned above") };
-        let p = model.probabilities(particles, &self.target).map_err(fail)?;
+        let p = model.probabilities(particles, &self.goals[self.goal]).map_err(fail)?;
         let mut order: Vec<usize> = (0..p.len().min(ToolKind::ALL.len())).collect();
         order.sort_by(|&a, &b| p[b].total_cmp(&p[a]));
         let mut candidates = Vec::new();
         let mut best: Option<(ToolKind, Vec<f32>, f64, &'static str)> = None;
+        let mut precoded_first = None;
         for (rank, &i) in order.iter().enumerate() {
             if rank >= TOP_K && p[i] < MIN_PROBABILITY {
                 break;
             }
             let tool = ToolKind::ALL[i];
             let mut c = Candidate { tool: tool.name().into(), probability: p[i], predicted_cost_m: None, note: None };
-            if !self.dynamics.contains_key(&tool) {
+            let learned = self.dynamics.contains_key(&tool) && self.source.has(tool);
+            if !learned && self.precoded.as_ref().is_some_and(|pc| pc.plans(tool)) {
+                c.note = Some("precoded".into());
+                if rank == 0 {
+                    precoded_first = Some(tool);
+                }
+            } else if !self.dynamics.contains_key(&tool) {
                 c.note = Some("no dynamics model of it here".into());
-            } else if !self.source.has(tool) {
+            } else if !learned {
                 c.note = Some("no policy of it here".into());
             } else {
                 // a candidate that cannot be planned (its motion refused for this dough, say) is weighed no further
@@ -242,53 +341,95 @@ impl LearnedPlanner {
             }
             candidates.push(c);
         }
-        match best {
+        if let Some(tool) = precoded_first {
+            self.precoded.as_mut().expect("checked above").begin(tool)?;
+            self.tool = Some(tool);
+            self.precoded_stage = true;
+            self.in_stage = 0;
+            return Ok(Next::Tool(tool, candidates));
+        }
+        Ok(match best {
             Some((tool, params, predicted, by)) if predicted < current => {
                 self.tool = Some(tool);
                 self.in_stage = 0;
                 self.chosen = Some((params, predicted, by));
-                Ok(Some((tool, candidates)))
+                Next::Tool(tool, candidates)
             }
             Some((_, _, predicted, _)) => {
                 let why = format!("no candidate predicted nearer ({predicted:.4} against {current:.4} m)");
-                finish(self, why, candidates);
-                Ok(None)
+                self.end_goal(current, started, why, candidates)
             }
-            None => {
-                finish(self, "none of the classifier's candidates could be planned here".into(), candidates);
-                Ok(None)
-            }
-        }
+            None => self.end_goal(
+                current,
+                started,
+                "none of the classifier's candidates could be planned here".into(),
+                candidates,
+            ),
+        })
     }
 
     /// The tool's best action for `dough`, its predicted result's cost, and what planned it (`policy`, `cem`).
     fn propose(&mut self, tool: ToolKind, dough: &[Point3<f32>]) -> Result<(Vec<f32>, f64, &'static str), ModelError> {
         let model = self.dynamics.get(&tool).expect("checked in new").as_ref();
+        let target = &self.goals[self.goal];
         let (policy, cem) = match &self.source {
             ActionSource::Cem(settings) => (None, Some(settings)),
             ActionSource::Policies { policies, fallback } => (policies.get(&tool), fallback.as_ref()),
         };
         match (policy, cem) {
             (Some(policy), _) => {
-                let params = policy_action(policy.as_ref(), self.motion.as_mut(), dough, &self.target)?;
-                let keys = self.motion.keyframes(dough, tool, &params)?;
-                let out = model.rollout(dough, &keys)?;
-                let last = out.last().ok_or_else(|| ModelError::Input("an empty rollout".into()))?;
-                Ok((params, cost(last, &self.target)?, "policy"))
+                let best =
+                    policy_proposal(policy.as_ref(), model, self.motion.as_mut(), dough, target, self.proposals)?;
+                Ok((best.params, best.cost, "policy"))
             }
             (None, Some(settings)) => {
                 let seed = settings.seed.wrapping_add(self.decisions.len() as u64);
-                let found = plan_action(
-                    model,
-                    self.motion.as_mut(),
-                    dough,
-                    &self.target,
-                    &CemSettings { seed, ..settings.clone() },
-                )?;
+                let found =
+                    plan_action(model, self.motion.as_mut(), dough, target, &CemSettings { seed, ..settings.clone() })?;
                 Ok((found.params, found.cost, "cem"))
             }
             (None, None) => Err(ModelError::Input(format!("no policy of {}", tool.name()))),
         }
+    }
+
+    /// The precoded stage's next step, or None when it is over (the subgoal then done).
+    fn precoded_step(
+        &mut self,
+        tool: ToolKind,
+        particles: &[Point3<f32>],
+        current: f64,
+        started: Instant,
+        candidates: Vec<Candidate>,
+    ) -> Result<Option<Step>, PlanError> {
+        let step = self.precoded.as_mut().expect("a precoded stage has its planner").step(particles)?;
+        let Some(step) = step else { return Ok(None) };
+        let (params, by) = match &step {
+            Step::Act(a) => (a.params.clone(), "precoded"),
+            Step::ClearScraps => (Vec::new(), "precoded: clear scraps"),
+            Step::Done => return Ok(None),
+        };
+        if let Step::Act(a) = &step
+            && a.tool != tool
+        {
+            return Err(PlanError::Plan {
+                tool: tool.name(),
+                reason: format!("its precoded stage asked for {}", a.tool.name()),
+            });
+        }
+        self.in_stage += 1;
+        self.decisions.push(Decision {
+            goal: self.goal,
+            tool: tool.name().into(),
+            params,
+            current_cost_m: current,
+            predicted_cost_m: None,
+            seconds: started.elapsed().as_secs_f64(),
+            stage_end: None,
+            candidates,
+            observed_cost_m: None,
+            planned_by: by.into(),
+        });
+        Ok(Some(step))
     }
 }
 
@@ -315,6 +456,62 @@ pub fn policy_action(
     Ok(raw.iter().zip(&bounds).map(|(v, [lo, hi])| v.clamp(*lo, *hi)).collect())
 }
 
+/// A policy's pick for a dough: the action, its predicted result and that result's Chamfer + EMD to the target.
+#[derive(Clone, Debug)]
+pub struct Proposal {
+    /// The action.
+    pub params: Vec<f32>,
+    /// The dough the GNN predicts after it.
+    pub predicted: Vec<Point3<f32>>,
+    /// Chamfer + EMD of `predicted` to the target, m.
+    pub cost: f64,
+}
+
+/// The best of the policy's `k` likeliest actions for `dough` towards `target` ([`PolicyModel::propose_batch`],
+/// each clipped into the tool's action space for the dough as [`policy_action`] does, those the cell cannot carry
+/// out dropped), by the GNN's prediction of each, rolled out together. With `k` 1 it is the policy's own action.
+/// Refused when the cell can carry none of them out.
+pub fn policy_proposal(
+    policy: &dyn PolicyModel,
+    model: &dyn DynamicsModel,
+    motion: &mut dyn ToolMotion,
+    dough: &[Point3<f32>],
+    target: &[Point3<f32>],
+    k: usize,
+) -> Result<Proposal, ModelError> {
+    let tool = policy.tool();
+    let proposed = policy.propose_batch(&[dough.to_vec()], &[target.to_vec()], k.max(1))?;
+    let bounds = motion.bounds(dough, tool)?;
+    let (mut actions, mut keys) = (Vec::new(), Vec::new());
+    let mut refused = None;
+    for raw in proposed.into_iter().next().unwrap_or_default() {
+        let a: Vec<f32> = raw.iter().zip(&bounds).map(|(v, [lo, hi])| v.clamp(*lo, *hi)).collect();
+        if actions.contains(&a) {
+            continue;
+        }
+        match motion.keyframes(dough, tool, &a) {
+            Ok(k) => {
+                actions.push(a);
+                keys.push(k);
+            }
+            Err(e) => refused = Some(e),
+        }
+    }
+    if actions.is_empty() {
+        return Err(refused.unwrap_or_else(|| ModelError::Input(format!("{}'s policy proposed nothing", tool.name()))));
+    }
+    let outs = model.rollout_batch(&vec![dough.to_vec(); actions.len()], &keys)?;
+    let mut best: Option<Proposal> = None;
+    for (params, out) in actions.into_iter().zip(outs) {
+        let predicted = out.into_iter().last().ok_or_else(|| ModelError::Input("an empty rollout".into()))?;
+        let c = cost(&predicted, target)?;
+        if best.as_ref().is_none_or(|b| c < b.cost) {
+            best = Some(Proposal { params, predicted, cost: c });
+        }
+    }
+    Ok(best.expect("at least one action"))
+}
+
 /// The mean-centred Chamfer distance between two clouds, m.
 pub fn centred_chamfer(a: &[Point3<f32>], b: &[Point3<f32>]) -> Result<f64, ModelError> {
     let centre = |c: &[Point3<f32>]| c.iter().map(|p| p.coords).sum::<nalgebra::Vector3<f32>>() / c.len().max(1) as f32;
@@ -327,25 +524,58 @@ pub fn centred_chamfer(a: &[Point3<f32>], b: &[Point3<f32>]) -> Result<f64, Mode
 impl Planner for LearnedPlanner {
     fn plan(&mut self, particles: &[Point3<f32>], _held: Option<ToolKind>) -> Result<Step, PlanError> {
         let fail = |tool: ToolKind, e: ModelError| PlanError::Plan { tool: tool.name(), reason: e.to_string() };
-        let observed =
-            cost(particles, &self.target).map_err(|e| PlanError::Plan { tool: "cost", reason: e.to_string() })?;
+        let cost_to = |goal: &[Point3<f32>]| {
+            cost(particles, goal).map_err(|e| PlanError::Plan { tool: "cost", reason: e.to_string() })
+        };
+        if self.goal >= self.goals.len() {
+            return Ok(Step::Done);
+        }
+        let observed = cost_to(&self.goals[self.goal])?;
         if let Some(last) = self.decisions.iter_mut().rev().find(|d| d.stage_end.is_none())
             && last.observed_cost_m.is_none()
         {
             last.observed_cost_m = Some(observed);
         }
+        let mut current = observed;
         loop {
             let started = Instant::now();
-            let current = observed;
-            let Some((tool, candidates)) = self.stage_tool(particles, current, started)? else { return Ok(Step::Done) };
+            let (tool, candidates) = match self.stage_tool(particles, current, started)? {
+                Next::Tool(tool, candidates) => (tool, candidates),
+                Next::Goal => {
+                    current = cost_to(&self.goals[self.goal])?;
+                    continue;
+                }
+                Next::Done => return Ok(Step::Done),
+            };
+            if self.precoded_stage {
+                match self.precoded_step(tool, particles, current, started, candidates)? {
+                    Some(step) => return Ok(step),
+                    None => {
+                        self.end_stage(tool, current, started, "its precoded stage is over".into());
+                        if let Next::Goal =
+                            self.end_goal(current, started, "done by a precoded tool".into(), Vec::new())
+                        {
+                            current = cost_to(&self.goals[self.goal])?;
+                            continue;
+                        }
+                        return Ok(Step::Done);
+                    }
+                }
+            }
             let budget = robocook_core::tool::tool_spec(tool).action_space.max_actions as usize;
-            if self.in_stage >= budget {
-                self.end_stage(tool, current, current, started, format!("its {budget} actions done"));
+            let centred = centred_chamfer(particles, &self.goals[self.goal]).map_err(|e| fail(tool, e))?;
+            let last_goal = self.goal + 1 == self.goals.len();
+            if centred < STAGE_DONE_M && self.in_stage > 0 {
+                self.end_stage(tool, current, started, format!("{centred:.4} m from the target, centred"));
+                if !last_goal {
+                    // a waypoint reached: on to the next subgoal
+                    self.end_goal(current, started, "reached".into(), Vec::new());
+                    current = cost_to(&self.goals[self.goal])?;
+                }
                 continue;
             }
-            let centred = centred_chamfer(particles, &self.target).map_err(|e| fail(tool, e))?;
-            if centred < STAGE_DONE_M && self.in_stage > 0 {
-                self.end_stage(tool, current, current, started, format!("{centred:.4} m from the target, centred"));
+            if self.in_stage >= budget {
+                self.end_stage(tool, current, started, format!("its {budget} actions done"));
                 continue;
             }
             let (params, predicted, by) = match self.chosen.take() {
@@ -354,16 +584,17 @@ impl Planner for LearnedPlanner {
             };
             if predicted >= current {
                 let why = format!("no action predicted nearer ({predicted:.4} against {current:.4} m)");
-                self.end_stage(tool, current, predicted, started, why);
+                self.end_stage(tool, current, started, why);
                 continue;
             }
             self.in_stage += 1;
             self.acted += 1;
             self.decisions.push(Decision {
+                goal: self.goal,
                 tool: tool.name().into(),
                 params: params.clone(),
                 current_cost_m: current,
-                predicted_cost_m: predicted,
+                predicted_cost_m: Some(predicted),
                 seconds: started.elapsed().as_secs_f64(),
                 stage_end: None,
                 candidates,
@@ -481,7 +712,7 @@ mod tests {
         assert_eq!(p.plan(&target, None).unwrap(), Step::Done);
         let d = p.decisions();
         assert_eq!(d.len(), 2);
-        assert!(d[0].stage_end.is_none() && d[0].predicted_cost_m < d[0].current_cost_m);
+        assert!(d[0].stage_end.is_none() && d[0].predicted_cost_m.unwrap() < d[0].current_cost_m);
         assert!(d[1].stage_end.as_deref().is_some_and(|w| w.contains("m from the target") || w.contains("no action")));
     }
 
@@ -510,5 +741,108 @@ mod tests {
         .err()
         .unwrap();
         assert!(e.to_string().contains("no dynamics model of roller_large"), "{e}");
+    }
+    /// A classifier that puts the hook first at its first call and the square press first after.
+    struct HookThenPress(std::cell::Cell<usize>);
+
+    impl ClassifierModel for HookThenPress {
+        fn probabilities_batch(
+            &self,
+            current: &[Vec<Point3<f32>>],
+            _target: &[Vec<Point3<f32>>],
+        ) -> Result<Vec<Vec<f32>>, ModelError> {
+            let calls = self.0.get();
+            self.0.set(calls + 1);
+            let mut p = vec![0.01; 15];
+            p[if calls == 0 { ToolKind::Hook } else { ToolKind::PressSquare }.index()] = 0.8;
+            Ok(vec![p; current.len()])
+        }
+    }
+
+    /// A precoded hook: one action, then its stage is over.
+    struct OneHook {
+        left: usize,
+    }
+
+    impl PrecodedTools for OneHook {
+        fn plans(&self, tool: ToolKind) -> bool {
+            tool == ToolKind::Hook
+        }
+
+        fn begin(&mut self, _tool: ToolKind) -> Result<(), PlanError> {
+            self.left = 1;
+            Ok(())
+        }
+
+        fn step(&mut self, _particles: &[Point3<f32>]) -> Result<Option<Step>, PlanError> {
+            if self.left == 0 {
+                return Ok(None);
+            }
+            self.left -= 1;
+            Ok(Some(Step::Act(Action { tool: ToolKind::Hook, params: Vec::new() })))
+        }
+    }
+
+    fn through(goals: Vec<Vec<Point3<f32>>>) -> Result<LearnedPlanner, ModelError> {
+        let mut dynamics: BTreeMap<ToolKind, Box<dyn DynamicsModel>> = BTreeMap::new();
+        dynamics.insert(ToolKind::PressSquare, Box::new(Shift));
+        let choice = ToolChoice::Classifier { model: Box::new(HookThenPress(Default::default())), max_actions: 4 };
+        let source = ActionSource::Cem(CemSettings::default());
+        let precoded: Box<dyn PrecodedTools> = Box::new(OneHook { left: 0 });
+        LearnedPlanner::with_goals(goals, choice, dynamics, source, Box::new(Motion { asked: 0 }), Some(precoded))
+    }
+
+    #[test]
+    fn subgoals_are_planned_in_turn_and_the_classifier_s_precoded_choice_runs_its_stage() {
+        let dough = blob();
+        let shifted =
+            |d: &[Point3<f32>], dx: f32| d.iter().map(|p| Point3::new(p.x + dx, p.y, p.z)).collect::<Vec<_>>();
+        // subgoal 1: whatever the hook does (the classifier's first choice, precoded: nothing predicts it); subgoal
+        // 2: the dough 1 cm along x, the press's (learned) job
+        let mut p = through(vec![dough.clone(), shifted(&dough, 0.01)]).unwrap();
+        let Step::Act(a) = p.plan(&dough, None).unwrap() else { panic!("no action") };
+        assert_eq!(a.tool, ToolKind::Hook);
+        assert_eq!((p.decisions()[0].planned_by.as_str(), p.decisions()[0].predicted_cost_m), ("precoded", None));
+        assert_eq!(p.decisions()[0].candidates[0].note.as_deref(), Some("precoded"));
+        assert_eq!(p.goal(), (0, 2));
+        // the hook's stage is over: subgoal 1 is done, the press acts towards subgoal 2
+        let Step::Act(a) = p.plan(&dough, None).unwrap() else { panic!("no action") };
+        assert_eq!(a.tool, ToolKind::PressSquare);
+        assert!((a.params[0] - 0.01).abs() < 2e-3, "{:?}", a.params);
+        assert_eq!(p.goal(), (1, 2));
+        let d = p.decisions();
+        assert!(d.iter().any(|x| x.stage_end.as_deref() == Some("subgoal 1 of 2: done by a precoded tool")), "{d:?}");
+        let last = d.last().unwrap();
+        assert_eq!((last.goal, last.planned_by.as_str()), (1, "cem"));
+        assert!(last.predicted_cost_m.unwrap() < last.current_cost_m);
+        // at subgoal 2, the last: nothing is predicted nearer and the plan is done
+        assert_eq!(p.plan(&shifted(&dough, 0.01), None).unwrap(), Step::Done);
+        assert_eq!(p.goal(), (2, 2));
+        assert_eq!(p.plan(&dough, None).unwrap(), Step::Done, "and stays done");
+    }
+
+    #[test]
+    fn bad_subgoals_and_plans_are_refused() {
+        let dough = blob();
+        let e = through(Vec::new()).err().unwrap().to_string();
+        assert!(e.contains("no target"), "{e}");
+        let mut nan = dough.clone();
+        nan[7].y = f32::NAN;
+        let e = through(vec![dough.clone(), nan]).err().unwrap().to_string();
+        assert!(e.contains("subgoal 2 is empty or has a non-finite point"), "{e}");
+        let mut dynamics: BTreeMap<ToolKind, Box<dyn DynamicsModel>> = BTreeMap::new();
+        dynamics.insert(ToolKind::PressSquare, Box::new(Shift));
+        let e = LearnedPlanner::with_goals(
+            vec![dough.clone(), dough.clone()],
+            ToolChoice::Sequence(vec![ToolKind::PressSquare]),
+            dynamics,
+            ActionSource::Cem(CemSettings::default()),
+            Box::new(Motion { asked: 0 }),
+            None,
+        )
+        .err()
+        .unwrap()
+        .to_string();
+        assert!(e.contains("need the classifier"), "{e}");
     }
 }

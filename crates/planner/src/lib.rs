@@ -2,11 +2,13 @@
 //! [`Planner`] each time it has perceived the dough; [`Replay`] plays back a recorded action sequence (the real
 //! letters' stages, `assets/robocook-real/letters/X/stages`), and a task's scripted planner (the dumpling's,
 //! `robocook_executive::tasks::dumpling`) implements the same trait. The learned models are seen through [`model`]'s
-//! traits, so that nothing here links libtorch.
+//! traits, so that nothing here links libtorch; the tools' motion for a planned action is the simulated cell's in
+//! kinematic mode ([`motion`]).
 #![warn(missing_docs)]
 pub mod cem;
 pub mod learned;
 pub mod model;
+pub mod motion;
 
 use nalgebra::Point3;
 use robocook_core::{Action, ToolKind};

@@ -96,6 +96,17 @@ pub trait PolicyModel {
         let mut out = self.act_batch(&[current.to_vec()], &[target.to_vec()])?;
         Ok(out.swap_remove(0))
     }
+
+    /// Up to `k` actions per pair from the policy's output distribution, likeliest first, the first its own action
+    /// ([`PolicyModel::act_batch`]'s). This default proposes that one alone.
+    fn propose_batch(
+        &self,
+        current: &[Vec<Point3<f32>>],
+        target: &[Vec<Point3<f32>>],
+        _k: usize,
+    ) -> Result<Vec<Vec<Vec<f32>>>, ModelError> {
+        Ok(self.act_batch(current, target)?.into_iter().map(|a| vec![a]).collect())
+    }
 }
 
 /// The tool classifier: from the dough as it is and a target, how likely each of the 15 tools is the one to use next.

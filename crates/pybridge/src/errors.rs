@@ -66,6 +66,12 @@ pub const CLASSES: &[(&str, &[&str], &str)] = &[
         "A cell configuration file that is unreadable, has an unknown key or a value out of range.",
     ),
     ("SimInputError", &["SimFailed", "ValueError"], "Unusable input to the simulation (particles, a dough cloud)."),
+    // the planner
+    (
+        "PlanFailed",
+        &["RobocookError"],
+        "The planner could not plan: a model failed, or no action of the tool could be carried out.",
+    ),
 ];
 
 static TYPES: PyOnceLock<HashMap<&'static str, Py<PyType>>> = PyOnceLock::new();
@@ -254,6 +260,7 @@ pub fn _error_example(kind: &str) -> PyResult<()> {
         "MaterialError" => sim_err(SimError::UnknownMaterial("cheese".into())),
         "CellConfigError" => sim_err(SimError::BadCellConfig { what: "grip.speed", value: -1.0, range: "> 0" }),
         "SimInputError" => sim_err(SimError::BadInput { what: "particles", reason: reason() }),
+        "PlanFailed" => raise("PlanFailed", "planning press_square: an example"),
         other => return Err(pyo3::exceptions::PyValueError::new_err(format!("no example of {other:?}"))),
     })
 }

@@ -14,6 +14,7 @@ use robocook_perception::{Perceived, Perception, PerceptionParams, ToolState};
 mod data;
 mod errors;
 mod graph;
+mod plan;
 mod sim;
 
 pub(crate) use errors::{core_err, metric_err, perception_err};
@@ -316,6 +317,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(reference_perception_params_json, m)?)?;
     graph::register(m)?;
     sim::register(m)?;
+    plan::register(m)?;
     data::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -110,6 +110,10 @@ struct PlanModels {
     /// planned: the classifier's candidate is skipped, a recorded tool refused).
     #[arg(long)]
     cem_fallback: bool,
+    /// With `--planner learned`: how many of a policy's likeliest actions the GNN weighs, the one predicted nearest
+    /// the target taken (1: the policy's own action).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=64))]
+    proposals: u16,
 }
 
 /// How a learned planner chooses its tools.
@@ -228,7 +232,7 @@ pub fn run(a: RunArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntim
     match a.task {
         Task::Letter(l) => run_letter(l, runtime),
         Task::Shape(sh) => run_shape(sh, runtime),
-        Task::Dumpling(d) => run_dumpling(d),
+        Task::Dumpling(d) => run_dumpling(d, runtime),
     }
 }
 
@@ -237,8 +241,28 @@ struct DumplingArgs {
     /// The settings (TOML: [scene], [planner], [success]; the defaults are configs/dumpling.toml).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// What decides: `precoded` (the nine stages in the paper's order, each tool's precoded planner) or `learned`
+    /// (the tool classifier picks each stage's tool against the stage's subgoal, `--subgoals`; the policies act for
+    /// the learned tools that have one, the precoded planners for the rest).
+    #[arg(long, value_enum, default_value = "precoded")]
+    planner: DumplingPlanner,
+    /// With `--planner learned`: the subgoals, one `robocook subgoals dumpling` run's folder (`NNN_*/surface_300.npy`,
+    /// the dough after each stage; the tools in the names are not read).
+    #[arg(long, default_value = "assets/dumpling/subgoals")]
+    subgoals: PathBuf,
+    #[command(flatten)]
+    models: PlanModels,
     #[command(flatten)]
     drive: DriveArgs,
+}
+
+/// What decides a dumpling's stages.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum DumplingPlanner {
+    /// The paper's nine stages in order, with the precoded planners.
+    Precoded,
+    /// The tool classifier against each stage's subgoal, the policies and the precoded planners.
+    Learned,
 }
 
 /// The learned planner towards `letter`'s target: its actions from the policies (`policies`) or CEM, its tools
@@ -287,8 +311,8 @@ fn learned_planner(
     } else {
         ActionSource::Cem(cem)
     };
-    let motion = Box::new(crate::motion::KinematicMotion::new(sim.cell_config()?));
-    Ok(LearnedPlanner::new(target, choice, dynamics, source, motion)?)
+    let motion = Box::new(robocook_planner::motion::KinematicMotion::new(sim.cell_config()?));
+    Ok(LearnedPlanner::new(target, choice, dynamics, source, motion)?.with_proposals(m.proposals.into()))
 }
 
 fn run_shape(a: ShapeArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntime>) -> Result<()> {
@@ -369,32 +393,7 @@ fn drive_shaping(
         for (n, kind, substeps) in &applied {
             eprintln!("perturbed the dough after action {n}: {} (at rest after {substeps} MPM substeps)", kind.name());
         }
-        for x in &decisions {
-            if !x.candidates.is_empty() {
-                let weighed: Vec<String> = x
-                    .candidates
-                    .iter()
-                    .map(|c| match c.predicted_cost_m {
-                        Some(v) => format!("{} p {:.2} -> {v:.4} m", c.tool, c.probability),
-                        None => format!(
-                            "{} p {:.2} ({})",
-                            c.tool,
-                            c.probability,
-                            c.note.as_deref().unwrap_or("not planned")
-                        ),
-                    })
-                    .collect();
-                eprintln!("  classifier: {}", weighed.join("; "));
-            }
-            match &x.stage_end {
-                Some(why) if x.tool.is_empty() => eprintln!("  plan ends ({why}; {:.2} s)", x.seconds),
-                Some(why) => eprintln!("  {}: stage ends ({why}; {:.2} s)", x.tool, x.seconds),
-                None => eprintln!(
-                    "  {} {:?} ({}): predicted {:.4} -> {:.4} m (Chamfer + EMD), {:.2} s",
-                    x.tool, x.params, x.planned_by, x.current_cost_m, x.predicted_cost_m, x.seconds
-                ),
-            }
-        }
+        print_decisions(&decisions);
         let what = match planner {
             LetterPlanner::Replay => {
                 format!("{} of {} recorded actions replayed", report.actions, run.recorded_actions)
@@ -414,14 +413,69 @@ fn drive_shaping(
     Ok(())
 }
 
-fn run_dumpling(a: DumplingArgs) -> Result<()> {
+/// The learned planner through the dumpling's subgoals: the classifier over every tool with a dynamics model in
+/// `--models`, the policies in `--policies` (CEM for the rest with `--cem-fallback`), the dumpling's precoded
+/// planners for the tools without either.
+fn dumpling_planner(
+    a: &DumplingArgs,
+    config: &dumpling::DumplingConfig,
+    runtime: Option<&dyn robocook_planner::model::ModelRuntime>,
+) -> Result<robocook_planner::learned::LearnedPlanner> {
+    use robocook_planner::learned::{ActionSource, LearnedPlanner, ToolChoice};
+    let m = &a.models;
+    // the subgoals are read and checked before any model is loaded
+    let goals = dumpling::read_subgoals(&a.subgoals)?;
+    if m.max_actions == 0 {
+        bail!("--max-actions: at least one");
+    }
+    let runtime = super::args::model_runtime(runtime, "run dumpling --planner learned")?;
+    let model = runtime.classifier(&m.classifier)?;
+    let mut dynamics = std::collections::BTreeMap::new();
+    let mut policies = std::collections::BTreeMap::new();
+    for t in robocook_core::ToolKind::ALL {
+        if m.models.join(format!("{}.json", t.name())).is_file() {
+            dynamics.insert(t, runtime.dynamics(&m.models, t)?);
+            if m.policies.join(format!("{}.json", t.name())).is_file() {
+                policies.insert(t, runtime.policy(&m.policies, t)?);
+            }
+        }
+    }
+    let cem = robocook_planner::cem::CemSettings { seed: a.drive.sim.seed, ..Default::default() };
+    let source = ActionSource::Policies { policies, fallback: m.cem_fallback.then_some(cem) };
+    let motion = Box::new(robocook_planner::motion::KinematicMotion::new(a.drive.sim.cell_config()?));
+    let precoded = Box::new(dumpling::Dumpling::new(config.planner.clone()));
+    let choice = ToolChoice::Classifier { model, max_actions: m.max_actions };
+    Ok(LearnedPlanner::with_goals(goals, choice, dynamics, source, motion, Some(precoded))?
+        .with_proposals(m.proposals.into()))
+}
+
+fn run_dumpling(a: DumplingArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntime>) -> Result<()> {
     let config = dumpling::DumplingConfig::load(a.config.as_deref())?;
+    let mut learned = match a.planner {
+        DumplingPlanner::Precoded => None,
+        DumplingPlanner::Learned => Some(dumpling_planner(&a, &config, runtime)?),
+    };
     let d = &a.drive;
     let mut opened = d.open(|| dumpling::cell(&d.sim, &config, d.report.camera_size))?;
     let mut perturbed = None;
     let cell = opened.as_cell(d, &mut perturbed);
     let json = d.report.json;
-    let run = dumpling::run(&config, cell, d.outputs())?;
+    let run = match &mut learned {
+        None => dumpling::run(&config, cell, d.outputs())?,
+        Some(p) => match dumpling::run_learned(&config, cell, p, d.outputs()) {
+            Ok(run) => run,
+            Err(e) => {
+                // what the planner decided is the first thing to read when its run went wrong
+                print_decisions(p.decisions());
+                return Err(e.context("the dumpling with the learned planner (its decisions above)"));
+            }
+        },
+    };
+    let decisions = learned.as_ref().map(|p| p.decisions().to_vec()).unwrap_or_default();
+    let planning_s: f64 = decisions.iter().map(|x| x.seconds).sum();
+    if !json {
+        print_decisions(&decisions);
+    }
     if let Some(out) = &d.out {
         robocook_core::io::write_npy_points(out, &run.driven.report.last_particles)
             .with_context(|| format!("writing --out {}", out.display()))?;
@@ -436,6 +490,7 @@ fn run_dumpling(a: DumplingArgs) -> Result<()> {
                 "task": "dumpling", "actions": report.actions, "end": report.end.name(), "wall_s": driven.wall_s,
                 "cell": format!("{:?}", d.cell).to_lowercase(), "tools_on_rack": on_rack,
                 "success": success, "passed": success.passed(),
+                "planner": format!("{:?}", a.planner).to_lowercase(), "decisions": decisions, "planning_s": planning_s,
                 "transitions": driven.transitions,
             })
         );
@@ -467,4 +522,37 @@ fn run_dumpling(a: DumplingArgs) -> Result<()> {
         return Err(crate::tasks::TaskCheckFailed("the dumpling's success check failed").into());
     }
     Ok(())
+}
+
+/// The learned planner's decisions as progress lines: the classifier's candidates, each action or stage end.
+fn print_decisions(decisions: &[robocook_planner::learned::Decision]) {
+    for x in decisions {
+        if !x.candidates.is_empty() {
+            let weighed: Vec<String> = x
+                .candidates
+                .iter()
+                .map(|c| match c.predicted_cost_m {
+                    Some(v) => format!("{} p {:.2} -> {v:.4} m", c.tool, c.probability),
+                    None => {
+                        format!("{} p {:.2} ({})", c.tool, c.probability, c.note.as_deref().unwrap_or("not planned"))
+                    }
+                })
+                .collect();
+            eprintln!("  classifier: {}", weighed.join("; "));
+        }
+        match &x.stage_end {
+            Some(why) if x.tool.is_empty() => eprintln!("  plan ends ({why}; {:.2} s)", x.seconds),
+            Some(why) => eprintln!("  {}: stage ends ({why}; {:.2} s)", x.tool, x.seconds),
+            None => match x.predicted_cost_m {
+                Some(p) => eprintln!(
+                    "  {} {:?} ({}): predicted {:.4} -> {p:.4} m (Chamfer + EMD), {:.2} s",
+                    x.tool, x.params, x.planned_by, x.current_cost_m, x.seconds
+                ),
+                None => eprintln!(
+                    "  {} {:?} ({}): at {:.4} m (Chamfer + EMD) from the subgoal, {:.2} s",
+                    x.tool, x.params, x.planned_by, x.current_cost_m, x.seconds
+                ),
+            },
+        }
+    }
 }

@@ -111,17 +111,48 @@ pub struct DumplingRun {
 /// circle cutter thin and wide enough, the filling covered in the last frame.
 pub fn run(config: &DumplingConfig, cell: &mut dyn Cell, outputs: Outputs<'_>) -> Result<DumplingRun> {
     let mut planner = Dumpling::new(config.planner.clone());
-    let options = outputs.options(&[], &STAGES, perception(), focus()).with_close_ups(&[ToolKind::SpatulaSmall]);
-    let driven = drive(cell, &mut planner, &options)?;
-    let report = &driven.report;
-    if let State::Failed { failure, held } = &report.end {
+    let driven = drive(cell, &mut planner, &options(outputs))?;
+    if let State::Failed { failure, held } = &driven.report.end {
         bail!(
             "the dumpling failed in stage {} after {} actions: {failure} (holding {:?})",
             planner.stage().0 + 1,
-            report.actions,
+            driven.report.actions,
             held.map(|t| t.name())
         );
     }
+    checked(config, driven)
+}
+
+/// Drives `cell` with the learned planner through the dumpling's subgoals ([`read_subgoals`]; the planner's
+/// precoded tools the dumpling's, [`Dumpling`] as a [`robocook_planner::learned::PrecodedTools`]) and checks the
+/// result as [`run`] does.
+pub fn run_learned(
+    config: &DumplingConfig,
+    cell: &mut dyn Cell,
+    planner: &mut robocook_planner::learned::LearnedPlanner,
+    outputs: Outputs<'_>,
+) -> Result<DumplingRun> {
+    let driven = drive(cell, planner, &options(outputs))?;
+    if let State::Failed { failure, held } = &driven.report.end {
+        let (goal, goals) = planner.goal();
+        bail!(
+            "the dumpling failed at subgoal {} of {goals} after {} actions: {failure} (holding {:?})",
+            goal + 1,
+            driven.report.actions,
+            held.map(|t| t.name())
+        );
+    }
+    checked(config, driven)
+}
+
+/// The loop's settings for a dumpling: its stages, perception and camera summary, a close-up after the small
+/// spatula.
+fn options(outputs: Outputs<'_>) -> crate::drive::DriveOptions<'_> {
+    outputs.options(&[], &STAGES, perception(), focus()).with_close_ups(&[ToolKind::SpatulaSmall])
+}
+
+/// The success check of a finished run.
+fn checked(config: &DumplingConfig, driven: Driven) -> Result<DumplingRun> {
     // the skin: the first perception after the circle cutter's scraps were cleared
     let skin = driven
         .perceived
@@ -142,6 +173,39 @@ pub fn run(config: &DumplingConfig, cell: &mut dyn Cell, outputs: Outputs<'_>) -
     let success = Success::check(skin, &skin_seen, &last.as_frame_ref(), &config.success)
         .context("no skin perceived, or none of the cameras' points over its middle")?;
     Ok(DumplingRun { driven, success })
+}
+
+/// The subgoals of a dumpling as `robocook subgoals dumpling` writes them (one run's folder): the dough after each
+/// stage, `NNN_*/surface_300.npy` for NNN from 001, in order of NNN (`000`, the start, is not a goal). What follows
+/// the number in a folder's name (the tool a scripted run used) is not read: the learned planner's classifier
+/// chooses the tools. Refused: no subgoal, a cloud not (300, 3) or not finite.
+pub fn read_subgoals(dir: &Path) -> Result<Vec<Vec<Point3<f32>>>> {
+    let mut stages: Vec<(u32, std::path::PathBuf)> = std::fs::read_dir(dir)
+        .with_context(|| format!("--subgoals {}: not a folder of subgoals", dir.display()))?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_dir())
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let number = name.split('_').next()?.parse::<u32>().ok()?;
+            (number > 0).then(|| (number, e.path()))
+        })
+        .collect();
+    stages.sort();
+    if stages.is_empty() {
+        bail!("--subgoals {}: no stage folders NNN_* (001 on) with surface_300.npy", dir.display());
+    }
+    stages
+        .iter()
+        .map(|(_, path)| {
+            let file = path.join("surface_300.npy");
+            let points = robocook_core::io::read_npy_points(&file)
+                .with_context(|| format!("reading the subgoal {}", file.display()))?;
+            if points.len() != 300 || !points.iter().all(|p| p.iter().all(|v| v.is_finite())) {
+                bail!("{}: a subgoal is 300 finite points, got {} (or a non-finite one)", file.display(), points.len());
+            }
+            Ok(points)
+        })
+        .collect()
 }
 
 /// One scripted run's subgoals, as [`record_subgoals`] wrote them.
@@ -210,6 +274,31 @@ mod tests {
         std::fs::write(bad.path(), "[planner]\nmax_roll = 3\n").unwrap();
         let err = DumplingConfig::load(Some(bad.path())).unwrap_err();
         assert!(format!("{err:#}").contains("max_roll"), "{err:#}");
+    }
+
+    #[test]
+    fn subgoals_are_read_in_stage_order_and_bad_ones_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |name: &str, n: usize, x: f32| {
+            let d = dir.path().join(name);
+            std::fs::create_dir_all(&d).unwrap();
+            let pts: Vec<Point3<f32>> = (0..n).map(|i| Point3::new(x, i as f32 * 1e-4, 0.01)).collect();
+            robocook_core::io::write_npy_points(&d.join("surface_300.npy"), &pts).unwrap();
+        };
+        let e = format!("{:#}", read_subgoals(dir.path()).unwrap_err());
+        assert!(e.contains("no stage folders"), "{e}");
+        write("000", 300, 0.0);
+        write("010_anything", 300, 10.0);
+        write("002_hook", 300, 2.0);
+        write("001_cutter_planar", 300, 1.0);
+        let goals = read_subgoals(dir.path()).unwrap();
+        let xs: Vec<f32> = goals.iter().map(|g| g[0].x).collect();
+        assert_eq!(xs, [1.0, 2.0, 10.0], "by number, the start left out");
+        write("003_pusher", 299, 3.0);
+        let e = format!("{:#}", read_subgoals(dir.path()).unwrap_err());
+        assert!(e.contains("300 finite points, got 299"), "{e}");
+        let e = format!("{:#}", read_subgoals(&dir.path().join("missing")).unwrap_err());
+        assert!(e.contains("not a folder of subgoals"), "{e}");
     }
 
     #[test]

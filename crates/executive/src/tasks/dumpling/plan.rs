@@ -9,6 +9,7 @@
 use nalgebra::Point3;
 use robocook_core::point_cloud::{bounds, centroid, quantile_sorted};
 use robocook_core::{Action, ToolKind};
+use robocook_planner::learned::PrecodedTools;
 use robocook_planner::{PlanError, Planner, Step};
 use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
@@ -179,12 +180,14 @@ pub struct Dumpling {
     scraps: bool,
     /// Whether the roller's pair of rolls under way is along x (else y).
     roll_along_x: bool,
+    /// The stage a learned planner began ([`PrecodedTools::begin`]), run alone.
+    begun: Option<usize>,
 }
 
 impl Dumpling {
     /// The pipeline from its first stage.
     pub fn new(params: DumplingParams) -> Self {
-        Self { params, stage: 0, actions: 0, scraps: false, roll_along_x: true }
+        Self { params, stage: 0, actions: 0, scraps: false, roll_along_x: true, begun: None }
     }
 
     /// The stage it is in (0 to 8; 9 once done), and the actions run in it.
@@ -231,6 +234,46 @@ const PERCEIVED_EXCESS_M: f32 = 0.003;
 
 impl Planner for Dumpling {
     fn plan(&mut self, particles: &[Point3<f32>], _held: Option<ToolKind>) -> Result<Step, PlanError> {
+        loop {
+            if self.stage >= STAGES.len() && !self.scraps {
+                return Ok(Step::Done);
+            }
+            if let Some(step) = self.stage_step(particles)? {
+                return Ok(step);
+            }
+        }
+    }
+}
+
+/// The precoded planners of the nine stages' tools, one stage at a time, for the learned planner
+/// (`run dumpling --planner learned`): [`PrecodedTools::begin`] starts a tool's stage from its first action (its
+/// settings as the scripted run's), and the stage is over where the scripted run would go on to the next tool.
+impl PrecodedTools for Dumpling {
+    fn plans(&self, tool: ToolKind) -> bool {
+        STAGES.contains(&tool)
+    }
+
+    fn begin(&mut self, tool: ToolKind) -> Result<(), PlanError> {
+        let stage = STAGES.iter().position(|&t| t == tool).ok_or_else(|| PlanError::Plan {
+            tool: tool.name(),
+            reason: "not one of the dumpling's precoded tools".into(),
+        })?;
+        (self.stage, self.actions, self.scraps, self.begun) = (stage, 0, false, Some(stage));
+        Ok(())
+    }
+
+    fn step(&mut self, particles: &[Point3<f32>]) -> Result<Option<Step>, PlanError> {
+        match self.begun {
+            Some(stage) if self.stage == stage => self.stage_step(particles),
+            _ => Ok(None),
+        }
+    }
+}
+
+impl Dumpling {
+    /// The stage under way's next step, or None when the stage is over (the stage moved on to the next; past the
+    /// last, None).
+    fn stage_step(&mut self, particles: &[Point3<f32>]) -> Result<Option<Step>, PlanError> {
         let p = self.params.clone();
         let (Some((lo, hi)), Some(centre), 4..) = (bounds(particles), centroid(particles), particles.len()) else {
             let tool = STAGES.get(self.stage).map_or("hook", |t| t.name());
@@ -245,77 +288,75 @@ impl Planner for Dumpling {
         if self.scraps {
             self.scraps = false;
             self.next_stage();
-            return Ok(Step::ClearScraps);
+            return Ok(Some(Step::ClearScraps));
         }
-        loop {
-            let Some(&tool) = STAGES.get(self.stage) else { return Ok(Step::Done) };
-            let step = match (tool, self.actions) {
-                (ToolKind::CutterPlanar, 0) => {
-                    let x = knife_cut(particles, p.skin_volume_m3)?;
-                    self.scraps = true;
-                    self.act(tool, vec![x, 0.0])
+        let Some(&tool) = STAGES.get(self.stage) else { return Ok(None) };
+        let step = match (tool, self.actions) {
+            (ToolKind::CutterPlanar, 0) => {
+                let x = knife_cut(particles, p.skin_volume_m3)?;
+                self.scraps = true;
+                self.act(tool, vec![x, 0.0])
+            }
+            (ToolKind::GripperSymPlane, 0) => {
+                // across the longer side: the fingers close along (-sin(theta + pi/4), cos(theta + pi/4))
+                let theta = if wy >= wx { -FRAC_PI_4 } else { FRAC_PI_4 };
+                let d = p.grip_width_m.min(0.5 * wx.min(wy) - PERCEIVED_EXCESS_M);
+                self.act(tool, vec![0.0, theta, d])
+            }
+            (ToolKind::PressSquare, 0) => {
+                let z = p.press_height_m.clamp(0.0, BOUND_MARGIN * height);
+                self.act(tool, vec![0.0, 0.0, z])
+            }
+            (ToolKind::RollerLarge, n)
+                if n < p.max_rolls && (n == 0 || top > p.sheet_height_m || wx.min(wy) < p.sheet_width_m) =>
+            {
+                // from the centre outwards, twice along the way the sheet is narrower (+x then -x, or -y then
+                // +y): the roller is 7 cm long, so rolls along a way widen the sheet along it
+                if n % 2 == 0 {
+                    self.roll_along_x = wx <= wy;
                 }
-                (ToolKind::GripperSymPlane, 0) => {
-                    // across the longer side: the fingers close along (-sin(theta + pi/4), cos(theta + pi/4))
-                    let theta = if wy >= wx { -FRAC_PI_4 } else { FRAC_PI_4 };
-                    let d = p.grip_width_m.min(0.5 * wx.min(wy) - PERCEIVED_EXCESS_M);
-                    self.act(tool, vec![0.0, theta, d])
-                }
-                (ToolKind::PressSquare, 0) => {
-                    let z = p.press_height_m.clamp(0.0, BOUND_MARGIN * height);
-                    self.act(tool, vec![0.0, 0.0, z])
-                }
-                (ToolKind::RollerLarge, n)
-                    if n < p.max_rolls && (n == 0 || top > p.sheet_height_m || wx.min(wy) < p.sheet_width_m) =>
-                {
-                    // from the centre outwards, twice along the way the sheet is narrower (+x then -x, or -y then
-                    // +y): the roller is 7 cm long, so rolls along a way widen the sheet along it
-                    if n % 2 == 0 {
-                        self.roll_along_x = wx <= wy;
-                    }
-                    let pair = if self.roll_along_x { [0.0, PI] } else { [-FRAC_PI_2, FRAC_PI_2] };
-                    let theta = pair[n % 2];
-                    // half the height is the tool's lower bound for the dough as it is, the height the 95th
-                    // percentile of the perceived particles' (a cell accepts it within the perception's error).
-                    // Measured in the simulated cell at 4 mm cells: the sheet stops thinning at about 5 mm (its
-                    // particles' 95th percentile; perceived 7.1 mm, the roller at 3.6 mm), 1.25 cells, where the
-                    // roller and the table act on every grid node across it
-                    let z = (0.5 * top).max(p.roll_height_m).min(height);
-                    self.act(tool, vec![0.0, 0.0, z, theta])
-                }
-                (ToolKind::CutterCircular, 0) => {
-                    self.scraps = true;
-                    self.act(tool, vec![0.0, 0.0])
-                }
-                (ToolKind::Pusher, 0) => {
-                    let [mx, my] = mold_xy();
-                    let radius = robocook_core::tool::mold_spec().radius_m;
-                    // along the line from the skin's centre to the mold's, until the gap between their edges is
-                    // push_gap_m; at most the pusher's bound
-                    let to = nalgebra::Vector2::new(mx - centre.x, my - centre.y);
-                    let skin_r = 0.5 * wx.max(wy);
-                    let gap = to.norm() - radius - skin_r;
-                    let push = (gap - p.push_gap_m).clamp(0.0, 0.05);
-                    if push < 0.002 {
-                        self.next_stage();
-                        continue;
-                    }
-                    let way = to.normalize() * push;
-                    self.act(tool, vec![way.x, way.y])
-                }
-                (ToolKind::SpatulaSmall, 0) => self.act(tool, vec![p.skin_xy[0] - centre.x, p.skin_xy[1] - centre.y]),
-                (ToolKind::SpatulaLarge, 0) => {
-                    let to = filling_spot(lo, hi, centre);
-                    self.act(tool, vec![to[0] - p.filling_xy[0], to[1] - p.filling_xy[1]])
-                }
-                (ToolKind::Hook, 0) => self.act(tool, Vec::new()),
-                _ => {
+                let pair = if self.roll_along_x { [0.0, PI] } else { [-FRAC_PI_2, FRAC_PI_2] };
+                let theta = pair[n % 2];
+                // half the height is the tool's lower bound for the dough as it is, the height the 95th
+                // percentile of the perceived particles' (a cell accepts it within the perception's error).
+                // Measured in the simulated cell at 4 mm cells: the sheet stops thinning at about 5 mm (its
+                // particles' 95th percentile; perceived 7.1 mm, the roller at 3.6 mm), 1.25 cells, where the
+                // roller and the table act on every grid node across it
+                let z = (0.5 * top).max(p.roll_height_m).min(height);
+                self.act(tool, vec![0.0, 0.0, z, theta])
+            }
+            (ToolKind::CutterCircular, 0) => {
+                self.scraps = true;
+                self.act(tool, vec![0.0, 0.0])
+            }
+            (ToolKind::Pusher, 0) => {
+                let [mx, my] = mold_xy();
+                let radius = robocook_core::tool::mold_spec().radius_m;
+                // along the line from the skin's centre to the mold's, until the gap between their edges is
+                // push_gap_m; at most the pusher's bound
+                let to = nalgebra::Vector2::new(mx - centre.x, my - centre.y);
+                let skin_r = 0.5 * wx.max(wy);
+                let gap = to.norm() - radius - skin_r;
+                let push = (gap - p.push_gap_m).clamp(0.0, 0.05);
+                if push < 0.002 {
                     self.next_stage();
-                    continue;
+                    return Ok(None);
                 }
-            };
-            return Ok(step);
-        }
+                let way = to.normalize() * push;
+                self.act(tool, vec![way.x, way.y])
+            }
+            (ToolKind::SpatulaSmall, 0) => self.act(tool, vec![p.skin_xy[0] - centre.x, p.skin_xy[1] - centre.y]),
+            (ToolKind::SpatulaLarge, 0) => {
+                let to = filling_spot(lo, hi, centre);
+                self.act(tool, vec![to[0] - p.filling_xy[0], to[1] - p.filling_xy[1]])
+            }
+            (ToolKind::Hook, 0) => self.act(tool, Vec::new()),
+            _ => {
+                self.next_stage();
+                return Ok(None);
+            }
+        };
+        Ok(Some(step))
     }
 }
 
@@ -495,6 +536,30 @@ mod tests {
         let a = act(&mut planner, lump, "the circle cutter");
         assert_eq!(a.tool, ToolKind::CutterCircular);
         assert!(matches!(planner.plan(&[], None), Err(PlanError::Plan { .. })));
+    }
+
+    #[test]
+    fn a_precoded_stage_runs_alone_and_ends_where_the_scripted_run_moves_on() {
+        let mut planner = Dumpling::new(DumplingParams::default());
+        let precoded: &mut dyn PrecodedTools = &mut planner;
+        assert!(precoded.plans(ToolKind::Hook) && !precoded.plans(ToolKind::PunchCircle));
+        let e = precoded.begin(ToolKind::PunchCircle).unwrap_err().to_string();
+        assert!(e.contains("not one of the dumpling's precoded tools"), "{e}");
+        let block = box_surface([0.36, -0.0875, 0.0], [0.42, -0.0325, 0.024]);
+        assert_eq!(precoded.step(&block).unwrap(), None, "nothing begun");
+        // the circle cutter, out of the scripted order: its cut, its scraps, then the stage is over (the scripted
+        // run would go on to the pusher)
+        precoded.begin(ToolKind::CutterCircular).unwrap();
+        let cut = precoded.step(&block).unwrap().and_then(|s| s.action().cloned()).unwrap();
+        assert_eq!(cut.tool, ToolKind::CutterCircular);
+        assert_eq!(precoded.step(&block).unwrap(), Some(Step::ClearScraps));
+        assert_eq!(precoded.step(&block).unwrap(), None);
+        // the square press after it: one action
+        precoded.begin(ToolKind::PressSquare).unwrap();
+        let press = precoded.step(&block).unwrap().and_then(|s| s.action().cloned()).unwrap();
+        assert_eq!((press.tool, press.params.clone()), (ToolKind::PressSquare, vec![0.0, 0.0, 0.012]));
+        assert_eq!(precoded.step(&block).unwrap(), None);
+        assert!(precoded.step(&[]).unwrap().is_none(), "over, whatever it sees");
     }
 
     #[test]
