@@ -18,8 +18,9 @@
 //! nine stages): the plan moves to the next subgoal when the dough is within [`STAGE_DONE_M`] of this one (centred)
 //! after an action for it, when no candidate is predicted to bring it nearer, or when its action budget is spent.
 //! Tools no learned model plans may be handed to [`PrecodedTools`] (the dumpling's knife, cutter, pusher, spatulas
-//! and hook): when the classifier's likeliest tool is one of them, its precoded stage runs to its end, and that
-//! subgoal is done (nothing predicts a precoded tool's result, so it is not weighed against the others).
+//! and hook): when the likeliest of the classifier's candidates that can be planned here is one of them, its
+//! precoded stage runs to its end, and that subgoal is done (nothing predicts a precoded tool's result, so it is not
+//! weighed against the others).
 use crate::cem::{CemSettings, cost, plan_action};
 use crate::model::{ClassifierModel, DynamicsModel, ModelError, PolicyModel, ToolMotion};
 use crate::{PlanError, Planner, Step};
@@ -310,7 +311,9 @@ impl LearnedPlanner {
         order.sort_by(|&a, &b| p[b].total_cmp(&p[a]));
         let mut candidates = Vec::new();
         let mut best: Option<(ToolKind, Vec<f32>, f64, &'static str)> = None;
-        let mut precoded_first = None;
+        // the likeliest candidate that can be planned here decides: a precoded one runs its stage, a learned one is
+        // weighed with the other learned candidates
+        let mut first_plannable: Option<(ToolKind, bool)> = None;
         for (rank, &i) in order.iter().enumerate() {
             if rank >= TOP_K && p[i] < MIN_PROBABILITY {
                 break;
@@ -318,15 +321,18 @@ impl LearnedPlanner {
             let tool = ToolKind::ALL[i];
             let mut c = Candidate { tool: tool.name().into(), probability: p[i], predicted_cost_m: None, note: None };
             let learned = self.dynamics.contains_key(&tool) && self.source.has(tool);
+            if learned && first_plannable.is_none() {
+                first_plannable = Some((tool, false));
+            }
             if !learned && self.precoded.as_ref().is_some_and(|pc| pc.plans(tool)) {
                 c.note = Some("precoded".into());
-                if rank == 0 {
-                    precoded_first = Some(tool);
-                }
+                first_plannable.get_or_insert((tool, true));
             } else if !self.dynamics.contains_key(&tool) {
                 c.note = Some("no dynamics model of it here".into());
             } else if !learned {
                 c.note = Some("no policy of it here".into());
+            } else if let Some((first, true)) = first_plannable {
+                c.note = Some(format!("not weighed: {} is likelier and precoded", first.name()));
             } else {
                 // a candidate that cannot be planned (its motion refused for this dough, say) is weighed no further
                 match self.propose(tool, particles) {
@@ -341,7 +347,7 @@ impl LearnedPlanner {
             }
             candidates.push(c);
         }
-        if let Some(tool) = precoded_first {
+        if let Some((tool, true)) = first_plannable {
             self.precoded.as_mut().expect("checked above").begin(tool)?;
             self.tool = Some(tool);
             self.precoded_stage = true;
@@ -844,5 +850,32 @@ mod tests {
         .unwrap()
         .to_string();
         assert!(e.contains("need the classifier"), "{e}");
+    }
+    #[test]
+    fn the_likeliest_candidate_that_can_be_planned_decides_between_precoded_and_learned() {
+        let dough = blob();
+        let mut dynamics: BTreeMap<ToolKind, Box<dyn DynamicsModel>> = BTreeMap::new();
+        dynamics.insert(ToolKind::PressSquare, Box::new(Shift));
+        // Fixed: the large roller first (no model of it here, not precoded), the hook second (precoded), the press
+        // third (learned): the hook's stage runs
+        let choice = ToolChoice::Classifier { model: Box::new(Fixed), max_actions: 4 };
+        let source = ActionSource::Cem(CemSettings::default());
+        let shifted: Vec<Point3<f32>> = dough.iter().map(|p| Point3::new(p.x + 0.01, p.y, p.z)).collect();
+        let precoded: Box<dyn PrecodedTools> = Box::new(OneHook { left: 0 });
+        let mut p = LearnedPlanner::with_goals(
+            vec![shifted],
+            choice,
+            dynamics,
+            source,
+            Box::new(Motion { asked: 0 }),
+            Some(precoded),
+        )
+        .unwrap();
+        let Step::Act(a) = p.plan(&dough, None).unwrap() else { panic!("no action") };
+        assert_eq!(a.tool, ToolKind::Hook);
+        let notes: Vec<_> = p.decisions()[0].candidates.iter().map(|c| c.note.clone()).collect();
+        assert_eq!(notes[0].as_deref(), Some("no dynamics model of it here"));
+        assert_eq!(notes[1].as_deref(), Some("precoded"));
+        assert_eq!(notes[2].as_deref(), Some("not weighed: hook is likelier and precoded"));
     }
 }
