@@ -54,8 +54,12 @@ pub enum ToolChoice {
 /// Tools planned by rules rather than by a learned model (the reference's "precoded" tools): the classifier's
 /// planner hands a stage to them when its likeliest tool is one of theirs.
 pub trait PrecodedTools {
-    /// Whether it plans `tool`.
+    /// Whether it plans `tool` now.
     fn plans(&self, tool: ToolKind) -> bool;
+    /// Why it does not plan `tool` now, if it ever does (the decision's note).
+    fn why_not(&self, _tool: ToolKind) -> Option<String> {
+        None
+    }
     /// Starts `tool`'s stage (one it plans).
     fn begin(&mut self, tool: ToolKind) -> Result<(), PlanError>;
     /// The stage's next step for the dough as perceived, or None once the stage is over.
@@ -327,6 +331,8 @@ impl LearnedPlanner {
             if !learned && self.precoded.as_ref().is_some_and(|pc| pc.plans(tool)) {
                 c.note = Some("precoded".into());
                 first_plannable.get_or_insert((tool, true));
+            } else if let Some(why) = self.precoded.as_ref().and_then(|pc| pc.why_not(tool)) {
+                c.note = Some(why);
             } else if !self.dynamics.contains_key(&tool) {
                 c.note = Some("no dynamics model of it here".into());
             } else if !learned {

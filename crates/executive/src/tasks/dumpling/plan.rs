@@ -182,12 +182,22 @@ pub struct Dumpling {
     roll_along_x: bool,
     /// The stage a learned planner began ([`PrecodedTools::begin`]), run alone.
     begun: Option<usize>,
+    /// The stages a learned planner has begun.
+    ran: [bool; STAGES.len()],
 }
 
 impl Dumpling {
     /// The pipeline from its first stage.
     pub fn new(params: DumplingParams) -> Self {
-        Self { params, stage: 0, actions: 0, scraps: false, roll_along_x: true, begun: None }
+        Self {
+            params,
+            stage: 0,
+            actions: 0,
+            scraps: false,
+            roll_along_x: true,
+            begun: None,
+            ran: [false; STAGES.len()],
+        }
     }
 
     /// The stage it is in (0 to 8; 9 once done), and the actions run in it.
@@ -247,10 +257,17 @@ impl Planner for Dumpling {
 
 /// The precoded planners of the nine stages' tools, one stage at a time, for the learned planner
 /// (`run dumpling --planner learned`): [`PrecodedTools::begin`] starts a tool's stage from its first action (its
-/// settings as the scripted run's), and the stage is over where the scripted run would go on to the next tool.
+/// settings as the scripted run's), and the stage is over where the scripted run would go on to the next tool. Each
+/// stage runs once: each does a one-off job (a cut, a carry, a fold, the rolling to the sheet's size) that a second
+/// run would repeat or undo, so a tool whose stage has run is no longer offered.
 impl PrecodedTools for Dumpling {
     fn plans(&self, tool: ToolKind) -> bool {
-        STAGES.contains(&tool)
+        STAGES.iter().position(|&t| t == tool).is_some_and(|i| !self.ran[i])
+    }
+
+    fn why_not(&self, tool: ToolKind) -> Option<String> {
+        let i = STAGES.iter().position(|&t| t == tool)?;
+        self.ran[i].then(|| "its precoded stage has run".to_string())
     }
 
     fn begin(&mut self, tool: ToolKind) -> Result<(), PlanError> {
@@ -259,6 +276,7 @@ impl PrecodedTools for Dumpling {
             reason: "not one of the dumpling's precoded tools".into(),
         })?;
         (self.stage, self.actions, self.scraps, self.begun) = (stage, 0, false, Some(stage));
+        self.ran[stage] = true;
         Ok(())
     }
 
@@ -560,6 +578,11 @@ mod tests {
         assert_eq!((press.tool, press.params.clone()), (ToolKind::PressSquare, vec![0.0, 0.0, 0.012]));
         assert_eq!(precoded.step(&block).unwrap(), None);
         assert!(precoded.step(&[]).unwrap().is_none(), "over, whatever it sees");
+        // a stage runs once
+        assert!(!precoded.plans(ToolKind::CutterCircular) && !precoded.plans(ToolKind::PressSquare));
+        assert!(precoded.plans(ToolKind::CutterPlanar) && precoded.plans(ToolKind::Hook));
+        assert_eq!(precoded.why_not(ToolKind::PressSquare).as_deref(), Some("its precoded stage has run"));
+        assert_eq!(precoded.why_not(ToolKind::Hook), None);
     }
 
     #[test]
