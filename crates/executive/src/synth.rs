@@ -7,8 +7,9 @@
 //! blocks; it then takes up to `prefix_max` random actions of the other learned tools (so that the starts include
 //! doughs other tools have shaped, as the tool meets them in a letter) and `actions` random actions of the tool,
 //! each drawn uniformly from the tool's action space for the dough as predicted then. An action's tool motion (its 16
-//! keyframes) is the simulated cell's for that dough, in its kinematic mode ([`SimCell::set_kinematic`]: the arm
-//! moves, the dough is not simulated); the dough after it is the GNN's rollout, the candidates of a step batched.
+//! keyframes) is the simulated cell's for that dough, in its kinematic mode
+//! ([`robocook_sim::cell::SimCell::set_kinematic`]: the arm moves, the dough is not simulated); the dough after it is
+//! the GNN's rollout, the candidates of a step batched.
 //!
 //! The output, `DIR/shard_NNNNN/` of `shard` sequences each (the last may be shorter):
 //! - `start.npy` (B, 300, 3) float32: the dough before the tool's first action, world, m;
