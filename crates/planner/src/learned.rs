@@ -455,19 +455,6 @@ impl ActionSource {
     }
 }
 
-/// The policy's action for `dough` towards `target`, clipped into the tool's action space for that dough (the bins'
-/// offsets may reach past it).
-pub fn policy_action(
-    policy: &dyn PolicyModel,
-    motion: &mut dyn ToolMotion,
-    dough: &[Point3<f32>],
-    target: &[Point3<f32>],
-) -> Result<Vec<f32>, ModelError> {
-    let raw = policy.act(dough, target)?;
-    let bounds = motion.bounds(dough, policy.tool())?;
-    Ok(raw.iter().zip(&bounds).map(|(v, [lo, hi])| v.clamp(*lo, *hi)).collect())
-}
-
 /// A policy's pick for a dough: the action, its predicted result and that result's Chamfer + EMD to the target.
 #[derive(Clone, Debug)]
 pub struct Proposal {
@@ -480,9 +467,9 @@ pub struct Proposal {
 }
 
 /// The best of the policy's `k` likeliest actions for `dough` towards `target` ([`PolicyModel::propose_batch`],
-/// each clipped into the tool's action space for the dough as [`policy_action`] does, those the cell cannot carry
-/// out dropped), by the GNN's prediction of each, rolled out together. With `k` 1 it is the policy's own action.
-/// Refused when the cell can carry none of them out.
+/// each clipped into the tool's action space for the dough, since the bins' offsets may reach past it; those the
+/// cell cannot carry out dropped), by the GNN's prediction of each, rolled out together. With `k` 1 it is the
+/// policy's own action. Refused when the cell can carry none of them out.
 pub fn policy_proposal(
     policy: &dyn PolicyModel,
     model: &dyn DynamicsModel,

@@ -265,6 +265,50 @@ enum DumplingPlanner {
     Learned,
 }
 
+/// Every tool with a dynamics model in `--models`: the classifier's planner weighs them.
+fn tools_with_models(m: &PlanModels) -> Vec<robocook_core::ToolKind> {
+    robocook_core::ToolKind::ALL.into_iter().filter(|t| m.models.join(format!("{}.json", t.name())).is_file()).collect()
+}
+
+/// What every learned planner is made of: the dynamics models of `tools`, their action source (with `policies_act`
+/// the policies in `--policies`, CEM for the tools without one under `--cem-fallback`; else CEM alone) and the
+/// tools' motion from the kinematic cell. `require_policies`: each tool's policy is loaded whether or not its card is
+/// there, so that a missing one is refused by name.
+fn planner_parts(
+    m: &PlanModels,
+    runtime: &dyn robocook_planner::model::ModelRuntime,
+    tools: &[robocook_core::ToolKind],
+    policies_act: bool,
+    require_policies: bool,
+    sim: &SimScene,
+) -> Result<PlannerParts> {
+    use robocook_planner::learned::ActionSource;
+    let mut dynamics = std::collections::BTreeMap::new();
+    let mut policies = std::collections::BTreeMap::new();
+    for &t in tools {
+        dynamics.insert(t, runtime.dynamics(&m.models, t)?);
+        let has_policy = m.policies.join(format!("{}.json", t.name())).is_file();
+        if policies_act && (has_policy || require_policies) {
+            policies.insert(t, runtime.policy(&m.policies, t)?);
+        }
+    }
+    let cem = robocook_planner::cem::CemSettings { seed: sim.seed, ..Default::default() };
+    let source = if policies_act {
+        ActionSource::Policies { policies, fallback: m.cem_fallback.then(|| cem.clone()) }
+    } else {
+        ActionSource::Cem(cem)
+    };
+    let motion = Box::new(robocook_planner::motion::KinematicMotion::new(sim.cell_config()?));
+    Ok(PlannerParts { dynamics, source, motion })
+}
+
+/// [`planner_parts`]' result.
+struct PlannerParts {
+    dynamics: std::collections::BTreeMap<robocook_core::ToolKind, Box<dyn robocook_planner::model::DynamicsModel>>,
+    source: robocook_planner::learned::ActionSource,
+    motion: Box<dyn robocook_planner::model::ToolMotion>,
+}
+
 /// The learned planner towards `letter`'s target: its actions from the policies (`policies`) or CEM, its tools
 /// the recorded ones or the classifier's, its models loaded by the runtime.
 fn learned_planner(
@@ -275,7 +319,7 @@ fn learned_planner(
     sim: &SimScene,
     runtime: Option<&dyn robocook_planner::model::ModelRuntime>,
 ) -> Result<robocook_planner::learned::LearnedPlanner> {
-    use robocook_planner::learned::{ActionSource, LearnedPlanner, ToolChoice};
+    use robocook_planner::learned::{LearnedPlanner, ToolChoice};
     let target = letter.target()?;
     let runtime = super::args::model_runtime(runtime, "run letter|shape --planner cem|learned")?;
     let (tools_used, choice) = match tools {
@@ -287,31 +331,12 @@ fn learned_planner(
             if m.max_actions == 0 {
                 bail!("--max-actions: at least one");
             }
-            // every tool with a dynamics model in --models (and, for the policies, a policy in --policies)
-            let tools: Vec<_> = robocook_core::ToolKind::ALL
-                .into_iter()
-                .filter(|t| m.models.join(format!("{}.json", t.name())).is_file())
-                .collect();
             let model = runtime.classifier(&m.classifier)?;
-            (tools, ToolChoice::Classifier { model, max_actions: m.max_actions })
+            (tools_with_models(m), ToolChoice::Classifier { model, max_actions: m.max_actions })
         }
     };
-    let mut dynamics = std::collections::BTreeMap::new();
-    let mut policies = std::collections::BTreeMap::new();
-    for &t in &tools_used {
-        dynamics.insert(t, runtime.dynamics(&m.models, t)?);
-        let has_policy = m.policies.join(format!("{}.json", t.name())).is_file();
-        if policies_act && (has_policy || (tools == ToolSource::Recorded && !m.cem_fallback)) {
-            policies.insert(t, runtime.policy(&m.policies, t)?);
-        }
-    }
-    let cem = robocook_planner::cem::CemSettings { seed: sim.seed, ..Default::default() };
-    let source = if policies_act {
-        ActionSource::Policies { policies, fallback: m.cem_fallback.then(|| cem.clone()) }
-    } else {
-        ActionSource::Cem(cem)
-    };
-    let motion = Box::new(robocook_planner::motion::KinematicMotion::new(sim.cell_config()?));
+    let require = tools == ToolSource::Recorded && !m.cem_fallback;
+    let PlannerParts { dynamics, source, motion } = planner_parts(m, runtime, &tools_used, policies_act, require, sim)?;
     Ok(LearnedPlanner::new(target, choice, dynamics, source, motion)?.with_proposals(m.proposals.into()))
 }
 
@@ -421,7 +446,7 @@ fn dumpling_planner(
     config: &dumpling::DumplingConfig,
     runtime: Option<&dyn robocook_planner::model::ModelRuntime>,
 ) -> Result<robocook_planner::learned::LearnedPlanner> {
-    use robocook_planner::learned::{ActionSource, LearnedPlanner, ToolChoice};
+    use robocook_planner::learned::{LearnedPlanner, ToolChoice};
     let m = &a.models;
     // the subgoals are read and checked before any model is loaded
     let goals = dumpling::read_subgoals(&a.subgoals)?;
@@ -430,19 +455,8 @@ fn dumpling_planner(
     }
     let runtime = super::args::model_runtime(runtime, "run dumpling --planner learned")?;
     let model = runtime.classifier(&m.classifier)?;
-    let mut dynamics = std::collections::BTreeMap::new();
-    let mut policies = std::collections::BTreeMap::new();
-    for t in robocook_core::ToolKind::ALL {
-        if m.models.join(format!("{}.json", t.name())).is_file() {
-            dynamics.insert(t, runtime.dynamics(&m.models, t)?);
-            if m.policies.join(format!("{}.json", t.name())).is_file() {
-                policies.insert(t, runtime.policy(&m.policies, t)?);
-            }
-        }
-    }
-    let cem = robocook_planner::cem::CemSettings { seed: a.drive.sim.seed, ..Default::default() };
-    let source = ActionSource::Policies { policies, fallback: m.cem_fallback.then_some(cem) };
-    let motion = Box::new(robocook_planner::motion::KinematicMotion::new(a.drive.sim.cell_config()?));
+    let PlannerParts { dynamics, source, motion } =
+        planner_parts(m, runtime, &tools_with_models(m), true, false, &a.drive.sim)?;
     let precoded = Box::new(dumpling::Dumpling::new(config.planner.clone()));
     let choice = ToolChoice::Classifier { model, max_actions: m.max_actions };
     Ok(LearnedPlanner::with_goals(goals, choice, dynamics, source, motion, Some(precoded))?
