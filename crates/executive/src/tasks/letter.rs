@@ -36,6 +36,20 @@ pub struct Letter {
 /// The particles of a target cloud.
 pub const TARGET_POINTS: usize = 300;
 
+/// A target cloud of [`TARGET_POINTS`] particles from `file` (a letter's target, a dumpling's subgoal: `what` names
+/// it in the errors); refused: another count, a non-finite point.
+pub fn read_target_cloud(file: &Path, what: &str) -> Result<Vec<Point3<f32>>> {
+    let points =
+        robocook_core::io::read_npy_points(file).with_context(|| format!("reading the {what} {}", file.display()))?;
+    if points.len() != TARGET_POINTS {
+        bail!("the {what} {}: {} points, a {what} has {TARGET_POINTS} (300, 3)", file.display(), points.len());
+    }
+    if let Some(i) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
+        bail!("the {what} {}: point {i} is not finite", file.display());
+    }
+    Ok(points)
+}
+
 impl Letter {
     /// `letter` (any case) in the real data at `data` (default: `robocook_core::data::real_data_dir`).
     pub fn new(letter: &str, data: Option<&Path>) -> Result<Self> {
@@ -66,16 +80,7 @@ impl Letter {
 
     /// The target shape, 300 particles; refused: another count, a non-finite point.
     pub fn target(&self) -> Result<Vec<Point3<f32>>> {
-        let file = &self.target_file;
-        let points = robocook_core::io::read_npy_points(file)
-            .with_context(|| format!("reading the target {}", file.display()))?;
-        if points.len() != TARGET_POINTS {
-            bail!("the target {}: {} points, a target has {TARGET_POINTS} (300, 3)", file.display(), points.len());
-        }
-        if let Some(i) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
-            bail!("the target {}: point {i} is not finite", file.display());
-        }
-        Ok(points)
+        read_target_cloud(&self.target_file, "target")
     }
 
     /// The planner that replays the letter's recorded actions.

@@ -112,14 +112,7 @@ pub struct DumplingRun {
 pub fn run(config: &DumplingConfig, cell: &mut dyn Cell, outputs: Outputs<'_>) -> Result<DumplingRun> {
     let mut planner = Dumpling::new(config.planner.clone());
     let driven = drive(cell, &mut planner, &options(outputs))?;
-    if let State::Failed { failure, held } = &driven.report.end {
-        bail!(
-            "the dumpling failed in stage {} after {} actions: {failure} (holding {:?})",
-            planner.stage().0 + 1,
-            driven.report.actions,
-            held.map(|t| t.name())
-        );
-    }
+    refuse_failed(&driven, || format!("in stage {}", planner.stage().0 + 1))?;
     checked(config, driven)
 }
 
@@ -133,16 +126,22 @@ pub fn run_learned(
     outputs: Outputs<'_>,
 ) -> Result<DumplingRun> {
     let driven = drive(cell, planner, &options(outputs))?;
+    refuse_failed(&driven, || format!("at subgoal {} of {}", planner.goal().0 + 1, planner.goal().1))?;
+    checked(config, driven)
+}
+
+/// An error if the run failed, saying where (`at`: the stage or subgoal), after how many actions, why and what the
+/// arm held.
+fn refuse_failed(driven: &Driven, at: impl FnOnce() -> String) -> Result<()> {
     if let State::Failed { failure, held } = &driven.report.end {
-        let (goal, goals) = planner.goal();
         bail!(
-            "the dumpling failed at subgoal {} of {goals} after {} actions: {failure} (holding {:?})",
-            goal + 1,
+            "the dumpling failed {} after {} actions: {failure} (holding {:?})",
+            at(),
             driven.report.actions,
             held.map(|t| t.name())
         );
     }
-    checked(config, driven)
+    Ok(())
 }
 
 /// The loop's settings for a dumpling: its stages, perception and camera summary, a close-up after the small
@@ -194,18 +193,7 @@ pub fn read_subgoals(dir: &Path) -> Result<Vec<Vec<Point3<f32>>>> {
     if stages.is_empty() {
         bail!("--subgoals {}: no stage folders NNN_* (001 on) with surface_300.npy", dir.display());
     }
-    stages
-        .iter()
-        .map(|(_, path)| {
-            let file = path.join("surface_300.npy");
-            let points = robocook_core::io::read_npy_points(&file)
-                .with_context(|| format!("reading the subgoal {}", file.display()))?;
-            if points.len() != 300 || !points.iter().all(|p| p.iter().all(|v| v.is_finite())) {
-                bail!("{}: a subgoal is 300 finite points, got {} (or a non-finite one)", file.display(), points.len());
-            }
-            Ok(points)
-        })
-        .collect()
+    stages.iter().map(|(_, path)| super::letter::read_target_cloud(&path.join("surface_300.npy"), "subgoal")).collect()
 }
 
 /// One scripted run's subgoals, as [`record_subgoals`] wrote them.
@@ -296,7 +284,7 @@ mod tests {
         assert_eq!(xs, [1.0, 2.0, 10.0], "by number, the start left out");
         write("003_pusher", 299, 3.0);
         let e = format!("{:#}", read_subgoals(dir.path()).unwrap_err());
-        assert!(e.contains("300 finite points, got 299"), "{e}");
+        assert!(e.contains("299 points, a subgoal has 300"), "{e}");
         let e = format!("{:#}", read_subgoals(&dir.path().join("missing")).unwrap_err());
         assert!(e.contains("not a folder of subgoals"), "{e}");
     }
