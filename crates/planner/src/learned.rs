@@ -269,6 +269,33 @@ impl LearnedPlanner {
         });
     }
 
+    /// Records a step taken: `tool`'s action `params` (or none, for a precoded step that is not one), the distance
+    /// now and the predicted one, the candidates weighed, what planned it.
+    #[allow(clippy::too_many_arguments)]
+    fn record_action(
+        &mut self,
+        tool: ToolKind,
+        params: Vec<f32>,
+        current: f64,
+        predicted: Option<f64>,
+        started: Instant,
+        candidates: Vec<Candidate>,
+        by: &str,
+    ) {
+        self.decisions.push(Decision {
+            goal: self.goal,
+            tool: tool.name().into(),
+            params,
+            current_cost_m: current,
+            predicted_cost_m: predicted,
+            seconds: started.elapsed().as_secs_f64(),
+            stage_end: None,
+            candidates,
+            observed_cost_m: None,
+            planned_by: by.into(),
+        });
+    }
+
     fn end_stage(&mut self, tool: ToolKind, current: f64, started: Instant, why: String) {
         self.record(Some(tool), current, started, why, Vec::new());
         self.stage += 1;
@@ -416,31 +443,16 @@ impl LearnedPlanner {
         let step = self.precoded.as_mut().expect("a precoded stage has its planner").step(particles)?;
         let Some(step) = step else { return Ok(None) };
         let (params, by) = match &step {
+            Step::Act(a) if a.tool != tool => {
+                let reason = format!("its precoded stage asked for {}", a.tool.name());
+                return Err(PlanError::Plan { tool: tool.name(), reason });
+            }
             Step::Act(a) => (a.params.clone(), "precoded"),
             Step::ClearScraps => (Vec::new(), "precoded: clear scraps"),
             Step::Done => return Ok(None),
         };
-        if let Step::Act(a) = &step
-            && a.tool != tool
-        {
-            return Err(PlanError::Plan {
-                tool: tool.name(),
-                reason: format!("its precoded stage asked for {}", a.tool.name()),
-            });
-        }
         self.in_stage += 1;
-        self.decisions.push(Decision {
-            goal: self.goal,
-            tool: tool.name().into(),
-            params,
-            current_cost_m: current,
-            predicted_cost_m: None,
-            seconds: started.elapsed().as_secs_f64(),
-            stage_end: None,
-            candidates,
-            observed_cost_m: None,
-            planned_by: by.into(),
-        });
+        self.record_action(tool, params, current, None, started, candidates, by);
         Ok(Some(step))
     }
 }
@@ -588,18 +600,7 @@ impl Planner for LearnedPlanner {
             }
             self.in_stage += 1;
             self.acted += 1;
-            self.decisions.push(Decision {
-                goal: self.goal,
-                tool: tool.name().into(),
-                params: params.clone(),
-                current_cost_m: current,
-                predicted_cost_m: Some(predicted),
-                seconds: started.elapsed().as_secs_f64(),
-                stage_end: None,
-                candidates,
-                observed_cost_m: None,
-                planned_by: by.into(),
-            });
+            self.record_action(tool, params.clone(), current, Some(predicted), started, candidates, by);
             return Ok(Step::Act(Action { tool, params }));
         }
     }
