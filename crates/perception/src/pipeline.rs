@@ -36,7 +36,14 @@ impl ToolState {
     /// The tool's particles in the world.
     pub fn particles_in_world(&self) -> Vec<Point3<f32>> {
         let t = self.world_from_tool();
-        tool_spec(self.tool).particles_in_tool(self.gripper_width_m).into_iter().map(|(p, _)| t * p).collect()
+        let parts = &tool_spec(self.tool).parts;
+        // part by part as `ToolSpec::particles_in_tool` places them, without its list of the tool frame's points
+        let mut out = Vec::with_capacity(parts.iter().map(|p| p.particles.len()).sum());
+        for part in parts {
+            let placed = part.tool_from_part(self.gripper_width_m);
+            out.extend(part.particles.iter().map(|p| t * (placed * p)));
+        }
+        out
     }
 }
 

@@ -93,7 +93,11 @@ impl ToolMotion for KinematicMotion {
 
 /// The particles of `tool`, held by the arm as it stands in `rigid` (fingers at its gripper width), world, m.
 pub fn held_tool_particles(rigid: &robocook_sim::rigid::RigidCell, tool: ToolKind) -> Vec<Point3<f32>> {
-    let r = rigid.snapshot();
+    snapshot_particles(&rigid.snapshot(), tool)
+}
+
+/// The particles of `tool` held by the arm as `r` records it.
+fn snapshot_particles(r: &robocook_core::frame::RobotSnapshot, tool: ToolKind) -> Vec<Point3<f32>> {
     robocook_perception::ToolState { tool, world_from_ee: r.ee_pose, gripper_width_m: r.gripper_width_m }
         .particles_in_world()
 }
@@ -118,13 +122,16 @@ pub fn act_with_tool_keyframes(
     let Some(tool) = cell.rigid().held() else {
         return Err(robocook_sim::SimError::NoToolHeld { doing: "tool keyframes", wants: "one" });
     };
-    let mut steps: Vec<Vec<Point3<f32>>> = Vec::new();
+    // each step's arm state, and the tool's particles only at the last step (the travel's) and the keyframes
+    let mut steps: Vec<robocook_core::frame::RobotSnapshot> = Vec::new();
+    let mut last: Option<Vec<Point3<f32>>> = None;
     let mut travel: Vec<f32> = Vec::new();
     cell.act(params, |rigid, _| {
         let now = held_tool_particles(rigid, tool);
-        let moved = steps.last().map_or(0.0, |last| mean_travel(last, &now));
+        let moved = last.as_ref().map_or(0.0, |last| mean_travel(last, &now));
         travel.push(travel.last().copied().unwrap_or(0.0) + moved);
-        steps.push(now);
+        steps.push(rigid.snapshot());
+        last = Some(now);
     })?;
     if steps.is_empty() {
         return Err(robocook_sim::SimError::BadInput {
@@ -132,5 +139,5 @@ pub fn act_with_tool_keyframes(
             reason: "the action never came within reach of the dough".into(),
         });
     }
-    Ok(robocook_record::keyframe_indices(&travel, k).into_iter().map(|i| steps[i].clone()).collect())
+    Ok(robocook_record::keyframe_indices(&travel, k).into_iter().map(|i| snapshot_particles(&steps[i], tool)).collect())
 }

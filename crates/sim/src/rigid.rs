@@ -69,6 +69,10 @@ pub struct RigidCell {
     mold: Option<Mold>,
     /// Simulated time, s.
     time: f64,
+    /// Whether arm motions leave the rapier world behind ([`RigidCell::defer_world`]).
+    defer_world: bool,
+    /// Whether the rapier world's poses lag the arm's configuration.
+    world_stale: bool,
 }
 
 /// The dumpling mold's two bodies and the lid's state.
@@ -187,6 +191,8 @@ impl RigidCell {
             spin: None,
             mold: None,
             time: 0.0,
+            defer_world: false,
+            world_stale: false,
         };
         cell.place(0.0);
         Ok(cell)
@@ -362,13 +368,44 @@ impl RigidCell {
         Ok(())
     }
 
+    /// Whether arm motions only move the arm's configuration and the held tool's frame (on), the rapier world's
+    /// bodies placed once when the motion is over ([`RigidCell::sync_world`]) rather than stepped at every step:
+    /// the kinematic cell's mode, where no dough feels the bodies and the world's stepping was most of a motion's
+    /// cost. While on, the world's bodies (what [`RigidCell::boundaries`], [`RigidCell::meshes`] and
+    /// [`RigidCell::tool_velocity_at`] read) stand where the last sync left them. Turning it off syncs them.
+    pub fn defer_world(&mut self, on: bool) {
+        self.defer_world = on;
+        if !on {
+            self.sync_world();
+        }
+    }
+
+    /// Places the rapier world's bodies at the arm's configuration at once, at rest, if a deferred motion
+    /// ([`RigidCell::defer_world`]) left them behind.
+    pub fn sync_world(&mut self) {
+        if self.world_stale {
+            self.place(0.0);
+        }
+    }
+
     /// Sets every body's next pose from the arm's configuration and steps the world by `dt` (0: place at once).
     fn place(&mut self, dt: f32) {
+        if self.defer_world && dt > 0.0 {
+            if let Some(i) = self.held {
+                self.tools[i].world_from_tool = self.panda.fingertip(&self.q);
+            }
+            self.turn_hooked_lid();
+            self.time += dt as f64;
+            self.world_stale = true;
+            return;
+        }
+        self.world_stale = false;
         let poses = self.panda.link_poses(&self.q, self.width);
         let tip = self.panda.fingertip(&self.q);
         if let Some(i) = self.held {
             self.tools[i].world_from_tool = tip;
         }
+        self.turn_hooked_lid();
         let mut targets: Vec<(RigidBodyHandle, Isometry3<f32>)> = self.links.iter().copied().zip(poses).collect();
         for t in &self.tools {
             let spec = tool_spec(t.kind);
@@ -381,15 +418,7 @@ impl RigidCell {
                 targets.push((h, t.world_from_tool * part.tool_from_part(width)));
             }
         }
-        if let Some(mold) = &mut self.mold {
-            if mold.hooked
-                && let Some(i) = self.held
-            {
-                let grip = self.tools[i].world_from_tool * Point3::from(Vector3::from(HOOK_GRIP_IN_TOOL));
-                // unwrapped onto [0, 2 pi) from open, then within the hinge's half turn
-                let a = Self::lid_angle_for(&grip).rem_euclid(std::f32::consts::TAU);
-                mold.angle = if a > 1.5 * std::f32::consts::PI { 0.0 } else { a.min(std::f32::consts::PI) };
-            }
+        if let Some(mold) = &self.mold {
             let spec = robocook_core::tool::mold_spec();
             targets.push((mold.base, spec.world_from_mold));
             targets.push((mold.lid, Self::world_from_lid(mold.angle)));
@@ -413,6 +442,19 @@ impl RigidCell {
                 b.set_linvel(Vector::ZERO, false);
                 b.set_angvel(Vector::ZERO, false);
             }
+        }
+    }
+
+    /// The hooked lid follows the held hook's grip point about its hinge.
+    fn turn_hooked_lid(&mut self) {
+        if let Some(mold) = &mut self.mold
+            && mold.hooked
+            && let Some(i) = self.held
+        {
+            let grip = self.tools[i].world_from_tool * Point3::from(Vector3::from(HOOK_GRIP_IN_TOOL));
+            // unwrapped onto [0, 2 pi) from open, then within the hinge's half turn
+            let a = Self::lid_angle_for(&grip).rem_euclid(std::f32::consts::TAU);
+            mold.angle = if a > 1.5 * std::f32::consts::PI { 0.0 } else { a.min(std::f32::consts::PI) };
         }
     }
 
@@ -734,5 +776,39 @@ mod tests {
         assert!(near.iter().all(|b| b.linear_velocity.z < -0.04 && b.linear_velocity.z > -0.06), "{near:?}");
         let meshes = cell.meshes();
         assert!(meshes.iter().any(|m| m.color == colors::ARM) && meshes.iter().any(|m| m.color == colors::TOOL));
+    }
+
+    #[test]
+    fn a_deferred_world_ends_where_a_stepped_one_does() {
+        let kind = ToolKind::GripperSymRod;
+        let slot = tool_spec(kind).rack_pose;
+        let over = Isometry3::from_parts(Translation3::new(0.39, -0.06, 0.12), slot.rotation);
+        let run = |defer: bool| {
+            let mut cell = RigidCell::new().unwrap();
+            cell.defer_world(defer);
+            cell.move_flange_along(&flange_for(&slot), 0.3, 0.01, |_| ()).unwrap();
+            cell.grasp().unwrap();
+            let mut seen = Vec::new();
+            cell.move_flange_along(&flange_for(&over), 0.3, 0.01, |c| seen.push(c.snapshot())).unwrap();
+            cell.move_arm(cell.configuration(), 0.03, 0.01).unwrap();
+            (cell, seen)
+        };
+        let (stepped, seen_stepped) = run(false);
+        let (mut deferred, seen_deferred) = run(true);
+        assert_eq!(seen_stepped, seen_deferred, "the arm and tool pass the same poses");
+        assert_eq!(stepped.configuration(), deferred.configuration());
+        assert_eq!(stepped.tool_pose(kind), deferred.tool_pose(kind));
+        assert_eq!(stepped.time(), deferred.time());
+        let poses = |c: &RigidCell| c.world.colliders.iter().map(|(_, c)| *c.position()).collect::<Vec<_>>();
+        assert!(poses(&stepped) != poses(&deferred), "the deferred world lags until it is synced");
+        deferred.sync_world();
+        for (a, b) in poses(&stepped).iter().zip(poses(&deferred)) {
+            assert!((a.translation - b.translation).length() < 1e-6, "{a:?} vs {b:?}");
+        }
+        let (lo, hi) = (Vector3::new(0.29, -0.16, -0.01), Vector3::new(0.49, 0.04, 0.2));
+        let near = deferred.boundaries(lo, hi);
+        assert!(!near.is_empty(), "the gripper is over the dough");
+        // rapier leaves a few micrometres a second on a kinematic body placed at once
+        assert!(near.iter().all(|b| b.linear_velocity.norm() < 1e-4), "a synced world is at rest");
     }
 }

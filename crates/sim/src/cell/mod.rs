@@ -207,6 +207,7 @@ impl SimCell {
     /// punches, grippers, rollers) are allowed: the others' motions depend on how the dough moves.
     pub fn set_kinematic(&mut self, on: bool) {
         self.kinematic = on;
+        self.rigid.defer_world(on);
     }
 
     /// In kinematic mode, the arm put straight at configuration `q` (its gripper width kept), the tool it holds
@@ -254,6 +255,7 @@ impl SimCell {
 
     /// What the cameras see now: the dough, the arm, the tools, with the D415 sensor model (a fresh seed each frame).
     pub fn observe(&mut self) -> CameraFrame {
+        self.rigid.sync_world();
         let frame = frame_of(&self.rig, &self.rigid, &self.dough, self.seed, self.frames);
         self.frames += 1;
         frame
@@ -477,19 +479,19 @@ impl SimCell {
                 reason: format!("{}'s motion depends on how the dough moves: simulate it", tool.name()),
             });
         }
-        match tool.category() {
+        let done = match tool.category() {
             ToolCategory::Press | ToolCategory::Punch => self.press(params, each),
             ToolCategory::Gripper => self.grip(params, each),
             ToolCategory::Roller => self.roll(params, each),
             _ if cuts(tool) => self.cut(params, each),
             _ if tool == ToolKind::Pusher => self.push(params, each),
             _ if spatula_blade(tool).is_some() => self.carry(params, each),
-            ToolCategory::Precoded => {
-                check_count(tool, params)?;
-                self.close_mold(each)
-            }
+            ToolCategory::Precoded => check_count(tool, params).and_then(|()| self.close_mold(each)),
             _ => Err(SimError::NotSimulated { tool }),
-        }
+        };
+        // a kinematic motion leaves the rigid world's bodies behind until it is over
+        self.rigid.sync_world();
+        done
     }
 
     /// Before an action: the held tool, which must be of one of `categories` (`kind` names them), and `params`
