@@ -18,6 +18,7 @@ pub mod cli;
 pub mod collect;
 pub mod drive;
 pub mod driver;
+pub mod eval;
 pub mod identify;
 pub mod policy_check;
 pub mod real_check;

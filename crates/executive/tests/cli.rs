@@ -724,3 +724,52 @@ fn episode_digest(run: &robocook_record::Run) -> u64 {
     run.true_particles.iter().flat_map(|(_, p)| p).for_each(|p| [p.x, p.y, p.z].into_iter().for_each(&mut eat));
     h
 }
+
+#[test]
+fn eval_letters_keeps_each_run_resumes_and_refuses_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("eval");
+    let data = real("");
+    let eval = |extra: &[&str]| {
+        let base = ["eval", "letters", "--out", out.to_str().unwrap(), "--data", data.to_str().unwrap()];
+        robocook(&[&base[..], &["--dx", "0.006", "--camera-size", "320x180"], extra].concat())
+    };
+    for (args, want) in [
+        (&["--planners", "learned,foo"][..], "unknown planner 'foo'"),
+        (&["--planners", "rl-gnn"][..], "not built yet"),
+        (&["--letters", "R,Z"][..], "unknown letter 'Z'"),
+        (&["--seeds", "0"][..], "--seeds: at least 1"),
+    ] {
+        let o = eval(args);
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(want) && !err.contains("panicked"), "{err}");
+    }
+    // the replay of R: its run kept, the table, the CSV, every run's JSON and the figure written
+    let o = eval(&["--planners", "replay", "--letters", "R"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(table.contains("| replay | 1 |") && table.contains("| paper: RoboCook (learned) |"), "{table}");
+    let runs: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("runs.json")).unwrap()).unwrap();
+    let run = &runs[0];
+    assert_eq!(
+        (run["planner"].as_str(), run["letter"].as_str(), run["actions"].as_u64()),
+        (Some("replay"), Some("R"), Some(2))
+    );
+    assert!(run["last"]["chamfer_m"].as_f64().unwrap() < run["initial"]["chamfer_m"].as_f64().unwrap());
+    assert_eq!(run["tools"], serde_json::json!(["gripper_sym_rod", "punch_circle"]));
+    assert_eq!(std::fs::read_to_string(out.join("table.csv")).unwrap().lines().count(), 2);
+    assert!(std::fs::read_to_string(out.join("letters.svg")).unwrap().contains("2 cm"));
+    let last = robocook_core::io::read_npy_points(&out.join("runs/replay_R_seed0_final.npy")).unwrap();
+    assert_eq!(last.len(), 300);
+    // again: the finished run is kept, not run again
+    let o = eval(&["--planners", "replay", "--letters", "R"]);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("done before, kept"));
+    // the same folder for another evaluation is refused, saying what differs
+    let o = eval(&["--planners", "replay", "--letters", "R", "--seeds", "2"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("another evaluation") && err.contains("1 seeds against 2"), "{err}");
+}

@@ -7,6 +7,7 @@ use robocook_planner::model::ModelRuntime;
 pub mod args;
 pub mod cell;
 pub mod collect;
+pub mod eval;
 pub mod identify;
 pub mod inspect;
 pub mod mpm_predict;
@@ -59,6 +60,9 @@ enum Command {
     /// A tool's policy against CEM through its GNN on held-out synthetic pairs: the Chamfer distance each reaches
     /// and the decision time.
     PolicyCheck(policy_check::PolicyCheckArgs),
+    /// The paper's evaluation: `robocook eval letters --out DIR` runs each planner on each letter over seeds
+    /// (resumable) and writes the table (Markdown, CSV), every run's JSON and a figure.
+    Eval(eval::EvalArgs),
 }
 
 /// The program: `runtime` runs the learned models (`None` in `robocook`, which links no libtorch: a command that
@@ -80,6 +84,7 @@ pub fn main(runtime: Option<&dyn ModelRuntime>) -> std::process::ExitCode {
         Command::Identify(a) => identify::run(a),
         Command::Synth(a) => synth::run(a, runtime),
         Command::PolicyCheck(a) => policy_check::run(a, runtime),
+        Command::Eval(a) => eval::run(a, runtime),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

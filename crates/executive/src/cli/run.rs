@@ -93,7 +93,7 @@ enum ShapePlanner {
 
 /// The learned models a planner through the GNNs loads.
 #[derive(Args, Debug)]
-struct PlanModels {
+pub(super) struct PlanModels {
     /// The dynamics models (`--planner cem|learned`).
     #[arg(long, default_value = "models/dynamics")]
     models: PathBuf,
@@ -116,9 +116,23 @@ struct PlanModels {
     proposals: u16,
 }
 
+impl PlanModels {
+    /// Everything here that changes a plan, as `key=value` lines (an evaluation's settings).
+    pub(super) fn settings(&self) -> Vec<String> {
+        vec![
+            format!("models={}", self.models.display()),
+            format!("policies={}", self.policies.display()),
+            format!("classifier={}", self.classifier.display()),
+            format!("max_actions={}", self.max_actions),
+            format!("cem_fallback={}", self.cem_fallback),
+            format!("proposals={}", self.proposals),
+        ]
+    }
+}
+
 /// How a learned planner chooses its tools.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-enum ToolSource {
+pub(super) enum ToolSource {
     /// The letter's recorded tools, in order.
     Recorded,
     /// The tool classifier.
@@ -311,7 +325,7 @@ struct PlannerParts {
 
 /// The learned planner towards `letter`'s target: its actions from the policies (`policies`) or CEM, its tools
 /// the recorded ones or the classifier's, its models loaded by the runtime.
-fn learned_planner(
+pub(super) fn learned_planner(
     m: &PlanModels,
     policies_act: bool,
     tools: ToolSource,

@@ -123,7 +123,7 @@ pub fn perception() -> PerceptionParams {
 
 /// Chamfer distance, exact EMD (mean matched distance), m, and the Chamfer distance of normals to the target (the
 /// paper's three measures).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Score {
     /// Chamfer distance, m.
     pub chamfer_m: f64,

@@ -1,0 +1,547 @@
+//! `robocook eval letters`: every (planner, letter, seed) run of the letters in the simulated cell, kept in a folder
+//! that an interrupted evaluation resumes from, and the paper's table made from them (Markdown, CSV, a JSON of every
+//! run, a figure of the final doughs beside their targets).
+//!
+//! The folder: `eval.json` (the settings; another evaluation's folder is refused), `runs/<planner>_<letter>_seed<N>.json`
+//! (one finished run; its final dough beside it as `..._final.npy`), and what [`write_outputs`] makes from them:
+//! `table.md`, `table.csv`, `runs.json`, `letters.svg`.
+use crate::tasks::letter::{LETTERS, Score};
+use anyhow::{Context, Result, bail};
+use nalgebra::Point3;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The planners `robocook eval letters` runs, by name.
+pub const PLANNERS: [&str; 3] = ["learned", "cem-gnn", "replay"];
+/// The paper's other baselines, named here so that asking for one says it is not built rather than unknown.
+pub const PLANNERS_TO_COME: [&str; 3] = ["lbfgs-gnn", "cem-mpm", "rl-gnn"];
+/// The settings file's format.
+pub const FORMAT: &str = "robocook-eval-letters/1";
+
+/// The paper's letters table (real dough; its "CD of normals" is its own definition, and its recognition is 100
+/// people's): method, CD, EMD, CD of normals, recognised, planning time per letter (s).
+pub const PAPER: [(&str, f64, f64, f64, f64, f64); 5] = [
+    ("RoboCook (learned)", 0.0062, 0.0042, 0.1933, 0.90, 9.3),
+    ("RoboCraft (L-BFGS + GNN)", 0.0066, 0.0044, 0.2011, 0.54, 613.7),
+    ("CEM + GNN", 0.0066, 0.0045, 0.2043, 0.52, 756.0),
+    ("CEM + MPM", 0.0070, 0.0046, 0.1965, 0.48, 1486.7),
+    ("RL + GNN", 0.0077, 0.0064, 0.2041, 0.17, 1867.9),
+];
+
+/// What an evaluation runs: its folder holds these, and a resumed one must ask for the same.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvalSettings {
+    /// [`FORMAT`].
+    pub format: String,
+    /// The planners, by name ([`PLANNERS`]).
+    pub planners: Vec<String>,
+    /// The letters.
+    pub letters: Vec<String>,
+    /// Seeds 0..seeds of each (planner, letter).
+    pub seeds: u32,
+    /// Everything else that changes a run (the models, the cell, the planners' settings), as `key=value` lines.
+    pub run_settings: Vec<String>,
+}
+
+/// `--planners`: a comma-separated list of [`PLANNERS`], each once.
+pub fn parse_planners(s: &str) -> Result<Vec<String>> {
+    let mut out: Vec<String> = Vec::new();
+    for name in s.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+        let name = name.to_lowercase();
+        if PLANNERS_TO_COME.contains(&name.as_str()) {
+            bail!(
+                "--planners: {name} is one of the paper's baselines not built yet (issue 30); the planners are {}",
+                PLANNERS.join(", ")
+            );
+        }
+        if !PLANNERS.contains(&name.as_str()) {
+            bail!("--planners: unknown planner '{name}'; the planners are {}", PLANNERS.join(", "));
+        }
+        if !out.contains(&name) {
+            out.push(name);
+        }
+    }
+    if out.is_empty() {
+        bail!("--planners: name at least one of {}", PLANNERS.join(", "));
+    }
+    Ok(out)
+}
+
+/// `--letters`: a comma-separated list of [`LETTERS`] (any case), each once.
+pub fn parse_letters(s: &str) -> Result<Vec<String>> {
+    let mut out: Vec<String> = Vec::new();
+    for l in s.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+        let l = l.to_uppercase();
+        if !LETTERS.contains(&l.as_str()) {
+            bail!("--letters: unknown letter '{l}'; the letters are {}", LETTERS.join(", "));
+        }
+        if !out.contains(&l) {
+            out.push(l);
+        }
+    }
+    if out.is_empty() {
+        bail!("--letters: name at least one of {}", LETTERS.join(", "));
+    }
+    Ok(out)
+}
+
+/// One finished run.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RunRow {
+    /// The planner's name.
+    pub planner: String,
+    /// The letter.
+    pub letter: String,
+    /// The seed of the cell (its particles, camera noise) and of the planner's draws.
+    pub seed: u32,
+    /// The perceived dough before any action, to the target.
+    pub initial: Score,
+    /// The perceived dough at the end, to the target.
+    pub last: Score,
+    /// Actions taken.
+    pub actions: usize,
+    /// The tools that acted, in the order first used.
+    pub tools: Vec<String>,
+    /// The planner's decision time, all decisions together, s (0 for a replay).
+    pub planning_s: f64,
+    /// The run's wall time (simulation included), s.
+    pub wall_s: f64,
+    /// The letter whose target the final dough is nearest (Chamfer, both centred): the recognition measure.
+    pub recognised_as: String,
+    /// The planner's decisions (empty for a replay).
+    pub decisions: serde_json::Value,
+}
+
+/// The letter whose target `last` is nearest, by the Chamfer distance with both clouds centred (a letter is told by
+/// its shape, not by where on the table it lies).
+pub fn recognise(last: &[Point3<f32>], targets: &[(String, Vec<Point3<f32>>)]) -> Result<String> {
+    let mut best: Option<(f64, &str)> = None;
+    for (name, target) in targets {
+        let d = robocook_planner::learned::centred_chamfer(last, target)?;
+        if best.is_none_or(|(b, _)| d < b) {
+            best = Some((d, name));
+        }
+    }
+    Ok(best.map(|(_, n)| n.to_string()).unwrap_or_default())
+}
+
+/// An evaluation's folder.
+pub struct EvalDir {
+    dir: PathBuf,
+}
+
+impl EvalDir {
+    /// Opens (or starts) the evaluation in `dir` for `settings`: a folder holding another evaluation's settings is
+    /// refused, saying what differs.
+    pub fn open(dir: &Path, settings: &EvalSettings) -> Result<Self> {
+        std::fs::create_dir_all(dir.join("runs")).with_context(|| format!("making {}", dir.display()))?;
+        let file = dir.join("eval.json");
+        if file.is_file() {
+            let text = std::fs::read_to_string(&file).with_context(|| format!("reading {}", file.display()))?;
+            let held: EvalSettings = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not an evaluation's settings", file.display()))?;
+            if &held != settings {
+                bail!(
+                    "{} holds another evaluation ({}); resume it with its settings, or choose another --out",
+                    dir.display(),
+                    differences(&held, settings).join("; ")
+                );
+            }
+        } else {
+            write_atomic(&file, serde_json::to_string_pretty(settings)?.as_bytes())?;
+        }
+        Ok(Self { dir: dir.to_path_buf() })
+    }
+
+    /// The folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    fn stem(&self, planner: &str, letter: &str, seed: u32) -> PathBuf {
+        self.dir.join("runs").join(format!("{planner}_{letter}_seed{seed}"))
+    }
+
+    /// The run, if it has finished before (its JSON is written last, so a run stopped half way is not one).
+    pub fn finished(&self, planner: &str, letter: &str, seed: u32) -> Result<Option<RunRow>> {
+        let file = self.stem(planner, letter, seed).with_extension("json");
+        if !file.is_file() {
+            return Ok(None);
+        }
+        let text = std::fs::read_to_string(&file).with_context(|| format!("reading {}", file.display()))?;
+        let row = serde_json::from_str(&text).with_context(|| format!("{}: not a finished run", file.display()))?;
+        Ok(Some(row))
+    }
+
+    /// The final dough of a finished run.
+    pub fn final_dough(&self, planner: &str, letter: &str, seed: u32) -> Result<Vec<Point3<f32>>> {
+        let file = self.stem(planner, letter, seed).with_file_name(format!("{planner}_{letter}_seed{seed}_final.npy"));
+        Ok(robocook_core::io::read_npy_points(&file)?)
+    }
+
+    /// Keeps a finished run: its final dough, then its row (the mark that it is done).
+    pub fn save(&self, row: &RunRow, last: &[Point3<f32>]) -> Result<()> {
+        let stem = self.stem(&row.planner, &row.letter, row.seed);
+        let npy = stem.with_file_name(format!("{}_{}_seed{}_final.npy", row.planner, row.letter, row.seed));
+        robocook_core::io::write_npy_points(&npy, last).with_context(|| format!("writing {}", npy.display()))?;
+        write_atomic(&stem.with_extension("json"), serde_json::to_string_pretty(row)?.as_bytes())
+    }
+}
+
+/// What differs between two evaluations' settings, for the refusal.
+fn differences(held: &EvalSettings, asked: &EvalSettings) -> Vec<String> {
+    let mut out = Vec::new();
+    if held.format != asked.format {
+        out.push(format!("format {} against {}", held.format, asked.format));
+    }
+    if held.planners != asked.planners {
+        out.push(format!("planners {} against {}", held.planners.join(","), asked.planners.join(",")));
+    }
+    if held.letters != asked.letters {
+        out.push(format!("letters {} against {}", held.letters.join(","), asked.letters.join(",")));
+    }
+    if held.seeds != asked.seeds {
+        out.push(format!("{} seeds against {}", held.seeds, asked.seeds));
+    }
+    for s in held.run_settings.iter().filter(|s| !asked.run_settings.contains(s)) {
+        out.push(format!("it has {s}"));
+    }
+    for s in asked.run_settings.iter().filter(|s| !held.run_settings.contains(s)) {
+        out.push(format!("this asks {s}"));
+    }
+    out
+}
+
+/// Writes `file` through a temporary beside it, so that a reader never sees half of it.
+fn write_atomic(file: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = file.with_extension("partial");
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, file).with_context(|| format!("writing {}", file.display()))
+}
+
+/// One planner's figures over its runs.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Summary {
+    /// The planner.
+    pub planner: String,
+    /// Runs (letters x seeds).
+    pub runs: usize,
+    /// Mean final Chamfer distance, m.
+    pub chamfer_m: f64,
+    /// Mean final EMD, m.
+    pub emd_m: f64,
+    /// Mean final CD of normals.
+    pub normal_chamfer: f64,
+    /// The share of runs whose final dough is recognised as its letter.
+    pub recognised: f64,
+    /// Mean planning time per letter, s.
+    pub planning_s: f64,
+}
+
+/// Each planner's means over its runs, in the order of `planners`.
+pub fn summarise(rows: &[RunRow], planners: &[String]) -> Vec<Summary> {
+    planners
+        .iter()
+        .filter_map(|p| {
+            let mine: Vec<&RunRow> = rows.iter().filter(|r| &r.planner == p).collect();
+            let n = mine.len();
+            if n == 0 {
+                return None;
+            }
+            let mean = |f: &dyn Fn(&RunRow) -> f64| mine.iter().map(|r| f(r)).sum::<f64>() / n as f64;
+            Some(Summary {
+                planner: p.clone(),
+                runs: n,
+                chamfer_m: mean(&|r| r.last.chamfer_m),
+                emd_m: mean(&|r| r.last.emd_m),
+                normal_chamfer: mean(&|r| r.last.normal_chamfer),
+                recognised: mean(&|r| f64::from(u8::from(r.recognised_as == r.letter))),
+                planning_s: mean(&|r| r.planning_s),
+            })
+        })
+        .collect()
+}
+
+/// The tables as Markdown: the methods' means beside the paper's, then each run.
+pub fn markdown(rows: &[RunRow], settings: &EvalSettings) -> String {
+    let mut s = String::new();
+    s.push_str(&format!(
+        "Letters {} in the simulated cell, {} seed(s) each; means over the runs. Recognised: the final dough is \
+         nearer its own letter's target than any other's (Chamfer, both centred); the paper's column is 100 \
+         people's, and its CD of normals its own definition.\n\n",
+        settings.letters.join(", "),
+        settings.seeds
+    ));
+    s.push_str("| method | runs | CD (m) | EMD (m) | CD of normals | recognised | planning per letter (s) |\n");
+    s.push_str("|---|---|---|---|---|---|---|\n");
+    for m in summarise(rows, &settings.planners) {
+        s.push_str(&format!(
+            "| {} | {} | {:.4} | {:.4} | {:.3} | {:.2} | {:.2} |\n",
+            m.planner, m.runs, m.chamfer_m, m.emd_m, m.normal_chamfer, m.recognised, m.planning_s
+        ));
+    }
+    for (name, cd, emd, ncd, rec, t) in PAPER {
+        s.push_str(&format!("| paper: {name} | | {cd:.4} | {emd:.4} | {ncd:.4} | {rec:.2} | {t:.1} |\n"));
+    }
+    s.push_str("\n| planner | letter | seed | CD (m) | EMD (m) | CD of normals | actions | tools | recognised as | planning (s) |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
+    for r in rows {
+        s.push_str(&format!(
+            "| {} | {} | {} | {:.4} -> {:.4} | {:.4} -> {:.4} | {:.3} -> {:.3} | {} | {} | {} | {:.2} |\n",
+            r.planner,
+            r.letter,
+            r.seed,
+            r.initial.chamfer_m,
+            r.last.chamfer_m,
+            r.initial.emd_m,
+            r.last.emd_m,
+            r.initial.normal_chamfer,
+            r.last.normal_chamfer,
+            r.actions,
+            r.tools.join(", "),
+            r.recognised_as,
+            r.planning_s
+        ));
+    }
+    s
+}
+
+/// Every run as a CSV row.
+pub fn csv(rows: &[RunRow]) -> String {
+    let mut s = String::from(
+        "planner,letter,seed,initial_chamfer_m,chamfer_m,initial_emd_m,emd_m,initial_normal_chamfer,normal_chamfer,\
+         actions,tools,recognised_as,planning_s,wall_s\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{},{},{},{:.6},{:.6},{:.6},{:.6},{:.5},{:.5},{},{},{},{:.4},{:.2}\n",
+            r.planner,
+            r.letter,
+            r.seed,
+            r.initial.chamfer_m,
+            r.last.chamfer_m,
+            r.initial.emd_m,
+            r.last.emd_m,
+            r.initial.normal_chamfer,
+            r.last.normal_chamfer,
+            r.actions,
+            r.tools.join(" "),
+            r.recognised_as,
+            r.planning_s,
+            r.wall_s
+        ));
+    }
+    s
+}
+
+/// A planner's final dough on a letter (seed 0), if it ran: what the figure draws.
+pub type FinalDough<'a> = &'a dyn Fn(&str, &str) -> Option<Vec<Point3<f32>>>;
+
+/// The figure: a row per letter, its target then each planner's final dough (seed 0) from the top, each over the
+/// target in grey, one scale for all, with a legend and a 2 cm bar.
+pub fn figure_svg(
+    letters: &[String],
+    planners: &[String],
+    targets: &[(String, Vec<Point3<f32>>)],
+    finals: FinalDough<'_>,
+) -> String {
+    const CELL: f64 = 150.0;
+    const HALF_M: f64 = 0.06; // each panel shows 12 cm around the target's centre
+    let (left, top) = (40.0, 40.0);
+    let cols = planners.len() + 1;
+    let (w, h) = (left + CELL * cols as f64 + 10.0, top + CELL * letters.len() as f64 + 50.0);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w:.0}\" height=\"{h:.0}\" font-family=\"sans-serif\" \
+         font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+    );
+    let heads = std::iter::once("target").chain(planners.iter().map(String::as_str));
+    for (c, head) in heads.enumerate() {
+        s.push_str(&format!(
+            "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{head}</text>\n",
+            left + CELL * (c as f64 + 0.5),
+            top - 12.0
+        ));
+    }
+    let dots = |s: &mut String, points: &[Point3<f32>], centre: (f64, f64), x0: f64, y0: f64, fill: &str| {
+        for p in points {
+            let x = x0 + (f64::from(p.x) - centre.0 + HALF_M) / (2.0 * HALF_M) * CELL;
+            let y = y0 + (HALF_M - (f64::from(p.y) - centre.1)) / (2.0 * HALF_M) * CELL;
+            s.push_str(&format!("<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"2\" fill=\"{fill}\"/>\n"));
+        }
+    };
+    for (r, letter) in letters.iter().enumerate() {
+        let y0 = top + CELL * r as f64;
+        s.push_str(&format!("<text x=\"12\" y=\"{:.1}\" font-size=\"16\">{letter}</text>\n", y0 + CELL / 2.0));
+        let Some((_, target)) = targets.iter().find(|(n, _)| n == letter) else { continue };
+        let n = target.len().max(1) as f64;
+        let centre = (
+            target.iter().map(|p| f64::from(p.x)).sum::<f64>() / n,
+            target.iter().map(|p| f64::from(p.y)).sum::<f64>() / n,
+        );
+        for c in 0..cols {
+            let x0 = left + CELL * c as f64;
+            s.push_str(&format!(
+                "<rect x=\"{x0:.1}\" y=\"{y0:.1}\" width=\"{CELL}\" height=\"{CELL}\" fill=\"none\" stroke=\"#ccc\"/>\n"
+            ));
+            if c == 0 {
+                dots(&mut s, target, centre, x0, y0, "#555");
+                continue;
+            }
+            dots(&mut s, target, centre, x0, y0, "#ddd");
+            match finals(&planners[c - 1], letter) {
+                Some(last) => dots(&mut s, &last, centre, x0, y0, "#d08a2e"),
+                None => s.push_str(&format!(
+                    "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" fill=\"#999\">not run</text>\n",
+                    x0 + CELL / 2.0,
+                    y0 + CELL / 2.0
+                )),
+            }
+        }
+    }
+    let yl = top + CELL * letters.len() as f64 + 25.0;
+    let bar = 0.02 / (2.0 * HALF_M) * CELL;
+    s.push_str(&format!(
+        "<line x1=\"{left}\" y1=\"{yl}\" x2=\"{:.1}\" y2=\"{yl}\" stroke=\"black\" stroke-width=\"2\"/>\n\
+         <text x=\"{:.1}\" y=\"{:.1}\">2 cm</text>\n\
+         <circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"#d08a2e\"/><text x=\"{:.1}\" y=\"{:.1}\">final dough, seed 0, from the top</text>\n\
+         <circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"#ddd\"/><text x=\"{:.1}\" y=\"{:.1}\">its target</text>\n</svg>\n",
+        left + bar,
+        left + bar + 6.0,
+        yl + 4.0,
+        left + bar + 60.0,
+        yl,
+        left + bar + 70.0,
+        yl + 4.0,
+        left + bar + 290.0,
+        yl,
+        left + bar + 300.0,
+        yl + 4.0,
+    ));
+    s
+}
+
+/// Writes `table.md`, `table.csv`, `runs.json` and `letters.svg` from the finished runs of `dir`.
+pub fn write_outputs(
+    dir: &EvalDir,
+    settings: &EvalSettings,
+    rows: &[RunRow],
+    targets: &[(String, Vec<Point3<f32>>)],
+) -> Result<()> {
+    let d = dir.dir();
+    write_atomic(&d.join("table.md"), markdown(rows, settings).as_bytes())?;
+    write_atomic(&d.join("table.csv"), csv(rows).as_bytes())?;
+    write_atomic(&d.join("runs.json"), serde_json::to_string_pretty(rows)?.as_bytes())?;
+    let finals = |planner: &str, letter: &str| dir.final_dough(planner, letter, 0).ok();
+    let svg = figure_svg(&settings.letters, &settings.planners, targets, &finals);
+    write_atomic(&d.join("letters.svg"), svg.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings() -> EvalSettings {
+        EvalSettings {
+            format: FORMAT.into(),
+            planners: vec!["learned".into(), "cem-gnn".into()],
+            letters: vec!["R".into(), "O".into()],
+            seeds: 2,
+            run_settings: vec!["models=models/dynamics".into()],
+        }
+    }
+
+    fn row(planner: &str, letter: &str, seed: u32, cd: f64, recognised: &str) -> RunRow {
+        let s = |c: f64| Score { chamfer_m: c, emd_m: c / 2.0, normal_chamfer: 1.0 };
+        RunRow {
+            planner: planner.into(),
+            letter: letter.into(),
+            seed,
+            initial: s(0.01),
+            last: s(cd),
+            actions: 2,
+            tools: vec!["gripper_asym".into()],
+            planning_s: 0.5,
+            wall_s: 10.0,
+            recognised_as: recognised.into(),
+            decisions: serde_json::json!([]),
+        }
+    }
+
+    #[test]
+    fn the_planner_and_letter_lists_are_checked() {
+        assert_eq!(parse_planners("learned, cem-gnn,learned").unwrap(), ["learned", "cem-gnn"]);
+        let e = parse_planners("learned,foo").unwrap_err().to_string();
+        assert!(e.contains("unknown planner 'foo'") && e.contains("cem-gnn"), "{e}");
+        let e = parse_planners("rl-gnn").unwrap_err().to_string();
+        assert!(e.contains("not built yet"), "{e}");
+        assert!(parse_planners(" , ").is_err());
+        assert_eq!(parse_letters("r,K").unwrap(), ["R", "K"]);
+        assert!(parse_letters("R,Z").unwrap_err().to_string().contains("unknown letter 'Z'"));
+    }
+
+    #[test]
+    fn a_folder_resumes_its_own_evaluation_and_refuses_another() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = EvalDir::open(tmp.path(), &settings()).unwrap();
+        assert!(dir.finished("learned", "R", 0).unwrap().is_none());
+        let last = vec![Point3::new(0.4, -0.06, 0.01); 300];
+        dir.save(&row("learned", "R", 0, 0.007, "R"), &last).unwrap();
+        // reopened with the same settings: the run is there, its dough too
+        let again = EvalDir::open(tmp.path(), &settings()).unwrap();
+        let done = again.finished("learned", "R", 0).unwrap().expect("saved");
+        assert_eq!(done.last.chamfer_m, 0.007);
+        assert_eq!(again.final_dough("learned", "R", 0).unwrap(), last);
+        assert!(again.finished("learned", "R", 1).unwrap().is_none());
+        // another evaluation's settings are refused, saying what differs
+        let mut other = settings();
+        other.seeds = 3;
+        other.run_settings = vec!["models=elsewhere".into()];
+        let e = EvalDir::open(tmp.path(), &other).err().expect("refused").to_string();
+        assert!(e.contains("another evaluation") && e.contains("2 seeds against 3"), "{e}");
+        assert!(e.contains("it has models=models/dynamics") && e.contains("this asks models=elsewhere"), "{e}");
+        // a run whose JSON was cut short is not taken as finished silently
+        std::fs::write(tmp.path().join("runs/learned_O_seed0.json"), "{\"planner\":").unwrap();
+        assert!(again.finished("learned", "O", 0).is_err());
+    }
+
+    #[test]
+    fn the_table_holds_each_planner_s_means_beside_the_paper() {
+        let rows = vec![
+            row("learned", "R", 0, 0.006, "R"),
+            row("learned", "O", 0, 0.008, "R"),
+            row("cem-gnn", "R", 0, 0.007, "R"),
+        ];
+        let sums = summarise(&rows, &settings().planners);
+        assert_eq!(sums.len(), 2);
+        assert!((sums[0].chamfer_m - 0.007).abs() < 1e-12 && (sums[0].recognised - 0.5).abs() < 1e-12);
+        assert_eq!((sums[1].planner.as_str(), sums[1].runs), ("cem-gnn", 1));
+        let md = markdown(&rows, &settings());
+        assert!(md.contains("| learned | 2 | 0.0070 | 0.0035 | 1.000 | 0.50 | 0.50 |"), "{md}");
+        assert!(md.contains("| paper: RoboCook (learned) | | 0.0062 | 0.0042 |"), "{md}");
+        let csv = csv(&rows);
+        assert_eq!(csv.lines().count(), 4);
+        assert!(csv.lines().nth(2).unwrap().starts_with("learned,O,0,0.010000,0.008000,"), "{csv}");
+    }
+
+    #[test]
+    fn the_nearest_target_names_the_letter() {
+        let blob = |dx: f32, spread: f32| -> Vec<Point3<f32>> {
+            (0..300).map(|i| Point3::new(dx + spread * (i % 17) as f32, spread * (i / 17) as f32, 0.0)).collect()
+        };
+        let targets = vec![("R".to_string(), blob(0.0, 0.001)), ("O".to_string(), blob(0.0, 0.003))];
+        // shifted across the table: recognised by its shape all the same
+        assert_eq!(recognise(&blob(0.2, 0.0011), &targets).unwrap(), "R");
+        assert_eq!(recognise(&blob(-0.1, 0.0029), &targets).unwrap(), "O");
+    }
+
+    #[test]
+    fn the_figure_has_a_panel_per_letter_and_method_with_a_legend() {
+        let target: Vec<Point3<f32>> = (0..300).map(|i| Point3::new(0.4 + 1e-4 * i as f32, -0.06, 0.01)).collect();
+        let targets = vec![("R".to_string(), target.clone())];
+        let finals = |p: &str, _: &str| (p == "learned").then(|| target.clone());
+        let svg = figure_svg(&["R".into()], &["learned".into(), "cem-gnn".into()], &targets, &finals);
+        assert_eq!(svg.matches("<rect x=").count(), 3, "target, learned, cem-gnn");
+        assert!(svg.contains("not run") && svg.contains("2 cm") && svg.contains("its target"));
+        assert_eq!(svg.matches("fill=\"#d08a2e\"").count(), 300 + 1, "the final dough's dots and the legend's");
+    }
+}
