@@ -147,6 +147,9 @@ pub struct LearnedPlanner {
     precoded: Option<Box<dyn PrecodedTools>>,
     /// How many of a policy's likeliest actions the GNN chooses among.
     proposals: usize,
+    /// When no candidate is predicted nearer with `proposals`, how many to weigh again, while the plan's decisions
+    /// have taken under the budget, s ([`LearnedPlanner::with_escalation`]).
+    escalation: Option<(usize, f64)>,
     stage: usize,
     in_stage: usize,
     decisions: Vec<Decision>,
@@ -231,6 +234,7 @@ impl LearnedPlanner {
             motion,
             precoded,
             proposals: 1,
+            escalation: None,
             stage: 0,
             in_stage: 0,
             decisions: Vec::new(),
@@ -242,6 +246,20 @@ impl LearnedPlanner {
     pub fn with_proposals(mut self, k: usize) -> Self {
         self.proposals = k.max(1);
         self
+    }
+
+    /// This planner, when none of the classifier's candidates is predicted nearer with its proposals, weighing
+    /// each learned candidate's `k` likeliest actions again before it ends the subgoal, as long as its decisions so
+    /// far have taken under `budget_s` seconds in all: the GNN's time spent where the policy's first guesses ran
+    /// out, an anytime refinement within the planning budget. `k` at most the proposals is no escalation.
+    pub fn with_escalation(mut self, k: usize, budget_s: f64) -> Self {
+        self.escalation = (k > self.proposals && budget_s > 0.0).then_some((k, budget_s));
+        self
+    }
+
+    /// The plan's decision time so far, the one under way (since `started`) included, s.
+    fn planning_s(&self, started: Instant) -> f64 {
+        self.decisions.iter().fold(started.elapsed().as_secs_f64(), |t, d| t + d.seconds)
     }
 
     /// The decisions so far, in order.
@@ -345,6 +363,8 @@ impl LearnedPlanner {
         // the likeliest candidate that can be planned here decides: a precoded one runs its stage, a learned one is
         // weighed with the other learned candidates
         let mut first_plannable: Option<(ToolKind, bool)> = None;
+        // the learned candidates weighed, by their place in `candidates`
+        let mut weighed: Vec<(usize, ToolKind)> = Vec::new();
         for (rank, &i) in order.iter().enumerate() {
             if rank >= TOP_K && p[i] < MIN_PROBABILITY {
                 break;
@@ -368,9 +388,10 @@ impl LearnedPlanner {
                 c.note = Some(format!("not weighed: {} is likelier and precoded", first.name()));
             } else {
                 // a candidate that cannot be planned (its motion refused for this dough, say) is weighed no further
-                match self.propose(tool, particles) {
+                match self.propose(tool, particles, self.proposals) {
                     Ok((params, predicted, by)) => {
                         c.predicted_cost_m = Some(predicted);
+                        weighed.push((candidates.len(), tool));
                         if best.as_ref().is_none_or(|b| predicted < b.2) {
                             best = Some((tool, params, predicted, by));
                         }
@@ -379,6 +400,22 @@ impl LearnedPlanner {
                 }
             }
             candidates.push(c);
+        }
+        if let Some((k, budget)) = self.escalation
+            && !matches!(first_plannable, Some((_, true)))
+            && best.as_ref().is_none_or(|b| b.2 >= current)
+            && self.planning_s(started) < budget
+        {
+            for (i, tool) in weighed {
+                // the first of the k likeliest is the one weighed already: more proposals never land further
+                if let Ok((params, predicted, by)) = self.propose(tool, particles, k) {
+                    candidates[i].predicted_cost_m = Some(predicted);
+                    candidates[i].note = Some(format!("weighed again with {k} proposals"));
+                    if best.as_ref().is_none_or(|b| predicted < b.2) {
+                        best = Some((tool, params, predicted, by));
+                    }
+                }
+            }
         }
         if let Some((tool, true)) = first_plannable {
             self.precoded.as_mut().expect("checked above").begin(tool)?;
@@ -408,7 +445,12 @@ impl LearnedPlanner {
     }
 
     /// The tool's best action for `dough`, its predicted result's cost, and what planned it (`policy`, `cem`).
-    fn propose(&mut self, tool: ToolKind, dough: &[Point3<f32>]) -> Result<(Vec<f32>, f64, &'static str), ModelError> {
+    fn propose(
+        &mut self,
+        tool: ToolKind,
+        dough: &[Point3<f32>],
+        k: usize,
+    ) -> Result<(Vec<f32>, f64, &'static str), ModelError> {
         let model = self.dynamics.get(&tool).expect("checked in new").as_ref();
         let target = &self.goals[self.goal];
         let (policy, cem) = match &self.source {
@@ -417,8 +459,7 @@ impl LearnedPlanner {
         };
         match (policy, cem) {
             (Some(policy), _) => {
-                let best =
-                    policy_proposal(policy.as_ref(), model, self.motion.as_mut(), dough, target, self.proposals)?;
+                let best = policy_proposal(policy.as_ref(), model, self.motion.as_mut(), dough, target, k)?;
                 Ok((best.params, best.cost, "policy"))
             }
             (None, Some(settings)) => {
@@ -589,10 +630,18 @@ impl Planner for LearnedPlanner {
                 self.end_stage(tool, current, started, format!("its {budget} actions done"));
                 continue;
             }
-            let (params, predicted, by) = match self.chosen.take() {
+            let (mut params, mut predicted, mut by) = match self.chosen.take() {
                 Some(p) => p,
-                None => self.propose(tool, particles).map_err(|e| fail(tool, e))?,
+                None => self.propose(tool, particles, self.proposals).map_err(|e| fail(tool, e))?,
             };
+            if predicted >= current
+                && let Some((k, budget)) = self.escalation
+                && self.planning_s(started) < budget
+                && let Ok(again) = self.propose(tool, particles, k)
+                && again.1 < predicted
+            {
+                (params, predicted, by) = again;
+            }
             if predicted >= current {
                 let why = format!("no action predicted nearer ({predicted:.4} against {current:.4} m)");
                 self.end_stage(tool, current, started, why);
@@ -646,6 +695,72 @@ mod tests {
         dynamics.insert(ToolKind::PressSquare, Box::new(Shift));
         let choice = ToolChoice::Classifier { model: Box::new(Fixed), max_actions };
         LearnedPlanner::new(target, choice, dynamics, source, Box::new(Motion { asked: 0 })).unwrap()
+    }
+
+    /// A policy of the square press whose own action moves the dough 1 cm in -x, its next likeliest 1 cm in +x.
+    struct WrongFirst;
+
+    impl PolicyModel for WrongFirst {
+        fn tool(&self) -> ToolKind {
+            ToolKind::PressSquare
+        }
+
+        fn params(&self) -> &[String] {
+            &[]
+        }
+
+        fn act_batch(&self, c: &[Vec<Point3<f32>>], _t: &[Vec<Point3<f32>>]) -> Result<Vec<Vec<f32>>, ModelError> {
+            Ok(vec![vec![-0.01, 0.0, 0.005]; c.len()])
+        }
+
+        fn propose_batch(
+            &self,
+            c: &[Vec<Point3<f32>>],
+            _t: &[Vec<Point3<f32>>],
+            k: usize,
+        ) -> Result<Vec<Vec<Vec<f32>>>, ModelError> {
+            let all = vec![vec![-0.01, 0.0, 0.005], vec![0.01, 0.0, 0.005]];
+            Ok(vec![all.into_iter().take(k).collect(); c.len()])
+        }
+    }
+
+    #[test]
+    fn with_escalation_the_policy_s_next_likeliest_actions_are_weighed_before_the_plan_ends() {
+        let dough = blob();
+        let target: Vec<Point3<f32>> = dough.iter().map(|p| Point3::new(p.x + 0.01, p.y, p.z)).collect();
+        let policies = || {
+            let mut m: BTreeMap<ToolKind, Box<dyn PolicyModel>> = BTreeMap::new();
+            m.insert(ToolKind::PressSquare, Box::new(WrongFirst));
+            ActionSource::Policies { policies: m, fallback: None }
+        };
+        let sequence = |escalation: Option<(usize, f64)>| {
+            let mut dynamics: BTreeMap<ToolKind, Box<dyn DynamicsModel>> = BTreeMap::new();
+            dynamics.insert(ToolKind::PressSquare, Box::new(Shift));
+            let choice = ToolChoice::Sequence(vec![ToolKind::PressSquare]);
+            let p = LearnedPlanner::new(target.clone(), choice, dynamics, policies(), Box::new(Motion { asked: 0 }));
+            let p = p.unwrap();
+            match escalation {
+                Some((k, budget)) => p.with_escalation(k, budget),
+                None => p,
+            }
+        };
+        // the policy's own action is predicted further: without escalation, or with its budget spent, the stage ends
+        for mut p in [sequence(None), sequence(Some((2, 1e-12)))] {
+            assert!(matches!(p.plan(&dough, None).unwrap(), Step::Done));
+            assert!(p.decisions()[0].stage_end.as_deref().unwrap().contains("no action predicted nearer"));
+        }
+        // with it, the next likeliest is weighed and taken
+        let mut p = sequence(Some((2, 10.0)));
+        let Step::Act(a) = p.plan(&dough, None).unwrap() else { panic!("an action") };
+        assert_eq!(a.params, [0.01, 0.0, 0.005]);
+        // the classifier's planner: the candidate weighed again, its note saying so
+        let mut p = classified_by(target.clone(), 4, policies());
+        assert!(matches!(p.plan(&dough, None).unwrap(), Step::Done), "no candidate predicted nearer");
+        let mut p = classified_by(target, 4, policies()).with_escalation(2, 10.0);
+        let Step::Act(a) = p.plan(&dough, None).unwrap() else { panic!("an action") };
+        assert_eq!(a.params, [0.01, 0.0, 0.005]);
+        let press = p.decisions()[0].candidates.iter().find(|c| c.tool == "press_square").unwrap();
+        assert_eq!(press.note.as_deref(), Some("weighed again with 2 proposals"));
     }
 
     #[test]

@@ -114,6 +114,14 @@ pub(super) struct PlanModels {
     /// the target taken (1: the policy's own action).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=64))]
     proposals: u16,
+    /// With `--planner learned`: when no candidate is predicted nearer with `--proposals`, weigh each one's this
+    /// many likeliest actions again before the plan (or the stage) ends, while the decisions so far have taken under
+    /// `--planning-budget` (at most `--proposals`: never).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=64))]
+    escalate: u16,
+    /// The planning time, all decisions together, within which `--escalate` may weigh more, s.
+    #[arg(long, default_value_t = 1.0, value_parser = parse_seconds)]
+    planning_budget: f64,
 }
 
 impl PlanModels {
@@ -126,6 +134,8 @@ impl PlanModels {
             format!("max_actions={}", self.max_actions),
             format!("cem_fallback={}", self.cem_fallback),
             format!("proposals={}", self.proposals),
+            format!("escalate={}", self.escalate),
+            format!("planning_budget={}", self.planning_budget),
         ]
     }
 }
@@ -227,6 +237,14 @@ impl RunCell {
             RunCell::Sim(c) => perturbed.insert(Perturbed::new(c, a.perturb.clone(), a.sim.seed)),
             RunCell::Ipc(c) => c.as_mut(),
         }
+    }
+}
+
+/// A time in seconds, finite and not negative.
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("expected seconds, a number 0 or more, got '{s}'")),
     }
 }
 
@@ -351,7 +369,9 @@ pub(super) fn learned_planner(
     };
     let require = tools == ToolSource::Recorded && !m.cem_fallback;
     let PlannerParts { dynamics, source, motion } = planner_parts(m, runtime, &tools_used, policies_act, require, sim)?;
-    Ok(LearnedPlanner::new(target, choice, dynamics, source, motion)?.with_proposals(m.proposals.into()))
+    Ok(LearnedPlanner::new(target, choice, dynamics, source, motion)?
+        .with_proposals(m.proposals.into())
+        .with_escalation(m.escalate.into(), m.planning_budget))
 }
 
 fn run_shape(a: ShapeArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntime>) -> Result<()> {
@@ -474,7 +494,8 @@ fn dumpling_planner(
     let precoded = Box::new(dumpling::Dumpling::new(config.planner.clone()));
     let choice = ToolChoice::Classifier { model, max_actions: m.max_actions };
     Ok(LearnedPlanner::with_goals(goals, choice, dynamics, source, motion, Some(precoded))?
-        .with_proposals(m.proposals.into()))
+        .with_proposals(m.proposals.into())
+        .with_escalation(m.escalate.into(), m.planning_budget))
 }
 
 fn run_dumpling(a: DumplingArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntime>) -> Result<()> {
