@@ -37,8 +37,8 @@ pub struct EvalSettings {
     pub planners: Vec<String>,
     /// The letters.
     pub letters: Vec<String>,
-    /// Seeds 0..seeds of each (planner, letter).
-    pub seeds: u32,
+    /// Seeds 0..n of each (planner, letter), per planner (in `planners`' order).
+    pub seeds: Vec<u32>,
     /// Everything else that changes a run (the models, the cell, the planners' settings), as `key=value` lines.
     pub run_settings: Vec<String>,
 }
@@ -65,6 +65,37 @@ pub fn parse_planners(s: &str) -> Result<Vec<String>> {
         bail!("--planners: name at least one of {}", PLANNERS.join(", "));
     }
     Ok(out)
+}
+
+/// `--seeds`: one count for every planner (`3`), or per planner (`learned=3,cem-gnn=1`, a planner left out gets 1);
+/// each at least 1. Returned in `planners`' order.
+pub fn parse_seeds(s: &str, planners: &[String]) -> Result<Vec<u32>> {
+    let count = |v: &str| -> Result<u32> {
+        match v.trim().parse::<u32>() {
+            Ok(0) => bail!("--seeds: at least 1 a planner, got 0"),
+            Ok(n) => Ok(n),
+            Err(_) => bail!("--seeds: expected N or PLANNER=N,..., got '{s}'"),
+        }
+    };
+    if !s.contains('=') {
+        let n = count(s)?;
+        return Ok(vec![n; planners.len()]);
+    }
+    let mut out = vec![1; planners.len()];
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let (name, n) = part.split_once('=').with_context(|| format!("--seeds: expected PLANNER=N, got '{part}'"))?;
+        let name = name.trim().to_lowercase();
+        let Some(i) = planners.iter().position(|p| *p == name) else {
+            bail!("--seeds: {name} is not one of --planners ({})", planners.join(","));
+        };
+        out[i] = count(n)?;
+    }
+    Ok(out)
+}
+
+/// How many seeds each planner runs, as `learned 3, cem-gnn 1`.
+pub fn seeds_text(settings: &EvalSettings) -> String {
+    settings.planners.iter().zip(&settings.seeds).map(|(p, n)| format!("{p} {n}")).collect::<Vec<_>>().join(", ")
 }
 
 /// `--letters`: a comma-separated list of [`LETTERS`] (any case), each once.
@@ -201,7 +232,7 @@ fn differences(held: &EvalSettings, asked: &EvalSettings) -> Vec<String> {
         out.push(format!("letters {} against {}", held.letters.join(","), asked.letters.join(",")));
     }
     if held.seeds != asked.seeds {
-        out.push(format!("{} seeds against {}", held.seeds, asked.seeds));
+        out.push(format!("seeds {} against {}", seeds_text(held), seeds_text(asked)));
     }
     for s in held.run_settings.iter().filter(|s| !asked.run_settings.contains(s)) {
         out.push(format!("it has {s}"));
@@ -266,11 +297,11 @@ pub fn summarise(rows: &[RunRow], planners: &[String]) -> Vec<Summary> {
 pub fn markdown(rows: &[RunRow], settings: &EvalSettings) -> String {
     let mut s = String::new();
     s.push_str(&format!(
-        "Letters {} in the simulated cell, {} seed(s) each; means over the runs. Recognised: the final dough is \
+        "Letters {} in the simulated cell, seeds {}; means over the runs. Recognised: the final dough is \
          nearer its own letter's target than any other's (Chamfer, both centred); the paper's column is 100 \
          people's, and its CD of normals its own definition.\n\n",
         settings.letters.join(", "),
-        settings.seeds
+        seeds_text(settings)
     ));
     s.push_str("| method | runs | CD (m) | EMD (m) | CD of normals | recognised | planning per letter (s) |\n");
     s.push_str("|---|---|---|---|---|---|---|\n");
@@ -363,11 +394,13 @@ pub fn figure_svg(
         ));
     }
     let dots = |s: &mut String, points: &[Point3<f32>], centre: (f64, f64), x0: f64, y0: f64, fill: &str| {
+        s.push_str(&format!("<g fill=\"{fill}\">\n"));
         for p in points {
             let x = x0 + (f64::from(p.x) - centre.0 + HALF_M) / (2.0 * HALF_M) * CELL;
             let y = y0 + (HALF_M - (f64::from(p.y) - centre.1)) / (2.0 * HALF_M) * CELL;
-            s.push_str(&format!("<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"2\" fill=\"{fill}\"/>\n"));
+            s.push_str(&format!("<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"2\"/>\n"));
         }
+        s.push_str("</g>\n");
     };
     for (r, letter) in letters.iter().enumerate() {
         let y0 = top + CELL * r as f64;
@@ -445,7 +478,7 @@ mod tests {
             format: FORMAT.into(),
             planners: vec!["learned".into(), "cem-gnn".into()],
             letters: vec!["R".into(), "O".into()],
-            seeds: 2,
+            seeds: vec![2, 2],
             run_settings: vec!["models=models/dynamics".into()],
         }
     }
@@ -477,6 +510,19 @@ mod tests {
         assert!(parse_planners(" , ").is_err());
         assert_eq!(parse_letters("r,K").unwrap(), ["R", "K"]);
         assert!(parse_letters("R,Z").unwrap_err().to_string().contains("unknown letter 'Z'"));
+        let planners = parse_planners("learned,cem-gnn").unwrap();
+        assert_eq!(parse_seeds("3", &planners).unwrap(), [3, 3]);
+        assert_eq!(parse_seeds("learned=3", &planners).unwrap(), [3, 1]);
+        assert_eq!(parse_seeds("cem-gnn=2, learned=5", &planners).unwrap(), [5, 2]);
+        for (bad, want) in [
+            ("0", "at least 1"),
+            ("rl=2", "not one of --planners"),
+            ("learned=x", "expected N"),
+            ("learned=0", "at least 1"),
+        ] {
+            let e = parse_seeds(bad, &planners).unwrap_err().to_string();
+            assert!(e.contains(want), "{bad}: {e}");
+        }
     }
 
     #[test]
@@ -494,10 +540,13 @@ mod tests {
         assert!(again.finished("learned", "R", 1).unwrap().is_none());
         // another evaluation's settings are refused, saying what differs
         let mut other = settings();
-        other.seeds = 3;
+        other.seeds = vec![3, 1];
         other.run_settings = vec!["models=elsewhere".into()];
         let e = EvalDir::open(tmp.path(), &other).err().expect("refused").to_string();
-        assert!(e.contains("another evaluation") && e.contains("2 seeds against 3"), "{e}");
+        assert!(
+            e.contains("another evaluation") && e.contains("seeds learned 2, cem-gnn 2 against learned 3, cem-gnn 1"),
+            "{e}"
+        );
         assert!(e.contains("it has models=models/dynamics") && e.contains("this asks models=elsewhere"), "{e}");
         // a run whose JSON was cut short is not taken as finished silently
         std::fs::write(tmp.path().join("runs/learned_O_seed0.json"), "{\"planner\":").unwrap();
@@ -542,6 +591,8 @@ mod tests {
         let svg = figure_svg(&["R".into()], &["learned".into(), "cem-gnn".into()], &targets, &finals);
         assert_eq!(svg.matches("<rect x=").count(), 3, "target, learned, cem-gnn");
         assert!(svg.contains("not run") && svg.contains("2 cm") && svg.contains("its target"));
-        assert_eq!(svg.matches("fill=\"#d08a2e\"").count(), 300 + 1, "the final dough's dots and the legend's");
+        // the target's column, the target under each planner's, the one final dough, the legend's two
+        assert_eq!(svg.matches("<circle").count(), 300 + 2 * 300 + 300 + 2);
+        assert_eq!(svg.matches("<g fill=\"#d08a2e\">").count(), 1, "one final dough");
     }
 }

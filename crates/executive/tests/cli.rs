@@ -739,6 +739,7 @@ fn eval_letters_keeps_each_run_resumes_and_refuses_bad_input() {
         (&["--planners", "rl-gnn"][..], "not built yet"),
         (&["--letters", "R,Z"][..], "unknown letter 'Z'"),
         (&["--seeds", "0"][..], "--seeds: at least 1"),
+        (&["--seeds", "rl-gnn=2"][..], "not one of --planners"),
     ] {
         let o = eval(args);
         assert!(!o.status.success());
@@ -771,5 +772,5 @@ fn eval_letters_keeps_each_run_resumes_and_refuses_bad_input() {
     let o = eval(&["--planners", "replay", "--letters", "R", "--seeds", "2"]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("another evaluation") && err.contains("1 seeds against 2"), "{err}");
+    assert!(err.contains("another evaluation") && err.contains("seeds replay 1 against replay 2"), "{err}");
 }

@@ -3,7 +3,9 @@
 use super::args::{SimScene, parse_size};
 use super::run::{PlanModels, ToolSource, learned_planner};
 use crate::drive::Outputs;
-use crate::eval::{EvalDir, EvalSettings, FORMAT, RunRow, parse_letters, parse_planners, recognise, write_outputs};
+use crate::eval::{
+    EvalDir, EvalSettings, FORMAT, RunRow, parse_letters, parse_planners, parse_seeds, recognise, write_outputs,
+};
 use crate::tasks::letter::{self, Letter};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
@@ -33,9 +35,10 @@ struct LettersArgs {
     /// The letters, comma-separated.
     #[arg(long, default_value = "R,O,B,C,K")]
     letters: String,
-    /// Seeds per (planner, letter): the runs take --seed, --seed + 1, ...
-    #[arg(long, default_value_t = 1)]
-    seeds: u32,
+    /// Seeds per (planner, letter), one count for all (`3`) or per planner (`learned=3,cem-gnn=1`, one for a
+    /// planner left out): the runs take --seed, --seed + 1, ...
+    #[arg(long, default_value = "1")]
+    seeds: String,
     /// The evaluation's folder (made if need be; one holding another evaluation's settings is refused).
     #[arg(long)]
     out: PathBuf,
@@ -61,9 +64,7 @@ pub fn run(a: EvalArgs, runtime: Option<&dyn robocook_planner::model::ModelRunti
 fn letters(a: LettersArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntime>) -> Result<()> {
     let planners = parse_planners(&a.planners)?;
     let names = parse_letters(&a.letters)?;
-    if a.seeds == 0 {
-        bail!("--seeds: at least 1");
-    }
+    let seeds = parse_seeds(&a.seeds, &planners)?;
     let letters: Vec<Letter> = names.iter().map(|l| Letter::new(l, a.data.as_deref())).collect::<Result<_>>()?;
     // every letter's target, read first: a run is recognised by the nearest of them
     let all: Vec<Letter> = letter::LETTERS.iter().map(|l| Letter::new(l, a.data.as_deref())).collect::<Result<_>>()?;
@@ -82,7 +83,7 @@ fn letters(a: LettersArgs, runtime: Option<&dyn robocook_planner::model::ModelRu
         format: FORMAT.into(),
         planners: planners.clone(),
         letters: names,
-        seeds: a.seeds,
+        seeds: seeds.clone(),
         run_settings,
     };
     let dir = EvalDir::open(&a.out, &settings)?;
@@ -91,11 +92,11 @@ fn letters(a: LettersArgs, runtime: Option<&dyn robocook_planner::model::ModelRu
     } else {
         None
     };
-    let total = planners.len() * letters.len() * a.seeds as usize;
+    let total = letters.len() * seeds.iter().map(|&n| n as usize).sum::<usize>();
     let (mut k, mut rows, mut failed) = (0, Vec::new(), Vec::new());
-    for planner in &planners {
+    for (planner, &n) in planners.iter().zip(&seeds) {
         for l in &letters {
-            for s in 0..a.seeds {
+            for s in 0..n {
                 k += 1;
                 let what = format!("[{k}/{total}] {planner} {} seed {s}", l.name);
                 if let Some(row) = dir.finished(planner, &l.name, s)? {
