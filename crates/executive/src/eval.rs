@@ -143,6 +143,14 @@ pub struct RunRow {
     pub decisions: serde_json::Value,
 }
 
+impl RunRow {
+    /// (before, after) of the Chamfer distance, the EMD and the CD of normals: the table's and the CSV's columns.
+    fn score_pairs(&self) -> [(f64, f64); 3] {
+        let (a, b) = (&self.initial, &self.last);
+        [(a.chamfer_m, b.chamfer_m), (a.emd_m, b.emd_m), (a.normal_chamfer, b.normal_chamfer)]
+    }
+}
+
 /// The letter whose target `last` is nearest, by the Chamfer distance with both clouds centred (a letter is told by
 /// its shape, not by where on the table it lies).
 pub fn recognise(last: &[Point3<f32>], targets: &[(String, Vec<Point3<f32>>)]) -> Result<String> {
@@ -317,17 +325,12 @@ pub fn markdown(rows: &[RunRow], settings: &EvalSettings) -> String {
     s.push_str("\n| planner | letter | seed | CD (m) | EMD (m) | CD of normals | actions | tools | recognised as | planning (s) |\n");
     s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
     for r in rows {
+        let [(c0, c1), (e0, e1), (n0, n1)] = r.score_pairs();
         s.push_str(&format!(
-            "| {} | {} | {} | {:.4} -> {:.4} | {:.4} -> {:.4} | {:.3} -> {:.3} | {} | {} | {} | {:.2} |\n",
+            "| {} | {} | {} | {c0:.4} -> {c1:.4} | {e0:.4} -> {e1:.4} | {n0:.3} -> {n1:.3} | {} | {} | {} | {:.2} |\n",
             r.planner,
             r.letter,
             r.seed,
-            r.initial.chamfer_m,
-            r.last.chamfer_m,
-            r.initial.emd_m,
-            r.last.emd_m,
-            r.initial.normal_chamfer,
-            r.last.normal_chamfer,
             r.actions,
             r.tools.join(", "),
             r.recognised_as,
@@ -344,17 +347,12 @@ pub fn csv(rows: &[RunRow]) -> String {
          actions,tools,recognised_as,planning_s,wall_s\n",
     );
     for r in rows {
+        let [(c0, c1), (e0, e1), (n0, n1)] = r.score_pairs();
         s.push_str(&format!(
-            "{},{},{},{:.6},{:.6},{:.6},{:.6},{:.5},{:.5},{},{},{},{:.4},{:.2}\n",
+            "{},{},{},{c0:.6},{c1:.6},{e0:.6},{e1:.6},{n0:.5},{n1:.5},{},{},{},{:.4},{:.2}\n",
             r.planner,
             r.letter,
             r.seed,
-            r.initial.chamfer_m,
-            r.last.chamfer_m,
-            r.initial.emd_m,
-            r.last.emd_m,
-            r.initial.normal_chamfer,
-            r.last.normal_chamfer,
             r.actions,
             r.tools.join(" "),
             r.recognised_as,
