@@ -45,24 +45,40 @@ pub struct EvalSettings {
 
 /// `--planners`: a comma-separated list of [`PLANNERS`], each once.
 pub fn parse_planners(s: &str) -> Result<Vec<String>> {
-    let mut out: Vec<String> = Vec::new();
-    for name in s.split(',').map(str::trim).filter(|n| !n.is_empty()) {
-        let name = name.to_lowercase();
-        if PLANNERS_TO_COME.contains(&name.as_str()) {
+    parse_names(s, "--planners", "planner", &PLANNERS, str::to_lowercase, |name| {
+        if PLANNERS_TO_COME.contains(&name) {
             bail!(
                 "--planners: {name} is one of the paper's baselines not built yet (issue 30); the planners are {}",
                 PLANNERS.join(", ")
             );
         }
-        if !PLANNERS.contains(&name.as_str()) {
-            bail!("--planners: unknown planner '{name}'; the planners are {}", PLANNERS.join(", "));
+        Ok(())
+    })
+}
+
+/// A comma-separated list of `known` names (`what`s, given by `flag`), each as `norm` writes it, each once, at
+/// least one; `check` may refuse a name before it is looked up.
+fn parse_names(
+    s: &str,
+    flag: &str,
+    what: &str,
+    known: &[&str],
+    norm: fn(&str) -> String,
+    check: impl Fn(&str) -> Result<()>,
+) -> Result<Vec<String>> {
+    let mut out: Vec<String> = Vec::new();
+    for name in s.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+        let name = norm(name);
+        check(&name)?;
+        if !known.contains(&name.as_str()) {
+            bail!("{flag}: unknown {what} '{name}'; the {what}s are {}", known.join(", "));
         }
         if !out.contains(&name) {
             out.push(name);
         }
     }
     if out.is_empty() {
-        bail!("--planners: name at least one of {}", PLANNERS.join(", "));
+        bail!("{flag}: name at least one of {}", known.join(", "));
     }
     Ok(out)
 }
@@ -100,20 +116,7 @@ pub fn seeds_text(settings: &EvalSettings) -> String {
 
 /// `--letters`: a comma-separated list of [`LETTERS`] (any case), each once.
 pub fn parse_letters(s: &str) -> Result<Vec<String>> {
-    let mut out: Vec<String> = Vec::new();
-    for l in s.split(',').map(str::trim).filter(|n| !n.is_empty()) {
-        let l = l.to_uppercase();
-        if !LETTERS.contains(&l.as_str()) {
-            bail!("--letters: unknown letter '{l}'; the letters are {}", LETTERS.join(", "));
-        }
-        if !out.contains(&l) {
-            out.push(l);
-        }
-    }
-    if out.is_empty() {
-        bail!("--letters: name at least one of {}", LETTERS.join(", "));
-    }
-    Ok(out)
+    parse_names(s, "--letters", "letter", &LETTERS, str::to_uppercase, |_| Ok(()))
 }
 
 /// One finished run.
@@ -197,13 +200,15 @@ impl EvalDir {
         &self.dir
     }
 
-    fn stem(&self, planner: &str, letter: &str, seed: u32) -> PathBuf {
-        self.dir.join("runs").join(format!("{planner}_{letter}_seed{seed}"))
+    /// A run's files: its row (JSON) and its final dough (npy).
+    fn files(&self, planner: &str, letter: &str, seed: u32) -> (PathBuf, PathBuf) {
+        let stem = self.dir.join("runs").join(format!("{planner}_{letter}_seed{seed}"));
+        (stem.with_extension("json"), stem.with_file_name(format!("{planner}_{letter}_seed{seed}_final.npy")))
     }
 
     /// The run, if it has finished before (its JSON is written last, so a run stopped half way is not one).
     pub fn finished(&self, planner: &str, letter: &str, seed: u32) -> Result<Option<RunRow>> {
-        let file = self.stem(planner, letter, seed).with_extension("json");
+        let (file, _) = self.files(planner, letter, seed);
         if !file.is_file() {
             return Ok(None);
         }
@@ -214,16 +219,15 @@ impl EvalDir {
 
     /// The final dough of a finished run.
     pub fn final_dough(&self, planner: &str, letter: &str, seed: u32) -> Result<Vec<Point3<f32>>> {
-        let file = self.stem(planner, letter, seed).with_file_name(format!("{planner}_{letter}_seed{seed}_final.npy"));
+        let (_, file) = self.files(planner, letter, seed);
         Ok(robocook_core::io::read_npy_points(&file)?)
     }
 
     /// Keeps a finished run: its final dough, then its row (the mark that it is done).
     pub fn save(&self, row: &RunRow, last: &[Point3<f32>]) -> Result<()> {
-        let stem = self.stem(&row.planner, &row.letter, row.seed);
-        let npy = stem.with_file_name(format!("{}_{}_seed{}_final.npy", row.planner, row.letter, row.seed));
+        let (json, npy) = self.files(&row.planner, &row.letter, row.seed);
         robocook_core::io::write_npy_points(&npy, last).with_context(|| format!("writing {}", npy.display()))?;
-        write_atomic(&stem.with_extension("json"), serde_json::to_string_pretty(row)?.as_bytes())
+        write_atomic(&json, serde_json::to_string_pretty(row)?.as_bytes())
     }
 }
 

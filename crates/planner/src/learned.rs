@@ -257,9 +257,16 @@ impl LearnedPlanner {
         self
     }
 
-    /// The plan's decision time so far, the one under way (since `started`) included, s.
-    fn planning_s(&self, started: Instant) -> f64 {
-        self.decisions.iter().fold(started.elapsed().as_secs_f64(), |t, d| t + d.seconds)
+    /// The plan's decision time so far, all decisions together, s.
+    pub fn planning_s(&self) -> f64 {
+        self.decisions.iter().fold(0.0, |t, d| t + d.seconds)
+    }
+
+    /// The escalation's count of proposals, when it is on and the plan's decisions (the one under way, since
+    /// `started`, included) have taken under its budget.
+    fn escalation_now(&self, started: Instant) -> Option<usize> {
+        let (k, budget) = self.escalation?;
+        (self.planning_s() + started.elapsed().as_secs_f64() < budget).then_some(k)
     }
 
     /// The decisions so far, in order.
@@ -401,10 +408,9 @@ impl LearnedPlanner {
             }
             candidates.push(c);
         }
-        if let Some((k, budget)) = self.escalation
-            && !matches!(first_plannable, Some((_, true)))
+        if !matches!(first_plannable, Some((_, true)))
             && best.as_ref().is_none_or(|b| b.2 >= current)
-            && self.planning_s(started) < budget
+            && let Some(k) = self.escalation_now(started)
         {
             for (i, tool) in weighed {
                 // the first of the k likeliest is the one weighed already: more proposals never land further
@@ -635,8 +641,7 @@ impl Planner for LearnedPlanner {
                 None => self.propose(tool, particles, self.proposals).map_err(|e| fail(tool, e))?,
             };
             if predicted >= current
-                && let Some((k, budget)) = self.escalation
-                && self.planning_s(started) < budget
+                && let Some(k) = self.escalation_now(started)
                 && let Ok(again) = self.propose(tool, particles, k)
                 && again.1 < predicted
             {

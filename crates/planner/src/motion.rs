@@ -127,10 +127,11 @@ pub fn act_with_tool_keyframes(
     let mut last: Option<Vec<Point3<f32>>> = None;
     let mut travel: Vec<f32> = Vec::new();
     cell.act(params, |rigid, _| {
-        let now = held_tool_particles(rigid, tool);
+        let step = rigid.snapshot();
+        let now = snapshot_particles(&step, tool);
         let moved = last.as_ref().map_or(0.0, |last| mean_travel(last, &now));
         travel.push(travel.last().copied().unwrap_or(0.0) + moved);
-        steps.push(rigid.snapshot());
+        steps.push(step);
         last = Some(now);
     })?;
     if steps.is_empty() {

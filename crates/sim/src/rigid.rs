@@ -390,22 +390,17 @@ impl RigidCell {
 
     /// Sets every body's next pose from the arm's configuration and steps the world by `dt` (0: place at once).
     fn place(&mut self, dt: f32) {
+        if let Some(i) = self.held {
+            self.tools[i].world_from_tool = self.panda.fingertip(&self.q);
+        }
+        self.turn_hooked_lid();
         if self.defer_world && dt > 0.0 {
-            if let Some(i) = self.held {
-                self.tools[i].world_from_tool = self.panda.fingertip(&self.q);
-            }
-            self.turn_hooked_lid();
             self.time += dt as f64;
             self.world_stale = true;
             return;
         }
         self.world_stale = false;
         let poses = self.panda.link_poses(&self.q, self.width);
-        let tip = self.panda.fingertip(&self.q);
-        if let Some(i) = self.held {
-            self.tools[i].world_from_tool = tip;
-        }
-        self.turn_hooked_lid();
         let mut targets: Vec<(RigidBodyHandle, Isometry3<f32>)> = self.links.iter().copied().zip(poses).collect();
         for t in &self.tools {
             let spec = tool_spec(t.kind);

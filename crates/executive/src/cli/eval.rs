@@ -65,9 +65,9 @@ fn letters(a: LettersArgs, runtime: Option<&dyn robocook_planner::model::ModelRu
     let planners = parse_planners(&a.planners)?;
     let names = parse_letters(&a.letters)?;
     let seeds = parse_seeds(&a.seeds, &planners)?;
-    let letters: Vec<Letter> = names.iter().map(|l| Letter::new(l, a.data.as_deref())).collect::<Result<_>>()?;
     // every letter's target, read first: a run is recognised by the nearest of them
     let all: Vec<Letter> = letter::LETTERS.iter().map(|l| Letter::new(l, a.data.as_deref())).collect::<Result<_>>()?;
+    let letters: Vec<&Letter> = names.iter().filter_map(|n| all.iter().find(|l| &l.name == n)).collect();
     let targets: Vec<(String, Vec<_>)> =
         all.iter().map(|l| Ok((l.name.clone(), l.target()?))).collect::<Result<_>>()?;
     let mut run_settings = a.models.settings();
@@ -154,12 +154,12 @@ fn one_run(
     let sim = SimScene { seed: a.sim.seed + u64::from(seed), ..a.sim.clone() };
     let mut cell = l.cell(&sim, a.camera_size)?;
     let outputs = Outputs { record: None, png: None, json: true };
-    let (run, decisions) = match planner {
-        "replay" => (letter::run(l, &mut cell, outputs)?, Vec::new()),
+    let (run, decisions, planning_s) = match planner {
+        "replay" => (letter::run(l, &mut cell, outputs)?, Vec::new(), 0.0),
         p => {
             let mut learned = learned_planner(&a.models, p == "learned", ToolSource::Classifier, l, &sim, runtime)?;
             let run = letter::run_with(l, &mut cell, &mut learned, 0, outputs)?;
-            (run, learned.decisions().to_vec())
+            (run, learned.decisions().to_vec(), learned.planning_s())
         }
     };
     let mut tools: Vec<String> = Vec::new();
@@ -179,7 +179,7 @@ fn one_run(
         last: run.last,
         actions: run.driven.report.actions,
         tools,
-        planning_s: decisions.iter().fold(0.0, |t, x| t + x.seconds),
+        planning_s,
         wall_s: run.driven.wall_s,
         recognised_as: recognise(&last, targets).context("recognising the final dough")?,
         decisions: serde_json::to_value(&decisions)?,

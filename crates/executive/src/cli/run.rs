@@ -430,7 +430,7 @@ fn drive_shaping(
             .with_context(|| format!("writing --out {}", out.display()))?;
     }
     let decisions = learned.as_ref().map(|p| p.decisions().to_vec()).unwrap_or_default();
-    let planning_s: f64 = decisions.iter().map(|x| x.seconds).sum();
+    let planning_s = learned.as_ref().map_or(0.0, |p| p.planning_s());
     let (report, wall) = (&run.driven.report, run.driven.wall_s);
     let on_rack = cell.robot().tool.is_none();
     let applied: Vec<_> = perturbed.map(|p| p.applied).unwrap_or_default();
@@ -522,7 +522,7 @@ fn run_dumpling(a: DumplingArgs, runtime: Option<&dyn robocook_planner::model::M
         },
     };
     let decisions = learned.as_ref().map(|p| p.decisions().to_vec()).unwrap_or_default();
-    let planning_s: f64 = decisions.iter().map(|x| x.seconds).sum();
+    let planning_s = learned.as_ref().map_or(0.0, |p| p.planning_s());
     if !json {
         print_decisions(&decisions);
     }
