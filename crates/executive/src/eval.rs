@@ -12,9 +12,9 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The planners `robocook eval letters` runs, by name.
-pub const PLANNERS: [&str; 3] = ["learned", "cem-gnn", "replay"];
+pub const PLANNERS: [&str; 4] = ["learned", "cem-gnn", "lbfgs-gnn", "replay"];
 /// The paper's other baselines, named here so that asking for one says it is not built rather than unknown.
-pub const PLANNERS_TO_COME: [&str; 3] = ["lbfgs-gnn", "cem-mpm", "rl-gnn"];
+pub const PLANNERS_TO_COME: [&str; 2] = ["cem-mpm", "rl-gnn"];
 /// The settings file's format.
 pub const FORMAT: &str = "robocook-eval-letters/1";
 

@@ -10,7 +10,7 @@
 use nalgebra::Point3;
 use robocook_core::ToolKind;
 use robocook_graph::{GraphParams, Scene};
-use robocook_planner::model::{DynamicsModel, ModelError, Rollouts};
+use robocook_planner::model::{DynamicsModel, ModelError, RolloutGradient, Rollouts};
 use serde::Deserialize;
 use sha2::{Digest, Sha256};
 use std::path::Path;
@@ -242,6 +242,94 @@ impl Dynamics {
         tool: &[Vec<Vec<Point3<f32>>>],
     ) -> Result<(Rollouts, RolloutProfile), ModelError> {
         let mut profile = RolloutProfile::default();
+        let steps = self.check_inputs(dough, tool)?;
+        let c = &self.card.config;
+        let (n, m, t) = (c.n_dough, c.n_tool(), c.t);
+        let b = dough.len();
+        let mut cur: Vec<Vec<Point3<f32>>> = dough.to_vec();
+        let mut out: Rollouts = vec![Vec::with_capacity(steps); b];
+        let _guard = tch::no_grad_guard();
+        for s in 0..steps {
+            let started = Instant::now();
+            let end = s * t + t;
+            let (ei, normals) = self.step_graph(&cur, tool, end)?;
+            let mut disp = Vec::with_capacity(b * m * 3 * t);
+            // per tool particle its t displacements, oldest first (B, M, 3 t)
+            for seq in tool {
+                let window = &seq[s * t..=end];
+                for j in 0..m {
+                    for w in window.windows(2) {
+                        let d = w[1][j] - w[0][j];
+                        disp.extend_from_slice(&[d.x, d.y, d.z]);
+                    }
+                }
+            }
+            let tool_end: Vec<Vec<Point3<f32>>> = tool.iter().map(|seq| seq[end].clone()).collect();
+            let dough_t = Tensor::from_slice(&flat(&cur)).view([b as i64, n as i64, 3]);
+            let normals_t = Tensor::from_slice(&normals).view([b as i64, n as i64, 3]);
+            let tool_t = Tensor::from_slice(&flat(&tool_end)).view([b as i64, m as i64, 3]);
+            let disp_t = Tensor::from_slice(&disp).view([b as i64, m as i64, 3 * t as i64]);
+            let ei_t = Tensor::from_slice(&ei.data).view([2, ei.len() as i64]);
+            let built = Instant::now();
+            profile.graph_s += (built - started).as_secs_f64();
+            let pred = self.module.forward_ts(&[dough_t, normals_t, tool_t, disp_t, ei_t]).map_err(torch)?;
+            let values = read_points(&pred, b * n)?;
+            for (bi, (c, o)) in cur.iter_mut().zip(&mut out).enumerate() {
+                *c = values[bi * n..(bi + 1) * n].to_vec();
+                o.push(c.clone());
+            }
+            profile.network_s += built.elapsed().as_secs_f64();
+            profile.edges += ei.len();
+        }
+        profile.steps = steps;
+        Ok((out, profile))
+    }
+
+    /// One candidate's rollout and the gradient of its end's cost to `target` (Chamfer + EMD,
+    /// [`robocook_planner::cem::cost`]) with respect to every tool particle at every keyframe, by autograd through
+    /// the network: the steps chained as the rollout chains them (each prediction the next step's input), each step's
+    /// graph and normals built from the values and held fixed, the cost's gradient at the end
+    /// ([`robocook_planner::model::cost_gradient`]) pulled back in one backward pass.
+    pub fn rollout_gradient(
+        &self,
+        dough: &[Point3<f32>],
+        tool: &[Vec<Point3<f32>>],
+        target: &[Point3<f32>],
+    ) -> Result<RolloutGradient, ModelError> {
+        let (doughs, tools) = (vec![dough.to_vec()], vec![tool.to_vec()]);
+        let steps = self.check_inputs(&doughs, &tools)?;
+        let c = &self.card.config;
+        let (n, m, t) = (c.n_dough as i64, c.n_tool() as i64, c.t as i64);
+        let k = tool.len() as i64;
+        tch::with_grad(|| {
+            let keyframes = Tensor::from_slice(&flat(tool)).view([k, m, 3]).set_requires_grad(true);
+            let mut cur = doughs;
+            let mut cur_t = Tensor::from_slice(&flat(&cur)).view([1, n, 3]);
+            for s in 0..steps as i64 {
+                let end = s * t + t;
+                let (ei, normals) = self.step_graph(&cur, &tools, end as usize)?;
+                let normals_t = Tensor::from_slice(&normals).view([1, n, 3]);
+                let tool_t = keyframes.get(end).unsqueeze(0);
+                // (t, M, 3) displacements to the rollout's (1, M, 3 t), each particle's oldest first
+                let disp = keyframes.narrow(0, s * t + 1, t) - keyframes.narrow(0, s * t, t);
+                let disp_t = disp.permute([1, 0, 2]).reshape([1, m, 3 * t]);
+                let ei_t = Tensor::from_slice(&ei.data).view([2, ei.len() as i64]);
+                cur_t = self.module.forward_ts(&[cur_t, normals_t, tool_t, disp_t, ei_t]).map_err(torch)?;
+                cur = vec![read_points(&cur_t, n as usize)?];
+            }
+            let predicted = cur.swap_remove(0);
+            let (cost, grad) = robocook_planner::model::cost_gradient(&predicted, target)?;
+            let g: Vec<f32> = grad.iter().flat_map(|v| [v.x, v.y, v.z]).collect();
+            let pull = (&cur_t * Tensor::from_slice(&g).view([1, n, 3])).sum(Kind::Float);
+            let grads = Tensor::f_run_backward(&[pull], &[&keyframes], false, false).map_err(torch)?;
+            let values = read_points(&grads[0], (k * m) as usize)?;
+            let tool_gradient = values.chunks_exact(m as usize).map(|f| f.iter().map(|p| p.coords).collect()).collect();
+            Ok(RolloutGradient { predicted, cost, tool_gradient })
+        })
+    }
+
+    /// Checks a batch's inputs against the card; the steps of `t` keyframes they make.
+    fn check_inputs(&self, dough: &[Vec<Point3<f32>>], tool: &[Vec<Vec<Point3<f32>>>]) -> Result<usize, ModelError> {
         let c = &self.card.config;
         let (n, m, t) = (c.n_dough, c.n_tool(), c.t);
         let b = dough.len();
@@ -270,75 +358,59 @@ impl Dynamics {
                 return Err(ModelError::Input("non-finite particle".into()));
             }
         }
+        Ok((k - 1) / t)
+    }
+
+    /// A step's graph over the scenes (each dough as it is, the tool at keyframe `end`) and the doughs' normals,
+    /// flat (B n 3).
+    fn step_graph(
+        &self,
+        cur: &[Vec<Point3<f32>>],
+        tool: &[Vec<Vec<Point3<f32>>>],
+        end: usize,
+    ) -> Result<(robocook_graph::EdgeIndex, Vec<f32>), ModelError> {
+        let c = &self.card.config;
+        let (n, m) = (c.n_dough, c.n_tool());
         let params = GraphParams {
             dough_radius_m: c.dough_radius_m,
             tool_radius_m: c.tool_radius_m,
             max_tool_neighbors: c.max_tool_neighbors,
             self_loops: true,
         };
-        let steps = (k - 1) / t;
-        let mut cur: Vec<Vec<Point3<f32>>> = dough.to_vec();
-        let mut out: Rollouts = vec![Vec::with_capacity(steps); b];
-        let _guard = tch::no_grad_guard();
-        for s in 0..steps {
-            let started = Instant::now();
-            let end = s * t + t;
-            let scenes: Vec<Scene<'_>> =
-                cur.iter().zip(tool).map(|(d, seq)| Scene { dough: d, tool: &seq[end], floor: &[] }).collect();
-            // on this thread, the candidates one after another: libtorch's OpenMP threads spin on the other cores
-            // after each forward pass, and the rayon pool's threads lost to them (twice the time for 3 candidates)
-            let ei = robocook_graph::edge_index_serial(&scenes, &params)?;
-            // the normals' neighbourhoods are the graph's dough edges when its radius reaches theirs (the reference's
-            // 1 cm both)
-            let each = cur.iter().enumerate().map(|(bi, d)| {
-                let (radius, k) = (c.normal_radius_m, c.normal_k);
-                if radius > c.dough_radius_m {
-                    return robocook_graph::normals::particle_normals(d, radius, k);
-                }
+        let scenes: Vec<Scene<'_>> =
+            cur.iter().zip(tool).map(|(d, seq)| Scene { dough: d, tool: &seq[end], floor: &[] }).collect();
+        // on this thread, the candidates one after another: libtorch's OpenMP threads spin on the other cores
+        // after each forward pass, and the rayon pool's threads lost to them (twice the time for 3 candidates)
+        let ei = robocook_graph::edge_index_serial(&scenes, &params)?;
+        // the normals' neighbourhoods are the graph's dough edges when its radius reaches theirs (the reference's
+        // 1 cm both)
+        let mut normals = Vec::with_capacity(cur.len() * n * 3);
+        for (bi, d) in cur.iter().enumerate() {
+            let (radius, k) = (c.normal_radius_m, c.normal_k);
+            let nr = if radius > c.dough_radius_m {
+                robocook_graph::normals::particle_normals(d, radius, k)?
+            } else {
                 let edges = ei.ptr[bi]..ei.ptr[bi] + ei.n_dough_edges[bi];
                 let (snd, rcv) = (&ei.senders()[edges.clone()], &ei.receivers()[edges]);
-                robocook_graph::normals::particle_normals_on_edges(d, radius, k, snd, rcv, (bi * (n + m)) as i64)
-            });
-            let mut normals = Vec::with_capacity(b * n * 3);
-            for nr in each {
-                normals.extend(nr?.iter().flat_map(|v| [v.x, v.y, v.z]));
-            }
-            let mut disp = Vec::with_capacity(b * m * 3 * t);
-            // per tool particle its t displacements, oldest first (B, M, 3 t)
-            for seq in tool {
-                let window = &seq[s * t..=end];
-                for j in 0..m {
-                    for w in window.windows(2) {
-                        let d = w[1][j] - w[0][j];
-                        disp.extend_from_slice(&[d.x, d.y, d.z]);
-                    }
-                }
-            }
-            let flat =
-                |v: &[Vec<Point3<f32>>]| -> Vec<f32> { v.iter().flatten().flat_map(|p| [p.x, p.y, p.z]).collect() };
-            let tool_end: Vec<Vec<Point3<f32>>> = tool.iter().map(|seq| seq[end].clone()).collect();
-            let dough_t = Tensor::from_slice(&flat(&cur)).view([b as i64, n as i64, 3]);
-            let normals_t = Tensor::from_slice(&normals).view([b as i64, n as i64, 3]);
-            let tool_t = Tensor::from_slice(&flat(&tool_end)).view([b as i64, m as i64, 3]);
-            let disp_t = Tensor::from_slice(&disp).view([b as i64, m as i64, 3 * t as i64]);
-            let ei_t = Tensor::from_slice(&ei.data).view([2, ei.len() as i64]);
-            let built = Instant::now();
-            profile.graph_s += (built - started).as_secs_f64();
-            let pred = self.module.forward_ts(&[dough_t, normals_t, tool_t, disp_t, ei_t]).map_err(torch)?;
-            let pred = pred.to_kind(Kind::Float).contiguous();
-            let mut values = vec![0f32; b * n * 3];
-            pred.f_copy_data(&mut values, b * n * 3).map_err(torch)?;
-            for (bi, (c, o)) in cur.iter_mut().zip(&mut out).enumerate() {
-                let chunk = &values[bi * n * 3..(bi + 1) * n * 3];
-                *c = chunk.chunks_exact(3).map(|v| Point3::new(v[0], v[1], v[2])).collect();
-                o.push(c.clone());
-            }
-            profile.network_s += built.elapsed().as_secs_f64();
-            profile.edges += ei.len();
+                robocook_graph::normals::particle_normals_on_edges(d, radius, k, snd, rcv, (bi * (n + m)) as i64)?
+            };
+            normals.extend(nr.iter().flat_map(|v| [v.x, v.y, v.z]));
         }
-        profile.steps = steps;
-        Ok((out, profile))
+        Ok((ei, normals))
     }
+}
+
+/// Clouds as flat xyz values.
+fn flat(v: &[Vec<Point3<f32>>]) -> Vec<f32> {
+    v.iter().flatten().flat_map(|p| [p.x, p.y, p.z]).collect()
+}
+
+/// The first `count` points of a float tensor of xyz triples.
+fn read_points(t: &Tensor, count: usize) -> Result<Vec<Point3<f32>>, ModelError> {
+    let t = t.detach().to_kind(Kind::Float).contiguous();
+    let mut values = vec![0f32; count * 3];
+    t.f_copy_data(&mut values, count * 3).map_err(torch)?;
+    Ok(values.chunks_exact(3).map(|v| Point3::new(v[0], v[1], v[2])).collect())
 }
 
 impl DynamicsModel for Dynamics {
@@ -352,5 +424,14 @@ impl DynamicsModel for Dynamics {
         tool: &[Vec<Vec<Point3<f32>>>],
     ) -> Result<Rollouts, ModelError> {
         Dynamics::rollout_batch(self, dough, tool)
+    }
+
+    fn rollout_gradient(
+        &self,
+        dough: &[Point3<f32>],
+        tool: &[Vec<Point3<f32>>],
+        target: &[Point3<f32>],
+    ) -> Result<RolloutGradient, ModelError> {
+        Dynamics::rollout_gradient(self, dough, tool, target)
     }
 }

@@ -52,6 +52,38 @@ fn a_batch_of_candidates_gives_each_its_own_rollout() {
 }
 
 #[test]
+fn the_rollout_s_gradient_through_the_network_matches_its_finite_differences() {
+    use robocook_planner::cem::cost;
+    for case in ["t3_rigid", "t1"] {
+        let dir = fixtures().join(case);
+        let model = Dynamics::load(&dir, ToolKind::GripperSymRod).unwrap();
+        let (dough, tool) = inputs(&dir);
+        // a target the end lies well away from: the dough moved 2 cm along x
+        let target: Vec<Point3<f32>> = dough.iter().map(|p| p + nalgebra::Vector3::new(0.02, 0.0, 0.0)).collect();
+        let g = model.rollout_gradient(&dough, &tool, &target).unwrap();
+        let end = model.rollout(&dough, &tool).unwrap().pop().unwrap();
+        assert_eq!(g.predicted, end, "{case}: the gradient's rollout is the rollout");
+        assert!((g.cost - cost(&end, &target).unwrap()).abs() < 1e-12, "{case}: its cost is the planners' cost");
+        assert_eq!((g.tool_gradient.len(), g.tool_gradient[0].len()), (tool.len(), tool[0].len()));
+        // along the gradient, a central difference of the whole rollout's cost (graphs rebuilt) gives its norm
+        let norm: f64 = g.tool_gradient.iter().flatten().map(|v| v.norm_squared() as f64).sum::<f64>().sqrt();
+        assert!(norm > 1e-3, "{case}: the tool's motion moves the cost ({norm})");
+        let eps = 2e-5_f64;
+        let moved = |sign: f64| {
+            let k: Vec<Vec<Point3<f32>>> = tool
+                .iter()
+                .zip(&g.tool_gradient)
+                .map(|(f, gf)| f.iter().zip(gf).map(|(p, d)| p + d * (sign * eps / norm) as f32).collect())
+                .collect();
+            cost(&model.rollout(&dough, &k).unwrap().pop().unwrap(), &target).unwrap()
+        };
+        let fd = (moved(1.0) - moved(-1.0)) / (2.0 * eps);
+        eprintln!("{case}: |gradient| {norm:.5}, central difference along it {fd:.5}");
+        assert!((fd - norm).abs() < 0.15 * norm, "{case}: finite difference {fd} against the gradient's norm {norm}");
+    }
+}
+
+#[test]
 fn bad_models_and_inputs_are_clear_errors() {
     let src = fixtures().join("t3_rigid");
     let tmp = tempfile::tempdir().unwrap();

@@ -164,11 +164,11 @@ fn policy_check_holds_a_policy_against_cem_on_held_out_pairs() {
     assert!(!run.status.success() && err.contains("robocook-policy/1"), "{err}");
 }
 
-/// `robocook-torch run letter R --planner cem`: the closed loop with CEM through a GNN (the fixture's rod-gripper
-/// network, on a copy of R whose tools are the rod gripper alone), each decision reported; a letter whose tool has
-/// no model is refused before the cell starts.
+/// `robocook-torch run letter R --planner cem|lbfgs`: the closed loop with CEM, and with L-BFGS, through a GNN (the
+/// fixture's rod-gripper network, on a copy of R whose tools are the rod gripper alone), each decision reported; a
+/// letter whose tool has no model is refused before the cell starts.
 #[test]
-fn a_letter_runs_in_the_closed_loop_with_cem_through_the_gnn() {
+fn a_letter_runs_in_the_closed_loop_with_cem_and_lbfgs_through_the_gnn() {
     let tmp = tempfile::tempdir().unwrap();
     let real = robocook_core::data::real_data_dir().join("letters/R");
     let r = tmp.path().join("letters/R");
@@ -178,9 +178,9 @@ fn a_letter_runs_in_the_closed_loop_with_cem_through_the_gnn() {
     std::fs::copy(real.join("initial/dense.npy"), r.join("initial/dense.npy")).unwrap();
     std::fs::copy(real.join("target/target_300.npy"), r.join("target/target_300.npy")).unwrap();
     std::fs::write(r.join("tools.txt"), "gripper_sym_rod\n").unwrap();
-    let run = |models: &Path| {
+    let run = |planner: &str, models: &Path| {
         Command::new(env!("CARGO_BIN_EXE_robocook-torch"))
-            .args(["run", "letter", "R", "--planner", "cem", "--dx", "0.008", "--camera-size", "160x90", "--json"])
+            .args(["run", "letter", "R", "--planner", planner, "--dx", "0.008", "--camera-size", "160x90", "--json"])
             .arg("--data")
             .arg(tmp.path())
             .arg("--models")
@@ -188,23 +188,36 @@ fn a_letter_runs_in_the_closed_loop_with_cem_through_the_gnn() {
             .output()
             .unwrap()
     };
-    let out = run(&models());
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["planner"], "cem");
-    let decisions = v["decisions"].as_array().unwrap();
-    // a stage ends with a reason; every action decided was predicted to bring the dough nearer
-    assert!(decisions.last().unwrap()["stage_end"].is_string(), "{v}");
-    let acted: Vec<_> = decisions.iter().filter(|d| d["stage_end"].is_null()).collect();
-    assert_eq!(acted.len() as u64, v["actions"].as_u64().unwrap());
-    assert!(acted.iter().all(|d| d["predicted_cost_m"].as_f64() < d["current_cost_m"].as_f64()), "{v}");
-    assert!(v["planning_s"].as_f64().unwrap() > 0.0 && v["tools_on_rack"] == true);
+    for planner in ["cem", "lbfgs"] {
+        let out = run(planner, &models());
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{planner}: {stderr}");
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["planner"], planner);
+        let decisions = v["decisions"].as_array().unwrap();
+        // a stage ends with a reason; every action decided was predicted to bring the dough nearer, and was
+        // planned by the planner asked for
+        assert!(decisions.last().unwrap()["stage_end"].is_string(), "{v}");
+        // (the fixture's small network barely moves the dough: the tool's best action is weighed and the stage
+        // ends on it, "no action predicted nearer (best against current)")
+        let end = decisions.last().unwrap()["stage_end"].as_str().unwrap();
+        assert!(acted_or_weighed(end), "{planner}: {end}");
+        let acted: Vec<_> = decisions.iter().filter(|d| d["stage_end"].is_null()).collect();
+        assert_eq!(acted.len() as u64, v["actions"].as_u64().unwrap());
+        assert!(acted.iter().all(|d| d["predicted_cost_m"].as_f64() < d["current_cost_m"].as_f64()), "{v}");
+        assert!(acted.iter().all(|d| d["planned_by"] == planner), "{v}");
+        assert!(v["planning_s"].as_f64().unwrap() > 0.0 && v["tools_on_rack"] == true);
+    }
     // the punch has no model among the fixture's: refused by name
     std::fs::write(r.join("tools.txt"), "gripper_sym_rod\npunch_circle\n").unwrap();
-    let out = run(&models());
+    let out = run("lbfgs", &models());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("punch_circle"), "{err}");
+}
+
+/// Whether a stage's end says its tool's best action was weighed (or the letter is done).
+fn acted_or_weighed(end: &str) -> bool {
+    end.contains("predicted nearer (") || end.contains("from the target")
 }
 
 /// `robocook-torch run dumpling --planner learned`: subgoals that are not a run's folder, or a missing classifier, are

@@ -1,5 +1,6 @@
 //! Planning through the learned dynamics models towards a target: for each tool of a sequence, an action from the
-//! tool's policy (one forward pass) or from CEM through its GNN (the reference's CEM+GNN), the action's result
+//! tool's policy (one forward pass), from CEM through its GNN (the reference's CEM+GNN) or from L-BFGS through it
+//! (RoboCraft's, [`crate::lbfgs`]), the action's result
 //! predicted by the GNN, and the stage's end decided as the reference decides it.
 //!
 //! A stage (one tool) ends when the mean-centred Chamfer distance to the target is under
@@ -22,6 +23,7 @@
 //! precoded stage runs to its end, and that subgoal is done (nothing predicts a precoded tool's result, so it is not
 //! weighed against the others).
 use crate::cem::{CemSettings, cost, plan_action};
+use crate::lbfgs::LbfgsSettings;
 use crate::model::{ClassifierModel, DynamicsModel, ModelError, PolicyModel, ToolMotion};
 use crate::{PlanError, Planner, Step};
 use nalgebra::Point3;
@@ -90,6 +92,8 @@ pub enum ActionSource {
     },
     /// CEM through each tool's GNN.
     Cem(CemSettings),
+    /// L-BFGS through each tool's GNN (RoboCraft's planner, the paper's gradient baseline).
+    Lbfgs(LbfgsSettings),
 }
 
 /// One decision: what was weighed and what was chosen.
@@ -113,8 +117,8 @@ pub struct Decision {
     pub candidates: Vec<Candidate>,
     /// Chamfer + EMD to the target of the dough as perceived after the action, m (known at the next decision).
     pub observed_cost_m: Option<f64>,
-    /// What planned the action: `policy`, `cem`, `precoded`, or `precoded: clear scraps` (empty when the stage
-    /// ended instead).
+    /// What planned the action: `policy`, `cem`, `lbfgs`, `precoded`, or `precoded: clear scraps` (empty when the
+    /// stage ended instead).
     pub planned_by: String,
 }
 
@@ -462,6 +466,12 @@ impl LearnedPlanner {
         let (policy, cem) = match &self.source {
             ActionSource::Cem(settings) => (None, Some(settings)),
             ActionSource::Policies { policies, fallback } => (policies.get(&tool), fallback.as_ref()),
+            ActionSource::Lbfgs(settings) => {
+                let seed = settings.seed.wrapping_add(self.decisions.len() as u64);
+                let settings = LbfgsSettings { seed, ..settings.clone() };
+                let found = crate::lbfgs::plan_action(model, self.motion.as_mut(), dough, target, &settings)?;
+                return Ok((found.params, found.cost, "lbfgs"));
+            }
         };
         match (policy, cem) {
             (Some(policy), _) => {
@@ -509,7 +519,7 @@ impl ActionSource {
     fn has(&self, tool: ToolKind) -> bool {
         match self {
             ActionSource::Policies { policies, fallback } => fallback.is_some() || policies.contains_key(&tool),
-            ActionSource::Cem(_) => true,
+            ActionSource::Cem(_) | ActionSource::Lbfgs(_) => true,
         }
     }
 }

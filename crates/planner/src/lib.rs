@@ -6,6 +6,7 @@
 //! kinematic mode ([`motion`]).
 #![warn(missing_docs)]
 pub mod cem;
+pub mod lbfgs;
 pub mod learned;
 pub mod model;
 pub mod motion;

@@ -59,6 +59,64 @@ pub trait DynamicsModel {
         let mut out = self.rollout_batch(&[dough.to_vec()], &[tool.to_vec()])?;
         Ok(out.swap_remove(0))
     }
+
+    /// One candidate's rollout (as [`DynamicsModel::rollout`]) and the gradient of its end's [`crate::cem::cost`]
+    /// to `target` with respect to every tool particle at every keyframe, through the network (each step's graph
+    /// and normals held fixed, as the reference's gradient planner does). A model without gradients says so.
+    fn rollout_gradient(
+        &self,
+        _dough: &[Point3<f32>],
+        _tool: &[Vec<Point3<f32>>],
+        _target: &[Point3<f32>],
+    ) -> Result<RolloutGradient, ModelError> {
+        Err(ModelError::Input(format!("the dynamics model of {} has no gradients", self.tool().name())))
+    }
+}
+
+/// [`DynamicsModel::rollout_gradient`]'s result.
+#[derive(Clone, Debug)]
+pub struct RolloutGradient {
+    /// The dough predicted at the rollout's end.
+    pub predicted: Vec<Point3<f32>>,
+    /// Its [`crate::cem::cost`] to the target, m.
+    pub cost: f64,
+    /// d cost / d (each keyframe's tool particles), per keyframe per particle.
+    pub tool_gradient: Vec<Vec<nalgebra::Vector3<f32>>>,
+}
+
+/// The gradient of [`crate::cem::cost`] (Chamfer + exact EMD of `a` to `b`) with respect to `a`'s points, each
+/// nearest neighbour and the EMD's matching held fixed (a subgradient where a distance is zero). The two clouds
+/// are checked as the cost checks them.
+pub fn cost_gradient(a: &[Point3<f32>], b: &[Point3<f32>]) -> Result<(f64, Vec<nalgebra::Vector3<f32>>), ModelError> {
+    use nalgebra::Vector3;
+    let emd = robocook_graph::metrics::emd(a, b)?;
+    let chamfer = robocook_graph::metrics::chamfer(a, b)?;
+    let unit = |d: Vector3<f32>| {
+        let n = d.norm();
+        if n > 0.0 { d / n } else { Vector3::zeros() }
+    };
+    let nearest = |p: &Point3<f32>, cloud: &[Point3<f32>]| -> usize {
+        let mut best = (f32::INFINITY, 0);
+        for (j, q) in cloud.iter().enumerate() {
+            let d = (p - q).norm_squared();
+            if d < best.0 {
+                best = (d, j);
+            }
+        }
+        best.1
+    };
+    let (na, nb) = (a.len() as f32, b.len() as f32);
+    let mut grad = vec![Vector3::zeros(); a.len()];
+    for (i, p) in a.iter().enumerate() {
+        // a's mean distance to its nearest in b, and the EMD's matched distance
+        grad[i] += unit(p - b[nearest(p, b)]) / na + unit(p - b[emd.assignment[i]]) / na;
+    }
+    for q in b {
+        // b's mean distance to its nearest in a moves that point of a
+        let i = nearest(q, a);
+        grad[i] += unit(a[i] - q) / nb;
+    }
+    Ok((chamfer + emd.mean_distance_m, grad))
 }
 
 /// How a tool moves for an action on a dough as the planner sees it: what a dynamics model takes besides the dough.

@@ -1,7 +1,7 @@
 //! `robocook eval letters`: the letters with each planner over seeds, resumable, and the paper's table made from the
 //! runs ([`crate::eval`]).
 use super::args::{SimScene, parse_size};
-use super::run::{PlanModels, ToolSource, learned_planner};
+use super::run::{Actions, PlanModels, ToolSource, learned_planner};
 use crate::drive::Outputs;
 use crate::eval::{
     EvalDir, EvalSettings, FORMAT, RunRow, parse_letters, parse_planners, parse_seeds, recognise, write_outputs,
@@ -29,7 +29,8 @@ enum EvalTask {
 #[derive(Args, Debug)]
 struct LettersArgs {
     /// The planners, comma-separated: learned (the tool classifier and the policies), cem-gnn (the classifier and
-    /// CEM through each tool's GNN), replay (the real robot's recorded actions; R and O).
+    /// CEM through each tool's GNN), lbfgs-gnn (the classifier and L-BFGS through each tool's GNN, RoboCraft's),
+    /// replay (the real robot's recorded actions; R and O).
     #[arg(long, default_value = "learned,cem-gnn")]
     planners: String,
     /// The letters, comma-separated.
@@ -157,7 +158,13 @@ fn one_run(
     let (run, decisions, planning_s) = match planner {
         "replay" => (letter::run(l, &mut cell, outputs)?, Vec::new(), 0.0),
         p => {
-            let mut learned = learned_planner(&a.models, p == "learned", ToolSource::Classifier, l, &sim, runtime)?;
+            let actions = match p {
+                "learned" => Actions::Policies,
+                "cem-gnn" => Actions::Cem,
+                "lbfgs-gnn" => Actions::Lbfgs,
+                other => bail!("no planner {other}"),
+            };
+            let mut learned = learned_planner(&a.models, actions, ToolSource::Classifier, l, &sim, runtime)?;
             let run = letter::run_with(l, &mut cell, &mut learned, 0, outputs)?;
             (run, learned.decisions().to_vec(), learned.planning_s())
         }

@@ -48,11 +48,11 @@ struct LetterArgs {
     #[command(flatten)]
     scene: LetterScene,
     /// What chooses the actions: `replay` (the real robot's recorded ones), `cem` (CEM through each tool's GNN, the
-    /// reference's CEM+GNN) or `learned` (each tool's policy, its result predicted by the GNN); the last two stop a
-    /// tool as the reference does.
+    /// reference's CEM+GNN), `lbfgs` (L-BFGS through each tool's GNN, RoboCraft's) or `learned` (each tool's
+    /// policy, its result predicted by the GNN); all but the replay stop a tool as the reference does.
     #[arg(long, value_enum, default_value = "replay")]
     planner: LetterPlanner,
-    /// How `--planner cem|learned` chooses its tools: `recorded` (the letter's `tools.txt`, in order) or
+    /// How `--planner cem|lbfgs|learned` chooses its tools: `recorded` (the letter's `tools.txt`, in order) or
     /// `classifier` (the tool classifier's candidates at each decision, every tool with a learned model there).
     #[arg(long, value_enum, default_value = "recorded")]
     tools: ToolSource,
@@ -72,8 +72,8 @@ struct ShapeArgs {
     /// The target: (300, 3) float32, m, world frame (as a letter's `target/target_300.npy`).
     #[arg(long)]
     target: PathBuf,
-    /// What chooses the actions: `learned` (each tool's policy) or `cem` (CEM through each tool's GNN); the tools
-    /// come from the tool classifier.
+    /// What chooses the actions: `learned` (each tool's policy), `cem` (CEM through each tool's GNN) or `lbfgs`
+    /// (L-BFGS through each tool's GNN); the tools come from the tool classifier.
     #[arg(long, value_enum, default_value = "learned")]
     planner: ShapePlanner,
     #[command(flatten)]
@@ -87,6 +87,8 @@ struct ShapeArgs {
 enum ShapePlanner {
     /// CEM through each tool's GNN.
     Cem,
+    /// L-BFGS through each tool's GNN (RoboCraft's planner).
+    Lbfgs,
     /// Each tool's policy.
     Learned,
 }
@@ -157,8 +159,33 @@ enum LetterPlanner {
     Replay,
     /// CEM through each tool's GNN.
     Cem,
+    /// L-BFGS through each tool's GNN (RoboCraft's planner).
+    Lbfgs,
     /// Each tool's policy.
     Learned,
+}
+
+impl LetterPlanner {
+    /// How it chooses each tool's action through the GNNs (none: a replay).
+    fn actions(self) -> Option<Actions> {
+        match self {
+            LetterPlanner::Replay => None,
+            LetterPlanner::Cem => Some(Actions::Cem),
+            LetterPlanner::Lbfgs => Some(Actions::Lbfgs),
+            LetterPlanner::Learned => Some(Actions::Policies),
+        }
+    }
+}
+
+/// How a planner through the GNNs chooses each tool's action.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Actions {
+    /// The tool's policy (CEM for a tool without one under `--cem-fallback`).
+    Policies,
+    /// CEM through the tool's GNN (the reference's CEM+GNN).
+    Cem,
+    /// L-BFGS through the tool's GNN (RoboCraft's).
+    Lbfgs,
 }
 
 /// How `robocook run` drives a cell and what it keeps of the run, the same for every task.
@@ -303,15 +330,15 @@ fn tools_with_models(m: &PlanModels) -> Vec<robocook_core::ToolKind> {
     robocook_core::ToolKind::ALL.into_iter().filter(|t| m.models.join(format!("{}.json", t.name())).is_file()).collect()
 }
 
-/// What every learned planner is made of: the dynamics models of `tools`, their action source (with `policies_act`
-/// the policies in `--policies`, CEM for the tools without one under `--cem-fallback`; else CEM alone) and the
+/// What every learned planner is made of: the dynamics models of `tools`, their action source (`actions`: the
+/// policies in `--policies`, CEM for the tools without one under `--cem-fallback`; CEM alone; L-BFGS alone) and the
 /// tools' motion from the kinematic cell. `require_policies`: each tool's policy is loaded whether or not its card is
 /// there, so that a missing one is refused by name.
 fn planner_parts(
     m: &PlanModels,
     runtime: &dyn robocook_planner::model::ModelRuntime,
     tools: &[robocook_core::ToolKind],
-    policies_act: bool,
+    actions: Actions,
     require_policies: bool,
     sim: &SimScene,
 ) -> Result<PlannerParts> {
@@ -321,15 +348,17 @@ fn planner_parts(
     for &t in tools {
         dynamics.insert(t, runtime.dynamics(&m.models, t)?);
         let has_policy = m.policies.join(format!("{}.json", t.name())).is_file();
-        if policies_act && (has_policy || require_policies) {
+        if actions == Actions::Policies && (has_policy || require_policies) {
             policies.insert(t, runtime.policy(&m.policies, t)?);
         }
     }
     let cem = robocook_planner::cem::CemSettings { seed: sim.seed, ..Default::default() };
-    let source = if policies_act {
-        ActionSource::Policies { policies, fallback: m.cem_fallback.then(|| cem.clone()) }
-    } else {
-        ActionSource::Cem(cem)
+    let source = match actions {
+        Actions::Policies => ActionSource::Policies { policies, fallback: m.cem_fallback.then(|| cem.clone()) },
+        Actions::Cem => ActionSource::Cem(cem),
+        Actions::Lbfgs => {
+            ActionSource::Lbfgs(robocook_planner::lbfgs::LbfgsSettings { seed: sim.seed, ..Default::default() })
+        }
     };
     let motion = Box::new(robocook_planner::motion::KinematicMotion::new(sim.cell_config()?));
     Ok(PlannerParts { dynamics, source, motion })
@@ -346,7 +375,7 @@ struct PlannerParts {
 /// the recorded ones or the classifier's, its models loaded by the runtime.
 pub(super) fn learned_planner(
     m: &PlanModels,
-    policies_act: bool,
+    actions: Actions,
     tools: ToolSource,
     letter: &letter::Letter,
     sim: &SimScene,
@@ -369,7 +398,7 @@ pub(super) fn learned_planner(
         }
     };
     let require = tools == ToolSource::Recorded && !m.cem_fallback;
-    let PlannerParts { dynamics, source, motion } = planner_parts(m, runtime, &tools_used, policies_act, require, sim)?;
+    let PlannerParts { dynamics, source, motion } = planner_parts(m, runtime, &tools_used, actions, require, sim)?;
     Ok(LearnedPlanner::new(target, choice, dynamics, source, motion)?
         .with_proposals(m.proposals.into())
         .with_escalation(m.escalate.into(), m.planning_budget))
@@ -386,11 +415,12 @@ fn run_shape(a: ShapeArgs, runtime: Option<&dyn robocook_planner::model::ModelRu
     let shape = letter::Letter::shape(initial.as_deref(), &a.target);
     let planner = match a.planner {
         ShapePlanner::Cem => LetterPlanner::Cem,
+        ShapePlanner::Lbfgs => LetterPlanner::Lbfgs,
         ShapePlanner::Learned => LetterPlanner::Learned,
     };
     let learned = learned_planner(
         &a.models,
-        planner == LetterPlanner::Learned,
+        planner.actions().expect("a shape is planned, not replayed"),
         ToolSource::Classifier,
         &shape,
         &a.drive.sim,
@@ -401,9 +431,9 @@ fn run_shape(a: ShapeArgs, runtime: Option<&dyn robocook_planner::model::ModelRu
 
 fn run_letter(a: LetterArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntime>) -> Result<()> {
     let letter = a.scene.letter().context("robocook run letter")?;
-    let learned = match a.planner {
-        LetterPlanner::Replay => None,
-        p => Some(learned_planner(&a.models, p == LetterPlanner::Learned, a.tools, &letter, &a.drive.sim, runtime)?),
+    let learned = match a.planner.actions() {
+        None => None,
+        Some(actions) => Some(learned_planner(&a.models, actions, a.tools, &letter, &a.drive.sim, runtime)?),
     };
     drive_shaping(&letter, learned, a.planner, &a.drive)
 }
@@ -491,7 +521,7 @@ fn dumpling_planner(
     let runtime = super::args::model_runtime(runtime, "run dumpling --planner learned")?;
     let model = runtime.classifier(&m.classifier)?;
     let PlannerParts { dynamics, source, motion } =
-        planner_parts(m, runtime, &tools_with_models(m), true, false, &a.drive.sim)?;
+        planner_parts(m, runtime, &tools_with_models(m), Actions::Policies, false, &a.drive.sim)?;
     let precoded = Box::new(dumpling::Dumpling::new(config.planner.clone()));
     let choice = ToolChoice::Classifier { model, max_actions: m.max_actions };
     Ok(LearnedPlanner::with_goals(goals, choice, dynamics, source, motion, Some(precoded))?
