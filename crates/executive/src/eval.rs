@@ -140,8 +140,12 @@ pub struct RunRow {
     pub planning_s: f64,
     /// The run's wall time (simulation included), s.
     pub wall_s: f64,
-    /// The letter whose target the final dough is nearest (Chamfer, both centred): the recognition measure.
+    /// The letter whose target the final dough is nearest (Chamfer, both centred): the first recognition measure.
     pub recognised_as: String,
+    /// The letter whose target's silhouette from above the final dough's overlaps most ([`recognise_by_silhouette`]):
+    /// the second (empty in a run kept before it was measured; the evaluation fills it from the final dough).
+    #[serde(default)]
+    pub recognised_by_silhouette: String,
     /// The planner's decisions (empty for a replay).
     pub decisions: serde_json::Value,
 }
@@ -162,6 +166,60 @@ pub fn recognise(last: &[Point3<f32>], targets: &[(String, Vec<Point3<f32>>)]) -
         let d = robocook_planner::learned::centred_chamfer(last, target)?;
         if best.is_none_or(|(b, _)| d < b) {
             best = Some((d, name));
+        }
+    }
+    Ok(best.map(|(_, n)| n.to_string()).unwrap_or_default())
+}
+
+/// The pixel of [`silhouette`], m.
+pub const SILHOUETTE_PIXEL_M: f32 = 0.002;
+/// How far from a point its silhouette reaches, m (about the perceived particles' spacing, so that a cloud's
+/// silhouette has no holes between its points).
+pub const SILHOUETTE_RADIUS_M: f32 = 0.004;
+
+/// A cloud's silhouette seen from above, centred on its mean: the [`SILHOUETTE_PIXEL_M`] pixels whose centre lies
+/// within [`SILHOUETTE_RADIUS_M`] of a point, as (column, row) pixel indices.
+pub fn silhouette(points: &[Point3<f32>]) -> std::collections::HashSet<(i32, i32)> {
+    let n = points.len().max(1) as f32;
+    let (cx, cy) = (points.iter().map(|p| p.x).sum::<f32>() / n, points.iter().map(|p| p.y).sum::<f32>() / n);
+    let (px, r) = (SILHOUETTE_PIXEL_M, SILHOUETTE_RADIUS_M);
+    let reach = (r / px).ceil() as i32;
+    let mut out = std::collections::HashSet::new();
+    for p in points {
+        let (x, y) = ((p.x - cx) / px, (p.y - cy) / px);
+        let (i0, j0) = (x.round() as i32, y.round() as i32);
+        for i in i0 - reach..=i0 + reach {
+            for j in j0 - reach..=j0 + reach {
+                let (dx, dy) = ((i as f32 - x) * px, (j as f32 - y) * px);
+                if dx * dx + dy * dy <= r * r {
+                    out.insert((i, j));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The intersection over union of two silhouettes.
+pub fn silhouette_iou(a: &std::collections::HashSet<(i32, i32)>, b: &std::collections::HashSet<(i32, i32)>) -> f64 {
+    let both = a.intersection(b).count();
+    let either = a.len() + b.len() - both;
+    if either == 0 { 0.0 } else { both as f64 / either as f64 }
+}
+
+/// The second recognition measure: the letter whose target's silhouette from above overlaps `last`'s most
+/// (intersection over union, both centred, [`silhouette`]). It is an area measure, blind to heights and to how the
+/// points are spread within the shape, where the Chamfer distance weighs every point's distance to the other cloud.
+pub fn recognise_by_silhouette(last: &[Point3<f32>], targets: &[(String, Vec<Point3<f32>>)]) -> Result<String> {
+    if last.is_empty() || last.iter().any(|p| !p.iter().all(|v| v.is_finite())) {
+        bail!("the final dough is empty or has a non-finite point");
+    }
+    let mine = silhouette(last);
+    let mut best: Option<(f64, &str)> = None;
+    for (name, target) in targets {
+        let iou = silhouette_iou(&mine, &silhouette(target));
+        if best.is_none_or(|(b, _)| iou > b) {
+            best = Some((iou, name));
         }
     }
     Ok(best.map(|(_, n)| n.to_string()).unwrap_or_default())
@@ -275,8 +333,10 @@ pub struct Summary {
     pub emd_m: f64,
     /// Mean final CD of normals.
     pub normal_chamfer: f64,
-    /// The share of runs whose final dough is recognised as its letter.
+    /// The share of runs whose final dough is recognised as its letter (nearest target, Chamfer).
     pub recognised: f64,
+    /// The same by the silhouettes' overlap ([`recognise_by_silhouette`]).
+    pub recognised_by_silhouette: f64,
     /// Mean planning time per letter, s.
     pub planning_s: f64,
 }
@@ -299,6 +359,7 @@ pub fn summarise(rows: &[RunRow], planners: &[String]) -> Vec<Summary> {
                 emd_m: mean(&|r| r.last.emd_m),
                 normal_chamfer: mean(&|r| r.last.normal_chamfer),
                 recognised: mean(&|r| f64::from(u8::from(r.recognised_as == r.letter))),
+                recognised_by_silhouette: mean(&|r| f64::from(u8::from(r.recognised_by_silhouette == r.letter))),
                 planning_s: mean(&|r| r.planning_s),
             })
         })
@@ -309,35 +370,50 @@ pub fn summarise(rows: &[RunRow], planners: &[String]) -> Vec<Summary> {
 pub fn markdown(rows: &[RunRow], settings: &EvalSettings) -> String {
     let mut s = String::new();
     s.push_str(&format!(
-        "Letters {} in the simulated cell, seeds {}; means over the runs. Recognised: the final dough is \
-         nearer its own letter's target than any other's (Chamfer, both centred); the paper's column is 100 \
-         people's, and its CD of normals its own definition.\n\n",
+        "Letters {} in the simulated cell, seeds {}; means over the runs. Recognised, by Chamfer: the final \
+         dough is nearer its own letter's target than any other's (both centred); by silhouette: its silhouette \
+         from above overlaps its own letter's target's more than any other's (intersection over union, both \
+         centred). The paper's recognition is 100 people's, and its CD of normals its own definition.\n\n",
         settings.letters.join(", "),
         seeds_text(settings)
     ));
-    s.push_str("| method | runs | CD (m) | EMD (m) | CD of normals | recognised | planning per letter (s) |\n");
-    s.push_str("|---|---|---|---|---|---|---|\n");
+    s.push_str(
+        "| method | runs | CD (m) | EMD (m) | CD of normals | recognised: Chamfer | recognised: silhouette | \
+         planning per letter (s) |\n",
+    );
+    s.push_str("|---|---|---|---|---|---|---|---|\n");
     for m in summarise(rows, &settings.planners) {
         s.push_str(&format!(
-            "| {} | {} | {:.4} | {:.4} | {:.3} | {:.2} | {:.2} |\n",
-            m.planner, m.runs, m.chamfer_m, m.emd_m, m.normal_chamfer, m.recognised, m.planning_s
+            "| {} | {} | {:.4} | {:.4} | {:.3} | {:.2} | {:.2} | {:.2} |\n",
+            m.planner,
+            m.runs,
+            m.chamfer_m,
+            m.emd_m,
+            m.normal_chamfer,
+            m.recognised,
+            m.recognised_by_silhouette,
+            m.planning_s
         ));
     }
     for (name, cd, emd, ncd, rec, t) in PAPER {
-        s.push_str(&format!("| paper: {name} | | {cd:.4} | {emd:.4} | {ncd:.4} | {rec:.2} | {t:.1} |\n"));
+        s.push_str(&format!("| paper: {name} | | {cd:.4} | {emd:.4} | {ncd:.4} | {rec:.2} (people) | | {t:.1} |\n"));
     }
-    s.push_str("\n| planner | letter | seed | CD (m) | EMD (m) | CD of normals | actions | tools | recognised as | planning (s) |\n");
+    s.push_str(
+        "\n| planner | letter | seed | CD (m) | EMD (m) | CD of normals | actions | tools | recognised as \
+         (Chamfer / silhouette) | planning (s) |\n",
+    );
     s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
     for r in rows {
         let [(c0, c1), (e0, e1), (n0, n1)] = r.score_pairs();
         s.push_str(&format!(
-            "| {} | {} | {} | {c0:.4} -> {c1:.4} | {e0:.4} -> {e1:.4} | {n0:.3} -> {n1:.3} | {} | {} | {} | {:.2} |\n",
+            "| {} | {} | {} | {c0:.4} -> {c1:.4} | {e0:.4} -> {e1:.4} | {n0:.3} -> {n1:.3} | {} | {} | {} / {} | {:.2} |\n",
             r.planner,
             r.letter,
             r.seed,
             r.actions,
             r.tools.join(", "),
             r.recognised_as,
+            r.recognised_by_silhouette,
             r.planning_s
         ));
     }
@@ -348,18 +424,19 @@ pub fn markdown(rows: &[RunRow], settings: &EvalSettings) -> String {
 pub fn csv(rows: &[RunRow]) -> String {
     let mut s = String::from(
         "planner,letter,seed,initial_chamfer_m,chamfer_m,initial_emd_m,emd_m,initial_normal_chamfer,normal_chamfer,\
-         actions,tools,recognised_as,planning_s,wall_s\n",
+         actions,tools,recognised_as,recognised_by_silhouette,planning_s,wall_s\n",
     );
     for r in rows {
         let [(c0, c1), (e0, e1), (n0, n1)] = r.score_pairs();
         s.push_str(&format!(
-            "{},{},{},{c0:.6},{c1:.6},{e0:.6},{e1:.6},{n0:.5},{n1:.5},{},{},{},{:.4},{:.2}\n",
+            "{},{},{},{c0:.6},{c1:.6},{e0:.6},{e1:.6},{n0:.5},{n1:.5},{},{},{},{},{:.4},{:.2}\n",
             r.planner,
             r.letter,
             r.seed,
             r.actions,
             r.tools.join(" "),
             r.recognised_as,
+            r.recognised_by_silhouette,
             r.planning_s,
             r.wall_s
         ));
@@ -498,6 +575,7 @@ mod tests {
             planning_s: 0.5,
             wall_s: 10.0,
             recognised_as: recognised.into(),
+            recognised_by_silhouette: recognised.into(),
             decisions: serde_json::json!([]),
         }
     }
@@ -583,6 +661,37 @@ mod tests {
         // shifted across the table: recognised by its shape all the same
         assert_eq!(recognise(&blob(0.2, 0.0011), &targets).unwrap(), "R");
         assert_eq!(recognise(&blob(-0.1, 0.0029), &targets).unwrap(), "O");
+    }
+
+    #[test]
+    fn the_most_overlapping_silhouette_names_the_letter() {
+        // an L (two bars) and an O (a ring), 300 points each, 6 cm across
+        let l: Vec<Point3<f32>> = (0..300)
+            .map(|i| {
+                let f = (i % 150) as f32 / 150.0 * 0.06;
+                if i < 150 { Point3::new(0.0, f, 0.01) } else { Point3::new(f, 0.0, 0.01) }
+            })
+            .collect();
+        let o: Vec<Point3<f32>> = (0..300)
+            .map(|i| {
+                let a = i as f32 / 300.0 * std::f32::consts::TAU;
+                Point3::new(0.03 * a.cos(), 0.03 * a.sin(), 0.01)
+            })
+            .collect();
+        let targets = vec![("L".to_string(), l.clone()), ("O".to_string(), o.clone())];
+        let at = |c: &[Point3<f32>], dx: f32, dz: f32| -> Vec<Point3<f32>> {
+            c.iter().map(|p| Point3::new(p.x + dx, p.y - 0.1, p.z + dz)).collect()
+        };
+        // moved across the table and raised: its silhouette is its own
+        assert!((silhouette_iou(&silhouette(&l), &silhouette(&at(&l, 0.3, 0.02))) - 1.0).abs() < 1e-9);
+        assert_eq!(recognise_by_silhouette(&at(&l, 0.3, 0.0), &targets).unwrap(), "L");
+        assert_eq!(recognise_by_silhouette(&at(&o, -0.2, 0.01), &targets).unwrap(), "O");
+        // a ring a little wider overlaps the O more than the L
+        let wide: Vec<Point3<f32>> = o.iter().map(|p| Point3::new(p.x * 1.1, p.y * 1.1, p.z)).collect();
+        let (with_o, with_l) =
+            (silhouette_iou(&silhouette(&wide), &silhouette(&o)), silhouette_iou(&silhouette(&wide), &silhouette(&l)));
+        assert!(with_o > with_l && with_o < 1.0, "{with_o} {with_l}");
+        assert!(recognise_by_silhouette(&[], &targets).is_err());
     }
 
     #[test]

@@ -4,7 +4,8 @@ use super::args::{SimScene, parse_size};
 use super::run::{Actions, PlanModels, ToolSource, learned_planner};
 use crate::drive::Outputs;
 use crate::eval::{
-    EvalDir, EvalSettings, FORMAT, RunRow, parse_letters, parse_planners, parse_seeds, recognise, write_outputs,
+    EvalDir, EvalSettings, FORMAT, RunRow, parse_letters, parse_planners, parse_seeds, recognise,
+    recognise_by_silhouette, write_outputs,
 };
 use crate::tasks::letter::{self, Letter};
 use anyhow::{Context, Result, bail};
@@ -100,8 +101,13 @@ fn letters(a: LettersArgs, runtime: Option<&dyn robocook_planner::model::ModelRu
             for s in 0..n {
                 k += 1;
                 let what = format!("[{k}/{total}] {planner} {} seed {s}", l.name);
-                if let Some(row) = dir.finished(planner, &l.name, s)? {
+                if let Some(mut row) = dir.finished(planner, &l.name, s)? {
                     eprintln!("{what}: done before, kept");
+                    if row.recognised_by_silhouette.is_empty() {
+                        // kept before the second measure: measured on its final dough
+                        let last = dir.final_dough(planner, &l.name, s)?;
+                        row.recognised_by_silhouette = recognise_by_silhouette(&last, &targets)?;
+                    }
                     rows.push(row);
                     continue;
                 }
@@ -189,6 +195,7 @@ fn one_run(
         planning_s,
         wall_s: run.driven.wall_s,
         recognised_as: recognise(&last, targets).context("recognising the final dough")?,
+        recognised_by_silhouette: recognise_by_silhouette(&last, targets).context("recognising the final dough")?,
         decisions: serde_json::to_value(&decisions)?,
     };
     Ok((row, last))
