@@ -13,7 +13,6 @@ use crate::model::{DynamicsModel, ModelError, ToolMotion};
 use nalgebra::Point3;
 use rand::{Rng, SeedableRng};
 use robocook_core::{ToolCategory, ToolKind};
-use std::collections::BTreeMap;
 
 /// The CEM's settings; the default is the reference's.
 #[derive(Clone, Debug, PartialEq)]
@@ -129,37 +128,20 @@ pub fn plan_action(
             .collect();
         tried += n;
         // a sample the arm cannot carry out (out of its reach) is left out of the iteration
-        let mut keys = Vec::with_capacity(n);
-        let mut valid = Vec::with_capacity(n);
-        for (i, p) in params.iter().enumerate() {
-            if let Ok(k) = motion.keyframes(dough, tool, p) {
-                keys.push(k);
-                valid.push(i);
-            }
-        }
-        if valid.is_empty() {
+        let mut scored = score_actions(model, motion, dough, target, &params)?;
+        if scored.is_empty() {
             continue;
         }
-        let doughs = vec![dough.to_vec(); valid.len()];
-        let rolled = model.rollout_batch(&doughs, &keys)?;
-        evaluations += valid.len();
-        let mut scored: Vec<(f64, usize)> = Vec::with_capacity(valid.len());
-        let mut finals = BTreeMap::new();
-        for (&i, r) in valid.iter().zip(rolled) {
-            let last = r.into_iter().last().ok_or_else(|| ModelError::Input("an empty rollout".into()))?;
-            scored.push((cost(&last, target)?, i));
-            finals.insert(i, last);
-        }
-        scored.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let (c0, i0) = scored[0];
+        evaluations += scored.len();
+        let (c0, i0) = (scored[0].0, scored[0].1);
         if best.as_ref().is_none_or(|b| c0 < b.0) {
-            best = Some((c0, params[i0].clone(), finals.remove(&i0).expect("rolled out")));
+            best = Some((c0, params[i0].clone(), std::mem::take(&mut scored[0].2)));
         }
         let best_cost = best.as_ref().map_or(f64::MAX, |b| b.0);
         history.push(best_cost);
         // the distribution refitted to the elites
         let k = settings.elites.min(scored.len());
-        let elites: Vec<&Vec<f64>> = scored[..k].iter().map(|(_, i)| &unit[*i]).collect();
+        let elites: Vec<&Vec<f64>> = scored[..k].iter().map(|(_, i, _)| &unit[*i]).collect();
         for d in 0..mean.len() {
             let m = elites.iter().map(|e| e[d]).sum::<f64>() / k as f64;
             let v = elites.iter().map(|e| (e[d] - m).powi(2)).sum::<f64>() / k as f64;
@@ -182,6 +164,38 @@ pub fn plan_action(
         )));
     };
     Ok(CemResult { params, predicted, cost, start_cost, evaluations, iterations })
+}
+
+/// A scored action: its cost (Chamfer + EMD to the target, m), its index among those asked, its predicted dough.
+pub(crate) type Scored = (f64, usize, Vec<Point3<f32>>);
+
+/// The actions `params` of `model`'s tool rolled out from `dough` together (those the cell cannot carry out left
+/// out), each prediction's end scored against `target`, best first: (cost, index into `params`, predicted dough).
+pub(crate) fn score_actions(
+    model: &dyn DynamicsModel,
+    motion: &mut dyn ToolMotion,
+    dough: &[Point3<f32>],
+    target: &[Point3<f32>],
+    params: &[Vec<f32>],
+) -> Result<Vec<Scored>, ModelError> {
+    let (mut keys, mut valid) = (Vec::with_capacity(params.len()), Vec::with_capacity(params.len()));
+    for (i, p) in params.iter().enumerate() {
+        if let Ok(k) = motion.keyframes(dough, model.tool(), p) {
+            keys.push(k);
+            valid.push(i);
+        }
+    }
+    if valid.is_empty() {
+        return Ok(Vec::new());
+    }
+    let rolled = model.rollout_batch(&vec![dough.to_vec(); valid.len()], &keys)?;
+    let mut scored = Vec::with_capacity(valid.len());
+    for (i, r) in valid.into_iter().zip(rolled) {
+        let last = r.into_iter().last().ok_or_else(|| ModelError::Input("an empty rollout".into()))?;
+        scored.push((cost(&last, target)?, i, last));
+    }
+    scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(scored)
 }
 
 /// A standard normal draw (Box-Muller).

@@ -10,7 +10,7 @@
 //! so that the line search's first step of `lr` moves the variables by about a tenth of their scale as the
 //! reference's normalised step does. The starts are the best `restarts` of `samples` random actions rolled out
 //! together.
-use crate::cem::cost;
+use crate::cem::{cost, score_actions};
 use crate::model::{DynamicsModel, ModelError, ToolMotion};
 use argmin::core::{CostFunction, Executor, Gradient};
 use argmin::solver::linesearch::{LineSearch, MoreThuenteLineSearch};
@@ -175,33 +175,21 @@ impl Objective<'_> {
     /// The samples' unit points, best first (those the cell cannot carry out left out).
     fn starts(&self, settings: &LbfgsSettings) -> Result<Vec<Vec<f64>>, ModelError> {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(settings.seed);
-        let mut motion = self.motion.borrow_mut();
-        let (mut units, mut keys) = (Vec::new(), Vec::new());
-        for _ in 0..settings.samples {
-            let unit: Vec<f64> = self.bounds.iter().map(|_| rng.random_range(0.0..1.0)).collect();
-            if let Ok(k) = motion.keyframes(self.dough, self.tool, &self.params(&unit)) {
-                units.push(unit);
-                keys.push(k);
-            }
-        }
-        if units.is_empty() {
+        let units: Vec<Vec<f64>> =
+            (0..settings.samples).map(|_| self.bounds.iter().map(|_| rng.random_range(0.0..1.0)).collect()).collect();
+        let params: Vec<Vec<f32>> = units.iter().map(|u| self.params(u)).collect();
+        let scored = score_actions(self.model, *self.motion.borrow_mut(), self.dough, self.target, &params)?;
+        if scored.is_empty() {
             return Err(ModelError::Input(format!(
                 "L-BFGS: none of {} samples of {} could be carried out on this dough",
                 settings.samples,
                 self.tool.name()
             )));
         }
-        let rolled = self.model.rollout_batch(&vec![self.dough.to_vec(); units.len()], &keys)?;
-        self.evaluations.set(self.evaluations.get() + units.len());
-        let mut scored = Vec::with_capacity(units.len());
-        for (unit, r) in units.into_iter().zip(rolled) {
-            let last = r.into_iter().last().ok_or_else(|| ModelError::Input("an empty rollout".into()))?;
-            let c = cost(&last, self.target)?;
-            self.offer(c, &self.params(&unit), &last);
-            scored.push((c, unit));
-        }
-        scored.sort_by(|a, b| a.0.total_cmp(&b.0));
-        Ok(scored.into_iter().map(|(_, u)| u).collect())
+        self.evaluations.set(self.evaluations.get() + scored.len());
+        let (c, i, last) = &scored[0];
+        self.offer(*c, &params[*i], last);
+        Ok(scored.iter().map(|(_, i, _)| units[*i].clone()).collect())
     }
 
     /// The cost (mm) at `u` and its gradient in `u`.
