@@ -152,8 +152,10 @@ pub fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOptions<'_
             if let Ok(points) = &p {
                 // the dough after each action (orange) over the backdrop (grey), top and side views
                 let path = dir.join(format!("stage_{stage:02}.png"));
-                let layers =
-                    [Layer { points: o.backdrop, color: [170, 170, 170] }, Layer { points, color: [230, 120, 30] }];
+                let layers = [
+                    Layer { points: o.backdrop, color: [170, 170, 170], label: "target" },
+                    Layer { points, color: [230, 120, 30], label: "dough as perceived" },
+                ];
                 if let Err(e) = write_views(&path, &layers) {
                     png_error.borrow_mut().get_or_insert(e);
                 }

@@ -113,11 +113,16 @@ pub fn run(a: PerceiveArgs) -> Result<()> {
     if let Some(png) = &a.png {
         let mut layers = Vec::new();
         if let Some(r) = &reference {
-            layers.push(crate::render::Layer { points: r, color: [170, 170, 170] });
+            layers.push(crate::render::Layer { points: r, color: [170, 170, 170], label: "reference" });
         }
-        layers.push(crate::render::Layer { points: &result.particles, color: [214, 140, 40] });
+        layers.push(crate::render::Layer {
+            points: &result.particles,
+            color: [214, 140, 40],
+            label: "dough particles",
+        });
         if !result.tool_particles.is_empty() {
-            layers.push(crate::render::Layer { points: &result.tool_particles, color: [40, 120, 70] });
+            let tool = &result.tool_particles;
+            layers.push(crate::render::Layer { points: tool, color: [40, 120, 70], label: "held tool" });
         }
         crate::render::write_views(png, &layers)?;
     }

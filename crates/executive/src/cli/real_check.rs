@@ -103,8 +103,8 @@ pub fn run(a: RealCheckArgs, runtime: Option<&dyn ModelRuntime>) -> Result<()> {
         }
         if let Some(dir) = &a.png {
             let layers = [
-                Layer { points: &t.real, color: [150, 150, 150] },
-                Layer { points: &predicted, color: [230, 120, 30] },
+                Layer { points: &t.real, color: [150, 150, 150], label: "real dough points" },
+                Layer { points: &predicted, color: [230, 120, 30], label: "predicted particles" },
             ];
             if let Err(e) = write_views(&dir.join(format!("{}.png", t.name)), &layers) {
                 png_error.get_or_insert(e);

@@ -163,8 +163,8 @@ fn perturb(a: PerturbArgs) -> Result<()> {
     let after = points(&cell);
     if let Some(png) = &a.png {
         let layers = [
-            crate::render::Layer { points: &before, color: [170, 170, 170] },
-            crate::render::Layer { points: &after, color: [214, 140, 40] },
+            crate::render::Layer { points: &before, color: [170, 170, 170], label: "before" },
+            crate::render::Layer { points: &after, color: [214, 140, 40], label: "after" },
         ];
         crate::render::write_views(png, &layers)?;
     }
@@ -240,8 +240,8 @@ fn act(a: ActionArgs, probe: scene::Probe) -> Result<()> {
     };
     if let Some(png) = &a.png {
         let layers = [
-            crate::render::Layer { points: &before, color: [170, 170, 170] },
-            crate::render::Layer { points: &after, color: [214, 140, 40] },
+            crate::render::Layer { points: &before, color: [170, 170, 170], label: "before" },
+            crate::render::Layer { points: &after, color: [214, 140, 40], label: "after" },
         ];
         crate::render::write_views(png, &layers)?;
     }
@@ -365,11 +365,16 @@ fn act_in_cell(a: ActArgs) -> Result<()> {
     if let Some(png) = &a.png {
         let after: Vec<Point3<f32>> = cell.dough().positions().iter().map(|p| Point3::from(*p)).collect();
         let layers = [
-            crate::render::Layer { points: &before, color: [170, 170, 170] },
-            crate::render::Layer { points: &after[..cell.dough().filling_start()], color: [214, 140, 40] },
+            crate::render::Layer { points: &before, color: [170, 170, 170], label: "before" },
+            crate::render::Layer {
+                points: &after[..cell.dough().filling_start()],
+                color: [214, 140, 40],
+                label: "dough after",
+            },
             crate::render::Layer {
                 points: &after[cell.dough().filling_start()..],
                 color: robocook_sim::camera::colors::FILLING,
+                label: "filling after",
             },
         ];
         crate::render::write_views(png, &layers)?;
