@@ -2,11 +2,12 @@
 # Calibrates the dough material on the real-data check (docs/real-check.md): runs
 # `robocook real-check` for each material of a grid around the shipped dough (Young's modulus, yield stress, the
 # friction of the tools and the table) and prints one table row per material, best mean first.
-# Usage: bench/calibrate_real.sh [DX] (default 0.004). Each material takes ~20-60 s on 2 cores.
+# Usage: bench/calibrate_real.sh [DX] (default 0.004). Each material takes ~20-60 s on 2 cores. CELL_CONFIG=FILE
+# passes a cell config (`--cell-config`) to every check.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DX="${1:-0.004}"
-cargo build --release -q -p robocook-executive
+cargo build --release -q -p robocook-executive -p robocook-models   # as scripts/run.sh builds them: no rebuild between the two
 OUT=$(mktemp -d)
 BASE=crates/sim/materials/dough.toml
 ROWS="$OUT/rows.txt"
@@ -19,7 +20,8 @@ for E in ${E_LIST:-10000 20000 40000}; do
         sed -e "s/^name = .*/name = \"dough E=$E Y=$Y tool_friction=$TF table_friction=$GF\"/" \
             -e "s/^youngs_modulus = .*/youngs_modulus = $E.0/" -e "s/^yield_stress = .*/yield_stress = $Y.0/" \
             -e "s/^tool_friction = .*/tool_friction = $TF/" -e "s/^table_friction = .*/table_friction = $GF/" "$BASE" > "$M"
-        ./target/release/robocook real-check --material "$M" --dx "$DX" --json > "$OUT/r.json"
+        ./target/release/robocook real-check --material "$M" --dx "$DX" ${CELL_CONFIG:+--cell-config "$CELL_CONFIG"} --json \
+          > "$OUT/r.json"
         python3 - "$OUT/r.json" "$E" "$Y" "$TF" "$GF" >> "$ROWS" <<'PY'
 import json, sys
 r = json.load(open(sys.argv[1]))

@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/env.sh
 N="${1:-5}"
-cargo build --release -q -p robocook-executive
+cargo build --release -q -p robocook-executive -p robocook-models   # as scripts/run.sh builds them: no rebuild between the two
 BIN=./target/release/robocook
 CLOUD=assets/robocook-real/dumpling/000/raw_4096_rgb.ply
 OUT="$(mktemp -d)"

@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 DIR="${1:-docs/images}"
 mkdir -p "$DIR"
-cargo build --release -q -p robocook-executive
+cargo build --release -q -p robocook-executive -p robocook-models   # as scripts/run.sh builds them: no rebuild between the two
 R=./target/release/robocook
 $R sim act press_square --params 0,0,0.012 --png "$DIR/action_press.png"
 $R sim act roller_large --params 0,0,0.015,0 --png "$DIR/action_roll.png"

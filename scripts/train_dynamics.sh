@@ -23,7 +23,7 @@ export WORK="${WORK:-data}"   # the data root: model cards record paths under it
 # tools whose only training is that, started from another tool's (the small roller from the large one's)
 WHOLE_ACTIONS=(roller_large roller_small)
 declare -A START_FROM=([roller_small]=roller_large)
-cargo build --release -q -p robocook-executive
+cargo build --release -q -p robocook-executive -p robocook-models   # as scripts/run.sh builds them: no rebuild between the two
 (cd py && maturin develop --release -q)
 for spec in "${TOOLS[@]}"; do
   tool="${spec%%=*}"

@@ -370,6 +370,10 @@ mod tests {
         assert_eq!(CellConfig { roll: RollConfig::default(), ..c }, CellConfig::default());
         let c = CellConfig::from_toml("[table]\nholds_plane = true\n", "x").unwrap();
         assert!(c.table.holds_plane);
+        // the shipped cell with the table's fix on differs from the default in that alone
+        let held = CellConfig::from_toml(include_str!("../../cells/plane_held.toml"), "plane_held.toml").unwrap();
+        assert_eq!(held, CellConfig { table: TableConfig { holds_plane: true }, ..CellConfig::default() });
+        assert_ne!(held, CellConfig::default());
         let e = CellConfig::from_toml("[table]\nholds_plane = 1\n", "x").unwrap_err();
         assert!(matches!(e, SimError::CellConfigFile { .. }), "{e}");
     }
