@@ -67,13 +67,13 @@ fn bar_length(span_m: f32) -> f32 {
 fn scale_bar(img: &mut image::RgbImage, pixels_per_m: f32, span_m: f32) {
     let length_m = bar_length(span_m);
     let (x0, y) = (8u32, PANEL - 10);
-    let x1 = x0 + (length_m * pixels_per_m).round() as u32;
-    for x in x0..=x1.min(PANEL - 1) {
+    let x1 = (x0 + (length_m * pixels_per_m).round() as u32).min(PANEL - 1);
+    for x in x0..=x1 {
         for dy in 0..2 {
             img.put_pixel(x, y + dy, image::Rgb(INK));
         }
     }
-    for x in [x0, x1.min(PANEL - 1)] {
+    for x in [x0, x1] {
         for v in y - 4..y + 2 {
             img.put_pixel(x, v, image::Rgb(INK));
         }
