@@ -5,7 +5,9 @@
 # training checkpoint).
 #   bash scripts/train_policies.sh [TOOL ...]          (default: the nine tools with a dynamics model)
 # Environment: WORK (default data/), SEQUENCES (6400 per tool), PREFIX (1: up to one action of another tool before
-# the tool's), MINUTES (30, the training budget per tool), PAIRS (20, held-out pairs of the check).
+# the tool's), MINUTES (30, the training budget per tool), PAIRS (20, held-out pairs of the check), INIT (1: a tool
+# whose training has no checkpoint yet starts from its shipped card's weights, a longer training of the same data;
+# the card's training.initialised_from keeps the earlier one's history).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/env.sh
@@ -22,8 +24,12 @@ for tool in "${TOOLS[@]}"; do
   ./target/release/robocook synth --tool "$tool" --out "$WORK/synth/$tool" --sequences "${SEQUENCES:-6400}" \
     --shard 128 --prefix-max "${PREFIX:-1}"
   echo "== $tool: train =="
+  init=()
+  if [ "${INIT:-0}" = 1 ] && [ -f "models/policy/$tool.json" ] && [ ! -f "$WORK/checkpoints/policy_$tool.ckpt" ]; then
+    init=(--init "models/policy/$tool.json")
+  fi
   python -m robocook.train.policy --data "$WORK/synth/$tool" --tool "$tool" --out models/policy \
-    --checkpoint "$WORK/checkpoints/policy_$tool.ckpt" --minutes "${MINUTES:-30}"
+    --checkpoint "$WORK/checkpoints/policy_$tool.ckpt" --minutes "${MINUTES:-30}" "${init[@]}"
   echo "== $tool: check against CEM+GNN =="
   ./target/release/robocook policy-check --tool "$tool" --data "$WORK/synth/$tool" --pairs "${PAIRS:-20}" --json \
     > "$WORK/synth/$tool/policy_check.json"

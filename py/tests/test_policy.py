@@ -1,6 +1,7 @@
 """The policy network and its training: TorchScript equals the eager module, the loss is the reference's (it learns
 a fixed pair), the augmentation turns the action with the scene, and a small training from synth-format shards ends
 in TorchScript weights and a card."""
+import dataclasses
 import json
 import math
 
@@ -133,6 +134,26 @@ def test_a_small_training_from_shards_exports_weights_and_a_card(tmp_path):
     assert scripted(x, n, x, n).shape == (1, 3)
     # a second run resumes from the checkpoint: no more epochs
     assert tp.train(cfg) == card_path
+    # a training may start from a card's weights: the network then holds the card's, and the new card says so
+    net = PolicyNet(PolicyConfig.from_dict(card["config"]))
+    tp.initialise(net, PolicyConfig.from_dict(card["config"]), str(card_path))
+    for name, value in scripted.state_dict().items():
+        assert torch.equal(net.state_dict()[name], value), name
+    warm = tp.PolicyTrainConfig(data=str(data), tool="gripper_sym_rod", out=str(tmp_path / "warm"), epochs=1,
+                                minutes=1.0, init=str(card_path))
+    warm_card = json.loads(tp.train(warm).read_text())
+    assert warm_card["training"]["initialised_from"]["sha256"] == card["sha256"]
+    assert warm_card["training"]["initialised_from"]["epochs_run"] == 1
+    other = json.loads(card_path.read_text())
+    other["tool"] = "gripper_asym"
+    (tmp_path / "other.json").write_text(json.dumps(other))
+    with pytest.raises(tp.TrainingError, match="not a robocook-policy/1 card of gripper_sym_rod"):
+        tp.train(dataclasses.replace(warm, init=str(tmp_path / "other.json"), checkpoint=str(tmp_path / "o.ckpt")))
+    other["tool"] = "gripper_sym_rod"
+    other["config"]["bin_centres"][0][0] += 1.0
+    (tmp_path / "bins.json").write_text(json.dumps(other))
+    with pytest.raises(tp.TrainingError, match="not this data's"):
+        tp.train(dataclasses.replace(warm, init=str(tmp_path / "bins.json"), checkpoint=str(tmp_path / "b.ckpt")))
     with pytest.raises(tp.TrainingError, match="gripper_sym_rod, not roller_large"):
         tp.load_pairs(data, "roller_large")
     with pytest.raises(tp.TrainingError, match="no shard"):

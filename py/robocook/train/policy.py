@@ -99,6 +99,9 @@ class PolicyTrainConfig:
     minutes: float = 30.0
     threads: int = 2
     seed: int = 0
+    init: str | None = None
+    """A shipped card of this tool (``models/policy/TOOL.json``) whose weights the training starts from: a longer
+    training resumed where a lost checkpoint had it, on the same synthetic data (its bins must be the card's)."""
 
     def __post_init__(self):
         if self.tool not in PARAMS:
@@ -269,6 +272,32 @@ def evaluate(net: PolicyNet, cfg: PolicyConfig, d: dict) -> dict:
     return out
 
 
+def initialise(net: PolicyNet, cfg: PolicyConfig, card_path: str) -> dict:
+    """Loads the weights of the policy card ``card_path`` into ``net`` (its tool, its bins and its network's shape
+    must be ``cfg``'s); what the card says of its training, for the new card."""
+    try:
+        with open(card_path) as f:
+            card = json.load(f)
+    except (OSError, json.JSONDecodeError) as e:
+        raise TrainingError(f"--init {card_path}: {e}") from None
+    if card.get("format") != CARD_FORMAT or card.get("tool") != cfg.tool:
+        raise TrainingError(f"--init {card_path}: not a {CARD_FORMAT} card of {cfg.tool} "
+                            f"(format {card.get('format')!r}, tool {card.get('tool')!r})")
+    if card.get("config") != json.loads(json.dumps(cfg.to_dict())):
+        raise TrainingError(f"--init {card_path}: its configuration (bins, widths) is not this data's: synthesise "
+                            "with the card's settings (data.synth_settings)")
+    weights = Path(card_path).parent / card["weights"]
+    try:
+        state = torch.jit.load(str(weights)).state_dict()
+        net.load_state_dict(state)
+    except (RuntimeError, OSError, ValueError) as e:
+        raise TrainingError(f"--init {card_path}: {weights}: {e}") from None
+    t = card.get("training", {})
+    return {"card": portable(os.fspath(card_path)), "sha256": card.get("sha256"),
+            "epochs_run": t.get("epochs_run"), "minutes": t.get("minutes"), "lr": t.get("lr"),
+            "history": t.get("history", [])}
+
+
 def train(args: PolicyTrainConfig) -> Path:
     """Trains, evaluates and exports ``args.tool``'s policy as ``args`` says; the card's path."""
     torch.manual_seed(args.seed)
@@ -281,6 +310,8 @@ def train(args: PolicyTrainConfig) -> Path:
     net = PolicyNet(cfg)
     opt = torch.optim.Adam(net.parameters(), lr=args.lr, weight_decay=args.weight_decay)
     settings = {k: getattr(args, k) for k in ("tool", "width_scale", "lr", "weight_decay", "batch", "seed")}
+    if args.init is not None:
+        settings["initialised_from"] = initialise(net, cfg, args.init)
     settings["pairs"] = int(len(tr["actions"]))
     run = Checkpointed(args.checkpoint or f"{args.out}/{args.tool}.ckpt", settings, args.seed, args.epochs,
                        args.patience, args.minutes)
@@ -352,6 +383,8 @@ def main(argv=None) -> None:
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--init", default=None, metavar="CARD",
+                    help="start from the weights of this tool's card (models/policy/TOOL.json)")
     try:
         train(PolicyTrainConfig(**vars(ap.parse_args(argv))))
     except (TrainingError, ValueError) as e:
