@@ -254,8 +254,9 @@ impl LearnedPlanner {
 
     /// This planner, when none of the classifier's candidates is predicted nearer with its proposals, weighing
     /// each learned candidate's `k` likeliest actions again before it ends the subgoal, as long as its decisions so
-    /// far have taken under `budget_s` seconds in all: the GNN's time spent where the policy's first guesses ran
-    /// out, an anytime refinement within the planning budget. `k` at most the proposals is no escalation.
+    /// far and the escalation's expected cost stay within `budget_s` seconds in all: the GNN's time spent where the
+    /// policy's first guesses ran out, an anytime refinement within the planning budget. `k` at most the proposals
+    /// is no escalation.
     pub fn with_escalation(mut self, k: usize, budget_s: f64) -> Self {
         self.escalation = (k > self.proposals && budget_s > 0.0).then_some((k, budget_s));
         self
@@ -266,11 +267,16 @@ impl LearnedPlanner {
         self.decisions.iter().fold(0.0, |t, d| t + d.seconds)
     }
 
-    /// The escalation's count of proposals, when it is on and the plan's decisions (the one under way, since
-    /// `started`, included) have taken under its budget.
+    /// The escalation's count of proposals, when it is on and fits its budget: the plan's decisions so far (the
+    /// one under way, since `started`, included) and the escalation's expected cost together within it. The
+    /// escalation weighs again what the decision under way has weighed, with `k` proposals where it had
+    /// `proposals`; its rollouts, most of the time spent, grow about as the proposals do, so it is expected to take
+    /// `k / proposals` times what the decision has taken so far.
     fn escalation_now(&self, started: Instant) -> Option<usize> {
         let (k, budget) = self.escalation?;
-        (self.planning_s() + started.elapsed().as_secs_f64() < budget).then_some(k)
+        let spent = started.elapsed().as_secs_f64();
+        let expected = spent * k as f64 / self.proposals as f64;
+        (self.planning_s() + spent + expected <= budget).then_some(k)
     }
 
     /// The decisions so far, in order.
@@ -776,6 +782,56 @@ mod tests {
         assert_eq!(a.params, [0.01, 0.0, 0.005]);
         let press = p.decisions()[0].candidates.iter().find(|c| c.tool == "press_square").unwrap();
         assert_eq!(press.note.as_deref(), Some("weighed again with 2 proposals"));
+    }
+
+    /// [`WrongFirst`], taking at least its duration to propose.
+    struct SlowWrongFirst(std::time::Duration);
+
+    impl PolicyModel for SlowWrongFirst {
+        fn tool(&self) -> ToolKind {
+            WrongFirst.tool()
+        }
+
+        fn params(&self) -> &[String] {
+            &[]
+        }
+
+        fn act_batch(&self, c: &[Vec<Point3<f32>>], t: &[Vec<Point3<f32>>]) -> Result<Vec<Vec<f32>>, ModelError> {
+            std::thread::sleep(self.0);
+            WrongFirst.act_batch(c, t)
+        }
+
+        fn propose_batch(
+            &self,
+            c: &[Vec<Point3<f32>>],
+            t: &[Vec<Point3<f32>>],
+            k: usize,
+        ) -> Result<Vec<Vec<Vec<f32>>>, ModelError> {
+            std::thread::sleep(self.0);
+            WrongFirst.propose_batch(c, t, k)
+        }
+    }
+
+    #[test]
+    fn the_escalation_is_not_begun_when_its_expected_cost_passes_the_budget() {
+        let dough = blob();
+        let target: Vec<Point3<f32>> = dough.iter().map(|p| Point3::new(p.x + 0.01, p.y, p.z)).collect();
+        let pause = std::time::Duration::from_millis(30);
+        let planner = |budget_s: f64| {
+            let mut m: BTreeMap<ToolKind, Box<dyn PolicyModel>> = BTreeMap::new();
+            m.insert(ToolKind::PressSquare, Box::new(SlowWrongFirst(pause)));
+            let source = ActionSource::Policies { policies: m, fallback: None };
+            classified_by(target.clone(), 4, source).with_escalation(4, budget_s)
+        };
+        // the first pass takes at least 30 ms, so four proposals are expected to take at least 120 ms more: 150 ms
+        // in all, past a 75 ms budget that the first pass alone is within
+        let mut p = planner(0.075);
+        assert!(matches!(p.plan(&dough, None).unwrap(), Step::Done), "no escalation, no candidate nearer");
+        let press = p.decisions()[0].candidates.iter().find(|c| c.tool == "press_square").unwrap();
+        assert_eq!(press.note, None, "weighed once");
+        // within a budget it fits, it is begun and finds the action
+        let mut p = planner(10.0);
+        assert!(matches!(p.plan(&dough, None).unwrap(), Step::Act(_)));
     }
 
     #[test]

@@ -117,9 +117,9 @@ pub(super) struct PlanModels {
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=64))]
     proposals: u16,
     /// With `--planner learned`: when no candidate is predicted nearer with `--proposals`, weigh each one's this
-    /// many likeliest actions again before the plan (or the stage) ends, while the decisions so far have taken under
-    /// `--planning-budget` (at most `--proposals`, the default: never; 4 brings the letters nearer, see
-    /// docs/policy.md).
+    /// many likeliest actions again before the plan (or the stage) ends, while the decisions so far and the
+    /// escalation's expected cost stay within `--planning-budget` (at most `--proposals`, the default: never; 4
+    /// brings the letters nearer, see docs/policy.md).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=64))]
     escalate: u16,
     /// The planning time, all decisions together, within which `--escalate` may weigh more, s.
