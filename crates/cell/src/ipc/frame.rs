@@ -169,12 +169,13 @@ pub(crate) fn header_views<'a>(
     for h in &header.views[..n] {
         let [w, hh] = h.size;
         let px = w as usize * hh as usize;
-        let slice = |off: u64, len: usize| {
-            let off = off as usize;
+        let slice = |off: u64, bytes_per_px: usize| {
+            let off = usize::try_from(off).map_err(|_| ())?;
+            let len = px.checked_mul(bytes_per_px).ok_or(())?;
             payload.get(off..off.checked_add(len).ok_or(())?).ok_or(())
         };
-        let depth = slice(h.depth_offset, 2 * px).map_err(|_| bad("depth image beyond the payload".into()))?;
-        let color = slice(h.color_offset, 3 * px).map_err(|_| bad("colour image beyond the payload".into()))?;
+        let depth = slice(h.depth_offset, 2).map_err(|_| bad("depth image beyond the payload".into()))?;
+        let color = slice(h.color_offset, 3).map_err(|_| bad("colour image beyond the payload".into()))?;
         let name_len = h.name.iter().position(|&b| b == 0).unwrap_or(16);
         let name = std::str::from_utf8(&h.name[..name_len]).map_err(|_| bad("a camera name is not UTF-8".into()))?;
         // SAFETY: u16 has no invalid bit patterns; `align_to` only yields the aligned middle part.

@@ -29,7 +29,7 @@ mod server;
 
 pub use client::{Deadlines, IpcCell};
 pub use frame::{FrameHeader, IMAGE_ALIGN, ViewHeader, frame_bytes, publish_frame, read_frame};
-pub use request::{Request, RequestKind};
+pub use request::{Command, Request, RequestKind};
 pub use response::{Pose, Response, RobotState};
 pub use server::{ServeOptions, ServeReport, serve};
 

@@ -1,10 +1,11 @@
 //! The cell's end: [`serve`] answers the executive's requests with any [`Cell`] and publishes its frames and state.
 use super::frame::publish_frame;
+use super::request::Command;
 use super::{
-    FramePublisher, IpcError, MAX_PARAMS, Names, Request, RequestKind, Response, RobotState, STATE_PERIOD,
-    frames_service, ice, node, prepare, service_name, tool_at,
+    FramePublisher, IpcError, Names, Request, RequestKind, Response, RobotState, STATE_PERIOD, frames_service, ice,
+    node, prepare, service_name,
 };
-use crate::{Action, Cell, Failure};
+use crate::{Cell, Failure};
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
 use std::time::{Duration, Instant};
@@ -115,9 +116,8 @@ fn execute(
     busy: &mut Duration,
 ) -> Result<u64, Failure> {
     let bad = |what: String| Failure::Refused { reason: format!("the cell refused the request: {what}") };
-    let tool = || tool_at(r.tool).ok_or_else(|| bad(format!("no tool has index {}", r.tool)));
-    match RequestKind::from_code(r.kind) {
-        Some(RequestKind::Observe) => {
+    match r.command()? {
+        Command::Observe => {
             let t = Instant::now();
             let frame = cell.observe();
             *busy = t.elapsed();
@@ -126,18 +126,11 @@ fn execute(
             report.frames += 1;
             Ok(frame.frame_id)
         }
-        Some(RequestKind::Fetch) => cell.fetch(tool()?).map(|_| 0),
-        Some(RequestKind::PutBack) => cell.put_back().map(|_| 0),
-        Some(RequestKind::Act) => {
-            let n = r.n_params as usize;
-            if n > MAX_PARAMS {
-                return Err(bad(format!("{n} parameters, at most {MAX_PARAMS}")));
-            }
-            cell.act(&Action { tool: tool()?, params: r.params[..n].to_vec() }).map(|_| 0)
-        }
-        Some(RequestKind::Lift) => cell.lift().map(|_| 0),
-        Some(RequestKind::ClearScraps) => cell.clear_scraps().map(|_| 0),
-        Some(RequestKind::Stop) => Ok(0),
-        None => Err(bad(format!("unknown request kind {}", r.kind))),
+        Command::Fetch(tool) => cell.fetch(tool).map(|_| 0),
+        Command::PutBack => cell.put_back().map(|_| 0),
+        Command::Act(action) => cell.act(&action).map(|_| 0),
+        Command::Lift => cell.lift().map(|_| 0),
+        Command::ClearScraps => cell.clear_scraps().map(|_| 0),
+        Command::Stop => Ok(0),
     }
 }
