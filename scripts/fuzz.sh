@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Builds the fuzz targets (fuzz/, cargo fuzz: nightly) and runs each for SECONDS (default 30) from its committed
+# corpus; a crash fails the run and names the input that made it (fuzz/artifacts/TARGET/). Without a nightly
+# toolchain it says so and skips. New inputs the fuzzer keeps go to target/fuzz-corpus/, not into the committed seeds.
+#   bash scripts/fuzz.sh [SECONDS] [TARGET ...]        (targets: ply npy frame_dir mcap toml ipc)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+SECONDS_EACH="${1:-30}"
+shift || true
+TARGETS=("$@")
+[ ${#TARGETS[@]} -eq 0 ] && TARGETS=(ply npy frame_dir mcap toml ipc)
+if ! rustup toolchain list 2>/dev/null | grep -q '^nightly'; then
+  echo "== fuzz: skipped (no nightly toolchain; cargo fuzz needs one: rustup toolchain install nightly) =="
+  exit 0
+fi
+if ! cargo fuzz --version >/dev/null 2>&1; then
+  echo "== fuzz: installing cargo-fuzz =="
+  cargo install cargo-fuzz --locked -q
+fi
+echo "== fuzz: build (nightly, address sanitizer, overflow checks) =="
+(cd fuzz && cargo +nightly fuzz build -O -a)
+for t in "${TARGETS[@]}"; do
+  echo "== fuzz: $t, ${SECONDS_EACH} s =="
+  mkdir -p "target/fuzz-corpus/$t"
+  (cd fuzz && cargo +nightly fuzz run -O -a "$t" "../target/fuzz-corpus/$t" "corpus/$t" -- \
+    -max_total_time="$SECONDS_EACH" -rss_limit_mb=2048 -print_final_stats=1 2>&1 | tail -12)
+done
