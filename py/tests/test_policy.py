@@ -144,6 +144,10 @@ def test_a_small_training_from_shards_exports_weights_and_a_card(tmp_path):
     warm_card = json.loads(tp.train(warm).read_text())
     assert warm_card["training"]["initialised_from"]["sha256"] == card["sha256"]
     assert warm_card["training"]["initialised_from"]["epochs_run"] == 1
+    # resumed from its checkpoint for more epochs, with or without --init (whose card may have changed), it goes on
+    for again in (dataclasses.replace(warm, epochs=2), dataclasses.replace(warm, epochs=3, init=None)):
+        more = json.loads(tp.train(again).read_text())["training"]
+        assert more["epochs_run"] == again.epochs and more["initialised_from"]["sha256"] == card["sha256"]
     other = json.loads(card_path.read_text())
     other["tool"] = "gripper_asym"
     (tmp_path / "other.json").write_text(json.dumps(other))

@@ -310,10 +310,17 @@ def train(args: PolicyTrainConfig) -> Path:
     net = PolicyNet(cfg)
     opt = torch.optim.Adam(net.parameters(), lr=args.lr, weight_decay=args.weight_decay)
     settings = {k: getattr(args, k) for k in ("tool", "width_scale", "lr", "weight_decay", "batch", "seed")}
-    if args.init is not None:
+    ckpt = Path(args.checkpoint or f"{args.out}/{args.tool}.ckpt")
+    if ckpt.exists():
+        # a training that began from a card resumes as it began, whether --init is given again or not (the card may
+        # be this training's own export by now)
+        begun = torch.load(ckpt, weights_only=False)["settings"].get("initialised_from")
+        if begun is not None:
+            settings["initialised_from"] = begun
+    elif args.init is not None:
         settings["initialised_from"] = initialise(net, cfg, args.init)
     settings["pairs"] = int(len(tr["actions"]))
-    run = Checkpointed(args.checkpoint or f"{args.out}/{args.tool}.ckpt", settings, args.seed, args.epochs,
+    run = Checkpointed(ckpt, settings, args.seed, args.epochs,
                        args.patience, args.minutes)
     run.resume({"model": net, "opt": opt})
     state, rng = run.state, run.rng
