@@ -157,6 +157,8 @@ pub struct LearnedPlanner {
     stage: usize,
     in_stage: usize,
     decisions: Vec<Decision>,
+    /// What [`LearnedPlanner::warm_up`] took, s.
+    warm_up_s: f64,
 }
 
 fn check_cloud(what: &str, cloud: &[Point3<f32>]) -> Result<(), ModelError> {
@@ -242,6 +244,7 @@ impl LearnedPlanner {
             stage: 0,
             in_stage: 0,
             decisions: Vec::new(),
+            warm_up_s: 0.0,
         })
     }
 
@@ -260,6 +263,58 @@ impl LearnedPlanner {
     pub fn with_escalation(mut self, k: usize, budget_s: f64) -> Self {
         self.escalation = (k > self.proposals && budget_s > 0.0).then_some((k, budget_s));
         self
+    }
+
+    /// Pays the models' and the tool motions' first-call costs before the plan's first decision, as loading them
+    /// does, so that the decisions' time is the plan's own: TorchScript's profiling runs of each network at each
+    /// batch size the plan uses, and the kinematic cell each tool's motion is computed in. For every tool that may
+    /// be weighed, one proposal as a decision makes it, from the first subgoal towards itself (with the
+    /// escalation's count too), and the classifier once. What fails here is left to the decisions to report.
+    /// The seconds it took.
+    pub fn warm_up(&mut self) -> f64 {
+        let started = Instant::now();
+        let goal = self.goals[0].clone();
+        if let ToolChoice::Classifier { model, .. } = &self.choice {
+            let _ = model.probabilities(&goal, &goal);
+        }
+        let tools: Vec<ToolKind> = match &self.choice {
+            ToolChoice::Sequence(tools) => tools.clone(),
+            ToolChoice::Classifier { .. } => self.dynamics.keys().copied().collect(),
+        };
+        let counts = [Some(self.proposals), self.escalation.map(|(k, _)| k)];
+        for tool in tools {
+            let Some(model) = self.dynamics.get(&tool) else { continue };
+            match &self.source {
+                ActionSource::Policies { policies, .. } if policies.contains_key(&tool) => {
+                    for k in counts.iter().flatten() {
+                        let _ = policy_proposal(
+                            policies[&tool].as_ref(),
+                            model.as_ref(),
+                            self.motion.as_mut(),
+                            &goal,
+                            &goal,
+                            *k,
+                        );
+                    }
+                }
+                _ => {
+                    // CEM and L-BFGS: the tool's motion and a rollout of the middle of its action space
+                    if let Ok(bounds) = self.motion.bounds(&goal, tool) {
+                        let middle: Vec<f32> = bounds.iter().map(|[lo, hi]| 0.5 * (lo + hi)).collect();
+                        if let Ok(keys) = self.motion.keyframes(&goal, tool, &middle) {
+                            let _ = model.rollout(&goal, &keys);
+                        }
+                    }
+                }
+            }
+        }
+        self.warm_up_s = started.elapsed().as_secs_f64();
+        self.warm_up_s
+    }
+
+    /// What [`LearnedPlanner::warm_up`] took, s (0 when it was not called): set-up, not in [`Self::planning_s`].
+    pub fn warm_up_s(&self) -> f64 {
+        self.warm_up_s
     }
 
     /// The plan's decision time so far, all decisions together, s.
@@ -832,6 +887,24 @@ mod tests {
         // within a budget it fits, it is begun and finds the action
         let mut p = planner(10.0);
         assert!(matches!(p.plan(&dough, None).unwrap(), Step::Act(_)));
+    }
+
+    #[test]
+    fn the_warm_up_runs_each_policy_before_the_plan_and_is_not_counted_as_planning() {
+        let dough = blob();
+        let target: Vec<Point3<f32>> = dough.iter().map(|p| Point3::new(p.x + 0.01, p.y, p.z)).collect();
+        let pause = std::time::Duration::from_millis(20);
+        let mut m: BTreeMap<ToolKind, Box<dyn PolicyModel>> = BTreeMap::new();
+        m.insert(ToolKind::PressSquare, Box::new(SlowWrongFirst(pause)));
+        let source = ActionSource::Policies { policies: m, fallback: None };
+        // with the escalation, the policy is asked at both batch sizes: 1 and 4 proposals
+        let mut p = classified_by(target, 4, source).with_escalation(4, 10.0);
+        let spent = p.warm_up();
+        assert!(spent >= 2.0 * pause.as_secs_f64(), "{spent}");
+        assert_eq!(p.warm_up_s(), spent);
+        assert_eq!((p.planning_s(), p.decisions().len()), (0.0, 0));
+        assert!(matches!(p.plan(&dough, None).unwrap(), Step::Act(_)));
+        assert!(p.planning_s() > 0.0 && p.warm_up_s() == spent);
     }
 
     #[test]

@@ -399,9 +399,11 @@ pub(super) fn learned_planner(
     };
     let require = tools == ToolSource::Recorded && !m.cem_fallback;
     let PlannerParts { dynamics, source, motion } = planner_parts(m, runtime, &tools_used, actions, require, sim)?;
-    Ok(LearnedPlanner::new(target, choice, dynamics, source, motion)?
+    let mut planner = LearnedPlanner::new(target, choice, dynamics, source, motion)?
         .with_proposals(m.proposals.into())
-        .with_escalation(m.escalate.into(), m.planning_budget))
+        .with_escalation(m.escalate.into(), m.planning_budget);
+    planner.warm_up();
+    Ok(planner)
 }
 
 fn run_shape(a: ShapeArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntime>) -> Result<()> {
@@ -476,6 +478,7 @@ fn drive_shaping(
                 "final_to_target": run.last,
                 "planner": format!("{planner:?}").to_lowercase(),
                 "decisions": decisions, "planning_s": planning_s,
+                "warm_up_s": learned.as_ref().map_or(0.0, |p| p.warm_up_s()),
                 "transitions": run.driven.transitions,
             })
         );
@@ -488,7 +491,11 @@ fn drive_shaping(
             LetterPlanner::Replay => {
                 format!("{} of {} recorded actions replayed", report.actions, run.recorded_actions)
             }
-            p => format!("{} actions planned by {p:?} in {planning_s:.1} s", report.actions).to_lowercase(),
+            p => {
+                let warm = learned.as_ref().map_or(0.0, |p| p.warm_up_s());
+                format!("{} actions planned by {p:?} in {planning_s:.2} s of decisions", report.actions).to_lowercase()
+                    + &format!(" (the models warmed up in {warm:.2} s before the first)")
+            }
         };
         println!(
             "{}: {what} in the {} cell in {wall:.1} s wall; every tool back on the rack. To the target: \
@@ -524,9 +531,11 @@ fn dumpling_planner(
         planner_parts(m, runtime, &tools_with_models(m), Actions::Policies, false, &a.drive.sim)?;
     let precoded = Box::new(dumpling::Dumpling::new(config.planner.clone()));
     let choice = ToolChoice::Classifier { model, max_actions: m.max_actions };
-    Ok(LearnedPlanner::with_goals(goals, choice, dynamics, source, motion, Some(precoded))?
+    let mut planner = LearnedPlanner::with_goals(goals, choice, dynamics, source, motion, Some(precoded))?
         .with_proposals(m.proposals.into())
-        .with_escalation(m.escalate.into(), m.planning_budget))
+        .with_escalation(m.escalate.into(), m.planning_budget);
+    planner.warm_up();
+    Ok(planner)
 }
 
 fn run_dumpling(a: DumplingArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntime>) -> Result<()> {
@@ -571,6 +580,7 @@ fn run_dumpling(a: DumplingArgs, runtime: Option<&dyn robocook_planner::model::M
                 "cell": format!("{:?}", d.cell).to_lowercase(), "tools_on_rack": on_rack,
                 "success": success, "passed": success.passed(),
                 "planner": format!("{:?}", a.planner).to_lowercase(), "decisions": decisions, "planning_s": planning_s,
+                "warm_up_s": learned.as_ref().map_or(0.0, |p| p.warm_up_s()),
                 "transitions": driven.transitions,
             })
         );
