@@ -329,33 +329,121 @@ impl Run {
     }
 }
 
-/// A recording's bytes, refused unless it starts as an MCAP file.
-fn read_mcap(path: &Path) -> Result<Vec<u8>, RecordError> {
+/// A message as [`messages`] yields it.
+struct Message {
+    topic: String,
+    log_time: u64,
+    data: Vec<u8>,
+}
+
+/// The messages of an MCAP file in order, with their channels' topics, reading chunks as they come, every record
+/// (in a chunk or not) at most [`MAX_CHUNK_BYTES`] long: `mcap::MessageStream` allocates the length a record
+/// declares before it reads it, so a corrupt length (found by the `mcap` fuzz target: 8e18 bytes in a chunk's
+/// records) would abort the process; here it ends the stream with an error, as a file cut short does. The stream
+/// ends at the data section's end.
+fn messages(bytes: &[u8]) -> impl Iterator<Item = Result<Message, mcap::McapError>> + '_ {
+    use mcap::records::Record;
+    use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let options = LinearReaderOptions::default().with_record_length_limit(MAX_CHUNK_BYTES as usize);
+    let mut reader = LinearReader::new_with_options(options);
+    let mut rest = bytes;
+    let mut topics: BTreeMap<u16, String> = BTreeMap::new();
+    let mut done = false;
+    std::iter::from_fn(move || {
+        while !done {
+            let event = reader.next_event()?;
+            match event {
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let n = need.min(rest.len());
+                    reader.insert(n).copy_from_slice(&rest[..n]);
+                    reader.notify_read(n);
+                    rest = &rest[n..];
+                }
+                Ok(LinearReadEvent::Record { data, opcode }) => match mcap::parse_record(opcode, data) {
+                    Ok(Record::Channel(c)) => {
+                        topics.insert(c.id, c.topic);
+                    }
+                    Ok(Record::Message { header, data }) => {
+                        let Some(topic) = topics.get(&header.channel_id) else {
+                            done = true;
+                            return Some(Err(mcap::McapError::UnknownChannel(header.sequence, header.channel_id)));
+                        };
+                        let m = Message { topic: topic.clone(), log_time: header.log_time, data: data.into_owned() };
+                        return Some(Ok(m));
+                    }
+                    Ok(Record::DataEnd(_)) | Ok(Record::Footer(_)) => done = true,
+                    Ok(_) => {}
+                    Err(e) => {
+                        done = true;
+                        return Some(Err(e));
+                    }
+                },
+                Err(e) => {
+                    done = true;
+                    return Some(Err(e));
+                }
+            }
+        }
+        None
+    })
+}
+
+/// A recording's bytes, refused unless it starts as an MCAP file, and cut before the first chunk that declares more
+/// than [`MAX_CHUNK_BYTES`] uncompressed ([`first_oversized_chunk`]; why, when it was).
+fn read_mcap(path: &Path) -> Result<(Vec<u8>, Option<String>), RecordError> {
     let io = |e: &dyn std::fmt::Display| RecordError::Io { path: path.to_path_buf(), reason: e.to_string() };
-    let bytes = std::fs::read(path).map_err(|e| io(&e))?;
+    let mut bytes = std::fs::read(path).map_err(|e| io(&e))?;
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(io(&"not an MCAP file (no MCAP magic at its start)"));
     }
-    Ok(bytes)
+    let cut = first_oversized_chunk(&bytes).map(|(at, size)| {
+        bytes.truncate(at);
+        format!("the chunk at byte {at} declares {size} bytes uncompressed (at most {MAX_CHUNK_BYTES}): read up to it")
+    });
+    Ok((bytes, cut))
+}
+
+/// The most a chunk may declare uncompressed. The `mcap` crate allocates a chunk's declared size before it
+/// decompresses it, so a corrupt size (found by the `mcap` fuzz target: 7e18 bytes) would abort the process; this
+/// project's chunks hold a few MB.
+pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
+/// The byte offset and declared size of the first chunk record that declares more than [`MAX_CHUNK_BYTES`]
+/// uncompressed, walking the records from the magic (op code, u64 length, body; a chunk's body starts with its
+/// start and end times and its uncompressed size, little-endian). The walk stops where a record runs past the end.
+fn first_oversized_chunk(bytes: &[u8]) -> Option<(usize, u64)> {
+    const CHUNK: u8 = 0x06;
+    let u64_at = |at: usize| bytes.get(at..at + 8).map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")));
+    let mut at = mcap::MAGIC.len();
+    loop {
+        let op = *bytes.get(at)?;
+        let len = usize::try_from(u64_at(at + 1)?).ok()?;
+        if op == CHUNK
+            && let Some(size) = u64_at(at + 9 + 16)
+            && size > MAX_CHUNK_BYTES
+        {
+            return Some((at, size));
+        }
+        at = at.checked_add(9)?.checked_add(len)?;
+    }
 }
 
 /// Reads a recording, to its end or to where it was cut short.
 pub fn read_run(path: &Path) -> Result<Run, RecordError> {
     let io = |e: &dyn std::fmt::Display| RecordError::Io { path: path.to_path_buf(), reason: e.to_string() };
-    let bytes = read_mcap(path)?;
+    let (bytes, oversized) = read_mcap(path)?;
     let mut run = Run::default();
-    let stream = mcap::MessageStream::new(&bytes).map_err(|e| io(&e))?;
-    for m in stream {
+    for m in messages(&bytes) {
         let m = match m {
             Ok(m) => m,
             Err(e) => {
-                run.cut_short = Some(e.to_string());
+                run.cut_short = Some(oversized.clone().unwrap_or_else(|| e.to_string()));
                 break;
             }
         };
-        *run.counts.entry(m.channel.topic.clone()).or_default() += 1;
+        *run.counts.entry(m.topic.clone()).or_default() += 1;
         let value: serde_json::Value = serde_json::from_slice(&m.data).map_err(|e| io(&e))?;
-        match m.channel.topic.as_str() {
+        match m.topic.as_str() {
             TRANSITIONS => run.transitions.push(value),
             ACTIONS => run.actions.push(value),
             ROBOT => run.robot.push(value),
@@ -370,7 +458,7 @@ pub fn read_run(path: &Path) -> Result<Run, RecordError> {
                     })
                     .collect();
                 let at = m.log_time as f64 * 1e-9;
-                if m.channel.topic == PARTICLES {
+                if m.topic == PARTICLES {
                     run.particles.push((at, points))
                 } else {
                     run.true_particles.push((at, points))
@@ -386,6 +474,9 @@ pub fn read_run(path: &Path) -> Result<Run, RecordError> {
             }
             _ => {}
         }
+    }
+    if run.cut_short.is_none() {
+        run.cut_short = oversized;
     }
     Ok(run)
 }
@@ -407,7 +498,7 @@ pub struct RecordedFrame {
 pub fn read_frames(path: &Path) -> Result<Vec<RecordedFrame>, RecordError> {
     use robocook_core::frame::{CameraFrame, CameraIntrinsics, CameraView};
     let io = |e: &dyn std::fmt::Display| RecordError::Io { path: path.to_path_buf(), reason: e.to_string() };
-    let bytes = read_mcap(path)?;
+    let (bytes, _) = read_mcap(path)?;
     #[derive(Default)]
     struct Part {
         color: Option<Vec<[u8; 3]>>,
@@ -441,10 +532,9 @@ pub fn read_frames(path: &Path) -> Result<Vec<RecordedFrame>, RecordError> {
     let mut out = Vec::new();
     let mut open: Option<Open> = None;
     let (mut mark, mut robot) = (None, None);
-    let stream = mcap::MessageStream::new(&bytes).map_err(|e| io(&e))?;
-    for m in stream {
+    for m in messages(&bytes) {
         let Ok(m) = m else { break };
-        let topic = m.channel.topic.as_str();
+        let topic = m.topic.as_str();
         let value: serde_json::Value = serde_json::from_slice(&m.data).map_err(|e| io(&e))?;
         let t_s = m.log_time as f64 * 1e-9;
         let mut cam_part = |cam: &str, f: &mut dyn FnMut(&mut Part)| {
@@ -678,6 +768,40 @@ mod tests {
         }
         assert!(counts.iter().any(|&n| n > 0 && n < 3), "{counts:?}");
         assert!(counts.windows(2).all(|w| w[0] <= w[1]), "{counts:?}");
+    }
+
+    #[test]
+    fn a_chunk_declaring_an_impossible_size_is_read_up_to_not_allocated() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.mcap");
+        let mut r = Recorder::create(&path).unwrap();
+        let press = press();
+        for (k, t) in transitions(&press).iter().enumerate() {
+            r.transition(t, k as f64).unwrap(); // a chunk each
+        }
+        r.finish().unwrap();
+        let mut bytes = std::fs::read(&path).unwrap();
+        // the third chunk's uncompressed size (after its op code, length, and start and end times) made 2^62
+        let mut chunks = Vec::new();
+        let mut at = mcap::MAGIC.len();
+        while at + 9 <= bytes.len() && bytes[at] != 0x0F {
+            let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+            if bytes[at] == 0x06 {
+                chunks.push(at);
+            }
+            at += 9 + len;
+        }
+        assert!(chunks.len() >= 4, "{chunks:?}");
+        bytes[chunks[2] + 25..chunks[2] + 33].copy_from_slice(&(1u64 << 62).to_le_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        let run = read_run(&path).unwrap();
+        assert!(
+            run.cut_short.as_deref().unwrap().contains("declares 4611686018427387904 bytes"),
+            "{:?}",
+            run.cut_short
+        );
+        assert_eq!(run.transitions.len(), 2, "the transitions of the two chunks before it");
+        assert!(read_frames(&path).unwrap().is_empty());
     }
 
     #[test]
