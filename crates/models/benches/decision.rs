@@ -39,7 +39,9 @@ fn bench(c: &mut Criterion) {
     }
     let mut g = c.benchmark_group("decision");
     g.sample_size(20);
-    g.bench_function("classifier", |b| b.iter(|| classifier.probabilities_batch(&[dough.clone()], &[target.clone()])));
+    g.bench_function("classifier", |b| {
+        b.iter(|| classifier.probabilities_batch(std::slice::from_ref(&dough), std::slice::from_ref(&target)))
+    });
     for (tool, policy, model) in &tools {
         let name = tool.name();
         let action = policy.act(&dough, &target).expect("the policy's action");
