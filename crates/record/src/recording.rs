@@ -359,7 +359,7 @@ fn messages(bytes: &[u8]) -> impl Iterator<Item = Result<Message, mcap::McapErro
                     reader.notify_read(n);
                     rest = &rest[n..];
                 }
-                Ok(LinearReadEvent::Record { data, opcode }) => match mcap::parse_record(opcode, data) {
+                Ok(LinearReadEvent::Record { data, opcode }) => match parse_needed(opcode, data) {
                     Ok(Record::Channel(c)) => {
                         topics.insert(c.id, c.topic);
                     }
@@ -372,8 +372,8 @@ fn messages(bytes: &[u8]) -> impl Iterator<Item = Result<Message, mcap::McapErro
                         return Some(Ok(m));
                     }
                     Ok(Record::DataEnd(_)) | Ok(Record::Footer(_)) => done = true,
-                    Ok(_) => {}
-                    Err(e) => {
+                    Ok(_) | Err(Skipped) => {}
+                    Err(Bad(e)) => {
                         done = true;
                         return Some(Err(e));
                     }
@@ -388,8 +388,72 @@ fn messages(bytes: &[u8]) -> impl Iterator<Item = Result<Message, mcap::McapErro
     })
 }
 
-/// A recording's bytes, refused unless it starts as an MCAP file, and cut before the first chunk that declares more
-/// than [`MAX_CHUNK_BYTES`] uncompressed ([`first_oversized_chunk`]; why, when it was).
+/// Why [`parse_needed`] gave no record.
+enum Unparsed {
+    /// A record the readers do not use, left unparsed.
+    Skipped,
+    /// A record the readers use that does not parse.
+    Bad(mcap::McapError),
+}
+use Unparsed::{Bad, Skipped};
+
+/// The records the readers use (channels, messages, the data section's end, the footer) parsed; the others
+/// skipped unparsed. A channel's length-prefixed fields are checked against the record first: `mcap::parse_record`
+/// allocates a field's declared length before it reads it (found by the `mcap` fuzz target: 4 GB for a string).
+fn parse_needed(opcode: u8, data: &[u8]) -> Result<mcap::records::Record<'_>, Unparsed> {
+    use mcap::records::op;
+    match opcode {
+        op::CHANNEL => {
+            // id u16, schema id u16, topic and message encoding (u32 length + bytes), metadata (u32 length + map)
+            let mut at = 4usize;
+            for _ in 0..3 {
+                let len = data.get(at..at + 4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize);
+                match len.and_then(|n| at.checked_add(4 + n)) {
+                    Some(end) if end <= data.len() => at = end,
+                    _ => return Err(Bad(mcap::McapError::UnexpectedEoc)),
+                }
+            }
+        }
+        op::MESSAGE | op::DATA_END | op::FOOTER => {}
+        _ => return Err(Skipped),
+    }
+    mcap::parse_record(opcode, data).map_err(Bad)
+}
+
+/// Whether an uncompressed chunk's records (op code, u64 length, body each) fill its records field exactly, as the
+/// `mcap` crate assumes (a record past the field's end made its remaining-bytes count underflow: found by the
+/// `mcap` fuzz target). A compressed chunk, or a body too short to say, passes.
+fn uncompressed_records_fit(body: &[u8]) -> bool {
+    let u32_at = |at: usize| body.get(at..at + 4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize);
+    let u64_at = |at: usize| body.get(at..at + 8).map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")));
+    // start and end times, uncompressed size (u64 each), crc (u32), compression (u32 length + name), records
+    let Some(name_len) = u32_at(28) else { return true };
+    if name_len != 0 {
+        return true;
+    }
+    let Some(declared) = u64_at(32).and_then(|n| usize::try_from(n).ok()) else { return true };
+    let Some(records) = body.get(40..) else { return true };
+    // walk the records the file holds (it may end within the chunk: a cut, which the reader reports); each must end
+    // within the declared records field
+    let mut at = 0usize;
+    while at < declared.min(records.len()) {
+        if at + 9 > declared {
+            return false;
+        }
+        let Some(len) = records.get(at + 1..at + 9).map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes"))) else {
+            return true;
+        };
+        match usize::try_from(len).ok().and_then(|n| at.checked_add(9)?.checked_add(n)) {
+            Some(end) if end <= declared => at = end,
+            _ => return false,
+        }
+    }
+    true
+}
+
+/// A recording's bytes, refused unless it starts as an MCAP file, and cut before the first corrupt chunk: one that
+/// declares more than [`MAX_CHUNK_BYTES`] uncompressed, or whose uncompressed records run past it
+/// ([`first_oversized_chunk`]; why, when it was cut).
 fn read_mcap(path: &Path) -> Result<(Vec<u8>, Option<String>), RecordError> {
     let io = |e: &dyn std::fmt::Display| RecordError::Io { path: path.to_path_buf(), reason: e.to_string() };
     let mut bytes = std::fs::read(path).map_err(|e| io(&e))?;
@@ -398,7 +462,7 @@ fn read_mcap(path: &Path) -> Result<(Vec<u8>, Option<String>), RecordError> {
     }
     let cut = first_oversized_chunk(&bytes).map(|(at, size)| {
         bytes.truncate(at);
-        format!("the chunk at byte {at} declares {size} bytes uncompressed (at most {MAX_CHUNK_BYTES}): read up to it")
+        format!("the chunk at byte {at} is corrupt (it declares {size} bytes uncompressed, at most {MAX_CHUNK_BYTES}, or records past its end): read up to it")
     });
     Ok((bytes, cut))
 }
@@ -409,7 +473,7 @@ fn read_mcap(path: &Path) -> Result<(Vec<u8>, Option<String>), RecordError> {
 pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
 
 /// The byte offset and declared size of the first chunk record that declares more than [`MAX_CHUNK_BYTES`]
-/// uncompressed, walking the records from the magic (op code, u64 length, body; a chunk's body starts with its
+/// uncompressed or whose uncompressed records do not fit it ([`uncompressed_records_fit`]), walking the records from the magic (op code, u64 length, body; a chunk's body starts with its
 /// start and end times and its uncompressed size, little-endian). The walk stops where a record runs past the end.
 fn first_oversized_chunk(bytes: &[u8]) -> Option<(usize, u64)> {
     const CHUNK: u8 = 0x06;
@@ -420,7 +484,7 @@ fn first_oversized_chunk(bytes: &[u8]) -> Option<(usize, u64)> {
         let len = usize::try_from(u64_at(at + 1)?).ok()?;
         if op == CHUNK
             && let Some(size) = u64_at(at + 9 + 16)
-            && size > MAX_CHUNK_BYTES
+            && (size > MAX_CHUNK_BYTES || !uncompressed_records_fit(&bytes[(at + 9).min(bytes.len())..]))
         {
             return Some((at, size));
         }
