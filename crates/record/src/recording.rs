@@ -407,8 +407,7 @@ fn parse_needed(opcode: u8, data: &[u8]) -> Result<mcap::records::Record<'_>, Un
             // id u16, schema id u16, topic and message encoding (u32 length + bytes), metadata (u32 length + map)
             let mut at = 4usize;
             for _ in 0..3 {
-                let len = data.get(at..at + 4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize);
-                match len.and_then(|n| at.checked_add(4 + n)) {
+                match le_u32(data, at).and_then(|n| at.checked_add(4 + n)) {
                     Some(end) if end <= data.len() => at = end,
                     _ => return Err(Bad(mcap::McapError::UnexpectedEoc)),
                 }
@@ -420,18 +419,26 @@ fn parse_needed(opcode: u8, data: &[u8]) -> Result<mcap::records::Record<'_>, Un
     mcap::parse_record(opcode, data).map_err(Bad)
 }
 
+/// The little-endian u32 at `at` in `b`, as a length, if `b` holds it.
+fn le_u32(b: &[u8], at: usize) -> Option<usize> {
+    Some(u32::from_le_bytes(b.get(at..at.checked_add(4)?)?.try_into().ok()?) as usize)
+}
+
+/// The little-endian u64 at `at` in `b`, if `b` holds it.
+fn le_u64(b: &[u8], at: usize) -> Option<u64> {
+    Some(u64::from_le_bytes(b.get(at..at.checked_add(8)?)?.try_into().ok()?))
+}
+
 /// Whether an uncompressed chunk's records (op code, u64 length, body each) fill its records field exactly, as the
 /// `mcap` crate assumes (a record past the field's end made its remaining-bytes count underflow: found by the
 /// `mcap` fuzz target). A compressed chunk, or a body too short to say, passes.
 fn uncompressed_records_fit(body: &[u8]) -> bool {
-    let u32_at = |at: usize| body.get(at..at + 4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize);
-    let u64_at = |at: usize| body.get(at..at + 8).map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")));
     // start and end times, uncompressed size (u64 each), crc (u32), compression (u32 length + name), records
-    let Some(name_len) = u32_at(28) else { return true };
+    let Some(name_len) = le_u32(body, 28) else { return true };
     if name_len != 0 {
         return true;
     }
-    let Some(declared) = u64_at(32).and_then(|n| usize::try_from(n).ok()) else { return true };
+    let Some(declared) = le_u64(body, 32).and_then(|n| usize::try_from(n).ok()) else { return true };
     let Some(records) = body.get(40..) else { return true };
     // walk the records the file holds (it may end within the chunk: a cut, which the reader reports); each must end
     // within the declared records field
@@ -440,9 +447,7 @@ fn uncompressed_records_fit(body: &[u8]) -> bool {
         if at + 9 > declared {
             return false;
         }
-        let Some(len) = records.get(at + 1..at + 9).map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes"))) else {
-            return true;
-        };
+        let Some(len) = le_u64(records, at + 1) else { return true };
         match usize::try_from(len).ok().and_then(|n| at.checked_add(9)?.checked_add(n)) {
             Some(end) if end <= declared => at = end,
             _ => return false,
@@ -467,23 +472,24 @@ fn read_mcap(path: &Path) -> Result<(Vec<u8>, Option<String>), RecordError> {
     Ok((bytes, cut))
 }
 
-/// The most a chunk may declare uncompressed. The `mcap` crate allocates a chunk's declared size before it
-/// decompresses it, so a corrupt size (found by the `mcap` fuzz target: 7e18 bytes) would abort the process; this
-/// project's chunks hold a few MB.
+/// The most a record, or a chunk uncompressed, may declare. This project's chunks hold a few MB; a larger length is
+/// a corrupt one, and the `mcap` crate allocates a record's declared length before it reads it ([`messages`]). A
+/// chunk declaring more is cut off with a message that names it (without the cut, `mcap` reports only that its
+/// decompressor made no progress).
 pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
 
 /// The byte offset and declared size of the first chunk record that declares more than [`MAX_CHUNK_BYTES`]
-/// uncompressed or whose uncompressed records do not fit it ([`uncompressed_records_fit`]), walking the records from the magic (op code, u64 length, body; a chunk's body starts with its
-/// start and end times and its uncompressed size, little-endian). The walk stops where a record runs past the end.
+/// uncompressed or whose uncompressed records do not fit it ([`uncompressed_records_fit`]), walking the records from
+/// the magic (op code, u64 length, body; a chunk's body starts with its start and end times and its uncompressed
+/// size, little-endian). The walk stops where a record runs past the end.
 fn first_oversized_chunk(bytes: &[u8]) -> Option<(usize, u64)> {
     const CHUNK: u8 = 0x06;
-    let u64_at = |at: usize| bytes.get(at..at + 8).map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")));
     let mut at = mcap::MAGIC.len();
     loop {
         let op = *bytes.get(at)?;
-        let len = usize::try_from(u64_at(at + 1)?).ok()?;
+        let len = usize::try_from(le_u64(bytes, at + 1)?).ok()?;
         if op == CHUNK
-            && let Some(size) = u64_at(at + 9 + 16)
+            && let Some(size) = le_u64(bytes, at + 9 + 16)
             && (size > MAX_CHUNK_BYTES || !uncompressed_records_fit(&bytes[(at + 9).min(bytes.len())..]))
         {
             return Some((at, size));
@@ -835,7 +841,7 @@ mod tests {
     }
 
     #[test]
-    fn a_chunk_declaring_an_impossible_size_is_read_up_to_not_allocated() {
+    fn a_chunk_declaring_an_impossible_size_is_read_up_to_and_named() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("run.mcap");
         let mut r = Recorder::create(&path).unwrap();
