@@ -23,6 +23,7 @@ pub mod identify;
 pub mod policy_check;
 pub mod real_check;
 pub mod render;
+pub mod soak;
 pub mod state;
 pub mod synth;
 pub mod tasks;

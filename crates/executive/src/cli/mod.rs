@@ -16,6 +16,7 @@ pub mod policy_check;
 pub mod real_check;
 pub mod run;
 pub mod sim;
+pub mod soak;
 pub mod subgoals;
 pub mod synth;
 
@@ -63,6 +64,9 @@ enum Command {
     /// The paper's evaluation: `robocook eval letters --out DIR` runs each planner on each letter over seeds
     /// (resumable) and writes the table (Markdown, CSV), every run's JSON and a figure.
     Eval(eval::EvalArgs),
+    /// Many consecutive letter replays over IPC, each against a cell of its own: the executive's memory, open
+    /// descriptors and shared memory after each, every run of a seed the same (`robocook soak --runs 100`).
+    Soak(soak::SoakArgs),
 }
 
 /// The program: `runtime` runs the learned models (`None` in `robocook`, which links no libtorch: a command that
@@ -85,6 +89,7 @@ pub fn main(runtime: Option<&dyn ModelRuntime>) -> std::process::ExitCode {
         Command::Synth(a) => synth::run(a, runtime),
         Command::PolicyCheck(a) => policy_check::run(a, runtime),
         Command::Eval(a) => eval::run(a, runtime),
+        Command::Soak(a) => soak::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
