@@ -19,8 +19,45 @@ pub fn npy_points_from_bytes(bytes: &[u8]) -> Result<Vec<Point3<f32>>, String> {
     Ok(flat.chunks_exact(3).map(|c| Point3::new(c[0], c[1], c[2])).collect())
 }
 
+/// The deepest nesting of brackets a `.npy` header may have: a float array's is 2 (the dict, the shape's tuple); a
+/// structured dtype's list of fields adds a few.
+const NPY_HEADER_MAX_DEPTH: usize = 8;
+
+/// Checks a `.npy` file's header text before `npyz` parses it: `npyz`'s parser of Python literals takes time
+/// exponential in the nesting of brackets (a 118-byte header of 16 nested lists took 850 s), so a header nested
+/// deeper than [`NPY_HEADER_MAX_DEPTH`] is refused here. A file too short to hold its header is left to `npyz`'s own
+/// message.
+fn check_npy_header(bytes: &[u8]) -> Result<(), String> {
+    if bytes.len() < 10 || !bytes.starts_with(b"\x93NUMPY") {
+        return Ok(());
+    }
+    let (len, start): (usize, usize) = match bytes[6] {
+        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
+        _ if bytes.len() >= 12 => (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12),
+        _ => return Ok(()),
+    };
+    let header = &bytes[start..bytes.len().min(start.saturating_add(len))];
+    let mut depth = 0usize;
+    for &b in header {
+        match b {
+            b'(' | b'[' | b'{' => {
+                depth += 1;
+                if depth > NPY_HEADER_MAX_DEPTH {
+                    return Err(format!(
+                        "the header nests brackets deeper than {NPY_HEADER_MAX_DEPTH} (not a header numpy writes)"
+                    ));
+                }
+            }
+            b')' | b']' | b'}' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
 /// Parses a float32 or float64 `.npy` array of any shape into (shape, values in C order as f32).
 pub fn npy_f32_from_bytes(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String> {
+    check_npy_header(bytes)?;
     let npy = npyz::NpyFile::new(bytes).map_err(|e| e.to_string())?;
     let shape: Vec<usize> = npy.shape().iter().map(|&s| s as usize).collect();
     let fortran = npy.order() == npyz::Order::Fortran;
@@ -263,6 +300,29 @@ mod tests {
         std::fs::write(&p, b"not an npy").unwrap();
         assert!(matches!(read_npy_points(&p), Err(CoreError::Npy { .. })));
         assert!(matches!(read_npy_points(&dir.path().join("missing.npy")), Err(CoreError::Io { .. })));
+    }
+
+    #[test]
+    fn an_npy_header_nested_past_any_numpy_writes_is_refused_at_once() {
+        // the fuzzer's input (fuzz/regressions/npy/): npyz's parser took 850 s on its 16 nested lists
+        let mut header = b"{'descr': '<f4', 'fortran_order':[[[[[[[[[[[[[[[[ False, 'shape': (4, 3), }".to_vec();
+        header.resize(117, b' ');
+        header.push(b'\n');
+        let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+        bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
+        bytes.extend_from_slice(&header);
+        bytes.extend_from_slice(&[0u8; 48][..]);
+        let t0 = std::time::Instant::now();
+        let err = npy_points_from_bytes(&bytes).unwrap_err();
+        assert!(err.contains("nests brackets deeper than 8"), "{err}");
+        assert!(t0.elapsed().as_secs() < 5, "refused without parsing");
+        // the same header at numpy's own depth is read as before
+        let mut ok = Vec::new();
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.npy");
+        write_npy_f32(&p, &[4, 3], &[0.5f32; 12]).unwrap();
+        ok.extend_from_slice(&std::fs::read(&p).unwrap());
+        assert_eq!(npy_points_from_bytes(&ok).unwrap().len(), 4);
     }
 
     #[test]
