@@ -7,7 +7,10 @@
 # Environment: WORK (default data/), SEQUENCES (6400 per tool), PREFIX (1: up to one action of another tool before
 # the tool's), MINUTES (30, the training budget per tool), PAIRS (20, held-out pairs of the check), INIT (1: a tool
 # whose training has no checkpoint yet starts from its shipped card's weights, a longer training of the same data;
-# the card's training.initialised_from keeps the earlier one's history).
+# the card's training.initialised_from keeps the earlier one's history), INIT_FROM (a card to start from instead:
+# another tool's of the same action parameters and network, e.g. models/policy/press_square.json for press_circle),
+# EPOCHS (50, the most epochs a training runs,
+# counted over its resumptions, as MINUTES is), PATIENCE (5, epochs without a validation gain before it stops).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/env.sh
@@ -25,11 +28,16 @@ for tool in "${TOOLS[@]}"; do
     --shard 128 --prefix-max "${PREFIX:-1}"
   echo "== $tool: train =="
   init=()
-  if [ "${INIT:-0}" = 1 ] && [ -f "models/policy/$tool.json" ] && [ ! -f "$WORK/checkpoints/policy_$tool.ckpt" ]; then
-    init=(--init "models/policy/$tool.json")
+  if [ ! -f "$WORK/checkpoints/policy_$tool.ckpt" ]; then
+    if [ -n "${INIT_FROM:-}" ]; then
+      init=(--init "$INIT_FROM")
+    elif [ "${INIT:-0}" = 1 ] && [ -f "models/policy/$tool.json" ]; then
+      init=(--init "models/policy/$tool.json")
+    fi
   fi
   python -m robocook.train.policy --data "$WORK/synth/$tool" --tool "$tool" --out models/policy \
-    --checkpoint "$WORK/checkpoints/policy_$tool.ckpt" --minutes "${MINUTES:-30}" "${init[@]}"
+    --checkpoint "$WORK/checkpoints/policy_$tool.ckpt" --minutes "${MINUTES:-30}" \
+    --epochs "${EPOCHS:-50}" --patience "${PATIENCE:-5}" "${init[@]}"
   echo "== $tool: check against CEM+GNN =="
   ./target/release/robocook policy-check --tool "$tool" --data "$WORK/synth/$tool" --pairs "${PAIRS:-20}" --json \
     > "$WORK/synth/$tool/policy_check.json"

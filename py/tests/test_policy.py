@@ -148,12 +148,25 @@ def test_a_small_training_from_shards_exports_weights_and_a_card(tmp_path):
     for again in (dataclasses.replace(warm, epochs=2), dataclasses.replace(warm, epochs=3, init=None)):
         more = json.loads(tp.train(again).read_text())["training"]
         assert more["epochs_run"] == again.epochs and more["initialised_from"]["sha256"] == card["sha256"]
+    # another tool's card of the same parameters and network starts it too, its bins' places aside (transfer)
     other = json.loads(card_path.read_text())
-    other["tool"] = "gripper_asym"
-    (tmp_path / "other.json").write_text(json.dumps(other))
-    with pytest.raises(tp.TrainingError, match="not a robocook-policy/1 card of gripper_sym_rod"):
-        tp.train(dataclasses.replace(warm, init=str(tmp_path / "other.json"), checkpoint=str(tmp_path / "o.ckpt")))
-    other["tool"] = "gripper_sym_rod"
+    other["tool"] = other["config"]["tool"] = "gripper_asym"
+    other["config"]["bin_centres"][0] = [c + 0.001 for c in other["config"]["bin_centres"][0]]
+    (card_path.parent / "other.json").write_text(json.dumps(other))  # beside the weights it names
+    moved = json.loads(tp.train(dataclasses.replace(warm, init=str(card_path.parent / "other.json"),
+                                                    checkpoint=str(tmp_path / "o.ckpt"),
+                                                    out=str(tmp_path / "moved"))).read_text())
+    assert moved["training"]["initialised_from"]["tool"] == "gripper_asym" and moved["tool"] == "gripper_sym_rod"
+    # ...but not one whose network is another shape, nor a card of no learned tool
+    other["config"]["bins"] = [9, 16, 9]
+    (tmp_path / "shape.json").write_text(json.dumps(other))
+    with pytest.raises(tp.TrainingError, match="not the shape of gripper_sym_rod's .they differ in bins"):
+        tp.train(dataclasses.replace(warm, init=str(tmp_path / "shape.json"), checkpoint=str(tmp_path / "s.ckpt")))
+    other["tool"] = "hook"
+    (tmp_path / "hook.json").write_text(json.dumps(other))
+    with pytest.raises(tp.TrainingError, match="not a robocook-policy/1 card of a learned tool"):
+        tp.train(dataclasses.replace(warm, init=str(tmp_path / "hook.json"), checkpoint=str(tmp_path / "h.ckpt")))
+    other = json.loads(card_path.read_text())
     other["config"]["bin_centres"][0][0] += 1.0
     (tmp_path / "bins.json").write_text(json.dumps(other))
     with pytest.raises(tp.TrainingError, match="not this data's"):

@@ -272,20 +272,32 @@ def evaluate(net: PolicyNet, cfg: PolicyConfig, d: dict) -> dict:
     return out
 
 
+# What a card of another tool may differ in and still start a training: its name and where its bins lie (the
+# network's shape is the same, and the offsets are learned relative to the bins, so the weights carry over)
+TRANSFERABLE = ("tool", "lo", "hi", "bin_centres")
+
+
 def initialise(net: PolicyNet, cfg: PolicyConfig, card_path: str) -> dict:
-    """Loads the weights of the policy card ``card_path`` into ``net`` (its tool, its bins and its network's shape
-    must be ``cfg``'s); what the card says of its training, for the new card."""
+    """Loads the weights of the policy card ``card_path`` into ``net``; what the card says of its training, for the
+    new card. A card of ``cfg``'s tool must have its bins and network exactly (a longer training of the same data);
+    a card of another tool, the same action parameters, bin counts and network (a press's policy starting the
+    other press's, say), its bins' places aside."""
     try:
         with open(card_path) as f:
             card = json.load(f)
     except (OSError, json.JSONDecodeError) as e:
         raise TrainingError(f"--init {card_path}: {e}") from None
-    if card.get("format") != CARD_FORMAT or card.get("tool") != cfg.tool:
-        raise TrainingError(f"--init {card_path}: not a {CARD_FORMAT} card of {cfg.tool} "
+    if card.get("format") != CARD_FORMAT or card.get("tool") not in PARAMS:
+        raise TrainingError(f"--init {card_path}: not a {CARD_FORMAT} card of a learned tool "
                             f"(format {card.get('format')!r}, tool {card.get('tool')!r})")
-    if card.get("config") != json.loads(json.dumps(cfg.to_dict())):
+    mine, theirs = json.loads(json.dumps(cfg.to_dict())), card.get("config") or {}
+    if card["tool"] == cfg.tool and theirs != mine:
         raise TrainingError(f"--init {card_path}: its configuration (bins, widths) is not this data's: synthesise "
                             "with the card's settings (data.synth_settings)")
+    differ = sorted(k for k in set(mine) | set(theirs) if k not in TRANSFERABLE and mine.get(k) != theirs.get(k))
+    if differ:
+        raise TrainingError(f"--init {card_path}: {card['tool']}'s network is not the shape of {cfg.tool}'s "
+                            f"(they differ in {', '.join(differ)})")
     weights = Path(card_path).parent / card["weights"]
     try:
         state = torch.jit.load(str(weights)).state_dict()
@@ -293,7 +305,7 @@ def initialise(net: PolicyNet, cfg: PolicyConfig, card_path: str) -> dict:
     except (RuntimeError, OSError, ValueError) as e:
         raise TrainingError(f"--init {card_path}: {weights}: {e}") from None
     t = card.get("training", {})
-    return {"card": portable(os.fspath(card_path)), "sha256": card.get("sha256"),
+    return {"card": portable(os.fspath(card_path)), "tool": card["tool"], "sha256": card.get("sha256"),
             "epochs_run": t.get("epochs_run"), "minutes": t.get("minutes"), "lr": t.get("lr"),
             "history": t.get("history", [])}
 
@@ -391,7 +403,8 @@ def main(argv=None) -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--init", default=None, metavar="CARD",
-                    help="start from the weights of this tool's card (models/policy/TOOL.json)")
+                    help="start from the weights of a policy card: this tool's (models/policy/TOOL.json), or another "
+                         "tool's of the same parameters and network (the other press's, say)")
     try:
         train(PolicyTrainConfig(**vars(ap.parse_args(argv))))
     except (TrainingError, ValueError) as e:
