@@ -23,10 +23,10 @@ pub fn npy_points_from_bytes(bytes: &[u8]) -> Result<Vec<Point3<f32>>, String> {
 /// structured dtype's list of fields adds a few.
 const NPY_HEADER_MAX_DEPTH: usize = 8;
 
-/// Checks a `.npy` file's header text before `npyz` parses it: `npyz`'s parser of Python literals takes time
-/// exponential in the nesting of brackets (a 118-byte header of 16 nested lists took 850 s), so a header nested
-/// deeper than [`NPY_HEADER_MAX_DEPTH`] is refused here. A file too short to hold its header is left to `npyz`'s own
-/// message.
+/// Checks a `.npy` file's header before `npyz` parses it: a header longer than the file is refused (`npyz` would
+/// allocate its declared length first: up to 4 GiB), and so is one nested deeper than [`NPY_HEADER_MAX_DEPTH`]
+/// (`npyz`'s parser of Python literals takes time exponential in the nesting of brackets: a 118-byte header of 16
+/// nested lists took 850 s). A file too short to say its header's length is left to `npyz`'s own message.
 fn check_npy_header(bytes: &[u8]) -> Result<(), String> {
     if bytes.len() < 10 || !bytes.starts_with(b"\x93NUMPY") {
         return Ok(());
@@ -36,7 +36,11 @@ fn check_npy_header(bytes: &[u8]) -> Result<(), String> {
         _ if bytes.len() >= 12 => (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12),
         _ => return Ok(()),
     };
-    let header = &bytes[start..bytes.len().min(start.saturating_add(len))];
+    // npyz allocates the header's declared length before reading it (a version-2 header may declare 4 GiB)
+    if len > bytes.len() - start {
+        return Err(format!("the header declares {len} bytes, the file holds {} after its start", bytes.len() - start));
+    }
+    let header = &bytes[start..start + len];
     let mut depth = 0usize;
     for &b in header {
         match b {
@@ -303,7 +307,7 @@ mod tests {
     }
 
     #[test]
-    fn an_npy_header_nested_past_any_numpy_writes_is_refused_at_once() {
+    fn an_npy_header_longer_than_its_file_or_nested_past_any_numpy_writes_is_refused_at_once() {
         // the fuzzer's input (fuzz/regressions/npy/): npyz's parser took 850 s on its 16 nested lists
         let mut header = b"{'descr': '<f4', 'fortran_order':[[[[[[[[[[[[[[[[ False, 'shape': (4, 3), }".to_vec();
         header.resize(117, b' ');
@@ -316,6 +320,12 @@ mod tests {
         let err = npy_points_from_bytes(&bytes).unwrap_err();
         assert!(err.contains("nests brackets deeper than 8"), "{err}");
         assert!(t0.elapsed().as_secs() < 5, "refused without parsing");
+        // a version-2 header declaring more bytes than the file holds is refused before anything is allocated
+        let mut long = b"\x93NUMPY\x02\x00".to_vec();
+        long.extend_from_slice(&3_774_873_600u32.to_le_bytes());
+        long.extend_from_slice(b"{'descr': '<f4', }");
+        let err = npy_points_from_bytes(&long).unwrap_err();
+        assert!(err.contains("declares 3774873600 bytes, the file holds 18"), "{err}");
         // the same header at numpy's own depth is read as before
         let mut ok = Vec::new();
         let dir = tempfile::tempdir().unwrap();
