@@ -140,7 +140,8 @@ pub fn iceoryx2_files() -> usize {
 /// A cell served by a child process; killed if it is still there when dropped.
 struct ServedCell {
     child: Child,
-    stderr: std::sync::mpsc::Receiver<String>,
+    /// Reads the cell's stderr to its end (the cell's exit) and gives it; holds the pipe until then.
+    stderr: Option<std::thread::JoinHandle<String>>,
 }
 
 impl ServedCell {
@@ -160,20 +161,20 @@ impl ServedCell {
             .with_context(|| format!("starting the cell: {}", exe.display()))?;
         // the cell's lines are kept for the error that needs them; a reader thread keeps its pipe from filling
         let mut err = child.stderr.take().context("the cell's stderr")?;
-        let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
+        let reader = std::thread::spawn(move || {
             let mut text = String::new();
             let _ = err.read_to_string(&mut text);
-            let _ = tx.send(text);
+            text
         });
-        Ok(Self { child, stderr: rx })
+        Ok(Self { child, stderr: Some(reader) })
     }
 
-    /// What the cell wrote to stderr, once it has exited (or been killed).
+    /// What the cell wrote to stderr, once it has exited (killed here if it has not): the reader thread joined, so
+    /// that its end of the pipe is closed before the soak counts descriptors.
     fn stderr(&mut self) -> String {
         let _ = self.child.kill();
         let _ = self.child.wait();
-        self.stderr.recv_timeout(Duration::from_secs(5)).unwrap_or_default()
+        self.stderr.take().and_then(|r| r.join().ok()).unwrap_or_default()
     }
 
     /// Waits up to `wait` for the cell to exit after a stop request; killed after that.
@@ -181,8 +182,9 @@ impl ServedCell {
         let t0 = Instant::now();
         while t0.elapsed() < wait {
             if let Some(status) = self.child.try_wait()? {
+                let said = self.stderr();
                 if !status.success() {
-                    bail!("the cell exited with {status}: {}", self.stderr());
+                    bail!("the cell exited with {status}: {said}");
                 }
                 return Ok(());
             }
