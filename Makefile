@@ -1,7 +1,14 @@
 # Mirrors CI locally. `make ci` is what .ci/run does; `make lint` adds fmt and clippy.
-.PHONY: ci test run lint bench docs train-dynamics train-policies train-classifier
-ci test:
+.PHONY: ci test fuzz soak run lint bench docs train-dynamics train-policies train-classifier
+ci: test
+	CARGO_PROFILE_RELEASE_DEBUG=line-tables-only bash scripts/fuzz.sh 15
+test:
 	bash scripts/test.sh
+fuzz:
+	bash scripts/fuzz.sh 600
+soak:
+	cargo build --release -q -p robocook-executive
+	./target/release/robocook soak --runs 100 --seeds 2
 run:
 	bash scripts/run.sh
 lint:
