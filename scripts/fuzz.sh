@@ -27,7 +27,7 @@ for t in "${TARGETS[@]}"; do
   log="target/fuzz-logs/$t.log"
   if (cd fuzz && cargo +nightly fuzz run -O -a "$t" "../target/fuzz-corpus/$t" "corpus/$t" -- \
       -max_total_time="$SECONDS_EACH" -rss_limit_mb=2048 -print_final_stats=1 > "../$log" 2>&1); then
-    grep -E "DONE|^Done|stat::(number_of_executed_units|average_exec_per_sec|new_units_added|peak_rss_mb)" "$log"
+    grep -E "DONE|^Done|stat::(number_of_executed_units|average_exec_per_sec|new_units_added|peak_rss_mb)" "$log" || true
   else
     echo "== fuzz: $t FAILED (its whole output: $log) =="
     grep -E "ERROR|SUMMARY|Test unit written|Base64|panicked" "$log" | head -20 || true

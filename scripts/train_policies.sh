@@ -9,8 +9,8 @@
 # whose training has no checkpoint yet starts from its shipped card's weights, a longer training of the same data;
 # the card's training.initialised_from keeps the earlier one's history), INIT_FROM (a card to start from instead:
 # another tool's of the same action parameters and network, e.g. models/policy/press_square.json for press_circle),
-# EPOCHS (50, the most epochs a training runs,
-# counted over its resumptions, as MINUTES is), PATIENCE (5, epochs without a validation gain before it stops).
+# EPOCHS (50, the most epochs a training runs, counted over its resumptions, as MINUTES is), PATIENCE (5, epochs
+# without a validation gain before it stops).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/env.sh

@@ -118,7 +118,7 @@ fn open_fds() -> usize {
 
 /// iceoryx2's files: `/dev/shm/iox2_*` and everything under `/tmp/iceoryx2`, but for its machine-wide bookkeeping
 /// (`*.global_mgmt`, 16 bytes made by the first node on a machine and kept for every later one, by design).
-pub fn iceoryx2_files() -> usize {
+fn iceoryx2_files() -> usize {
     fn count(dir: &Path, only: Option<&str>) -> usize {
         let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
         entries
@@ -204,11 +204,10 @@ impl Drop for ServedCell {
 }
 
 /// One run: a cell served for it, the letter replayed over IPC, the cell stopped.
-fn one_run(exe: &Path, s: &SoakSettings, letter: &Letter, run: usize, seed: u64) -> Result<SoakRun> {
+fn one_run(exe: &Path, s: &SoakSettings, names: &Names, letter: &Letter, run: usize, seed: u64) -> Result<SoakRun> {
     let t0 = Instant::now();
-    let names = Names::with_prefix(&s.prefix)?;
     let mut served = ServedCell::start(exe, s, seed)?;
-    let mut ipc = match IpcCell::connect(&names, Duration::from_secs(120)) {
+    let mut ipc = match IpcCell::connect(names, Duration::from_secs(120)) {
         Ok(c) => c,
         Err(e) => bail!("run {run}: connecting to its cell: {e}; the cell said: {}", served.stderr()),
     };
@@ -250,20 +249,20 @@ pub fn soak(exe: &Path, s: &SoakSettings, mut progress: impl FnMut(&SoakRun)) ->
         bail!("the memory growth allowed: a fraction, 0 or more");
     }
     robocook_sim::cell::check_dx(s.dx)?;
+    let names = Names::with_prefix(&s.prefix)?;
     let letter = Letter::new(&s.letter, s.data.as_deref())?;
     letter.replay()?;
     let (fds_before, shm_files_before) = (open_fds(), iceoryx2_files());
     let mut runs = Vec::with_capacity(s.runs);
     for run in 0..s.runs {
         let seed = s.seed + run as u64 % s.seeds;
-        let r = one_run(exe, s, &letter, run, seed)?;
+        let r = one_run(exe, s, &names, &letter, run, seed)?;
         progress(&r);
         runs.push(r);
     }
     let (first, last) = (&runs[0], &runs[runs.len() - 1]);
-    // one sample of resident memory swings by a tenth from run to run (the allocator keeps and returns pages as it
-    // likes: 46-57 MiB over a hundred runs here, no trend), so the soak holds the median of the last tenth of the
-    // runs to the median of the tenth after the first
+    // one sample of resident memory swings by a tenth or more from run to run without a trend, so the soak holds
+    // the median of the last tenth of the runs to the median of the tenth after the first
     let k = (runs.len() / 10).max(1);
     let median = |rs: &[SoakRun]| {
         let mut v: Vec<u64> = rs.iter().map(|r| r.rss_kib).collect();

@@ -463,6 +463,7 @@ fn drive_shaping(
     }
     let decisions = learned.as_ref().map(|p| p.decisions().to_vec()).unwrap_or_default();
     let planning_s = learned.as_ref().map_or(0.0, |p| p.planning_s());
+    let warm_up_s = learned.as_ref().map_or(0.0, |p| p.warm_up_s());
     let (report, wall) = (&run.driven.report, run.driven.wall_s);
     let on_rack = cell.robot().tool.is_none();
     let applied: Vec<_> = perturbed.map(|p| p.applied).unwrap_or_default();
@@ -477,8 +478,7 @@ fn drive_shaping(
                 "initial_to_target": run.initial,
                 "final_to_target": run.last,
                 "planner": format!("{planner:?}").to_lowercase(),
-                "decisions": decisions, "planning_s": planning_s,
-                "warm_up_s": learned.as_ref().map_or(0.0, |p| p.warm_up_s()),
+                "decisions": decisions, "planning_s": planning_s, "warm_up_s": warm_up_s,
                 "transitions": run.driven.transitions,
             })
         );
@@ -492,9 +492,8 @@ fn drive_shaping(
                 format!("{} of {} recorded actions replayed", report.actions, run.recorded_actions)
             }
             p => {
-                let warm = learned.as_ref().map_or(0.0, |p| p.warm_up_s());
                 format!("{} actions planned by {p:?} in {planning_s:.2} s of decisions", report.actions).to_lowercase()
-                    + &format!(" (the models warmed up in {warm:.2} s before the first)")
+                    + &format!(" (the models warmed up in {warm_up_s:.2} s before the first)")
             }
         };
         println!(
