@@ -73,10 +73,6 @@ pub fn run(a: SoakArgs) -> Result<()> {
     });
     bar.finish_and_clear();
     let report = report?;
-    if let Some(out) = &a.out {
-        std::fs::write(out, serde_json::to_string_pretty(&report)? + "\n")
-            .with_context(|| format!("writing --out {}", out.display()))?;
-    }
     let (first, last) = (&report.runs[0], &report.runs[report.runs.len() - 1]);
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -125,6 +121,11 @@ pub fn run(a: SoakArgs) -> Result<()> {
             mark(report.shm_clean),
             mark(report.same_per_seed),
         );
+    }
+    // written after the report is printed, so that a --out that cannot be written loses none of it
+    if let Some(out) = &a.out {
+        std::fs::write(out, serde_json::to_string_pretty(&report)? + "\n")
+            .with_context(|| format!("writing --out {}", out.display()))?;
     }
     if !report.passed {
         bail!("the soak failed (see above)");
