@@ -90,7 +90,11 @@ fn main() {
         let served = names.clone();
         let server = std::thread::spawn(move || {
             let mut cell = PreparedCell { frame: None, size, id: 0 };
-            let opts = ServeOptions { initial_frame_bytes: 4 * (size.0 * size.1) as usize * 5, verbose: false };
+            let opts = ServeOptions {
+                initial_frame_bytes: 4 * (size.0 * size.1) as usize * 5,
+                verbose: false,
+                faults: Vec::new(),
+            };
             serve(&mut cell, &served, &opts).unwrap()
         });
         let mut client = IpcCell::connect(&names, Duration::from_secs(20)).unwrap();

@@ -211,16 +211,22 @@ pub fn drive(cell: &mut dyn Cell, planner: &mut dyn Planner, o: &DriveOptions<'_
                     Some(k) => format!(" (stage {}/{})", k + 1, o.stages.len()),
                     None => String::new(),
                 };
-                let what = match &t.to {
-                    State::FetchingTool { action } => format!(" {}{}", action.tool.name(), stage_of(action.tool)),
-                    State::Acting { action } => {
-                        acting_since = now;
-                        let p: Vec<String> = action.params.iter().map(|v| format!("{v:.4}")).collect();
-                        format!(" {}{} [{}]", action.tool.name(), stage_of(action.tool), p.join(", "))
+                let what = if let Event::Retry(f) = &t.event {
+                    format!(" again: {f}")
+                } else {
+                    match &t.to {
+                        State::FetchingTool { action } => format!(" {}{}", action.tool.name(), stage_of(action.tool)),
+                        State::Acting { action } => {
+                            acting_since = now;
+                            let p: Vec<String> = action.params.iter().map(|v| format!("{v:.4}")).collect();
+                            format!(" {}{} [{}]", action.tool.name(), stage_of(action.tool), p.join(", "))
+                        }
+                        State::Lifting { .. } => {
+                            format!(" (the action took {:.1} s)", (now - acting_since).as_secs_f64())
+                        }
+                        State::Failed { failure, .. } => format!(": {failure}"),
+                        _ => String::new(),
                     }
-                    State::Lifting { .. } => format!(" (the action took {:.1} s)", (now - acting_since).as_secs_f64()),
-                    State::Failed { failure, .. } => format!(": {failure}"),
-                    _ => String::new(),
                 };
                 eprintln!("[{:7.1} s] {:>17} -> {}{what}", now.as_secs_f64(), t.event.name(), t.to.name());
             }

@@ -57,6 +57,23 @@ pub struct RunReport {
     pub returned_after_failure: Option<bool>,
 }
 
+impl RunReport {
+    /// Where the tools are at the end, in words: every one on the rack, or the one the gripper held at a failure and
+    /// whether the clean-up put it back.
+    pub fn tools(&self) -> String {
+        match (&self.end, self.returned_after_failure) {
+            (State::Failed { held: Some(t), .. }, Some(true)) => format!("{} put back in its slot", t.name()),
+            (State::Failed { held: Some(t), .. }, Some(false)) => {
+                format!("{} still in the gripper: putting it back failed", t.name())
+            }
+            (State::Failed { held: Some(t), .. }, None) => {
+                format!("{} still in the gripper of the lost cell", t.name())
+            }
+            _ => "every tool on the rack".into(),
+        }
+    }
+}
+
 /// The dough's particles from a frame with the perception pipeline, a fresh estimate each time: the
 /// frame-consistency rule (reuse the last particles while the tool is away from the dough) is for the frames during
 /// an action, and in the loop the tool is always lifted away when the cameras look.
@@ -66,6 +83,10 @@ pub fn perceive_with(perception: &mut Perception) -> impl FnMut(&FrameRef<'_>) -
         perception.perceive_frame_ref(frame).map(|p| p.particles).map_err(|e| e.to_string())
     }
 }
+
+/// How many times a state asks the cell again after a failure that asking again may mend ([`Event::Retry`]: a frame
+/// that never arrived, a grasp that did not hold) before the run fails with it.
+pub const MAX_RETRIES: usize = 2;
 
 /// Runs the loop from idle until done or failed: perceive the cell's frame (`perceive`: e.g. [`perceive_with`]), ask
 /// the planner, fetch / return tools, act, lift, perceive again. `on_transition` sees every transition as it happens
@@ -93,8 +114,11 @@ pub fn run_until(
     let mut event = Event::Start;
     let (mut first, mut last) = (Vec::new(), Vec::new());
     let mut actions = 0;
+    // asks again in this state so far (a frame, a grasp); reset by every other transition
+    let mut retries = 0;
     loop {
         let to = next(&state, &event)?;
+        retries = if matches!(event, Event::Retry(_)) { retries + 1 } else { 0 };
         let t = Transition { from: state, event, to };
         on_transition(&t);
         state = t.to;
@@ -118,6 +142,8 @@ pub fn run_until(
                         Event::Perceived
                     }
                     Ok(Err(reason)) => Event::PerceptionFailed { reason },
+                    // a frame announced that never arrived: the cell is there, ask again
+                    Err(f @ Failure::NoDough { .. }) if retries < MAX_RETRIES => Event::Retry(f),
                     Err(f) => Event::CellFailed(f),
                 }
             }
@@ -130,9 +156,12 @@ pub fn run_until(
             State::ClearingScraps { .. } => {
                 cell.clear_scraps().map_or_else(Event::CellFailed, |_| Event::ScrapsCleared)
             }
-            State::FetchingTool { action } => {
-                cell.fetch(action.tool).map_or_else(Event::CellFailed, |_| Event::ToolFetched)
-            }
+            State::FetchingTool { action } => match cell.fetch(action.tool) {
+                Ok(()) => Event::ToolFetched,
+                // the tool did not come with the gripper and is still in its slot: grasp it again
+                Err(f @ Failure::GraspFailed { .. }) if retries < MAX_RETRIES => Event::Retry(f),
+                Err(f) => Event::CellFailed(f),
+            },
             State::Acting { action } => match cell.act(action) {
                 Ok(()) => {
                     actions += 1;

@@ -145,6 +145,9 @@ pub enum Event {
     Lifted,
     /// A cell command failed.
     CellFailed(Failure),
+    /// A cell command failed in a way that asking again may mend (a frame that never arrived, a grasp that did not
+    /// hold, the tool still in its slot): the state asks again.
+    Retry(Failure),
     /// No answer from the cell within the deadline.
     Timeout {
         /// How long the executive waited, ms.
@@ -171,6 +174,7 @@ impl Event {
             Event::ActionDone => "action_done",
             Event::Lifted => "lifted",
             Event::CellFailed(_) => "cell_failed",
+            Event::Retry(_) => "retry",
             Event::Timeout { .. } => "timeout",
             Event::Stop => "stop",
         }
@@ -236,6 +240,7 @@ pub fn next(state: &State, event: &Event) -> Result<State, TransitionError> {
         (S::Planning { .. }, E::PlanFailed { reason }) => Ok(fail(Failure::PlanFailed { reason: reason.clone() })),
 
         (S::FetchingTool { action }, E::ToolFetched) => Ok(S::Acting { action: action.clone() }),
+        (S::Perceiving { .. } | S::FetchingTool { .. }, E::Retry(_)) => Ok(state.clone()),
         (S::Acting { action }, E::ActionDone) => Ok(S::Lifting { tool: action.tool }),
         (S::Lifting { tool }, E::Lifted) => Ok(S::Perceiving { held: Some(*tool) }),
         (S::ReturningTool { then, .. }, E::ToolReturned) => Ok(match then {
@@ -323,6 +328,23 @@ mod tests {
         );
         assert!(matches!(next(&clearing, &Event::Perceived), Err(TransitionError::Unexpected { .. })));
         assert!(matches!(next(&run(&cut), &Event::ScrapsToClear), Err(TransitionError::Unexpected { .. })));
+    }
+
+    #[test]
+    fn a_retry_asks_again_in_the_same_state_and_nowhere_else() {
+        let press = action(ToolKind::PressSquare);
+        let lost = Event::Retry(Failure::NoDough { reason: "frame 3 was announced but never arrived".into() });
+        let perceiving = run(&[Event::Start]);
+        assert_eq!(next(&perceiving, &lost).unwrap(), perceiving);
+        let fetching = run(&[Event::Start, Event::Perceived, Event::Planned(press.clone())]);
+        let slipped = Event::Retry(Failure::GraspFailed { tool: ToolKind::PressSquare, reason: "slipped".into() });
+        assert_eq!(next(&fetching, &slipped).unwrap(), fetching);
+        assert_eq!(next(&fetching, &slipped).unwrap().held(), None, "the tool stays in its slot");
+        // an action half done, a tool half returned, a lift: asking again could repeat what the cell did
+        let acting = run(&[Event::Start, Event::Perceived, Event::Planned(press), Event::ToolFetched]);
+        for s in [acting.clone(), next(&acting, &Event::ActionDone).unwrap()] {
+            assert!(matches!(next(&s, &slipped), Err(TransitionError::Unexpected { .. })), "{}", s.name());
+        }
     }
 
     #[test]
@@ -443,6 +465,7 @@ mod tests {
             1 => tool().prop_map(|tool| Event::CellFailed(Failure::ToolMissing { tool })),
             1 => (0..2000u64).prop_map(|waited_ms| Event::Timeout { waited_ms }),
             1 => Just(Event::Stop),
+            5 => tool().prop_map(|tool| Event::Retry(Failure::GraspFailed { tool, reason: "slipped".into() })),
         ]
     }
 

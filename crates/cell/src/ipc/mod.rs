@@ -22,12 +22,14 @@
 //! two ends.
 
 mod client;
+mod fault;
 mod frame;
 mod request;
 mod response;
 mod server;
 
 pub use client::{Deadlines, IpcCell};
+pub use fault::{Fault, FaultKind};
 pub use frame::{FrameHeader, IMAGE_ALIGN, ViewHeader, frame_bytes, publish_frame, read_frame};
 pub use request::{Command, Request, RequestKind};
 pub use response::{Pose, Response, RobotState};

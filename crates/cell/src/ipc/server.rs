@@ -1,4 +1,5 @@
 //! The cell's end: [`serve`] answers the executive's requests with any [`Cell`] and publishes its frames and state.
+use super::fault::{Fault, FaultKind, Faults, kill_self};
 use super::frame::publish_frame;
 use super::request::Command;
 use super::{
@@ -17,11 +18,13 @@ pub struct ServeOptions {
     pub initial_frame_bytes: usize,
     /// Print each command and how it ended, as it is answered.
     pub verbose: bool,
+    /// Faults to inject, for testing the executive's handling of them ([`Fault`]); none in service.
+    pub faults: Vec<Fault>,
 }
 
 impl Default for ServeOptions {
     fn default() -> Self {
-        Self { initial_frame_bytes: 4 * 640 * 360 * 5, verbose: false }
+        Self { initial_frame_bytes: 4 * 640 * 360 * 5, verbose: false, faults: Vec::new() }
     }
 }
 
@@ -70,6 +73,7 @@ pub fn serve(cell: &mut dyn Cell, names: &Names, opts: &ServeOptions) -> Result<
         s
     };
     let mut last_state = Instant::now() - STATE_PERIOD;
+    let mut faults = Faults::new(&opts.faults);
     loop {
         if node.wait(Duration::from_millis(1)).is_err() {
             return Ok(report); // termination request
@@ -82,7 +86,24 @@ pub fn serve(cell: &mut dyn Cell, names: &Names, opts: &ServeOptions) -> Result<
             let r = *req.payload();
             let t_cmd = Instant::now();
             let mut busy = Duration::MAX; // unless the command measures its own part
-            let outcome = execute(cell, &r, &frame_pub, &mut report, &mut busy);
+            let struck = faults.strike(RequestKind::from_code(r.kind));
+            let mut outcome = None;
+            for f in &struck {
+                match f {
+                    FaultKind::Kill => kill_self(),
+                    FaultKind::Delay(d) => std::thread::sleep(*d),
+                    FaultKind::Grasp => {
+                        let tool = crate::ipc::tool_at(r.tool).unwrap_or(robocook_core::ToolKind::Hook);
+                        outcome = Some(Err(Failure::GraspFailed { tool, reason: "injected fault".into() }));
+                    }
+                    FaultKind::Drop => {
+                        // rendered and announced, never published: the executive waits for a frame that does not come
+                        outcome = Some(cell.observe().map(|f| f.frame_id));
+                    }
+                    FaultKind::KillAfter => {}
+                }
+            }
+            let outcome = outcome.unwrap_or_else(|| execute(cell, &r, &frame_pub, &mut report, &mut busy));
             let busy_us = busy.min(t_cmd.elapsed()).as_micros() as u64;
             let robot = publish_state(cell);
             last_state = Instant::now();
@@ -98,6 +119,9 @@ pub fn serve(cell: &mut dyn Cell, names: &Names, opts: &ServeOptions) -> Result<
             }
             req.send_copy(response).map_err(ice("sending a response"))?;
             report.requests += 1;
+            if struck.contains(&FaultKind::KillAfter) {
+                kill_self();
+            }
             if r.kind == RequestKind::Stop as u32 {
                 report.stopped_by_request = true;
                 return Ok(report);

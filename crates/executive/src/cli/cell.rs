@@ -47,6 +47,12 @@ struct ServeArgs {
     /// Print each command as it is answered.
     #[arg(long)]
     verbose: bool,
+    /// Inject a fault, for testing how a client handles it: WHAT:KIND:N[:MS], e.g. `kill:act:1` (the process
+    /// SIGKILLs itself on the first act request), `kill-after:observe:1`, `drop:observe:2` (a frame announced, never
+    /// published), `delay:observe:1:300`, `grasp:fetch:1` (the grasp fails, the tool stays in its slot); KIND one
+    /// of observe, fetch, put-back, act, lift, clear-scraps (docs/ipc.md, "Faults"). Repeatable.
+    #[arg(long = "fault", value_name = "FAULT")]
+    faults: Vec<robocook_cell::ipc::Fault>,
 }
 
 /// Runs the subcommand.
@@ -68,7 +74,7 @@ fn serve_cmd(a: ServeArgs) -> Result<()> {
         }
     };
     let (w, h) = a.camera_size;
-    let opts = ServeOptions { initial_frame_bytes: 4 * (w * h) as usize * 5, verbose: a.verbose };
+    let opts = ServeOptions { initial_frame_bytes: 4 * (w * h) as usize * 5, verbose: a.verbose, faults: a.faults };
     eprintln!(
         "cell: serving {} ({}x{} cameras{}); Ctrl-C to stop",
         names.command(),

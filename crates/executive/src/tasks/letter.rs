@@ -176,13 +176,8 @@ pub fn run_with(
     let focus = Point3::new(DOUGH_CENTRE[0], DOUGH_CENTRE[1], 0.0);
     let driven = drive(cell, planner, &outputs.options(&target, &[], perception(), focus))?;
     let report = &driven.report;
-    if let State::Failed { failure, held } = &report.end {
-        bail!(
-            "letter {} failed after {} actions: {failure} (holding {:?})",
-            letter.name,
-            report.actions,
-            held.map(|t| t.name())
-        );
+    if let State::Failed { failure, .. } = &report.end {
+        bail!("letter {} failed after {} actions: {failure} ({})", letter.name, report.actions, report.tools());
     }
     let score = |p: &[Point3<f32>]| -> Result<Score> {
         Ok(Score {

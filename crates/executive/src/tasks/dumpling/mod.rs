@@ -133,12 +133,12 @@ pub fn run_learned(
 /// An error if the run failed, saying where (`at`: the stage or subgoal), after how many actions, why and what the
 /// arm held.
 fn refuse_failed(driven: &Driven, at: impl FnOnce() -> String) -> Result<()> {
-    if let State::Failed { failure, held } = &driven.report.end {
+    if let State::Failed { failure, .. } = &driven.report.end {
         bail!(
-            "the dumpling failed {} after {} actions: {failure} (holding {:?})",
+            "the dumpling failed {} after {} actions: {failure} ({})",
             at(),
             driven.report.actions,
-            held.map(|t| t.name())
+            driven.report.tools()
         );
     }
     Ok(())
