@@ -94,14 +94,12 @@ def test_bad_models_and_inputs_are_clear_errors(tmp_path):
         DynamicsConfig.for_tool("cutter_planar")
 
 
-def test_a_small_training_run_exports_a_loadable_model_with_its_accuracy_table(tmp_path):
-    from robocook.train import dynamics as train
-
-    # a tiny dataset in build_dataset's layout: the fixture's action, its dough shifted by the tool's pull
+def tiny_dataset(data, train=3):
+    """A tiny dataset in build_dataset's layout at ``data``: the fixture's action, its dough shifted by the tool's
+    pull; ``train`` training sequences, one validation and one test."""
     dough, tool = np.load(FIXTURES / "t3_rigid/dough.npy"), np.load(FIXTURES / "t3_rigid/tool.npy")
     rng = np.random.default_rng(0)
-    data = tmp_path / "data"
-    for part, n in (("train", 3), ("valid", 1), ("test", 1)):
+    for part, n in (("train", train), ("valid", 1), ("test", 1)):
         (data / part).mkdir(parents=True)
         for i in range(n):
             frames = np.stack([dough + np.float32(0.0004 * k) * np.float32([1, 0, 0]) for k in range(16)])
@@ -111,6 +109,14 @@ def test_a_small_training_run_exports_a_loadable_model_with_its_accuracy_table(t
                      travel_m=np.linspace(0, 0.05, 16, dtype=np.float32))
     (data / "dataset.json").write_text(json.dumps({"collect_dir": "synthetic", "episodes": {"train": [1], "valid": [1],
                                                                                             "test": [1]}}))
+    return dough, tool
+
+
+def test_a_small_training_run_exports_a_loadable_model_with_its_accuracy_table(tmp_path):
+    from robocook.train import dynamics as train
+
+    data = tmp_path / "data"
+    dough, tool = tiny_dataset(data)
     out = tmp_path / "models"
     train.main(["--data", str(data), "--tool", "gripper_sym_rod", "--out", str(out), "--width", "8",
                 "--epochs", "2", "--windows", "2"])

@@ -30,11 +30,12 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch import nn
 
 from robocook import metrics
 from robocook.models.card import export, portable
 from robocook.models.dynamics import DynamicsConfig, DynamicsGNN, rollout
-from robocook.train.loop import Checkpointed, TrainingError, check_positive, check_whole
+from robocook.train.loop import Checkpointed, Processes, TrainingError, check_positive, check_whole
 
 KEYFRAMES = 16
 
@@ -192,9 +193,24 @@ def started_from(path: str, init: dict) -> dict:
             "history": st["history"]}
 
 
-def train(args: TrainConfig) -> Path:
-    """Trains, evaluates and exports ``args.tool``'s model as ``args`` says; the card's path. Raises
+class _WindowLoss(nn.Module):
+    """The rollout loss of a batch of windows as a module's forward, for DDP, which syncs the gradients through its
+    module's forward (the model itself is called once per rollout step)."""
+
+    def __init__(self, model, config, data: dict, steps: int):
+        super().__init__()
+        self.model, self.config, self.data, self.steps = model, config, data, steps
+
+    def forward(self, batch: list[tuple[int, int]]) -> torch.Tensor:
+        return window_loss(self.model, self.config, self.data, batch, self.steps)
+
+
+def train(args: TrainConfig) -> Path | None:
+    """Trains, evaluates and exports ``args.tool``'s model as ``args`` says; the card's path (``None`` in a process of
+    ``torchrun``'s other than the main one: :class:`~robocook.train.loop.Processes`). Raises
     :class:`TrainingError` where the data or a checkpoint does not fit."""
+    procs = Processes()
+    say = print if procs.main else (lambda *a, **k: None)
     torch.manual_seed(args.seed)
     torch.set_num_threads(args.threads)
     config = DynamicsConfig.for_tool(args.tool, width=args.width)
@@ -229,11 +245,13 @@ def train(args: TrainConfig) -> Path:
         print(f"started from {args.init}'s best weights ({init['settings']['tool']}, epoch "
               f"{init['state']['best_epoch']})", flush=True)
     n_params = sum(p.numel() for p in model.parameters())
-    print(f"{args.tool}: {len(train_d['names'])} train, {len(valid_d['names'])} valid, {len(test_d['names'])} test "
-          f"sequences; width {config.width}, t {config.t}, {n_params} parameters", flush=True)
+    say(f"{args.tool}: {len(train_d['names'])} train, {len(valid_d['names'])} valid, {len(test_d['names'])} test "
+        f"sequences; width {config.width}, t {config.t}, {n_params} parameters"
+        + (f"; {procs.world} processes (DDP, gloo)" if procs.world > 1 else ""), flush=True)
     valid_w = windows(len(valid_d["names"]), config.t, args.steps)
     state, rng = run.state, run.rng
-    while run.going():
+    train_loss = procs.wrap(_WindowLoss(model, config, train_d, args.steps))
+    while procs.all(run.going()):
         model.train()
         # each epoch: `windows` random windows of every training sequence
         all_w = windows(len(train_d["names"]), config.t, args.steps)
@@ -244,9 +262,13 @@ def train(args: TrainConfig) -> Path:
         losses = []
         for lo in range(0, len(picks), args.batch):
             batch = [all_w[i] for i in picks[lo: lo + args.batch]]
-            loss = window_loss(model, config, train_d, batch, args.steps)
+            # every process draws the whole batch, as one would, and trains its part
+            part, weight = procs.part(len(batch))
+            if part.stop == part.start:
+                continue  # a last batch smaller than the processes (every process skips it)
+            loss = train_loss(batch[part])
             opt.zero_grad()
-            loss.backward()
+            (loss * weight).backward()
             opt.step()
             losses.append(float(loss.detach()))
         model.eval()
@@ -256,10 +278,18 @@ def train(args: TrainConfig) -> Path:
         valid = sum(vl) / len(valid_w)
         sched.step(valid)
         run.end_epoch(valid, model, saved, {"train": float(np.mean(losses)), "valid": valid,
-                                            "lr": opt.param_groups[0]["lr"]}, extra={"config": dataclasses.asdict(args)})
-        print(f"epoch {state['epoch']:3d}  train {np.mean(losses):.5f}  valid {valid:.5f}  "
-              f"lr {opt.param_groups[0]['lr']:.2e}  {state['seconds'] / 60:.1f} min", flush=True)
+                                            "lr": opt.param_groups[0]["lr"]}, extra={"config": dataclasses.asdict(args)},
+                      write=procs.main)
+        say(f"epoch {state['epoch']:3d}  train {np.mean(losses):.5f}  valid {valid:.5f}  "
+            f"lr {opt.param_groups[0]['lr']:.2e}  {state['seconds'] / 60:.1f} min", flush=True)
     stop = run.stop_reason()
+    if not procs.same_weights(model):
+        raise TrainingError(f"the {procs.world} processes' weights differ: DDP did not keep them in step")
+    if procs.world > 1:
+        say(f"the weights are the same in all {procs.world} processes", flush=True)
+    if not procs.main:
+        procs.close()
+        return None
     model.load_state_dict(state["best_state"])
     model.eval()
     acc = evaluate(model, config, test_d if test_d["names"] else valid_d)
@@ -275,7 +305,8 @@ def train(args: TrainConfig) -> Path:
                         "observations": "perceived particles (robocook perception on the simulated cameras)"},
                   training={**settings, "epochs_run": state["epoch"], "best_epoch": state["best_epoch"],
                             "best_valid_loss": state["best"], "stopped_by": stop, "minutes": state["seconds"] / 60,
-                            "threads": args.threads, "parameters": n_params, "loss": "0.5 chamfer + 0.5 emd",
+                            "threads": args.threads, "processes": procs.world, "parameters": n_params,
+                            "loss": "0.5 chamfer + 0.5 emd",
                             "command": portable(" ".join(["python -m robocook.train.dynamics"] + sys.argv[1:])),
                             "config": {k: portable(v) if isinstance(v, str) else v
                                        for k, v in dataclasses.asdict(args).items()},
@@ -283,6 +314,7 @@ def train(args: TrainConfig) -> Path:
                             **({"started_from": started_from(args.init, init)} if init is not None else {})},
                   metrics={"whole_action": acc})
     print(f"wrote {card}", flush=True)
+    procs.close()
     return card
 
 

@@ -1,6 +1,7 @@
 """What every training here shares: its error, the checks of its settings, and its epochs' bookkeeping
 (:class:`Checkpointed`): the best weights by validation loss, early stopping, a wall-time budget, and a checkpoint
-each epoch that resumes a stopped run of the same settings."""
+each epoch that resumes a stopped run of the same settings; and data-parallel training over ``torchrun``'s processes
+(:class:`Processes`: PyTorch's DDP on the CPU's gloo backend)."""
 from __future__ import annotations
 
 import math
@@ -32,6 +33,77 @@ def check_positive(config, names) -> None:
         v = getattr(config, name)
         if not (v > 0 and math.isfinite(v)):
             raise ValueError(f"{name}: a finite number > 0, got {v!r}")
+
+
+class Processes:
+    """The processes a training runs in: ``torchrun --nproc_per_node N`` starts N with ``WORLD_SIZE`` and ``RANK`` in
+    their environment, and they train data-parallel (PyTorch's DistributedDataParallel on the gloo backend, which
+    runs on CPUs); without them, one. Every process draws the same batches and augmentations (the same seed) and
+    trains on its part of each batch, each part's loss weighted by its share, so that DDP's mean of the gradients is
+    the whole batch's: N processes take the steps one would, to the float rounding of the sum. Every process
+    evaluates the whole validation split (their weights are the same) so that all take the same decisions; the first
+    (:attr:`main`) alone writes the checkpoint, the weights and the card, and prints."""
+
+    def __init__(self):
+        self.world = int(os.environ.get("WORLD_SIZE", "1"))
+        self.rank = int(os.environ.get("RANK", "0"))
+        if self.world > 1:
+            import torch.distributed as dist
+
+            if not dist.is_initialized():
+                dist.init_process_group("gloo")
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+    def part(self, n: int) -> tuple[slice, float]:
+        """This process's part of a batch of ``n`` (contiguous, the sizes as even as can be) and the weight of its
+        loss (its share of the batch times the processes: DDP divides the gradients' sum by them). An empty part for
+        a batch smaller than the processes."""
+        lo, hi = self.rank * n // self.world, (self.rank + 1) * n // self.world
+        return slice(lo, hi), (hi - lo) / n * self.world if n else 0.0
+
+    def wrap(self, module):
+        """``module`` as DDP wraps it, with more than one process (its ``forward`` then syncs the gradients)."""
+        if self.world == 1:
+            return module
+        from torch.nn.parallel import DistributedDataParallel
+
+        return DistributedDataParallel(module)
+
+    def all(self, flag: bool) -> bool:
+        """Whether ``flag`` holds in every process (each must ask at the same point)."""
+        if self.world == 1:
+            return flag
+        import torch
+        import torch.distributed as dist
+
+        t = torch.tensor([0 if flag else 1])
+        dist.all_reduce(t, op=dist.ReduceOp.MAX)
+        return int(t) == 0
+
+    def any(self, flag: bool) -> bool:
+        """Whether ``flag`` holds in any process."""
+        return not self.all(not flag)
+
+    def same_weights(self, module) -> bool:
+        """Whether ``module``'s parameters are bit for bit the same in every process (DDP keeps them so)."""
+        if self.world == 1:
+            return True
+        import torch
+        import torch.distributed as dist
+
+        flat = torch.cat([p.detach().reshape(-1) for p in module.parameters()])
+        mine, lowest = flat.clone(), flat.clone()
+        dist.all_reduce(lowest, op=dist.ReduceOp.MIN)
+        return self.all(bool(torch.equal(mine, lowest)))
+
+    def close(self) -> None:
+        if self.world > 1:
+            import torch.distributed as dist
+
+            dist.destroy_process_group()
 
 
 class Checkpointed:
@@ -79,10 +151,12 @@ class Checkpointed:
         """Whether the budget ran out during this epoch."""
         return self.state["seconds"] + time.perf_counter() - self._t0 > self.budget_s
 
-    def end_epoch(self, valid: float, model, saved: dict, record: dict, extra: dict | None = None) -> None:
+    def end_epoch(self, valid: float, model, saved: dict, record: dict, extra: dict | None = None,
+                  write: bool = True) -> None:
         """Records an epoch of validation loss ``valid`` (``model``'s weights kept if it is the best), its history
-        entry (``record`` between the epoch and the seconds), and writes the checkpoint: ``saved`` (name -> a module,
-        optimiser or schedule) by their ``state_dict`` and ``extra`` as they are."""
+        entry (``record`` between the epoch and the seconds), and writes the checkpoint (unless ``write`` is false:
+        a process other than the main one): ``saved`` (name -> a module, optimiser or schedule) by their
+        ``state_dict`` and ``extra`` as they are."""
         import torch
 
         s = self.state
@@ -94,6 +168,8 @@ class Checkpointed:
         else:
             s["stale"] += 1
         s["history"].append({"epoch": s["epoch"], **record, "seconds": s["seconds"]})
+        if not write:
+            return
         tmp = self.path.with_suffix(".partial")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         torch.save({"settings": self.settings, **(extra or {}), **{k: m.state_dict() for k, m in saved.items()},

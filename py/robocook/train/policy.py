@@ -33,7 +33,7 @@ import torch
 
 from robocook.models.card import export, portable
 from robocook.models.policy import PolicyConfig, PolicyNet, loss
-from robocook.train.loop import Checkpointed, TrainingError, check_positive, check_whole
+from robocook.train.loop import Checkpointed, Processes, TrainingError, check_positive, check_whole
 
 CARD_FORMAT = "robocook-policy/1"
 
@@ -310,8 +310,23 @@ def initialise(net: PolicyNet, cfg: PolicyConfig, card_path: str) -> dict:
             "history": t.get("history", [])}
 
 
-def train(args: PolicyTrainConfig) -> Path:
-    """Trains, evaluates and exports ``args.tool``'s policy as ``args`` says; the card's path."""
+class _Heads(torch.nn.Module):
+    """The network's training outputs (the bins' logits, the offsets) as its forward, for DDP, which syncs the
+    gradients through a module's forward."""
+
+    def __init__(self, net: PolicyNet):
+        super().__init__()
+        self.net = net
+
+    def forward(self, c, cn, t, tn):
+        return self.net.heads(c, cn, t, tn)
+
+
+def train(args: PolicyTrainConfig) -> Path | None:
+    """Trains, evaluates and exports ``args.tool``'s policy as ``args`` says; the card's path (``None`` in a
+    process of ``torchrun``'s other than the main one: :class:`~robocook.train.loop.Processes`)."""
+    procs = Processes()
+    say = print if procs.main else (lambda *a, **k: None)
     torch.manual_seed(args.seed)
     torch.set_num_threads(args.threads)
     data = load_pairs(args.data, args.tool)
@@ -337,33 +352,47 @@ def train(args: PolicyTrainConfig) -> Path:
     run.resume({"model": net, "opt": opt})
     state, rng = run.state, run.rng
     n_params = sum(p.numel() for p in net.parameters())
-    print(f"{args.tool}: {len(tr['actions'])} train, {len(va['actions'])} valid, {len(te['actions'])} test pairs; "
-          f"width scale {args.width_scale}, {n_params} parameters", flush=True)
-    while run.going():
+    say(f"{args.tool}: {len(tr['actions'])} train, {len(va['actions'])} valid, {len(te['actions'])} test pairs; "
+        f"width scale {args.width_scale}, {n_params} parameters"
+        + (f"; {procs.world} processes (DDP, gloo)" if procs.world > 1 else ""), flush=True)
+    heads = procs.wrap(_Heads(net))
+    while procs.all(run.going()):
         net.train()
         order = rng.permutation(len(tr["actions"]))
         losses = []
         for lo in range(0, len(order), args.batch):
             idx = order[lo: lo + args.batch]
+            # the whole batch drawn and augmented in every process, as one process would, each training its part
             b = augment(cfg, {k: tr[k][idx] for k in ("current", "target", "current_normals", "target_normals",
                                                       "actions")}, rng)
-            c, cn, t, tn, a = _tensors(b, slice(None))
-            logits, offsets = net.heads(c, cn, t, tn)
+            part, weight = procs.part(len(idx))
+            if part.stop == part.start:
+                continue  # a last batch smaller than the processes (every process skips it)
+            c, cn, t, tn, a = _tensors(b, part)
+            logits, offsets = heads(c, cn, t, tn)
             value, _ = loss(cfg, logits, offsets, a)
             opt.zero_grad()
-            value.backward()
+            (value * weight).backward()
             opt.step()
             losses.append(float(value.detach()))
-            if run.out_of_time():
+            if procs.any(run.out_of_time()):
                 break
         valid = evaluate(net, cfg, va)
         acc = {k: round(v["bin_accuracy"], 3) for k, v in valid["params"].items()}
         run.end_epoch(valid["loss"], net, {"model": net, "opt": opt},
-                      {"train": float(np.mean(losses)), "valid": valid["loss"], "valid_bin_accuracy": acc})
-        print(f"epoch {state['epoch']:3d}  train {np.mean(losses):.4f}  valid {valid['loss']:.4f}  bins {acc}  "
-              f"{state['seconds'] / 60:.1f} min", flush=True)
+                      {"train": float(np.mean(losses)), "valid": valid["loss"], "valid_bin_accuracy": acc},
+                      write=procs.main)
+        say(f"epoch {state['epoch']:3d}  train {np.mean(losses):.4f}  valid {valid['loss']:.4f}  bins {acc}  "
+            f"{state['seconds'] / 60:.1f} min", flush=True)
     stop = run.stop_reason()
+    if not procs.same_weights(net):
+        raise TrainingError(f"the {procs.world} processes' weights differ: DDP did not keep them in step")
     net.load_state_dict(state["best_state"])
+    if procs.world > 1:
+        say(f"the weights are the same in all {procs.world} processes", flush=True)
+    if not procs.main:
+        procs.close()
+        return None
     test = evaluate(net, cfg, te if len(te["actions"]) else va)
     test["split"] = "test" if len(te["actions"]) else "valid"
     print(json.dumps(test, indent=1), flush=True)
@@ -377,13 +406,14 @@ def train(args: PolicyTrainConfig) -> Path:
                         "pairs_left_out": int(data["skipped"])},
                   training={**settings, "epochs_run": state["epoch"], "best_epoch": state["best_epoch"],
                             "best_valid_loss": state["best"], "stopped_by": stop, "minutes": state["seconds"] / 60,
-                            "threads": args.threads, "parameters": n_params,
+                            "threads": args.threads, "processes": procs.world, "parameters": n_params,
                             "size": f"{args.width_scale} of the reference's widths, single-scale grouping, set "
                                     "abstraction centres every k-th point (no FPS)",
                             "command": portable(" ".join(["python -m robocook.train.policy"] + sys.argv[1:])),
                             "torch": torch.__version__, "history": state["history"]},
                   metrics={"held_out": test})
     print(f"wrote {card}", flush=True)
+    procs.close()
     return card
 
 
