@@ -15,4 +15,6 @@ echo "== build the Python module (maturin, release) =="
 (cd py && maturin develop --release -q)
 
 echo "== pytest =="
+# the package's ray extra, for the tests of the long jobs on a local Ray cluster (py/tests/test_cluster.py)
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check "ray==2.61.0"
 "$VENV/bin/python" -m pytest py/tests -q -p no:cacheprovider

@@ -92,15 +92,12 @@ pub fn reference_counts(tool: ToolKind) -> Option<(usize, usize)> {
     }
 }
 
-/// Collects the episodes of `settings` that `out` does not hold yet, `jobs` at a time (each on its share of the
-/// cores), after checking (or writing) `out/collect.json`; `bar` counts the actions. Returns what was written and how
-/// many complete episodes were already there. The first episode to fail stops the others.
-pub fn collect(
-    out: &Path,
-    settings: &Settings,
-    jobs: usize,
-    bar: &indicatif::ProgressBar,
-) -> Result<(Written, usize, usize)> {
+/// Checks `settings` and `out/collect.json` (writing it for a new collection); the episodes `out` does not hold yet.
+pub fn plan(out: &Path, settings: &Settings) -> Result<Vec<usize>> {
+    prepare(out, settings).map(|(_, _, todo)| todo)
+}
+
+fn prepare(out: &Path, settings: &Settings) -> Result<(ToolKind, Material, Vec<usize>)> {
     let tool = ToolKind::from_name(&settings.tool)?;
     if reference_counts(tool).is_none() {
         bail!(
@@ -114,17 +111,38 @@ pub fn collect(
     if !(settings.frame_step_m > 0.0 && settings.frame_step_m.is_finite()) {
         bail!("--frame-step-m {}: must be > 0", settings.frame_step_m);
     }
-    if jobs == 0 {
-        bail!("--jobs: at least one");
-    }
     robocook_sim::cell::check_dx(settings.dx_m)?;
     settings.cell.validate()?;
     let material = Material::named_or_file(&settings.material)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     check_settings(&out.join("collect.json"), settings)?;
-
     let todo: Vec<usize> = (0..settings.episodes).filter(|&e| !episode_path(out, e).exists()).collect();
-    let kept = settings.episodes - todo.len();
+    Ok((tool, material, todo))
+}
+
+/// Collects the episodes of `settings` that `out` does not hold yet (of them, with `only`, those it names), `jobs` at
+/// a time (each on its share of the cores), after checking (or writing) `out/collect.json`; `bar` counts the
+/// actions. Returns what was written and how many complete episodes were already there (of those asked for). The
+/// first episode to fail stops the others.
+pub fn collect(
+    out: &Path,
+    settings: &Settings,
+    jobs: usize,
+    only: Option<&[usize]>,
+    bar: &indicatif::ProgressBar,
+) -> Result<(Written, usize, usize)> {
+    if jobs == 0 {
+        bail!("--jobs: at least one");
+    }
+    if let Some(e) = only.and_then(|o| o.iter().find(|&&e| e >= settings.episodes)) {
+        bail!("--only {e}: the collection has episodes 0 to {}", settings.episodes - 1);
+    }
+    let (tool, material, mut todo) = prepare(out, settings)?;
+    let asked = only.map_or(settings.episodes, |o| o.len());
+    if let Some(only) = only {
+        todo.retain(|e| only.contains(e));
+    }
+    let kept = asked - todo.len();
     bar.set_length((todo.len() * settings.sequences) as u64);
     let next = AtomicUsize::new(0);
     let stop = AtomicBool::new(false);

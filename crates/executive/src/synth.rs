@@ -168,23 +168,20 @@ struct Sequence {
     rng: ChaCha8Rng,
 }
 
-/// Writes the synthetic data of `settings` into `out` with the models of `models_dir` (loaded by `runtime`),
-/// resuming a run that stopped; `bar` counts sequences.
-pub fn synthesize(
-    out: &Path,
-    settings: &SynthSettings,
-    runtime: &dyn ModelRuntime,
-    models_dir: &Path,
-    bar: &indicatif::ProgressBar,
-) -> Result<Synthesized> {
+/// Checks `settings` and `out/synth.json` (writing it for a new synthesis) with the models of `models_dir`; the
+/// shards `out` does not hold yet.
+pub fn plan(out: &Path, settings: &SynthSettings, models_dir: &Path) -> Result<Vec<usize>> {
+    prepare(out, settings, models_dir).map(|(_, _, todo)| todo)
+}
+
+/// The tool, the settings with the models' digests, and the shards to do.
+fn prepare(out: &Path, settings: &SynthSettings, models_dir: &Path) -> Result<(ToolKind, SynthSettings, Vec<usize>)> {
     let tool = ToolKind::from_name(&settings.tool)?;
     if settings.sequences == 0 || settings.shard == 0 || settings.actions == 0 {
         bail!("--sequences, --shard and --actions: at least one each");
     }
     settings.cell.validate()?;
-    let starts = load_starts(&settings.starts)?;
     // the tool's model and the prefixes' (every learned tool with a card, the tool itself left out)
-    let mut models: BTreeMap<ToolKind, Box<dyn DynamicsModel>> = BTreeMap::new();
     let mut shas = BTreeMap::new();
     for t in ToolKind::ALL {
         let wanted = t == tool || (settings.prefix_max > 0 && crate::collect::reference_counts(t).is_some());
@@ -193,7 +190,6 @@ pub fn synthesize(
         }
         match card_sha256(models_dir, t)? {
             Some(sha) => {
-                models.insert(t, runtime.dynamics(models_dir, t)?);
                 shas.insert(t.name().to_string(), sha);
             }
             None if t == tool => {
@@ -202,7 +198,6 @@ pub fn synthesize(
             None => {}
         }
     }
-    let prefix_tools: Vec<ToolKind> = models.keys().copied().filter(|t| *t != tool).collect();
     let settings = SynthSettings { models: shas, ..settings.clone() };
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     check_settings_file(
@@ -211,10 +206,38 @@ pub fn synthesize(
         |s| s.sequences,
         |s, n| SynthSettings { sequences: n, ..s.clone() },
     )?;
-
     let shards = settings.sequences.div_ceil(settings.shard);
     let todo: Vec<usize> = (0..shards).filter(|&s| !shard_path(out, s).is_dir()).collect();
-    let mut done = Synthesized { shards_kept: shards - todo.len(), ..Default::default() };
+    Ok((tool, settings, todo))
+}
+
+/// Writes the synthetic data of `settings` into `out` (of the shards still to do, with `only`, those it names) with
+/// the models of `models_dir` (loaded by `runtime`), resuming a run that stopped; `bar` counts sequences.
+pub fn synthesize(
+    out: &Path,
+    settings: &SynthSettings,
+    runtime: &dyn ModelRuntime,
+    models_dir: &Path,
+    only: Option<&[usize]>,
+    bar: &indicatif::ProgressBar,
+) -> Result<Synthesized> {
+    let shards = settings.sequences.div_ceil(settings.shard.max(1));
+    if let Some(s) = only.and_then(|o| o.iter().find(|&&s| s >= shards)) {
+        bail!("--only {s}: the synthesis has shards 0 to {}", shards.saturating_sub(1));
+    }
+    let (tool, settings, mut todo) = prepare(out, settings, models_dir)?;
+    let starts = load_starts(&settings.starts)?;
+    let mut models: BTreeMap<ToolKind, Box<dyn DynamicsModel>> = BTreeMap::new();
+    for name in settings.models.keys() {
+        let t = ToolKind::from_name(name)?;
+        models.insert(t, runtime.dynamics(models_dir, t)?);
+    }
+    let prefix_tools: Vec<ToolKind> = models.keys().copied().filter(|t| *t != tool).collect();
+    let asked = only.map_or(shards, |o| o.len());
+    if let Some(only) = only {
+        todo.retain(|s| only.contains(s));
+    }
+    let mut done = Synthesized { shards_kept: asked - todo.len(), ..Default::default() };
     bar.set_length(todo.iter().map(|&s| shard_range(&settings, s).len() as u64).sum());
     // one kinematic cell per worker thread and tool, the tool in hand
     let threads = rayon::current_num_threads().max(1);

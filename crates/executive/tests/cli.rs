@@ -586,6 +586,26 @@ fn collect_writes_one_episode_file_each_and_resumes_an_interrupted_collection() 
     let o = robocook(&["collect", "--tool", "cutter_planar", "--out", dir.path().join("x").to_str().unwrap()]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("dynamics model"));
+
+    // a unit at a time (what --ray's tasks run): --plan says what is still to do, --only runs just those
+    let plan = |a: &[String]| {
+        let o = robocook(&[&a.iter().map(String::as_str).collect::<Vec<_>>()[..], &["--plan"]].concat());
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["units"].clone()
+    };
+    assert_eq!(plan(&args("5")), serde_json::json!([3, 4]));
+    let only = |a: &[String], units: &str| [a, &["--only".to_string(), units.to_string()]].concat();
+    let j = collect(&only(&args("5"), "4,4"));
+    assert_eq!((j["episodes_written"].as_u64(), j["episodes_kept"].as_u64()), (Some(1), Some(0)));
+    assert!(out.join("episode_0004.mcap").exists() && !out.join("episode_0003.mcap").exists());
+    assert_eq!(plan(&args("5")), serde_json::json!([3]));
+    let j = collect(&only(&args("5"), "0"));
+    assert_eq!((j["episodes_written"].as_u64(), j["episodes_kept"].as_u64()), (Some(0), Some(1)));
+    let o = robocook(&only(&args("5"), "5").iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--only 5: the collection has episodes 0 to 4"));
+    let o =
+        robocook(&[&args("5").iter().map(String::as_str).collect::<Vec<_>>()[..], &["--plan", "--only", "1"]].concat());
+    assert!(!o.status.success(), "--plan and --only together");
 }
 
 #[test]

@@ -82,3 +82,59 @@ pub fn model_runtime<'a>(runtime: Option<&'a dyn ModelRuntime>, what: &str) -> R
         std::process::exit(status.code().unwrap_or(1))
     }
 }
+
+/// A long job run a unit at a time (an episode, a shard): what the Ray driver (`python -m robocook.cluster`, which
+/// `--ray` starts) asks of each task.
+#[derive(Args, Debug, Clone)]
+pub struct Units {
+    /// Check the settings (writing the output's settings file for a new one), print the units still to do as one
+    /// JSON object (`{"units": [...]}`) and exit.
+    #[arg(long, conflicts_with = "only")]
+    pub plan: bool,
+    /// Run only these units (comma-separated numbers: episodes of a collection, shards of a synthesis), each one
+    /// written whole or not at all, as the whole job would write it.
+    #[arg(long, value_delimiter = ',', value_name = "N,...")]
+    pub only: Option<Vec<usize>>,
+    /// Run the units as Ray tasks on the cluster at ADDRESS (`auto`: the one this machine has joined; e.g.
+    /// 127.0.0.1:6379), through `python -m robocook.cluster` (the Python package with its `ray` extra, in the
+    /// `python3` on the PATH or $ROBOCOOK_PYTHON); the outputs are the same as without it (docs/cluster.md).
+    #[arg(long, value_name = "ADDRESS", conflicts_with_all = ["plan", "only"])]
+    pub ray: Option<String>,
+}
+
+impl Units {
+    /// The units asked for, sorted and each once.
+    pub fn only(&self) -> Option<Vec<usize>> {
+        self.only.clone().map(|mut o| {
+            o.sort_unstable();
+            o.dedup();
+            o
+        })
+    }
+
+    /// With `--ray`: runs this command line's job on the cluster through the Python driver and returns its exit
+    /// status (this command line without `--ray ADDRESS` is what each task runs a unit of); `None` without `--ray`.
+    pub fn on_ray(&self) -> Result<Option<i32>> {
+        let Some(address) = &self.ray else { return Ok(None) };
+        let exe = std::env::current_exe()?;
+        // this command line, `--ray ADDRESS` or `--ray=ADDRESS` taken out
+        let mut rest = Vec::new();
+        let mut args = std::env::args_os().skip(1);
+        while let Some(a) = args.next() {
+            if a == "--ray" {
+                args.next();
+            } else if !a.to_string_lossy().starts_with("--ray=") {
+                rest.push(a);
+            }
+        }
+        let python = std::env::var_os("ROBOCOOK_PYTHON").unwrap_or_else(|| "python3".into());
+        let status = std::process::Command::new(&python)
+            .args(["-m", "robocook.cluster", "--address", address, "--bin"])
+            .arg(&exe)
+            .arg("--")
+            .args(rest)
+            .status()
+            .map_err(|e| anyhow::anyhow!("--ray: running {} -m robocook.cluster: {e}", python.to_string_lossy()))?;
+        Ok(Some(status.code().unwrap_or(1)))
+    }
+}

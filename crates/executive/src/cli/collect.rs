@@ -1,7 +1,7 @@
 //! `robocook collect --tool T --episodes N --out DIR`: interaction data for a tool's dynamics model
 //! ([`crate::collect`] says what an episode holds and how a collection resumes).
-use super::args::{SimScene, parse_size};
-use crate::collect::{Settings, collect, collection_bytes, default_frame_step, reference_counts};
+use super::args::{SimScene, Units, parse_size};
+use crate::collect::{Settings, collect, collection_bytes, default_frame_step, plan, reference_counts};
 use anyhow::{Result, bail};
 use clap::Args;
 use robocook_core::ToolKind;
@@ -36,6 +36,8 @@ pub struct CollectArgs {
     /// Episodes simulated at once, each on its share of the cores.
     #[arg(long, default_value_t = 1)]
     jobs: usize,
+    #[command(flatten)]
+    units: Units,
     /// Print the summary as one JSON object.
     #[arg(long)]
     json: bool,
@@ -43,6 +45,9 @@ pub struct CollectArgs {
 
 /// Runs the subcommand.
 pub fn run(a: CollectArgs) -> Result<()> {
+    if let Some(code) = a.units.on_ray()? {
+        std::process::exit(code);
+    }
     let tool = ToolKind::from_name(&a.tool)?;
     let Some((ref_episodes, ref_sequences)) = reference_counts(tool) else {
         bail!(
@@ -63,6 +68,10 @@ pub fn run(a: CollectArgs) -> Result<()> {
         frame_step_m: a.frame_step_m.unwrap_or(default_frame_step(tool)),
         cell: a.sim.cell_config()?,
     };
+    if a.units.plan {
+        println!("{}", serde_json::json!({ "units": plan(&a.out, &settings)? }));
+        return Ok(());
+    }
     let bar = indicatif::ProgressBar::new(0);
     bar.set_style(
         indicatif::ProgressStyle::with_template(&format!(
@@ -72,7 +81,7 @@ pub fn run(a: CollectArgs) -> Result<()> {
         .expect("valid template"),
     );
     let started = std::time::Instant::now();
-    let collected = collect(&a.out, &settings, a.jobs, &bar);
+    let collected = collect(&a.out, &settings, a.jobs, a.units.only().as_deref(), &bar);
     bar.finish_and_clear();
     let (total, episodes, kept) = collected?;
     let bytes = collection_bytes(&a.out, settings.episodes);

@@ -1,6 +1,7 @@
 //! `robocook synth --tool T --out DIR`: a policy's synthetic data, rolled out with the tools' dynamics models
 //! ([`crate::synth`] says what a shard holds and how a run resumes).
-use crate::synth::{SynthSettings, synthesize};
+use super::args::Units;
+use crate::synth::{SynthSettings, plan, synthesize};
 use anyhow::{Result, bail};
 use clap::Args;
 use robocook_core::ToolKind;
@@ -45,10 +46,15 @@ pub struct SynthArgs {
     /// Print the summary as one JSON object.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    units: Units,
 }
 
 /// Runs the subcommand.
 pub fn run(a: SynthArgs, runtime: Option<&dyn ModelRuntime>) -> Result<()> {
+    if let Some(code) = a.units.on_ray()? {
+        std::process::exit(code);
+    }
     let tool = ToolKind::from_name(&a.tool)?;
     if crate::collect::reference_counts(tool).is_none() {
         bail!("--tool {}: synthetic data is for the nine tools with a dynamics model", tool.name());
@@ -68,6 +74,10 @@ pub fn run(a: SynthArgs, runtime: Option<&dyn ModelRuntime>) -> Result<()> {
     if crate::synth::card_sha256(&a.models, tool)?.is_none() {
         bail!("no dynamics model of {} in {} ({}.json)", tool.name(), a.models.display(), tool.name());
     }
+    if a.units.plan {
+        println!("{}", serde_json::json!({ "units": plan(&a.out, &settings, &a.models)? }));
+        return Ok(());
+    }
     let runtime = super::args::model_runtime(runtime, "synth")?;
     let bar = indicatif::ProgressBar::new(0);
     bar.set_style(
@@ -78,7 +88,7 @@ pub fn run(a: SynthArgs, runtime: Option<&dyn ModelRuntime>) -> Result<()> {
         .expect("valid template"),
     );
     let started = std::time::Instant::now();
-    let done = synthesize(&a.out, &settings, runtime, &a.models, &bar);
+    let done = synthesize(&a.out, &settings, runtime, &a.models, a.units.only().as_deref(), &bar);
     bar.finish_and_clear();
     let done = done?;
     let seconds = started.elapsed().as_secs_f64();
