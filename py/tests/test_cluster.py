@@ -139,3 +139,40 @@ def test_a_worker_killed_mid_task_is_run_again_and_nothing_is_missing_or_twice(c
     # the unit's process died with its worker (gone, or a zombie not yet reaped)
     stat = Path(f"/proc/{unit}/stat")
     assert not stat.exists() or stat.read_text().rsplit(")", 1)[1].split()[0] == "Z"
+
+
+def _without_wall(d: Path) -> dict:
+    """An evaluation's files, the runs' measured wall-clock seconds (``wall_s``, a timing no two runs share) taken
+    out of the JSON and the CSV; every other byte as written."""
+    import csv
+    import io
+    import json
+
+    files = _tree(d)
+    for name, data in files.items():
+        if name.endswith(".json"):
+            v = json.loads(data)
+            for row in v if isinstance(v, list) else [v]:
+                if isinstance(row, dict):
+                    row.pop("wall_s", None)
+            files[name] = json.dumps(v, sort_keys=True).encode()
+        elif name.endswith(".csv"):
+            rows = list(csv.DictReader(io.StringIO(data.decode())))
+            files[name] = json.dumps([{k: v for k, v in r.items() if k != "wall_s"} for r in rows]).encode()
+    return files
+
+
+def test_an_evaluation_sweep_on_ray_is_the_same_as_without(cluster, tmp_path):
+    binary, env = cluster["binary"], cluster["env"]
+    sweep = ["eval", "letters", "--planners", "replay", "--letters", "R,O", "--dx", "0.008", "--camera-size", "160x90"]
+    subprocess.run([binary, *sweep, "--out", str(tmp_path / "plain")], check=True, capture_output=True)
+    done = subprocess.run([binary, *sweep, "--out", str(tmp_path / "ray"), "--ray", cluster["address"]], env=env,
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "2 units of 'eval' on the cluster" in done.stderr
+    plain, on_ray = _tree(tmp_path / "plain"), _tree(tmp_path / "ray")
+    # the final doughs, the table and the figure byte for byte; the runs' records but for their wall-clock seconds
+    for name in ("runs/replay_R_seed0_final.npy", "runs/replay_O_seed0_final.npy", "table.md", "letters.svg",
+                 "eval.json"):
+        assert on_ray[name] == plain[name], name
+    assert _without_wall(tmp_path / "ray") == _without_wall(tmp_path / "plain")

@@ -120,7 +120,7 @@ pub fn parse_letters(s: &str) -> Result<Vec<String>> {
 }
 
 /// One finished run.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunRow {
     /// The planner's name.
     pub planner: String,
@@ -611,11 +611,12 @@ mod tests {
         let dir = EvalDir::open(tmp.path(), &settings()).unwrap();
         assert!(dir.finished("learned", "R", 0).unwrap().is_none());
         let last = vec![Point3::new(0.4, -0.06, 0.01); 300];
-        dir.save(&row("learned", "R", 0, 0.007, "R"), &last).unwrap();
-        // reopened with the same settings: the run is there, its dough too
+        // a float whose shortest form the fast parser read back a bit off (serde_json's float_roundtrip mends it)
+        dir.save(&row("learned", "R", 0, 0.009271307967195561 * 2.0, "R"), &last).unwrap();
+        // reopened with the same settings: the run is there, bit for bit, its dough too
         let again = EvalDir::open(tmp.path(), &settings()).unwrap();
         let done = again.finished("learned", "R", 0).unwrap().expect("saved");
-        assert_eq!(done.last.chamfer_m, 0.007);
+        assert_eq!(done, row("learned", "R", 0, 0.009271307967195561 * 2.0, "R"));
         assert_eq!(again.final_dough("learned", "R", 0).unwrap(), last);
         assert!(again.finished("learned", "R", 1).unwrap().is_none());
         // another evaluation's settings are refused, saying what differs

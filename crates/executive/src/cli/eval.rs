@@ -1,6 +1,6 @@
 //! `robocook eval letters`: the letters with each planner over seeds, resumable, and the paper's table made from the
 //! runs ([`crate::eval`]).
-use super::args::{SimScene, parse_size};
+use super::args::{SimScene, Units, parse_size};
 use super::run::{Actions, PlanModels, ToolSource, learned_planner};
 use crate::drive::Outputs;
 use crate::eval::{
@@ -54,6 +54,11 @@ struct LettersArgs {
     models: PlanModels,
     #[command(flatten)]
     sim: SimScene,
+    /// The runs, numbered in the order the table lists them (planner, then letter, then seed), as units: `--plan`
+    /// lists those not finished, `--only N,...` runs just those (without writing the table), `--ray` runs each as a
+    /// Ray task.
+    #[command(flatten)]
+    units: Units,
 }
 
 /// Runs the subcommand.
@@ -64,6 +69,9 @@ pub fn run(a: EvalArgs, runtime: Option<&dyn robocook_planner::model::ModelRunti
 }
 
 fn letters(a: LettersArgs, runtime: Option<&dyn robocook_planner::model::ModelRuntime>) -> Result<()> {
+    if let Some(code) = a.units.on_ray()? {
+        std::process::exit(code);
+    }
     let planners = parse_planners(&a.planners)?;
     let names = parse_letters(&a.letters)?;
     let seeds = parse_seeds(&a.seeds, &planners)?;
@@ -89,56 +97,76 @@ fn letters(a: LettersArgs, runtime: Option<&dyn robocook_planner::model::ModelRu
         run_settings,
     };
     let dir = EvalDir::open(&a.out, &settings)?;
+    let total = letters.len() * seeds.iter().map(|&n| n as usize).sum::<usize>();
+    // the runs in the table's order: planner, letter, seed
+    let runs: Vec<(&String, &Letter, u32)> = planners
+        .iter()
+        .zip(&seeds)
+        .flat_map(|(p, &n)| letters.iter().flat_map(move |l| (0..n).map(move |s| (p, *l, s))))
+        .collect();
+    if a.units.plan {
+        let mut todo = Vec::new();
+        for (k, (p, l, s)) in runs.iter().enumerate() {
+            if dir.finished(p, &l.name, *s)?.is_none() {
+                todo.push(k);
+            }
+        }
+        println!("{}", serde_json::json!({ "units": todo }));
+        return Ok(());
+    }
+    let only = a.units.only();
+    if let Some(k) = only.as_ref().and_then(|o| o.iter().find(|&&k| k >= total)) {
+        bail!("--only {k}: the evaluation has runs 0 to {}", total - 1);
+    }
     let runtime = if planners.iter().any(|p| p != "replay") {
         Some(super::args::model_runtime(runtime, "eval letters with a planner through the GNNs")?)
     } else {
         None
     };
-    let total = letters.len() * seeds.iter().map(|&n| n as usize).sum::<usize>();
-    let (mut k, mut rows, mut failed) = (0, Vec::new(), Vec::new());
-    for (planner, &n) in planners.iter().zip(&seeds) {
-        for l in &letters {
-            for s in 0..n {
-                k += 1;
-                let what = format!("[{k}/{total}] {planner} {} seed {s}", l.name);
-                if let Some(mut row) = dir.finished(planner, &l.name, s)? {
-                    eprintln!("{what}: done before, kept");
-                    if row.recognised_by_silhouette.is_empty() {
-                        // kept before the second measure: measured on its final dough
-                        let last = dir.final_dough(planner, &l.name, s)?;
-                        row.recognised_by_silhouette = recognise_by_silhouette(&last, &targets)?;
-                    }
-                    rows.push(row);
-                    continue;
-                }
-                match one_run(&a, planner, l, s, runtime, &targets) {
-                    Ok((row, last)) => {
-                        eprintln!(
-                            "{what}: Chamfer {:.4} -> {:.4} m, EMD {:.4} -> {:.4} m, {} actions, {:.2} s planning, \
-                             {:.0} s wall, recognised as {}",
-                            row.initial.chamfer_m,
-                            row.last.chamfer_m,
-                            row.initial.emd_m,
-                            row.last.emd_m,
-                            row.actions,
-                            row.planning_s,
-                            row.wall_s,
-                            row.recognised_as
-                        );
-                        dir.save(&row, &last)?;
-                        rows.push(row);
-                    }
-                    Err(e) => {
-                        eprintln!("{what}: FAILED: {e:#}");
-                        failed.push(format!("{planner} {} seed {s}", l.name));
-                    }
-                }
+    let (mut rows, mut failed) = (Vec::new(), Vec::new());
+    for (k, &(planner, l, s)) in runs.iter().enumerate() {
+        if only.as_ref().is_some_and(|o| !o.contains(&k)) {
+            continue;
+        }
+        let what = format!("[{}/{total}] {planner} {} seed {s}", k + 1, l.name);
+        if let Some(mut row) = dir.finished(planner, &l.name, s)? {
+            eprintln!("{what}: done before, kept");
+            if row.recognised_by_silhouette.is_empty() {
+                // kept before the second measure: measured on its final dough
+                let last = dir.final_dough(planner, &l.name, s)?;
+                row.recognised_by_silhouette = recognise_by_silhouette(&last, &targets)?;
+            }
+            rows.push(row);
+            continue;
+        }
+        match one_run(&a, planner, l, s, runtime, &targets) {
+            Ok((row, last)) => {
+                eprintln!(
+                    "{what}: Chamfer {:.4} -> {:.4} m, EMD {:.4} -> {:.4} m, {} actions, {:.2} s planning, \
+                     {:.0} s wall, recognised as {}",
+                    row.initial.chamfer_m,
+                    row.last.chamfer_m,
+                    row.initial.emd_m,
+                    row.last.emd_m,
+                    row.actions,
+                    row.planning_s,
+                    row.wall_s,
+                    row.recognised_as
+                );
+                dir.save(&row, &last)?;
+                rows.push(row);
+            }
+            Err(e) => {
+                eprintln!("{what}: FAILED: {e:#}");
+                failed.push(format!("{planner} {} seed {s}", l.name));
             }
         }
     }
-    write_outputs(&dir, &settings, &rows, &targets)?;
-    print!("{}", crate::eval::markdown(&rows, &settings));
-    eprintln!("wrote {}/table.md, table.csv, runs.json and letters.svg", a.out.display());
+    if only.is_none() {
+        write_outputs(&dir, &settings, &rows, &targets)?;
+        print!("{}", crate::eval::markdown(&rows, &settings));
+        eprintln!("wrote {}/table.md, table.csv, runs.json and letters.svg", a.out.display());
+    }
     if !failed.is_empty() {
         bail!(
             "{} of {total} runs failed and were not kept (run again to retry them): {}",
