@@ -1,4 +1,5 @@
-"""The long jobs on a Ray cluster: a collection an episode a task, a synthesis a shard a task.
+"""The long jobs on a Ray cluster: a collection an episode a task, a synthesis a shard a task, an evaluation a
+(planner, letter, seed) a task.
 
     python -m robocook.cluster --address 127.0.0.1:6379 -- collect --tool gripper_sym_rod --out collect/rod
     robocook collect --tool gripper_sym_rod --out collect/rod --ray 127.0.0.1:6379      (the same)

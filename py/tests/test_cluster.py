@@ -32,7 +32,8 @@ def cluster(tmp_path_factory):
            "ROBOCOOK_PYTHON": sys.executable}
     temp = tmp_path_factory.mktemp("ray")
     subprocess.run(["ray", "start", "--head", "--num-cpus", "2", "--port", str(port), "--node-ip-address",
-                    "127.0.0.1", "--include-dashboard", "false", "--disable-usage-stats", "--temp-dir", str(temp)],
+                    "127.0.0.1", "--include-dashboard", "false", "--disable-usage-stats", "--temp-dir", str(temp),
+                    "--object-store-memory", str(100 << 20)],
                    env=env, check=True, capture_output=True)
     try:
         yield {"address": f"127.0.0.1:{port}", "env": env, "binary": str(binary)}

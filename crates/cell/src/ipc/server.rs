@@ -92,9 +92,11 @@ pub fn serve(cell: &mut dyn Cell, names: &Names, opts: &ServeOptions) -> Result<
                 match f {
                     FaultKind::Kill => kill_self(),
                     FaultKind::Delay(d) => std::thread::sleep(*d),
+                    // (a request naming no tool is left to be refused as it would be)
                     FaultKind::Grasp => {
-                        let tool = crate::ipc::tool_at(r.tool).unwrap_or(robocook_core::ToolKind::Hook);
-                        outcome = Some(Err(Failure::GraspFailed { tool, reason: "injected fault".into() }));
+                        if let Some(tool) = crate::ipc::tool_at(r.tool) {
+                            outcome = Some(Err(Failure::GraspFailed { tool, reason: "injected fault".into() }));
+                        }
                     }
                     FaultKind::Drop => {
                         // rendered and announced, never published: the executive waits for a frame that does not come

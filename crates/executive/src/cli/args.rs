@@ -83,7 +83,7 @@ pub fn model_runtime<'a>(runtime: Option<&'a dyn ModelRuntime>, what: &str) -> R
     }
 }
 
-/// A long job run a unit at a time (an episode, a shard): what the Ray driver (`python -m robocook.cluster`, which
+/// A long job run a unit at a time (an episode, a shard, an evaluation's run): what the Ray driver (`python -m robocook.cluster`, which
 /// `--ray` starts) asks of each task.
 #[derive(Args, Debug, Clone)]
 pub struct Units {
@@ -91,8 +91,8 @@ pub struct Units {
     /// JSON object (`{"units": [...]}`) and exit.
     #[arg(long, conflicts_with = "only")]
     pub plan: bool,
-    /// Run only these units (comma-separated numbers: episodes of a collection, shards of a synthesis), each one
-    /// written whole or not at all, as the whole job would write it.
+    /// Run only these units (comma-separated numbers: episodes of a collection, shards of a synthesis, runs of an
+    /// evaluation), each one written whole or not at all, as the whole job would write it.
     #[arg(long, value_delimiter = ',', value_name = "N,...")]
     pub only: Option<Vec<usize>>,
     /// Run the units as Ray tasks on the cluster at ADDRESS (`auto`: the one this machine has joined; e.g.
