@@ -182,3 +182,21 @@ def test_a_collection_becomes_a_dataset_split_by_episode_and_resumes(tmp_path):
         data.build_dataset(collect, out, split=(0.34, 0.33, 0.33), seed=1)
     with pytest.raises(robocook.DataError, match="no episode"):
         data.build_dataset(tmp_path / "dataset", tmp_path / "x")
+
+
+def test_a_collection_episode_in_the_first_encoding_still_gives_its_samples():
+    # the committed episode of the first recording encoding (JSON messages, base64 PNG images;
+    # crates/record/tests/legacy.rs says how it was made): its one action's sample of 16 perceived keyframes
+    from pathlib import Path
+    episode = Path(__file__).resolve().parents[2] / "crates/record/tests/fixtures/json_v1/press_square_episode.mcap"
+    samples = data.episode_samples(episode)
+    assert len(samples) == 1
+    s = samples[0]
+    assert s["tool"] == "press_square" and s["sequence"] == 0
+    assert np.allclose(s["params"], [-0.00204470194876194, 0.00044187717139720917, 0.016582857817411423])
+    assert s["particles"].shape == (16, 300, 3) and np.isfinite(s["particles"]).all()
+    assert s["frames"].tolist() == [0, 2, 3, 5, 6, 8, 9, 11, 12, 14, 15, 17, 18, 20, 21, 23]
+    assert np.all(np.diff(s["travel_m"]) > 0)
+    # the dough where the real block lies (x 0.36 to 0.42, y -0.09 to -0.03 m), on the table
+    centre = s["particles"].mean(axis=1)
+    assert np.all(np.abs(centre[:, 0] - 0.39) < 0.02) and np.all(np.abs(centre[:, 1] + 0.06) < 0.02)
