@@ -90,6 +90,7 @@ impl Material {
             "air_dry_clay" => include_str!("../materials/air_dry_clay.toml"),
             "model_foam" => include_str!("../materials/model_foam.toml"),
             "filling" => include_str!("../materials/filling.toml"),
+            "filling_paste" => include_str!("../materials/filling_paste.toml"),
             _ => return Err(crate::SimError::UnknownMaterial(name.into())),
         };
         Self::from_toml(text, name)
@@ -106,7 +107,8 @@ impl Material {
     }
 
     /// The names [`Material::builtin`] knows.
-    pub const BUILTIN: [&'static str; 5] = ["dough", "play_doh", "air_dry_clay", "model_foam", "filling"];
+    pub const BUILTIN: [&'static str; 6] =
+        ["dough", "play_doh", "air_dry_clay", "model_foam", "filling", "filling_paste"];
 }
 
 #[cfg(test)]

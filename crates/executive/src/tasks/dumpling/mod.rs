@@ -262,6 +262,12 @@ mod tests {
         std::fs::write(bad.path(), "[planner]\nmax_roll = 3\n").unwrap();
         let err = DumplingConfig::load(Some(bad.path())).unwrap_err();
         assert!(format!("{err:#}").contains("max_roll"), "{err:#}");
+        // the plane-held cell's settings: the defaults but for the roll's height and a filling that slumps
+        let held = DumplingConfig::load(Some(&path.with_file_name("dumpling_plane_held.toml"))).unwrap();
+        assert_eq!(held.planner, DumplingParams { roll_height_m: 0.0045, ..default.planner });
+        assert_eq!(held.scene.filling_material, "filling_paste");
+        assert!(robocook_sim::Material::named_or_file(&held.scene.filling_material).is_ok());
+        assert_eq!(held.success, default.success);
     }
 
     #[test]
