@@ -5,7 +5,7 @@
 //!   --camera-size 96x54` (episode 0);
 //! - `run_letter_R.mcap`: `robocook run letter R --dx 0.008 --camera-size 96x54 --record ...`.
 use robocook_record::{read_frames, read_run};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 fn fixture(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/json_v1").join(name)
@@ -16,7 +16,7 @@ fn fnv(bytes: impl IntoIterator<Item = u8>) -> u64 {
     bytes.into_iter().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3))
 }
 
-fn digest_frames(path: &PathBuf) -> (usize, u64) {
+fn digest_frames(path: &Path) -> (usize, u64) {
     let frames = read_frames(path).unwrap();
     let mut bytes = Vec::new();
     for f in &frames {
