@@ -45,9 +45,10 @@ def _files(d: Path) -> dict:
     return {p.name: p.read_bytes() for p in sorted(d.iterdir())}
 
 
-def _plain(binary, command, out):
+def _plain(binary, command, out, read=None):
+    """``command`` run into ``out`` without Ray; what it wrote (``read``: :func:`_files` by default)."""
     subprocess.run([binary, *command, "--out", str(out)], check=True, capture_output=True)
-    return _files(out)
+    return (read or _files)(out)
 
 
 def test_a_collection_and_a_synthesis_on_ray_are_the_same_bytes_as_without(cluster, tmp_path):
@@ -67,7 +68,7 @@ def test_a_collection_and_a_synthesis_on_ray_are_the_same_bytes_as_without(clust
 
     models = Path(__file__).resolve().parents[2] / "models" / "dynamics"
     synth = ["synth", "--tool", "gripper_sym_rod", "--sequences", "6", "--shard", "2", "--models", str(models)]
-    want = {k: v for k, v in _synth_files(binary, synth, tmp_path / "synth_plain").items()}
+    want = _plain(binary, synth, tmp_path / "synth_plain", read=_tree)
     os.environ["RAY_AUTH_TOKEN"] = env["RAY_AUTH_TOKEN"]
     try:
         rc.run([*synth, "--out", str(tmp_path / "synth_ray")], address=cluster["address"], binary=binary,
@@ -82,11 +83,6 @@ def test_a_collection_and_a_synthesis_on_ray_are_the_same_bytes_as_without(clust
 
 def _tree(d: Path) -> dict:
     return {str(p.relative_to(d)): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()}
-
-
-def _synth_files(binary, command, out):
-    subprocess.run([binary, *command, "--out", str(out)], check=True, capture_output=True)
-    return _tree(out)
 
 
 def _unit_processes(out: Path):
@@ -166,12 +162,12 @@ def _without_wall(d: Path) -> dict:
 def test_an_evaluation_sweep_on_ray_is_the_same_as_without(cluster, tmp_path):
     binary, env = cluster["binary"], cluster["env"]
     sweep = ["eval", "letters", "--planners", "replay", "--letters", "R,O", "--dx", "0.008", "--camera-size", "160x90"]
-    subprocess.run([binary, *sweep, "--out", str(tmp_path / "plain")], check=True, capture_output=True)
+    plain = _plain(binary, sweep, tmp_path / "plain", read=_tree)
     done = subprocess.run([binary, *sweep, "--out", str(tmp_path / "ray"), "--ray", cluster["address"]], env=env,
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "2 units of 'eval' on the cluster" in done.stderr
-    plain, on_ray = _tree(tmp_path / "plain"), _tree(tmp_path / "ray")
+    on_ray = _tree(tmp_path / "ray")
     # the final doughs, the table and the figure byte for byte; the runs' records but for their wall-clock seconds
     for name in ("runs/replay_R_seed0_final.npy", "runs/replay_O_seed0_final.npy", "table.md", "letters.svg",
                  "eval.json"):

@@ -5,11 +5,10 @@ import os
 import subprocess
 import sys
 
-import numpy as np
 import torch
 
 from test_models import tiny_dataset
-from test_policy import write_shard
+from test_policy import tiny_synth
 
 
 def _train(data, out, ckpt, processes, trainer="policy", extra=()):
@@ -25,21 +24,24 @@ def _train(data, out, ckpt, processes, trainer="policy", extra=()):
     return done.stdout, json.loads((out / "gripper_sym_rod.json").read_text())
 
 
-def test_two_processes_train_as_one_does(tmp_path):
-    rng = np.random.default_rng(0)
-    data = tmp_path / "synth"
-    write_shard(data / "shard_00000", 0, rng)
-    write_shard(data / "shard_00001", 10, rng)
-    (data / "synth.json").write_text(json.dumps({"tool": "gripper_sym_rod", "sequences": 20}))
-    one_log, one = _train(data, tmp_path / "one", tmp_path / "one.ckpt", 1)
-    two_log, two = _train(data, tmp_path / "two", tmp_path / "two.ckpt", 2)
+def _one_and_two(tmp_path, data, trainer, extra=()):
+    """The cards and exported weights of a training in one process and in two, after checking the two-process run
+    said so and wrote its card from the main process."""
+    one_log, one = _train(data, tmp_path / "one", tmp_path / "one.ckpt", 1, trainer, extra)
+    two_log, two = _train(data, tmp_path / "two", tmp_path / "two.ckpt", 2, trainer, extra)
     assert "2 processes (DDP, gloo)" in two_log and "the weights are the same in all 2 processes" in two_log
     assert one["training"]["processes"] == 1 and two["training"]["processes"] == 2
-    # one card written, by the main process; the same epochs and pairs
     assert two["training"]["epochs_run"] == one["training"]["epochs_run"] == 2
-    assert two["data"]["pairs"] == one["data"]["pairs"]
     w1 = torch.jit.load(str(tmp_path / "one" / "gripper_sym_rod.pt")).state_dict()
     w2 = torch.jit.load(str(tmp_path / "two" / "gripper_sym_rod.pt")).state_dict()
+    return one, two, w1, w2
+
+
+def test_two_processes_train_as_one_does(tmp_path):
+    data = tmp_path / "synth"
+    tiny_synth(data)
+    one, two, w1, w2 = _one_and_two(tmp_path, data, "policy")
+    assert two["data"]["pairs"] == one["data"]["pairs"]
     # the same weights to the float rounding of the gradients' sum, against how far training moved them
     torch.manual_seed(0)
     from robocook.models.policy import PolicyConfig, PolicyNet
@@ -64,14 +66,7 @@ def _same_steps(w1, w2, start, one, two, least_moved):
 def test_two_processes_train_a_dynamics_model_as_one_does(tmp_path):
     data = tmp_path / "data"
     tiny_dataset(data, train=4)
-    extra = ("--width", "8", "--windows", "2")
-    one_log, one = _train(data, tmp_path / "one", tmp_path / "one.ckpt", 1, "dynamics", extra)
-    two_log, two = _train(data, tmp_path / "two", tmp_path / "two.ckpt", 2, "dynamics", extra)
-    assert "2 processes (DDP, gloo)" in two_log and "the weights are the same in all 2 processes" in two_log
-    assert one["training"]["processes"] == 1 and two["training"]["processes"] == 2
-    assert two["training"]["epochs_run"] == one["training"]["epochs_run"] == 2
-    w1 = torch.jit.load(str(tmp_path / "one" / "gripper_sym_rod.pt")).state_dict()
-    w2 = torch.jit.load(str(tmp_path / "two" / "gripper_sym_rod.pt")).state_dict()
+    one, two, w1, w2 = _one_and_two(tmp_path, data, "dynamics", ("--width", "8", "--windows", "2"))
     torch.manual_seed(0)
     from robocook.models.dynamics import DynamicsConfig, DynamicsGNN
 

@@ -111,12 +111,18 @@ def write_shard(d, first, rng, b=10):
                                               "actions": 2, "params": 3}))
 
 
-def test_a_small_training_from_shards_exports_weights_and_a_card(tmp_path):
+def tiny_synth(data):
+    """Two shards of ten rod-gripper sequences and their synth.json at ``data``; the generator that drew them."""
     rng = np.random.default_rng(0)
-    data = tmp_path / "synth"
     write_shard(data / "shard_00000", 0, rng)
     write_shard(data / "shard_00001", 10, rng)
     (data / "synth.json").write_text(json.dumps({"tool": "gripper_sym_rod", "sequences": 20}))
+    return rng
+
+
+def test_a_small_training_from_shards_exports_weights_and_a_card(tmp_path):
+    data = tmp_path / "synth"
+    rng = tiny_synth(data)
     pairs = tp.load_pairs(data, "gripper_sym_rod")
     # 3 pairs a sequence; sequences 8 and 18 validate, 9 and 19 test; the first actions of sequences 0 and 10 missed:
     # their two pairs each are left out

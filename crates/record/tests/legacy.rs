@@ -16,6 +16,11 @@ fn fnv(bytes: impl IntoIterator<Item = u8>) -> u64 {
     bytes.into_iter().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3))
 }
 
+/// The clouds' coordinates, in order, in one number.
+fn digest_clouds(clouds: &[(f64, Vec<nalgebra::Point3<f32>>)]) -> u64 {
+    fnv(clouds.iter().flat_map(|(_, p)| p.iter().flat_map(|q| q.coords.iter().flat_map(|c| c.to_le_bytes()))))
+}
+
 fn digest_frames(path: &Path) -> (usize, u64) {
     let frames = read_frames(path).unwrap();
     let mut bytes = Vec::new();
@@ -50,10 +55,7 @@ fn a_collection_episode_in_the_first_encoding_reads_as_it_did() {
         serde_json::json!([-0.00204470194876194, 0.00044187717139720917, 0.016582857817411423])
     );
     assert_eq!(run.true_particles.len(), 2, "before the action and after it");
-    let particles = fnv(run
-        .true_particles
-        .iter()
-        .flat_map(|(_, p)| p.iter().flat_map(|q| q.coords.iter().flat_map(|c| c.to_le_bytes()).collect::<Vec<_>>())));
+    let particles = digest_clouds(&run.true_particles);
     let (frames, images) = digest_frames(&path);
     eprintln!(
         "{} marks, {} images, {frames} frames, particles {particles:#018x}, frames {images:#018x}, action {}",
@@ -77,10 +79,7 @@ fn a_run_recording_in_the_first_encoding_reads_as_it_did() {
     assert_eq!(transitions.last().map(String::as_str), Some("returning_tool:tool_returned>done"));
     let tools: Vec<&str> = run.actions.iter().map(|a| a["tool"].as_str().unwrap()).collect();
     assert_eq!(tools, ["gripper_sym_rod", "punch_circle"]);
-    let particles = fnv(run
-        .particles
-        .iter()
-        .flat_map(|(_, p)| p.iter().flat_map(|q| q.coords.iter().flat_map(|c| c.to_le_bytes()).collect::<Vec<_>>())));
+    let particles = digest_clouds(&run.particles);
     let (frames, images) = digest_frames(&path);
     eprintln!(
         "{} transitions, {} clouds, {frames} frames, particles {particles:#018x}, frames {images:#018x}",
